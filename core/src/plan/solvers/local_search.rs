@@ -1,0 +1,278 @@
+//! Turn-aware local search on a tour: 2-opt (reverse a stretch) and Or-opt
+//! (move a stretch of 1 to 3 waypoints elsewhere, either way round), first
+//! improvement, with candidate lists and a work queue of nodes to revisit.
+//!
+//! The tour is kept as a cycle with the station at position 0. A move only
+//! changes the neighbours of a handful of nodes, and reversing a stretch
+//! leaves the turns inside it unchanged, so each move is priced in O(1) from
+//! the turns and half-legs at the nodes it touches. The station's turn is
+//! never charged (the turn convention).
+
+use super::super::costs::Costs;
+use std::collections::VecDeque;
+
+/// Neighbour lists: for each local node, the nearby local nodes to try.
+pub struct Candidates {
+    lists: Vec<Vec<u32>>,
+}
+
+impl Candidates {
+    /// The `k` nearest nodes (by straight distance) of each node; all of
+    /// them when `k >= nodes - 1`.
+    pub fn nearest(costs: &Costs, nodes: &[usize], k: usize) -> Self {
+        let m = nodes.len();
+        let pos: Vec<_> = nodes.iter().map(|n| costs.routes().node(*n)).collect();
+        let lists = (0..m)
+            .map(|i| {
+                let mut others: Vec<(f64, u32)> = (0..m)
+                    .filter(|j| *j != i)
+                    .map(|j| (pos[i].distance_squared(pos[j]), j as u32))
+                    .collect();
+                if k < others.len() {
+                    others.select_nth_unstable_by(k, |a, b| a.0.total_cmp(&b.0));
+                    others.truncate(k);
+                }
+                others.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                others.into_iter().map(|(_, j)| j).collect()
+            })
+            .collect();
+        Candidates { lists }
+    }
+}
+
+/// A tour under local search, in local node numbers (0 = station).
+pub struct Tour<'a> {
+    costs: &'a Costs<'a>,
+    nodes: &'a [usize],
+    /// Local node at each position; position 0 holds the station.
+    pub t: Vec<usize>,
+    pos: Vec<usize>,
+}
+
+const EPS: f64 = 1e-9;
+
+impl<'a> Tour<'a> {
+    /// A tour visiting `order` (local node numbers 1..m, each once).
+    pub fn new(costs: &'a Costs<'a>, nodes: &'a [usize], order: &[usize]) -> Self {
+        let mut t = Vec::with_capacity(order.len() + 1);
+        t.push(0);
+        t.extend_from_slice(order);
+        let mut pos = vec![0; nodes.len()];
+        for (k, v) in t.iter().enumerate() {
+            pos[*v] = k;
+        }
+        Tour {
+            costs,
+            nodes,
+            t,
+            pos,
+        }
+    }
+
+    fn m(&self) -> usize {
+        self.t.len()
+    }
+
+    fn at(&self, k: usize) -> usize {
+        self.t[k % self.m()]
+    }
+
+    fn prev(&self, v: usize) -> usize {
+        let m = self.m();
+        self.t[(self.pos[v] + m - 1) % m]
+    }
+
+    fn next(&self, v: usize) -> usize {
+        self.t[(self.pos[v] + 1) % self.m()]
+    }
+
+    fn leg(&self, a: usize, b: usize) -> f64 {
+        self.costs.leg_kj(self.nodes[a], self.nodes[b])
+    }
+
+    /// Turn plus half of each adjacent leg at `v`.
+    fn term(&self, p: usize, v: usize, n: usize) -> f64 {
+        let turn = if v == 0 {
+            0.0
+        } else {
+            self.costs
+                .turn_kj(self.nodes[p], self.nodes[v], self.nodes[n])
+        };
+        turn + 0.5 * (self.leg(p, v) + self.leg(v, n))
+    }
+
+    /// Price of a move given the new (prev, next) of every node whose
+    /// neighbours change; all of them must be distinct.
+    fn delta(&self, changes: &[(usize, usize, usize)]) -> f64 {
+        changes
+            .iter()
+            .map(|&(v, np, nn)| self.term(np, v, nn) - self.term(self.prev(v), v, self.next(v)))
+            .sum()
+    }
+
+    /// Energy of the whole tour, kJ.
+    pub fn energy(&self) -> f64 {
+        (0..self.m())
+            .map(|k| self.term(self.at(k + self.m() - 1), self.t[k], self.at(k + 1)))
+            .sum()
+    }
+
+    /// The order of waypoints (local numbers), station excluded.
+    pub fn order(&self) -> Vec<usize> {
+        self.t[1..].to_vec()
+    }
+
+    fn reindex(&mut self, from: usize, to: usize) {
+        for k in from..=to {
+            self.pos[self.t[k]] = k;
+        }
+    }
+
+    /// Tries 2-opt reversals of positions a..=b; returns touched nodes.
+    fn try_reverse(&mut self, a: usize, b: usize) -> Option<[usize; 4]> {
+        let n = self.m() - 1;
+        if a < 1 || b > n || a >= b || (a == 1 && b == n) {
+            return None;
+        }
+        let (p, f, l, nx) = (self.t[a - 1], self.t[a], self.t[b], self.at(b + 1));
+        let d = self.delta(&[
+            (p, self.prev(p), l),
+            (l, p, self.t[b - 1]),
+            (f, self.t[a + 1], nx),
+            (nx, f, self.next(nx)),
+        ]);
+        if d < -EPS {
+            self.t[a..=b].reverse();
+            self.reindex(a, b);
+            Some([p, f, l, nx])
+        } else {
+            None
+        }
+    }
+
+    /// Tries moving positions s..=e to between positions x and x+1, either
+    /// way round; returns touched nodes.
+    fn try_move(&mut self, s: usize, e: usize, x: usize) -> Option<[usize; 6]> {
+        let m = self.m();
+        let n = m - 1;
+        if s < 1 || e > n || s > e {
+            return None;
+        }
+        // Positions that would overlap or make it a no-op.
+        let bad = |q: usize| {
+            q + 2 == s + m || q + 2 == s || (q + 1 >= s && q <= e + 1) || (e + 1 == m && q == 0)
+        };
+        if bad(x) || x > n {
+            return None;
+        }
+        let (pp, f, l, nn) = (self.t[s - 1], self.t[s], self.t[e], self.at(e + 1));
+        let (xx, yy) = (self.t[x], self.at(x + 1));
+        let single = s == e;
+        let f_in = if single { 0 } else { self.t[s + 1] };
+        let l_in = if single { 0 } else { self.t[e - 1] };
+        let common = [(pp, self.prev(pp), nn), (nn, pp, self.next(nn))];
+        let fwd = if single {
+            self.delta(&[common[0], common[1], (xx, self.prev(xx), f), (f, xx, yy), (yy, f, self.next(yy))])
+        } else {
+            self.delta(&[
+                common[0],
+                common[1],
+                (xx, self.prev(xx), f),
+                (f, xx, f_in),
+                (l, l_in, yy),
+                (yy, l, self.next(yy)),
+            ])
+        };
+        let rev = if single {
+            f64::INFINITY
+        } else {
+            self.delta(&[
+                common[0],
+                common[1],
+                (xx, self.prev(xx), l),
+                (l, xx, l_in),
+                (f, f_in, yy),
+                (yy, f, self.next(yy)),
+            ])
+        };
+        let (d, reversed) = if rev < fwd { (rev, true) } else { (fwd, false) };
+        if d >= -EPS {
+            return None;
+        }
+        let mut seg: Vec<usize> = self.t[s..=e].to_vec();
+        if reversed {
+            seg.reverse();
+        }
+        let mut rest: Vec<usize> = Vec::with_capacity(m);
+        for (k, v) in self.t.iter().enumerate() {
+            if k < s || k > e {
+                rest.push(*v);
+            }
+            if k == x {
+                // Inserted after x once x itself is placed.
+                rest.extend_from_slice(&seg);
+            }
+        }
+        self.t = rest;
+        self.reindex(0, m - 1);
+        Some([pp, nn, xx, yy, f, l])
+    }
+
+    /// Runs local search until no move improves, starting from the nodes in
+    /// `start` (all nodes when `None`).
+    pub fn improve(&mut self, cand: &Candidates, start: Option<&[usize]>) {
+        let m = self.m();
+        if m < 4 {
+            return;
+        }
+        let mut queued = vec![false; m];
+        let mut queue: VecDeque<usize> = VecDeque::new();
+        let all: Vec<usize> = (1..m).collect();
+        for &v in start.unwrap_or(&all) {
+            if v != 0 && !queued[v] {
+                queued[v] = true;
+                queue.push_back(v);
+            }
+        }
+        let push = |queue: &mut VecDeque<usize>, queued: &mut Vec<bool>, vs: &[usize]| {
+            for &v in vs {
+                if v != 0 && !queued[v] {
+                    queued[v] = true;
+                    queue.push_back(v);
+                }
+            }
+        };
+        while let Some(v) = queue.pop_front() {
+            queued[v] = false;
+            let mut touched: Option<Vec<usize>> = None;
+            'moves: for &c in &cand.lists[v] {
+                let (i, j) = (self.pos[v], self.pos[c as usize]);
+                for (a, b) in [(i + 1, j), (j + 1, i), (j, i.wrapping_sub(1)), (i, j.wrapping_sub(1))] {
+                    if let Some(t) = self.try_reverse(a, b) {
+                        touched = Some(t.to_vec());
+                        break 'moves;
+                    }
+                }
+                for len in 1..=3 {
+                    // Stretch starting or ending at v, put after or before c.
+                    for (s, e) in [(i, i + len - 1), (i.wrapping_sub(len - 1), i)] {
+                        if s == usize::MAX || s < 1 || e >= m {
+                            continue;
+                        }
+                        let jc = self.pos[c as usize];
+                        for x in [jc, (jc + m - 1) % m] {
+                            if let Some(t) = self.try_move(s, e, x) {
+                                touched = Some(t.to_vec());
+                                break 'moves;
+                            }
+                        }
+                    }
+                }
+            }
+            if let Some(t) = touched {
+                push(&mut queue, &mut queued, &t);
+                push(&mut queue, &mut queued, &[v]);
+            }
+        }
+    }
+}

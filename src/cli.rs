@@ -1,0 +1,284 @@
+//! Command-line arguments and dispatch.
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use guard_core::farm::Farm;
+use guard_core::farm::geojson::parse_farm;
+use guard_core::plan::PlanConfig;
+use guard_core::plan::grid::camera_spacing_m;
+use guard_core::plan::solvers::SolverKind;
+use guard_core::plan::split::{SplitMethod, SplitObjective};
+use std::path::{Path, PathBuf};
+
+/// GUARD: an autonomous drone that keeps deer off small farms.
+#[derive(Parser, Debug)]
+#[command(name = "guard", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Plan energy-efficient coverage tours over a farm (or `plan compare`).
+    Plan(PlanCmd),
+    /// Farm maps: check one and print what GUARD reads from it.
+    Farm {
+        #[command(subcommand)]
+        command: FarmCmd,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum FarmCmd {
+    /// Validate a GeoJSON farm map and summarise it in the local frame.
+    Check {
+        /// The farm map (GeoJSON).
+        farm: PathBuf,
+    },
+}
+
+#[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct PlanCmd {
+    #[command(subcommand)]
+    sub: Option<PlanSub>,
+    /// The farm map (GeoJSON).
+    #[arg(required = true)]
+    farm: Option<PathBuf>,
+    #[command(flatten)]
+    opts: PlanOpts,
+    #[command(flatten)]
+    out: PlanOut,
+}
+
+#[derive(Subcommand, Debug)]
+enum PlanSub {
+    /// Reproduce the paper's experiment: seeded trials of every solver for
+    /// one and two drones, a table and a bar chart.
+    Compare {
+        /// The farm map (GeoJSON).
+        farm: PathBuf,
+        #[command(flatten)]
+        opts: PlanOpts,
+        /// Trials per solver (the paper: 30).
+        #[arg(long, default_value_t = 30)]
+        trials: usize,
+        /// Where to write compare.json, compare.csv and compare.svg.
+        #[arg(long, default_value = "out/compare")]
+        out_dir: PathBuf,
+    },
+}
+
+/// Options shared by `plan` and `plan compare`.
+#[derive(Args, Debug, Clone)]
+pub struct PlanOpts {
+    /// Number of drones (one station each).
+    #[arg(long, default_value_t = 1)]
+    pub drones: usize,
+    /// back-and-forth, as, mmas or best.
+    #[arg(long, default_value = "best")]
+    pub solver: String,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Waypoint spacing, metres (the paper: 38).
+    #[arg(long)]
+    pub spacing_m: Option<f64>,
+    /// Derive the spacing from a nadir camera of this horizontal field of
+    /// view, degrees (with --overlap and --altitude-m).
+    #[arg(long, conflicts_with = "spacing_m")]
+    pub camera_fov_deg: Option<f64>,
+    /// Overlap of neighbouring camera footprints, 0..1.
+    #[arg(long, default_value_t = 0.2)]
+    pub overlap: f64,
+    /// Flight altitude above ground, metres.
+    #[arg(long, default_value_t = 15.0)]
+    pub altitude_m: f64,
+    /// Clearance kept sideways from obstacles and no-fly zones, metres.
+    #[arg(long, default_value_t = 5.0)]
+    pub clearance_m: f64,
+    /// Clearance kept above an obstacle to fly over it, metres.
+    #[arg(long, default_value_t = 10.0)]
+    pub vertical_clearance_m: f64,
+    /// Margin kept inside the boundary, metres.
+    #[arg(long, default_value_t = 2.0)]
+    pub boundary_margin_m: f64,
+    /// Grid rotation, degrees counter-clockwise from east.
+    #[arg(long, default_value_t = 0.0)]
+    pub grid_angle_deg: f64,
+    /// Grid shift in its own frame, metres: X,Y.
+    #[arg(long, value_parser = parse_pair, allow_hyphen_values = true)]
+    pub grid_offset_m: Option<[f64; 2]>,
+    /// Multi-drone split: strips (the paper's), optimized, or x:METRES.
+    #[arg(long, default_value = "strips")]
+    pub split: String,
+    /// What the optimized split minimises: longest or total.
+    #[arg(long, default_value = "longest")]
+    pub split_objective: String,
+    /// Station ids to use, one per drone, comma separated.
+    #[arg(long, value_delimiter = ',')]
+    pub stations: Vec<String>,
+    /// Ants per iteration (AS, MMAS; the paper: 414).
+    #[arg(long)]
+    pub ants: Option<usize>,
+    /// Iterations (AS, MMAS; the paper: 138).
+    #[arg(long)]
+    pub iterations: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+struct PlanOut {
+    /// Write the plan JSON here instead of standard output.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Write plan.json, drone-N.plan, plan.geojson and plan.svg here.
+    #[arg(long)]
+    out_dir: Option<PathBuf>,
+    /// Write the QGroundControl .plan here (drone number appended for more
+    /// than one drone).
+    #[arg(long)]
+    qgc: Option<PathBuf>,
+    /// Write the tours as GeoJSON here.
+    #[arg(long)]
+    geojson: Option<PathBuf>,
+    /// Write an SVG picture here.
+    #[arg(long)]
+    svg: Option<PathBuf>,
+}
+
+fn parse_pair(s: &str) -> std::result::Result<[f64; 2], String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 2 {
+        return Err(format!("expected X,Y (two numbers), got '{s}'"));
+    }
+    let num = |p: &str| p.trim().parse::<f64>().map_err(|e| format!("'{p}': {e}"));
+    Ok([num(parts[0])?, num(parts[1])?])
+}
+
+impl PlanOpts {
+    /// The core's configuration from these options.
+    pub fn config(&self) -> Result<PlanConfig> {
+        let mut cfg = PlanConfig {
+            drones: self.drones,
+            seed: self.seed,
+            altitude_m: self.altitude_m,
+            clearance_m: self.clearance_m,
+            vertical_clearance_m: self.vertical_clearance_m,
+            boundary_margin_m: self.boundary_margin_m,
+            stations: self.stations.clone(),
+            ..PlanConfig::default()
+        };
+        cfg.solver = SolverKind::parse(&self.solver).with_context(|| {
+            format!("--solver '{}': expected back-and-forth, as, mmas or best", self.solver)
+        })?;
+        if let Some(s) = self.spacing_m {
+            cfg.grid.spacing_m = s;
+        }
+        if let Some(fov) = self.camera_fov_deg {
+            if !(fov > 0.0 && fov < 180.0) || !(0.0..1.0).contains(&self.overlap) {
+                bail!("--camera-fov-deg must be in (0, 180) and --overlap in [0, 1), got {fov} and {}", self.overlap);
+            }
+            cfg.grid.spacing_m = camera_spacing_m(self.altitude_m, fov, self.overlap);
+        }
+        cfg.grid.angle_deg = self.grid_angle_deg;
+        if let Some(o) = self.grid_offset_m {
+            cfg.grid.offset_m = o;
+        }
+        cfg.split = match self.split.as_str() {
+            "strips" | "paper" => SplitMethod::Strips,
+            "optimized" | "optimised" => SplitMethod::Optimized,
+            s if s.starts_with("x:") => SplitMethod::Threshold {
+                x_m: s[2..]
+                    .parse()
+                    .with_context(|| format!("--split '{s}': the threshold after x: must be a number of metres"))?,
+            },
+            s => bail!("--split '{s}': expected strips, optimized or x:METRES"),
+        };
+        cfg.split_objective = match self.split_objective.as_str() {
+            "longest" => SplitObjective::Longest,
+            "total" => SplitObjective::Total,
+            s => bail!("--split-objective '{s}': expected longest or total"),
+        };
+        if let Some(a) = self.ants {
+            cfg.aco.ants = a;
+        }
+        if let Some(i) = self.iterations {
+            cfg.aco.iterations = i;
+        }
+        cfg.validate().map_err(|e| anyhow::anyhow!("invalid plan options: {e}"))?;
+        Ok(cfg)
+    }
+}
+
+/// Reads and validates a farm map.
+pub fn read_farm(path: &Path) -> Result<Farm> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read farm map {}", path.display()))?;
+    parse_farm(&text).with_context(|| format!("farm map {} is not valid", path.display()))
+}
+
+/// Writes text to a file, creating its folder.
+pub fn write_file(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Runs a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Plan(p) => match p.sub {
+            Some(PlanSub::Compare { farm, opts, trials, out_dir }) => {
+                let f = read_farm(&farm)?;
+                crate::compare::run(&f, &opts, trials, &out_dir)
+            }
+            None => {
+                let Some(farm) = p.farm else {
+                    bail!("guard plan needs a farm map: guard plan FARM.geojson");
+                };
+                let f = read_farm(&farm)?;
+                let cfg = p.opts.config()?;
+                crate::plan_cmd::run(
+                    &f,
+                    &cfg,
+                    crate::plan_cmd::Outputs {
+                        out: p.out.out,
+                        out_dir: p.out.out_dir,
+                        qgc: p.out.qgc,
+                        geojson: p.out.geojson,
+                        svg: p.out.svg,
+                    },
+                )
+            }
+        },
+        Command::Farm { command: FarmCmd::Check { farm } } => {
+            let f = read_farm(&farm)?;
+            let (lo, hi) = f.boundary.bounds();
+            println!("farm '{}': valid", f.name);
+            println!(
+                "  origin {:.6} N {:.6} E; field {:.1} m x {:.1} m, {:.2} ha, {} hole(s)",
+                f.frame.origin.lat_deg,
+                f.frame.origin.lon_deg,
+                hi.x - lo.x,
+                hi.y - lo.y,
+                f.boundary.area_m2() / 1e4,
+                f.boundary.holes.len()
+            );
+            for o in &f.obstacles {
+                println!("  obstacle '{}' ({:?}, {} m)", o.name, o.kind, o.height_m);
+            }
+            for z in &f.no_fly {
+                println!("  no-fly zone '{}'", z.name);
+            }
+            for z in &f.non_observable {
+                println!("  non-observable zone '{}'", z.name);
+            }
+            for s in &f.stations {
+                println!("  station {} at ({:.2}, {:.2}) m", s.id, s.position.x, s.position.y);
+            }
+            Ok(())
+        }
+    }
+}

@@ -1,0 +1,23 @@
+//! `guard`: GUARD's command-line program.
+//!
+//! It reads files, parses arguments, calls the pure core and writes
+//! results; all decisions are the core's. Errors name the file and what is
+//! wrong; nothing here panics on bad input.
+
+mod cli;
+mod compare;
+mod plan_cmd;
+mod svg;
+
+use clap::Parser;
+
+fn main() -> std::process::ExitCode {
+    let args = cli::Cli::parse();
+    match cli::run(args) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::from(2)
+        }
+    }
+}

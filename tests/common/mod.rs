@@ -1,0 +1,137 @@
+//! Shared helpers for the end-to-end and property tests: the fixture farms
+//! as their definitions in local metres, and a path to the built `guard`.
+#![allow(dead_code)]
+
+use glam::DVec2;
+use guard_core::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone};
+use guard_core::geo::{LatLon, LocalFrame};
+
+pub fn v(x: f64, y: f64) -> DVec2 {
+    DVec2::new(x, y)
+}
+
+pub fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Vec<DVec2> {
+    vec![v(x0, y0), v(x1, y0), v(x1, y1), v(x0, y1)]
+}
+
+fn obstacle(name: &str, kind: ObstacleKind, height_m: f64, ring: Vec<DVec2>) -> Obstacle {
+    Obstacle {
+        name: name.into(),
+        kind,
+        height_m,
+        footprint: Footprint::Polygon(ring),
+    }
+}
+
+fn station(id: &str, x: f64, y: f64) -> Station {
+    Station {
+        id: StationId(id.into()),
+        position: v(x, y),
+    }
+}
+
+/// The paper's farm, as its public code defines it: field (0,0)-(245,190),
+/// two buildings and two trees as boxes, stations S1 and S2. Heights are
+/// ours (the paper's planner is 2D): house 9 m, greenhouse 6 m, trees 18 m
+/// and 15 m, so all four must be flown round at the default 15 m.
+pub fn paper_farm() -> Farm {
+    Farm::new(
+        "GUARD paper farm (Woodbury, MN)".into(),
+        LocalFrame::new(LatLon {
+            lat_deg: 44.854,
+            lon_deg: -92.818,
+        }),
+        Boundary {
+            outer: rect(0.0, 0.0, 245.0, 190.0),
+            holes: vec![],
+        },
+        vec![
+            obstacle("house", ObstacleKind::Building, 9.0, rect(107.0, 38.0, 130.0, 68.0)),
+            obstacle("greenhouse", ObstacleKind::Building, 6.0, rect(148.0, 86.0, 160.0, 116.0)),
+            obstacle("oak", ObstacleKind::Tree, 18.0, rect(107.0, 7.0, 122.0, 22.0)),
+            obstacle("maple", ObstacleKind::Tree, 15.0, rect(53.0, 129.0, 69.0, 144.0)),
+        ],
+        vec![],
+        vec![],
+        vec![station("S1", 105.0, 150.0), station("S2", 125.0, 150.0)],
+    )
+    .expect("the paper farm is valid")
+}
+
+/// A second, more realistic farm: an irregular field with a concave corner
+/// (an L cut out by a neighbour's lot), a tree line along the north edge, a
+/// pond as a no-fly zone, farmyard buildings, a lone tree given as point and
+/// radius, the shade under the tree line as non-observable, two docks.
+pub fn creek_farm() -> Farm {
+    let outer = vec![
+        v(0.0, 0.0),
+        v(320.0, 0.0),
+        v(345.0, 90.0),
+        v(330.0, 210.0),
+        v(190.0, 230.0),
+        v(180.0, 150.0),
+        v(110.0, 140.0),
+        v(95.0, 225.0),
+        v(10.0, 215.0),
+        v(-15.0, 110.0),
+    ];
+    Farm::new(
+        "Creek Bend Farm".into(),
+        LocalFrame::new(LatLon {
+            lat_deg: 44.9105,
+            lon_deg: -92.9342,
+        }),
+        Boundary { outer, holes: vec![] },
+        vec![
+            obstacle(
+                "north tree line",
+                ObstacleKind::Tree,
+                22.0,
+                vec![v(200.0, 212.0), v(325.0, 195.0), v(327.0, 203.0), v(202.0, 222.0)],
+            ),
+            obstacle("barn", ObstacleKind::Building, 11.0, rect(130.0, 20.0, 160.0, 45.0)),
+            obstacle(
+                "farmhouse",
+                ObstacleKind::Building,
+                8.0,
+                vec![v(60.0, 30.0), v(85.0, 30.0), v(85.0, 42.0), v(72.0, 42.0), v(72.0, 55.0), v(60.0, 55.0)],
+            ),
+            obstacle("silo", ObstacleKind::Other, 20.0, rect(165.0, 25.0, 171.0, 31.0)),
+            Obstacle {
+                name: "lone cottonwood".into(),
+                kind: ObstacleKind::Tree,
+                height_m: 24.0,
+                footprint: Footprint::Circle {
+                    center: v(260.0, 110.0),
+                    radius_m: 7.0,
+                },
+            },
+        ],
+        vec![Zone {
+            name: "pond".into(),
+            footprint: Footprint::Polygon(vec![
+                v(40.0, 120.0),
+                v(70.0, 110.0),
+                v(85.0, 130.0),
+                v(75.0, 160.0),
+                v(45.0, 165.0),
+                v(30.0, 145.0),
+            ]),
+        }],
+        vec![Zone {
+            name: "under the tree line".into(),
+            footprint: Footprint::Polygon(vec![v(200.0, 200.0), v(325.0, 183.0), v(327.0, 195.0), v(200.0, 212.0)]),
+        }],
+        vec![station("D1", 120.0, 70.0), station("D2", 185.0, 70.0)],
+    )
+    .expect("the creek farm is valid")
+}
+
+/// The `guard` binary built for this test run.
+pub fn guard_bin() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_BIN_EXE_guard"))
+}
+
+pub fn fixture(rel: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(rel)
+}
