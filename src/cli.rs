@@ -96,7 +96,7 @@ pub struct PlanOpts {
     #[arg(long, default_value_t = 15.0)]
     pub altitude_m: f64,
     /// Clearance kept sideways from obstacles and no-fly zones, metres.
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 3.0)]
     pub clearance_m: f64,
     /// Clearance kept above an obstacle to fly over it, metres.
     #[arg(long, default_value_t = 10.0)]
@@ -125,6 +125,16 @@ pub struct PlanOpts {
     /// Iterations (AS, MMAS; the paper: 138).
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// Best solver: independent restarts.
+    #[arg(long)]
+    pub restarts: Option<usize>,
+    /// Best solver: double-bridge kicks per restart.
+    #[arg(long)]
+    pub kicks: Option<usize>,
+    /// The paper's rule: no detours round obstacles; a tour that needs a
+    /// blocked edge is invalid.
+    #[arg(long)]
+    pub direct_only: bool,
 }
 
 #[derive(Args, Debug)]
@@ -167,6 +177,7 @@ impl PlanOpts {
             vertical_clearance_m: self.vertical_clearance_m,
             boundary_margin_m: self.boundary_margin_m,
             stations: self.stations.clone(),
+            direct_edges_only: self.direct_only,
             ..PlanConfig::default()
         };
         cfg.solver = SolverKind::parse(&self.solver).with_context(|| {
@@ -205,6 +216,12 @@ impl PlanOpts {
         }
         if let Some(i) = self.iterations {
             cfg.aco.iterations = i;
+        }
+        if let Some(r) = self.restarts {
+            cfg.best.restarts = r;
+        }
+        if let Some(k) = self.kicks {
+            cfg.best.kicks = k;
         }
         cfg.validate().map_err(|e| anyhow::anyhow!("invalid plan options: {e}"))?;
         Ok(cfg)

@@ -14,11 +14,16 @@ use glam::DVec2;
 use std::cell::RefCell;
 use std::collections::BTreeMap;
 
+/// Energy charged for a blocked edge in direct-only mode, kJ: big enough
+/// that no solver keeps one when any tour without it exists.
+pub const BLOCKED_EDGE_KJ: f64 = 10_000.0;
+
 /// Leg and turn energies on a routes graph.
 pub struct Costs<'a> {
     routes: &'a Routes,
     model: &'a dyn EnergyModel,
     detour_kj: RefCell<BTreeMap<(u32, u32), f64>>,
+    direct_only: bool,
 }
 
 impl<'a> Costs<'a> {
@@ -28,7 +33,15 @@ impl<'a> Costs<'a> {
             routes,
             model,
             detour_kj: RefCell::new(BTreeMap::new()),
+            direct_only: false,
         }
+    }
+
+    /// The paper's rule: blocked edges are not replaced by detours but
+    /// priced at [`BLOCKED_EDGE_KJ`], so a tour that needs one is invalid.
+    pub fn direct_only(mut self, on: bool) -> Self {
+        self.direct_only = on;
+        self
     }
 
     /// The graph.
@@ -49,6 +62,9 @@ impl<'a> Costs<'a> {
         };
         if !leg.is_detour {
             return self.model.segment_kj(leg.length_m);
+        }
+        if self.direct_only {
+            return BLOCKED_EDGE_KJ;
         }
         let key = (i.min(j) as u32, i.max(j) as u32);
         if let Some(e) = self.detour_kj.borrow().get(&key) {
@@ -121,5 +137,114 @@ impl<'a> Costs<'a> {
             return PathCost::default();
         }
         path_cost(self.model, &self.flown_path(station, order))
+    }
+}
+
+/// Largest problem whose leg energies are tabulated (m^2 entries).
+const DENSE_LEGS: usize = 400;
+/// Largest problem whose turn energies are tabulated (m^3 entries).
+const DENSE_TURNS: usize = 100;
+
+/// Costs of one drone's problem in local node numbers (0 = station,
+/// then its waypoints), tabulated when small so solvers that price millions
+/// of moves read arrays instead of resolving legs.
+pub struct LocalCosts<'a> {
+    costs: &'a Costs<'a>,
+    /// Global node of each local node.
+    pub nodes: Vec<usize>,
+    m: usize,
+    leg: Option<Vec<f64>>,
+    turn: Option<Vec<f64>>,
+}
+
+impl<'a> LocalCosts<'a> {
+    /// Local costs of `station` and `waypoints`.
+    pub fn new(costs: &'a Costs<'a>, station: usize, waypoints: &[usize]) -> Self {
+        let mut nodes = vec![station];
+        nodes.extend_from_slice(waypoints);
+        let m = nodes.len();
+        let leg = (m <= DENSE_LEGS).then(|| {
+            let mut l = vec![0.0; m * m];
+            for i in 0..m {
+                for j in (i + 1)..m {
+                    let e = costs.leg_kj(nodes[i], nodes[j]);
+                    l[i * m + j] = e;
+                    l[j * m + i] = e;
+                }
+            }
+            l
+        });
+        let turn = (m <= DENSE_TURNS).then(|| {
+            let mut t = vec![0.0; m * m * m];
+            for h in 0..m {
+                for i in 1..m {
+                    for j in 0..m {
+                        if h != i && i != j {
+                            t[(h * m + i) * m + j] = costs.turn_kj(nodes[h], nodes[i], nodes[j]);
+                        }
+                    }
+                }
+            }
+            t
+        });
+        Self {
+            costs,
+            nodes,
+            m,
+            leg,
+            turn,
+        }
+    }
+
+    /// Number of local nodes (station included).
+    pub fn len(&self) -> usize {
+        self.m
+    }
+
+    /// Whether there are no waypoints.
+    pub fn is_empty(&self) -> bool {
+        self.m <= 1
+    }
+
+    /// The global costs.
+    pub fn global(&self) -> &'a Costs<'a> {
+        self.costs
+    }
+
+    /// Leg energy between local nodes, kJ.
+    #[inline]
+    pub fn leg(&self, i: usize, j: usize) -> f64 {
+        match &self.leg {
+            Some(l) => l[i * self.m + j],
+            None => self.costs.leg_kj(self.nodes[i], self.nodes[j]),
+        }
+    }
+
+    /// Turn energy at local node `i` (never the station: 0 there), kJ.
+    #[inline]
+    pub fn turn(&self, h: usize, i: usize, j: usize) -> f64 {
+        if i == 0 {
+            return 0.0;
+        }
+        match &self.turn {
+            Some(t) => t[(h * self.m + i) * self.m + j],
+            None => self.costs.turn_kj(self.nodes[h], self.nodes[i], self.nodes[j]),
+        }
+    }
+
+    /// Energy of a tour in local numbers (station excluded from `order`).
+    pub fn tour(&self, order: &[usize]) -> f64 {
+        let n = order.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let mut e = 0.0;
+        let mut prev = 0;
+        for k in 0..n {
+            let next = if k + 1 == n { 0 } else { order[k + 1] };
+            e += self.leg(prev, order[k]) + self.turn(prev, order[k], next);
+            prev = order[k];
+        }
+        e + self.leg(prev, 0)
     }
 }

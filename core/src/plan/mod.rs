@@ -70,13 +70,15 @@ pub struct PlanConfig {
     pub max_waypoints: usize,
     /// Energy model.
     pub energy: LinearEnergyModel,
+    /// The paper's rule: no detours; a blocked edge makes a tour invalid.
+    pub direct_edges_only: bool,
 }
 
 impl Default for PlanConfig {
     fn default() -> Self {
         Self {
             altitude_m: 15.0,
-            clearance_m: 5.0,
+            clearance_m: 3.0,
             vertical_clearance_m: 10.0,
             boundary_margin_m: 2.0,
             grid: GridConfig::default(),
@@ -92,6 +94,7 @@ impl Default for PlanConfig {
             max_altitude_m: 120.0,
             max_waypoints: 20_000,
             energy: LinearEnergyModel::default(),
+            direct_edges_only: false,
         }
     }
 }
@@ -498,7 +501,7 @@ pub fn plan(farm: &Farm, cfg: &PlanConfig) -> Result<Plan, PlanError> {
 
 /// Makes a plan from a prepared graph.
 pub fn plan_prepared(farm: &Farm, cfg: &PlanConfig, prep: &Prepared) -> Result<Plan, PlanError> {
-    let costs = Costs::new(&prep.routes, &cfg.energy);
+    let costs = Costs::new(&prep.routes, &cfg.energy).direct_only(cfg.direct_edges_only);
     let ns = prep.stations.len();
     let station_nodes: Vec<usize> = (0..ns).collect();
     let wp_nodes: Vec<usize> = (0..prep.waypoints.len()).map(|k| prep.waypoint_node(k)).collect();
@@ -554,18 +557,23 @@ pub fn plan_prepared(farm: &Farm, cfg: &PlanConfig, prep: &Prepared) -> Result<P
         let altitude_m = cfg.altitude_m + level[d] as f64 * cfg.altitude_step_m;
         let cost = costs.tour_cost(*station, order);
         let wps: Vec<DVec2> = order.iter().map(|n| prep.routes.node(*n)).collect();
+        let detour_legs = std::iter::once(*station)
+            .chain(order.iter().copied())
+            .zip(order.iter().copied().chain(std::iter::once(*station)))
+            .filter(|(a, b)| !prep.routes.via(*a, *b).is_empty())
+            .count();
         let mut problems = check_tour(prep.routes.airspace(), prep.routes.node(*station), &wps, path);
+        if cfg.direct_edges_only && detour_legs > 0 {
+            problems.push(format!(
+                "{detour_legs} leg(s) need a detour round an obstacle, and detours are off (direct edges only)"
+            ));
+        }
         if altitude_m > cfg.max_altitude_m {
             problems.push(format!(
                 "altitude {altitude_m} m is above max_altitude_m {}",
                 cfg.max_altitude_m
             ));
         }
-        let detour_legs = std::iter::once(*station)
-            .chain(order.iter().copied())
-            .zip(order.iter().copied().chain(std::iter::once(*station)))
-            .filter(|(a, b)| !prep.routes.via(*a, *b).is_empty())
-            .count();
         drones.push(DronePlan {
             drone: d + 1,
             station: prep.stations[*station].clone(),

@@ -14,6 +14,7 @@
 //! ants are ranked validity first (back at the station, every waypoint
 //! visited), then energy.
 
+use super::super::costs::LocalCosts;
 use super::{Problem, uniform};
 use rand_chacha::ChaCha8Rng;
 use rand_core::SeedableRng;
@@ -79,28 +80,8 @@ impl Default for AcoParams {
     }
 }
 
-/// Largest problem for which the turn energies are tabulated (m^3 entries).
-const CUBE_LIMIT: usize = 120;
-
-struct Tables {
-    m: usize,
-    /// Leg energy, m x m (index 0 = station).
-    leg: Vec<f64>,
-    /// Turn energy at i coming from h going to j, m^3, when tabulated.
-    turn: Option<Vec<f64>>,
-}
-
-impl Tables {
-    fn turn(&self, p: &Problem, nodes: &[usize], h: usize, i: usize, j: usize) -> f64 {
-        if i == 0 {
-            return 0.0;
-        }
-        match &self.turn {
-            Some(t) => t[(h * self.m + i) * self.m + j],
-            None => p.costs.turn_kj(nodes[h], nodes[i], nodes[j]),
-        }
-    }
-}
+/// Largest problem whose eta^beta values are tabulated (m^3 entries).
+const ETA_CUBE_LIMIT: usize = 100;
 
 /// The best order found by the colony, and its energy.
 pub fn solve(p: &Problem, variant: Variant, params: &AcoParams, seed: u64) -> (Vec<usize>, f64) {
@@ -108,42 +89,19 @@ pub fn solve(p: &Problem, variant: Variant, params: &AcoParams, seed: u64) -> (V
     if n == 0 {
         return (Vec::new(), 0.0);
     }
-    let mut nodes = vec![p.station];
-    nodes.extend(&p.waypoints);
-    let m = n + 1;
-    let mut leg = vec![0.0; m * m];
-    for i in 0..m {
-        for j in 0..m {
-            if i != j {
-                leg[i * m + j] = p.costs.leg_kj(nodes[i], nodes[j]);
-            }
-        }
-    }
-    let turn = (m <= CUBE_LIMIT).then(|| {
-        let mut t = vec![0.0; m * m * m];
-        for h in 0..m {
-            for i in 1..m {
-                for j in 0..m {
-                    if h != i && i != j {
-                        t[(h * m + i) * m + j] = p.costs.turn_kj(nodes[h], nodes[i], nodes[j]);
-                    }
-                }
-            }
-        }
-        t
-    });
-    let tables = Tables { m, leg, turn };
+    let lc = LocalCosts::new(p.costs, p.station, &p.waypoints);
+    let m = lc.len();
     let eta_b = |h: usize, i: usize, j: usize| -> f64 {
-        let c = tables.leg[i * m + j] + tables.turn(p, &nodes, h, i, j);
+        let c = lc.leg(i, j) + lc.turn(h, i, j);
         if c > 0.0 { (1.0 / c).powf(params.beta) } else { 1e12 }
     };
-    // eta^beta tabulated with the turns when small.
-    let eta_cube: Option<Vec<f64>> = tables.turn.as_ref().map(|_| {
+    // eta^beta tabulated when small.
+    let eta_cube: Option<Vec<f64>> = (m <= ETA_CUBE_LIMIT).then(|| {
         let mut e = vec![0.0; m * m * m];
         for h in 0..m {
             for i in 0..m {
                 for j in 1..m {
-                    if i != j {
+                    if i != j && h != j {
                         e[(h * m + i) * m + j] = eta_b(h, i, j);
                     }
                 }
@@ -201,19 +159,19 @@ pub fn solve(p: &Problem, variant: Variant, params: &AcoParams, seed: u64) -> (V
                     // Every weight underflowed: take the cheapest next step.
                     (1..m)
                         .filter(|j| !visited[*j])
-                        .min_by(|a, b| tables.leg[i * m + a].total_cmp(&tables.leg[i * m + b]))
+                        .min_by(|a, b| lc.leg(i, *a).total_cmp(&lc.leg(i, *b)))
                         .unwrap_or(0)
                 };
                 if j == 0 {
                     break;
                 }
-                energy += tables.leg[i * m + j] + tables.turn(p, &nodes, h, i, j);
+                energy += lc.leg(i, j) + lc.turn(h, i, j);
                 visited[j] = true;
                 tour.push(j);
                 h = i;
                 i = j;
             }
-            energy += tables.leg[i * m] + tables.turn(p, &nodes, h, i, 0);
+            energy += lc.leg(i, 0) + lc.turn(h, i, 0);
             // Validity first: an incomplete tour ranks after every complete one.
             if tour.len() < n {
                 energy = f64::INFINITY;
@@ -266,5 +224,5 @@ pub fn solve(p: &Problem, variant: Variant, params: &AcoParams, seed: u64) -> (V
         }
     }
     let (order, e) = best.unwrap_or_default();
-    (order.into_iter().map(|j| nodes[j]).collect(), e)
+    (order.into_iter().map(|j| lc.nodes[j]).collect(), e)
 }

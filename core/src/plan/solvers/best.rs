@@ -10,6 +10,7 @@
 //! fast. It always returns a complete tour.
 
 use super::back_and_forth::serpentine;
+use super::super::costs::LocalCosts;
 use super::local_search::{Candidates, Tour};
 use super::{Problem, below};
 use rand_chacha::ChaCha8Rng;
@@ -31,15 +32,15 @@ pub struct BestParams {
 impl Default for BestParams {
     fn default() -> Self {
         Self {
-            restarts: 4,
-            kicks: 300,
+            restarts: 2,
+            kicks: 100,
             candidates: 12,
         }
     }
 }
 
-fn greedy(p: &Problem, nodes: &[usize]) -> Vec<usize> {
-    let m = nodes.len();
+fn greedy(lc: &LocalCosts) -> Vec<usize> {
+    let m = lc.len();
     let mut visited = vec![false; m];
     visited[0] = true;
     let (mut h, mut i) = (0usize, 0usize);
@@ -51,10 +52,7 @@ fn greedy(p: &Problem, nodes: &[usize]) -> Vec<usize> {
             if visited[j] {
                 continue;
             }
-            let mut c = p.costs.leg_kj(nodes[i], nodes[j]);
-            if i != 0 {
-                c += p.costs.turn_kj(nodes[h], nodes[i], nodes[j]);
-            }
+            let c = lc.leg(i, j) + lc.turn(h, i, j);
             if c < best.0 {
                 best = (c, j);
             }
@@ -104,10 +102,9 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
     if n == 0 {
         return (Vec::new(), 0.0);
     }
-    let mut nodes = vec![p.station];
-    nodes.extend(&p.waypoints);
+    let lc = LocalCosts::new(p.costs, p.station, &p.waypoints);
     let local_of = |w: usize| p.waypoints.iter().position(|x| *x == w).map(|k| k + 1);
-    let cand = Candidates::nearest(p.costs, &nodes, params.candidates.max(4));
+    let cand = Candidates::nearest(&lc, params.candidates.max(4));
     let mut starts: Vec<Vec<usize>> = Vec::new();
     for by_rows in [true, false] {
         for low in [true, false] {
@@ -122,12 +119,12 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
             }
         }
     }
-    starts.push(greedy(p, &nodes));
+    starts.push(greedy(&lc));
     // Local optima of every start.
     let mut pool: Vec<(f64, Vec<usize>)> = starts
         .iter()
         .map(|s| {
-            let mut t = Tour::new(p.costs, &nodes, s);
+            let mut t = Tour::new(&lc, s);
             t.improve(&cand, None);
             (t.energy(), t.order())
         })
@@ -137,14 +134,14 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
     for r in 0..params.restarts.max(1) {
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(r as u64 + 1)));
         let (mut cur_e, cur_order) = pool[r % pool.len()].clone();
-        let mut cur = Tour::new(p.costs, &nodes, &cur_order);
+        let mut cur = Tour::new(&lc, &cur_order);
         for _ in 0..params.kicks {
             let mut t = cur.t.clone();
             let touched = double_bridge(&mut t, &mut rng);
             if touched.is_empty() {
                 break;
             }
-            let mut trial = Tour::new(p.costs, &nodes, &t[1..]);
+            let mut trial = Tour::new(&lc, &t[1..]);
             trial.improve(&cand, Some(&touched));
             let e = trial.energy();
             if e <= cur_e + 1e-9 {
@@ -156,6 +153,6 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
             }
         }
     }
-    let order: Vec<usize> = best.1.iter().map(|j| nodes[*j]).collect();
+    let order: Vec<usize> = best.1.iter().map(|j| lc.nodes[*j]).collect();
     (order, best.0)
 }

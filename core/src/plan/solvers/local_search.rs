@@ -8,7 +8,7 @@
 //! the turns and half-legs at the nodes it touches. The station's turn is
 //! never charged (the turn convention).
 
-use super::super::costs::Costs;
+use super::super::costs::LocalCosts;
 use std::collections::VecDeque;
 
 /// Neighbour lists: for each local node, the nearby local nodes to try.
@@ -19,9 +19,13 @@ pub struct Candidates {
 impl Candidates {
     /// The `k` nearest nodes (by straight distance) of each node; all of
     /// them when `k >= nodes - 1`.
-    pub fn nearest(costs: &Costs, nodes: &[usize], k: usize) -> Self {
-        let m = nodes.len();
-        let pos: Vec<_> = nodes.iter().map(|n| costs.routes().node(*n)).collect();
+    pub fn nearest(costs: &LocalCosts, k: usize) -> Self {
+        let m = costs.len();
+        let pos: Vec<_> = costs
+            .nodes
+            .iter()
+            .map(|n| costs.global().routes().node(*n))
+            .collect();
         let lists = (0..m)
             .map(|i| {
                 let mut others: Vec<(f64, u32)> = (0..m)
@@ -42,8 +46,7 @@ impl Candidates {
 
 /// A tour under local search, in local node numbers (0 = station).
 pub struct Tour<'a> {
-    costs: &'a Costs<'a>,
-    nodes: &'a [usize],
+    costs: &'a LocalCosts<'a>,
     /// Local node at each position; position 0 holds the station.
     pub t: Vec<usize>,
     pos: Vec<usize>,
@@ -53,20 +56,15 @@ const EPS: f64 = 1e-9;
 
 impl<'a> Tour<'a> {
     /// A tour visiting `order` (local node numbers 1..m, each once).
-    pub fn new(costs: &'a Costs<'a>, nodes: &'a [usize], order: &[usize]) -> Self {
+    pub fn new(costs: &'a LocalCosts<'a>, order: &[usize]) -> Self {
         let mut t = Vec::with_capacity(order.len() + 1);
         t.push(0);
         t.extend_from_slice(order);
-        let mut pos = vec![0; nodes.len()];
+        let mut pos = vec![0; costs.len()];
         for (k, v) in t.iter().enumerate() {
             pos[*v] = k;
         }
-        Tour {
-            costs,
-            nodes,
-            t,
-            pos,
-        }
+        Tour { costs, t, pos }
     }
 
     fn m(&self) -> usize {
@@ -86,19 +84,10 @@ impl<'a> Tour<'a> {
         self.t[(self.pos[v] + 1) % self.m()]
     }
 
-    fn leg(&self, a: usize, b: usize) -> f64 {
-        self.costs.leg_kj(self.nodes[a], self.nodes[b])
-    }
-
     /// Turn plus half of each adjacent leg at `v`.
+    #[inline]
     fn term(&self, p: usize, v: usize, n: usize) -> f64 {
-        let turn = if v == 0 {
-            0.0
-        } else {
-            self.costs
-                .turn_kj(self.nodes[p], self.nodes[v], self.nodes[n])
-        };
-        turn + 0.5 * (self.leg(p, v) + self.leg(v, n))
+        self.costs.turn(p, v, n) + 0.5 * (self.costs.leg(p, v) + self.costs.leg(v, n))
     }
 
     /// Price of a move given the new (prev, next) of every node whose
