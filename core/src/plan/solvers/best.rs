@@ -39,23 +39,33 @@ impl Default for BestParams {
     }
 }
 
-fn greedy(lc: &LocalCosts) -> Vec<usize> {
+/// Cheapest next step (leg plus turn) among the candidates of the current
+/// node; when all of those are visited, the nearest unvisited node by
+/// straight distance, so big farms never price every pair.
+fn greedy(lc: &LocalCosts, cand: &Candidates) -> Vec<usize> {
     let m = lc.len();
+    let pos: Vec<glam::DVec2> = lc.nodes.iter().map(|n| lc.global().routes().node(*n)).collect();
     let mut visited = vec![false; m];
     visited[0] = true;
     let (mut h, mut i) = (0usize, 0usize);
     let mut order = Vec::with_capacity(m - 1);
-    // Candidate scan limited on big farms: nearest by straight distance.
     for _ in 1..m {
-        let mut best = (f64::INFINITY, 0usize);
-        for j in 1..m {
-            if visited[j] {
+        let mut best = (f64::INFINITY, usize::MAX);
+        for &j in cand.of(i) {
+            let j = j as usize;
+            if j == 0 || visited[j] {
                 continue;
             }
             let c = lc.leg(i, j) + lc.turn(h, i, j);
             if c < best.0 {
                 best = (c, j);
             }
+        }
+        if best.1 == usize::MAX {
+            best.1 = (1..m)
+                .filter(|j| !visited[*j])
+                .min_by(|a, b| pos[i].distance_squared(pos[*a]).total_cmp(&pos[i].distance_squared(pos[*b])))
+                .unwrap_or(0);
         }
         visited[best.1] = true;
         order.push(best.1);
@@ -119,7 +129,7 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
             }
         }
     }
-    starts.push(greedy(&lc));
+    starts.push(greedy(&lc, &cand));
     // Local optima of every start.
     let mut pool: Vec<(f64, Vec<usize>)> = starts
         .iter()

@@ -42,6 +42,11 @@ impl Candidates {
             .collect();
         Candidates { lists }
     }
+
+    /// The candidates of local node `i`.
+    pub fn of(&self, i: usize) -> &[u32] {
+        &self.lists[i]
+    }
 }
 
 /// A tour under local search, in local node numbers (0 = station).
