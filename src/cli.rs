@@ -39,7 +39,7 @@ enum FarmCmd {
 }
 
 #[derive(Args, Debug)]
-#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true, allow_negative_numbers = true)]
 struct PlanCmd {
     #[command(subcommand)]
     sub: Option<PlanSub>,

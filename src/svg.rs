@@ -127,11 +127,11 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
     let mut y = height + 70.0;
     let _ = writeln!(
         s,
-        r#"<text x="40" y="{y:.0}">total {:.2} kJ · {} waypoints, {} dropped · 10 m scale: <tspan font-weight="bold">{:.0} px</tspan></text>"#,
+        r#"<text x="40" y="{y:.0}">total {:.2} kJ · {} waypoints, {} dropped (crossed) · {} path crossing(s) between drones</text>"#,
         plan.total_energy_kj,
         plan.coverage_waypoints_local_m.len(),
         plan.dropped_waypoints.len(),
-        10.0 * scale
+        plan.path_crossings
     );
     for (k, d) in plan.drones.iter().enumerate() {
         y += 18.0;

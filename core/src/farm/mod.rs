@@ -251,18 +251,18 @@ fn check_ring(feature: &str, ring_index: usize, ring: &[DVec2]) -> Result<(), Fa
             ),
         });
     }
-    if signed_area2(ring).abs() < 1e-9 {
-        return Err(FarmError::Format {
-            feature: feature.to_string(),
-            problem: format!("ring {ring_index} encloses no area"),
-        });
-    }
     if let Some((a, b)) = ring_self_intersection(ring) {
         return Err(FarmError::SelfIntersecting {
             feature: feature.to_string(),
             ring: ring_index,
             edge_a: a,
             edge_b: b,
+        });
+    }
+    if signed_area2(ring).abs() < 1e-9 {
+        return Err(FarmError::Format {
+            feature: feature.to_string(),
+            problem: format!("ring {ring_index} encloses no area"),
         });
     }
     Ok(())
