@@ -227,6 +227,8 @@ pub struct Plan {
     pub clearance_m: f64,
     /// Clearance kept above obstacles, metres.
     pub vertical_clearance_m: f64,
+    /// Margin kept inside the boundary, metres.
+    pub boundary_margin_m: f64,
     /// How the waypoints were split.
     pub split: Option<SplitMethod>,
     /// Grid points kept, local metres.
@@ -609,6 +611,7 @@ pub fn plan_prepared(farm: &Farm, cfg: &PlanConfig, prep: &Prepared) -> Result<P
         spacing_m: cfg.grid.spacing_m,
         clearance_m: cfg.clearance_m,
         vertical_clearance_m: cfg.vertical_clearance_m,
+        boundary_margin_m: cfg.boundary_margin_m,
         split: (cfg.drones > 1).then_some(cfg.split),
         coverage_waypoints_local_m: prep.waypoints.iter().map(|p| [p.x, p.y]).collect(),
         dropped_waypoints: prep.dropped.clone(),

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# GUARD's whole test suite: every Rust test (unit, property, end-to-end),
+# then an independent shapely check of plans made by the `guard` command.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+cargo test --workspace --release
+out=$(mktemp -d)
+trap 'rm -rf "$out"' EXIT
+fails=0
+checks=0
+for farm in fixtures/farms/guard-paper.geojson fixtures/farms/creek-bend.geojson; do
+  for args in "--drones 1" "--drones 2 --split optimized" "--drones 1 --solver back-and-forth" "--drones 2 --solver as --ants 60 --iterations 20"; do
+    name=$(basename "$farm" .geojson)-$(echo "$args" | tr ' ' '_')
+    ./target/release/guard plan "$farm" $args --out "$out/$name.json" 2>/dev/null
+    checks=$((checks + 1))
+    if ! .venv/bin/python scripts/check_plan.py "$farm" "$out/$name.json"; then
+      fails=$((fails + 1))
+    fi
+  done
+done
+echo "shapely plan checks: $((checks - fails)) passed, $fails failed"
+[ "$fails" -eq 0 ]
