@@ -14,8 +14,11 @@ use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 fn paper_farm() -> Farm {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/farms/guard-paper.geojson"))
-        .expect("paper farm fixture");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/farms/guard-paper.geojson"
+    ))
+    .expect("paper farm fixture");
     parse_farm(&text).expect("valid fixture")
 }
 
@@ -23,7 +26,12 @@ fn paper_farm() -> Farm {
 /// points) with twelve obstacles that drop some and force detours.
 fn big_farm() -> Farm {
     let rect = |x0: f64, y0: f64, w: f64, h: f64| {
-        vec![DVec2::new(x0, y0), DVec2::new(x0 + w, y0), DVec2::new(x0 + w, y0 + h), DVec2::new(x0, y0 + h)]
+        vec![
+            DVec2::new(x0, y0),
+            DVec2::new(x0 + w, y0),
+            DVec2::new(x0 + w, y0 + h),
+            DVec2::new(x0, y0 + h),
+        ]
     };
     let mut obstacles = Vec::new();
     for k in 0..12 {
@@ -31,10 +39,17 @@ fn big_farm() -> Farm {
         let y = 150.0 + 97.0 * ((k * 7) % 12) as f64;
         obstacles.push(Obstacle {
             name: format!("obstacle {k}"),
-            kind: if k % 2 == 0 { ObstacleKind::Building } else { ObstacleKind::Tree },
+            kind: if k % 2 == 0 {
+                ObstacleKind::Building
+            } else {
+                ObstacleKind::Tree
+            },
             height_m: 20.0,
             footprint: if k % 3 == 0 {
-                Footprint::Circle { center: DVec2::new(x, y), radius_m: 12.0 }
+                Footprint::Circle {
+                    center: DVec2::new(x, y),
+                    radius_m: 12.0,
+                }
             } else {
                 Footprint::Polygon(rect(x, y, 30.0 + 5.0 * k as f64, 25.0))
             },
@@ -42,18 +57,30 @@ fn big_farm() -> Farm {
     }
     Farm::new(
         "2,000-waypoint farm".into(),
-        LocalFrame::new(LatLon { lat_deg: 44.9, lon_deg: -93.0 }),
-        Boundary { outer: rect(0.0, 0.0, 1900.0, 1520.0), holes: vec![] },
+        LocalFrame::new(LatLon {
+            lat_deg: 44.9,
+            lon_deg: -93.0,
+        }),
+        Boundary {
+            outer: rect(0.0, 0.0, 1900.0, 1520.0),
+            holes: vec![],
+        },
         obstacles,
         vec![],
         vec![],
-        vec![Station { id: StationId("S1".into()), position: DVec2::new(950.0, 800.0) }],
+        vec![Station {
+            id: StationId("S1".into()),
+            position: DVec2::new(950.0, 800.0),
+        }],
     )
     .expect("valid big farm")
 }
 
 fn cfg(solver: SolverKind) -> PlanConfig {
-    PlanConfig { solver, ..PlanConfig::default() }
+    PlanConfig {
+        solver,
+        ..PlanConfig::default()
+    }
 }
 
 fn median_time(f: &dyn Fn(), runs: usize) -> Duration {
@@ -72,8 +99,12 @@ fn paper(c: &mut Criterion) {
     let farm = paper_farm();
     plan(&farm, &cfg(SolverKind::Best)).expect("the paper farm plans");
     let mut g = c.benchmark_group("paper_farm_one_drone");
-    g.bench_function("back_and_forth_baseline", |b| b.iter(|| black_box(plan(&farm, &cfg(SolverKind::BackAndForth)))));
-    g.bench_function("best", |b| b.iter(|| black_box(plan(&farm, &cfg(SolverKind::Best)))));
+    g.bench_function("back_and_forth_baseline", |b| {
+        b.iter(|| black_box(plan(&farm, &cfg(SolverKind::BackAndForth))))
+    });
+    g.bench_function("best", |b| {
+        b.iter(|| black_box(plan(&farm, &cfg(SolverKind::Best))))
+    });
     g.finish();
 }
 
@@ -81,17 +112,32 @@ fn scale(c: &mut Criterion) {
     let farm = big_farm();
     plan(&farm, &cfg(SolverKind::Best)).expect("the big farm plans");
     let mut g = c.benchmark_group("farm_2000_waypoints");
-    g.sample_size(10).measurement_time(Duration::from_secs(20)).warm_up_time(Duration::from_millis(10));
-    g.bench_function("back_and_forth_baseline", |b| b.iter(|| black_box(plan(&farm, &cfg(SolverKind::BackAndForth)))));
-    g.bench_function("best", |b| b.iter(|| black_box(plan(&farm, &cfg(SolverKind::Best)))));
+    g.sample_size(10)
+        .measurement_time(Duration::from_secs(20))
+        .warm_up_time(Duration::from_millis(10));
+    g.bench_function("back_and_forth_baseline", |b| {
+        b.iter(|| black_box(plan(&farm, &cfg(SolverKind::BackAndForth))))
+    });
+    g.bench_function("best", |b| {
+        b.iter(|| black_box(plan(&farm, &cfg(SolverKind::Best))))
+    });
     g.finish();
 }
 
 fn ratios() {
     println!("\n== ratios (median wall time, same run) ==");
-    for (name, farm, runs) in [("paper farm", paper_farm(), 21), ("2,000-waypoint farm", big_farm(), 3)] {
-        let base = median_time(&|| drop(black_box(plan(&farm, &cfg(SolverKind::BackAndForth)))), runs);
-        let best = median_time(&|| drop(black_box(plan(&farm, &cfg(SolverKind::Best)))), runs);
+    for (name, farm, runs) in [
+        ("paper farm", paper_farm(), 21),
+        ("2,000-waypoint farm", big_farm(), 3),
+    ] {
+        let base = median_time(
+            &|| drop(black_box(plan(&farm, &cfg(SolverKind::BackAndForth)))),
+            runs,
+        );
+        let best = median_time(
+            &|| drop(black_box(plan(&farm, &cfg(SolverKind::Best)))),
+            runs,
+        );
         let p = plan(&farm, &cfg(SolverKind::Best)).expect("plans");
         let b = plan(&farm, &cfg(SolverKind::BackAndForth)).expect("plans");
         println!(

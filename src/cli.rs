@@ -39,7 +39,11 @@ enum FarmCmd {
 }
 
 #[derive(Args, Debug)]
-#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true, allow_negative_numbers = true)]
+#[command(
+    args_conflicts_with_subcommands = true,
+    subcommand_negates_reqs = true,
+    allow_negative_numbers = true
+)]
 struct PlanCmd {
     #[command(subcommand)]
     sub: Option<PlanSub>,
@@ -181,14 +185,20 @@ impl PlanOpts {
             ..PlanConfig::default()
         };
         cfg.solver = SolverKind::parse(&self.solver).with_context(|| {
-            format!("--solver '{}': expected back-and-forth, as, mmas or best", self.solver)
+            format!(
+                "--solver '{}': expected back-and-forth, as, mmas or best",
+                self.solver
+            )
         })?;
         if let Some(s) = self.spacing_m {
             cfg.grid.spacing_m = s;
         }
         if let Some(fov) = self.camera_fov_deg {
             if !(fov > 0.0 && fov < 180.0) || !(0.0..1.0).contains(&self.overlap) {
-                bail!("--camera-fov-deg must be in (0, 180) and --overlap in [0, 1), got {fov} and {}", self.overlap);
+                bail!(
+                    "--camera-fov-deg must be in (0, 180) and --overlap in [0, 1), got {fov} and {}",
+                    self.overlap
+                );
             }
             cfg.grid.spacing_m = camera_spacing_m(self.altitude_m, fov, self.overlap);
         }
@@ -200,9 +210,9 @@ impl PlanOpts {
             "strips" | "paper" => SplitMethod::Strips,
             "optimized" | "optimised" => SplitMethod::Optimized,
             s if s.starts_with("x:") => SplitMethod::Threshold {
-                x_m: s[2..]
-                    .parse()
-                    .with_context(|| format!("--split '{s}': the threshold after x: must be a number of metres"))?,
+                x_m: s[2..].parse().with_context(|| {
+                    format!("--split '{s}': the threshold after x: must be a number of metres")
+                })?,
             },
             s => bail!("--split '{s}': expected strips, optimized or x:METRES"),
         };
@@ -223,7 +233,8 @@ impl PlanOpts {
         if let Some(k) = self.kicks {
             cfg.best.kicks = k;
         }
-        cfg.validate().map_err(|e| anyhow::anyhow!("invalid plan options: {e}"))?;
+        cfg.validate()
+            .map_err(|e| anyhow::anyhow!("invalid plan options: {e}"))?;
         Ok(cfg)
     }
 }
@@ -238,7 +249,8 @@ pub fn read_farm(path: &Path) -> Result<Farm> {
 /// Writes text to a file, creating its folder.
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create folder {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create folder {}", dir.display()))?;
     }
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
@@ -247,7 +259,12 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Plan(p) => match p.sub {
-            Some(PlanSub::Compare { farm, opts, trials, out_dir }) => {
+            Some(PlanSub::Compare {
+                farm,
+                opts,
+                trials,
+                out_dir,
+            }) => {
                 let f = read_farm(&farm)?;
                 crate::compare::run(&f, &opts, trials, &out_dir)
             }
@@ -270,7 +287,9 @@ pub fn run(cli: Cli) -> Result<()> {
                 )
             }
         },
-        Command::Farm { command: FarmCmd::Check { farm } } => {
+        Command::Farm {
+            command: FarmCmd::Check { farm },
+        } => {
             let f = read_farm(&farm)?;
             let (lo, hi) = f.boundary.bounds();
             println!("farm '{}': valid", f.name);
@@ -293,7 +312,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 println!("  non-observable zone '{}'", z.name);
             }
             for s in &f.stations {
-                println!("  station {} at ({:.2}, {:.2}) m", s.id, s.position.x, s.position.y);
+                println!(
+                    "  station {} at ({:.2}, {:.2}) m",
+                    s.id, s.position.x, s.position.y
+                );
             }
             Ok(())
         }

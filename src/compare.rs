@@ -9,7 +9,7 @@ use crate::cli::{PlanOpts, write_file};
 use anyhow::Result;
 use guard_core::farm::Farm;
 use guard_core::plan::solvers::SolverKind;
-use guard_core::plan::split::SplitMethod;
+use guard_core::plan::split::{SplitMethod, SplitObjective};
 use guard_core::plan::{PlanConfig, plan_prepared, prepare};
 use serde::Serialize;
 use std::fmt::Write;
@@ -44,7 +44,11 @@ struct Row {
 }
 
 fn mean(v: &[f64]) -> f64 {
-    if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
 }
 
 /// Runs the comparison.
@@ -57,23 +61,46 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
             o.split = "strips".into();
         }
         let base = o.config()?;
-        let prep = prepare(farm, &base).map_err(|e| anyhow::anyhow!("cannot plan '{}' for {drones} drone(s): {e}", farm.name))?;
-        let mut runs: Vec<(SolverKind, SplitMethod, usize)> = vec![
-            (SolverKind::BackAndForth, base.split, 1),
-            (SolverKind::As, base.split, trials),
-            (SolverKind::Mmas, base.split, trials),
-            (SolverKind::Best, base.split, trials),
+        let prep = prepare(farm, &base).map_err(|e| {
+            anyhow::anyhow!("cannot plan '{}' for {drones} drone(s): {e}", farm.name)
+        })?;
+        let obj = base.split_objective;
+        let mut runs: Vec<(SolverKind, SplitMethod, SplitObjective, usize)> = vec![
+            (SolverKind::BackAndForth, base.split, obj, 1),
+            (SolverKind::As, base.split, obj, trials),
+            (SolverKind::Mmas, base.split, obj, trials),
+            (SolverKind::Best, base.split, obj, trials),
         ];
         if drones == 2 {
-            runs.push((SolverKind::Best, SplitMethod::Optimized, trials));
+            runs.push((
+                SolverKind::Best,
+                SplitMethod::Optimized,
+                SplitObjective::Longest,
+                trials,
+            ));
+            runs.push((
+                SolverKind::Best,
+                SplitMethod::Optimized,
+                SplitObjective::Total,
+                trials,
+            ));
         }
-        for (solver, split, n) in runs {
-            let cfg = PlanConfig { solver, split, ..base.clone() };
-            let (mut energies, mut longest, mut dists, mut turns) = (vec![], vec![], vec![], vec![]);
+        for (solver, split, split_objective, n) in runs {
+            let cfg = PlanConfig {
+                solver,
+                split,
+                split_objective,
+                ..base.clone()
+            };
+            let (mut energies, mut longest, mut dists, mut turns) =
+                (vec![], vec![], vec![], vec![]);
             let mut valid = 0;
             let mut ms = 0.0;
             for t in 0..n {
-                let cfg = PlanConfig { seed: base.seed + t as u64, ..cfg.clone() };
+                let cfg = PlanConfig {
+                    seed: base.seed + t as u64,
+                    ..cfg.clone()
+                };
                 let started = std::time::Instant::now();
                 let p = plan_prepared(farm, &cfg, &prep).map_err(|e| anyhow::anyhow!("{e}"))?;
                 ms += started.elapsed().as_secs_f64() * 1e3;
@@ -90,13 +117,16 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
             } else {
                 match split {
                     SplitMethod::Strips => "strips (paper)".into(),
-                    SplitMethod::Optimized => format!("optimized ({})", opts.split_objective),
+                    SplitMethod::Optimized => match split_objective {
+                        SplitObjective::Longest => "optimized (longest)".into(),
+                        SplitObjective::Total => "optimized (total)".into(),
+                    },
                     SplitMethod::Threshold { x_m } => format!("x <= {x_m}"),
                 }
             };
-            let paper = PAPER
-                .iter()
-                .find(|(d, s, _, _)| *d == drones && *s == solver.name() && !matches!(split, SplitMethod::Optimized));
+            let paper = PAPER.iter().find(|(d, s, _, _)| {
+                *d == drones && *s == solver.name() && !matches!(split, SplitMethod::Optimized)
+            });
             rows.push(Row {
                 drones,
                 solver: solver.name().into(),
@@ -114,13 +144,21 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
                 paper_valid_of_30: paper.and_then(|p| p.3),
             });
             let r = rows.last().expect("just pushed");
-            eprintln!("  {} drone(s), {:<14} {:<22} done: {}/{} valid, mean {:.2} kJ", drones, r.solver, r.split, r.valid, r.trials, r.mean_energy_kj);
+            eprintln!(
+                "  {} drone(s), {:<14} {:<22} done: {}/{} valid, mean {:.2} kJ",
+                drones, r.solver, r.split, r.valid, r.trials, r.mean_energy_kj
+            );
         }
     }
     let mut table = String::new();
-    let _ = writeln!(table, "| drones | solver | split | valid | mean kJ | best kJ | worst kJ | longest tour kJ | distance m | turn deg | ms/trial | paper mean kJ (valid/30) |");
+    let _ = writeln!(
+        table,
+        "| drones | solver | split | valid | mean kJ | best kJ | worst kJ | longest tour kJ | distance m | turn deg | ms/trial | paper mean kJ (valid/30) |"
+    );
     let _ = writeln!(table, "|---|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut csv = String::from("drones,solver,split,trials,valid,mean_energy_kj,best_energy_kj,worst_energy_kj,mean_longest_tour_kj,mean_distance_m,mean_turn_deg,mean_ms_per_trial,paper_mean_energy_kj,paper_valid_of_30\n");
+    let mut csv = String::from(
+        "drones,solver,split,trials,valid,mean_energy_kj,best_energy_kj,worst_energy_kj,mean_longest_tour_kj,mean_distance_m,mean_turn_deg,mean_ms_per_trial,paper_mean_energy_kj,paper_valid_of_30\n",
+    );
     for r in &rows {
         let paper = match (r.paper_mean_energy_kj, r.paper_valid_of_30) {
             (Some(e), Some(v)) => format!("{e:.1} ({v}/30)"),
@@ -130,20 +168,48 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
         let _ = writeln!(
             table,
             "| {} | {} | {} | {}/{} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {} |",
-            r.drones, r.solver, r.split, r.valid, r.trials, r.mean_energy_kj, r.best_energy_kj, r.worst_energy_kj,
-            r.mean_longest_tour_kj, r.mean_distance_m, r.mean_turn_deg, r.mean_ms_per_trial, paper
+            r.drones,
+            r.solver,
+            r.split,
+            r.valid,
+            r.trials,
+            r.mean_energy_kj,
+            r.best_energy_kj,
+            r.worst_energy_kj,
+            r.mean_longest_tour_kj,
+            r.mean_distance_m,
+            r.mean_turn_deg,
+            r.mean_ms_per_trial,
+            paper
         );
         let _ = writeln!(
             csv,
             "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{}",
-            r.drones, r.solver, r.split, r.trials, r.valid, r.mean_energy_kj, r.best_energy_kj, r.worst_energy_kj,
-            r.mean_longest_tour_kj, r.mean_distance_m, r.mean_turn_deg, r.mean_ms_per_trial,
-            r.paper_mean_energy_kj.map(|x| x.to_string()).unwrap_or_default(),
-            r.paper_valid_of_30.map(|x| x.to_string()).unwrap_or_default()
+            r.drones,
+            r.solver,
+            r.split,
+            r.trials,
+            r.valid,
+            r.mean_energy_kj,
+            r.best_energy_kj,
+            r.worst_energy_kj,
+            r.mean_longest_tour_kj,
+            r.mean_distance_m,
+            r.mean_turn_deg,
+            r.mean_ms_per_trial,
+            r.paper_mean_energy_kj
+                .map(|x| x.to_string())
+                .unwrap_or_default(),
+            r.paper_valid_of_30
+                .map(|x| x.to_string())
+                .unwrap_or_default()
         );
     }
     print!("{table}");
-    write_file(&out_dir.join("compare.json"), &(serde_json::to_string_pretty(&rows)? + "\n"))?;
+    write_file(
+        &out_dir.join("compare.json"),
+        &(serde_json::to_string_pretty(&rows)? + "\n"),
+    )?;
     write_file(&out_dir.join("compare.csv"), &csv)?;
     let labels = ["back-and-forth", "as", "mmas", "best"];
     let groups: Vec<String> = labels.iter().map(|s| s.to_string()).collect();
@@ -152,10 +218,17 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
             .iter()
             .map(|s| {
                 if paper {
-                    PAPER.iter().find(|p| p.0 == drones && p.1 == *s).map(|p| p.2)
+                    PAPER
+                        .iter()
+                        .find(|p| p.0 == drones && p.1 == *s)
+                        .map(|p| p.2)
                 } else {
                     rows.iter()
-                        .find(|r| r.drones == drones && r.solver == *s && !r.split.starts_with("optimized"))
+                        .find(|r| {
+                            r.drones == drones
+                                && r.solver == *s
+                                && !r.split.starts_with("optimized")
+                        })
                         .map(|r| r.mean_energy_kj)
                 }
             })
@@ -168,12 +241,18 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
         ("GUARD, 2 drones".to_string(), pick(2, false)),
     ];
     let svg = crate::svg::bar_chart(
-        &format!("{}: mean energy of valid tours ({} trials, paper's split)", farm.name, trials),
+        &format!(
+            "{}: mean energy of valid tours ({} trials, paper's split)",
+            farm.name, trials
+        ),
         "energy, kJ",
         &groups,
         &series,
     );
     write_file(&out_dir.join("compare.svg"), &svg)?;
-    eprintln!("wrote {}/compare.json, compare.csv and compare.svg", out_dir.display());
+    eprintln!(
+        "wrote {}/compare.json, compare.csv and compare.svg",
+        out_dir.display()
+    );
     Ok(())
 }

@@ -24,8 +24,14 @@ fn numbered(path: &PathBuf, drone: usize, drones: usize) -> PathBuf {
     if drones == 1 {
         return path.clone();
     }
-    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    let ext = path.extension().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| "plan".into());
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_else(|| "plan".into());
     path.with_file_name(format!("{stem}-drone{drone}.{ext}"))
 }
 
@@ -48,11 +54,17 @@ pub fn run(farm: &Farm, cfg: &PlanConfig, mut o: Outputs) -> Result<()> {
     if let Some(path) = &o.qgc {
         for d in &p.drones {
             let doc = qgc_plan(farm, &p, d, CRUISE_SPEED_MPS);
-            write_file(&numbered(path, d.drone, p.drones.len()), &(serde_json::to_string_pretty(&doc)? + "\n"))?;
+            write_file(
+                &numbered(path, d.drone, p.drones.len()),
+                &(serde_json::to_string_pretty(&doc)? + "\n"),
+            )?;
         }
     }
     if let Some(path) = &o.geojson {
-        write_file(path, &(serde_json::to_string_pretty(&plan_geojson(farm, &p))? + "\n"))?;
+        write_file(
+            path,
+            &(serde_json::to_string_pretty(&plan_geojson(farm, &p))? + "\n"),
+        )?;
     }
     if let Some(path) = &o.svg {
         write_file(path, &crate::svg::plan_svg(farm, &p))?;
@@ -78,7 +90,11 @@ pub fn run(farm: &Farm, cfg: &PlanConfig, mut o: Outputs) -> Result<()> {
             d.distance_m,
             d.turn_deg,
             d.energy_kj,
-            if d.valid { String::new() } else { format!(" INVALID: {}", d.problems.join("; ")) }
+            if d.valid {
+                String::new()
+            } else {
+                format!(" INVALID: {}", d.problems.join("; "))
+            }
         );
     }
     Ok(())

@@ -9,10 +9,14 @@ use guard_core::plan::Plan;
 use std::fmt::Write;
 
 /// Colours of drone tours, in order.
-pub const TOUR_COLOURS: [&str; 6] = ["#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#17becf", "#8c564b"];
+pub const TOUR_COLOURS: [&str; 6] = [
+    "#d62728", "#1f77b4", "#9467bd", "#ff7f0e", "#17becf", "#8c564b",
+];
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 struct View {
@@ -47,7 +51,11 @@ fn footprint(out: &mut String, v: &View, fp: &Footprint, style: &str) {
         }
         Footprint::Circle { center, radius_m } => {
             let (x, y) = v.p(*center);
-            let _ = writeln!(out, r#"<circle cx="{x:.2}" cy="{y:.2}" r="{:.2}" {style}/>"#, radius_m * v.scale);
+            let _ = writeln!(
+                out,
+                r#"<circle cx="{x:.2}" cy="{y:.2}" r="{:.2}" {style}/>"#,
+                radius_m * v.scale
+            );
         }
     }
 }
@@ -61,7 +69,12 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
     let scale = (width - 80.0) / ext.x.max(1.0);
     let height = ext.y * scale;
     let legend_h = 30.0 + 18.0 * plan.drones.len() as f64;
-    let v = View { lo, scale, height, margin: 40.0 };
+    let v = View {
+        lo,
+        scale,
+        height,
+        margin: 40.0,
+    };
     let total_h = height + 80.0 + legend_h;
     let mut s = String::new();
     let _ = writeln!(
@@ -69,18 +82,37 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
         r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{total_h:.0}" viewBox="0 0 {width:.0} {total_h:.0}" font-family="sans-serif" font-size="12">"#
     );
     let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    let _ = writeln!(s, r#"<text x="40" y="24" font-size="15">{} — solver {}, seed {}</text>"#, esc(&plan.farm), plan.solver.name(), plan.seed);
+    let _ = writeln!(
+        s,
+        r#"<text x="40" y="24" font-size="15">{} — solver {}, seed {}</text>"#,
+        esc(&plan.farm),
+        plan.solver.name(),
+        plan.seed
+    );
     let mut outer = String::new();
     let _ = write!(outer, "M {} Z", v.points(&farm.boundary.outer));
     for h in &farm.boundary.holes {
         let _ = write!(outer, " M {} Z", v.points(h));
     }
-    let _ = writeln!(s, r##"<path d="{outer}" fill="#eef6e4" fill-rule="evenodd" stroke="#e67e22" stroke-width="2.5"/>"##);
+    let _ = writeln!(
+        s,
+        r##"<path d="{outer}" fill="#eef6e4" fill-rule="evenodd" stroke="#e67e22" stroke-width="2.5"/>"##
+    );
     for z in &farm.non_observable {
-        footprint(&mut s, &v, &z.footprint, r##"fill="#bbbbbb" fill-opacity="0.35" stroke="#888" stroke-dasharray="4 3""##);
+        footprint(
+            &mut s,
+            &v,
+            &z.footprint,
+            r##"fill="#bbbbbb" fill-opacity="0.35" stroke="#888" stroke-dasharray="4 3""##,
+        );
     }
     for z in &farm.no_fly {
-        footprint(&mut s, &v, &z.footprint, r##"fill="#7fb3e6" fill-opacity="0.6" stroke="#2c6fb2""##);
+        footprint(
+            &mut s,
+            &v,
+            &z.footprint,
+            r##"fill="#7fb3e6" fill-opacity="0.6" stroke="#2c6fb2""##,
+        );
     }
     for o in &farm.obstacles {
         let fill = match o.kind {
@@ -88,28 +120,56 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
             ObstacleKind::Building => "#4a6fa5",
             ObstacleKind::Other => "#7f7f7f",
         };
-        footprint(&mut s, &v, &o.footprint, &format!(r##"fill="{fill}" fill-opacity="0.75" stroke="#222" stroke-width="0.8""##));
+        footprint(
+            &mut s,
+            &v,
+            &o.footprint,
+            &format!(r##"fill="{fill}" fill-opacity="0.75" stroke="#222" stroke-width="0.8""##),
+        );
     }
     for (k, d) in plan.drones.iter().enumerate() {
         let colour = TOUR_COLOURS[k % TOUR_COLOURS.len()];
-        let pts: Vec<DVec2> = d.path_local_m.iter().map(|p| DVec2::new(p[0], p[1])).collect();
-        let dash = if k % 2 == 1 { r#" stroke-dasharray="7 4""# } else { "" };
-        let _ = writeln!(s, r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2" stroke-linejoin="round"{dash}/>"#, v.points(&pts));
+        let pts: Vec<DVec2> = d
+            .path_local_m
+            .iter()
+            .map(|p| DVec2::new(p[0], p[1]))
+            .collect();
+        let dash = if k % 2 == 1 {
+            r#" stroke-dasharray="7 4""#
+        } else {
+            ""
+        };
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="2" stroke-linejoin="round"{dash}/>"#,
+            v.points(&pts)
+        );
         // Direction arrows at segment midpoints.
         for w in pts.windows(2) {
             let (a, b) = (v.p(w[0]), v.p(w[1]));
             let (mx, my) = ((a.0 + b.0) / 2.0, (a.1 + b.1) / 2.0);
             let ang = (b.1 - a.1).atan2(b.0 - a.0).to_degrees();
-            let _ = writeln!(s, r#"<path d="M -5 -3.5 L 3 0 L -5 3.5 Z" fill="{colour}" transform="translate({mx:.2} {my:.2}) rotate({ang:.1})"/>"#);
+            let _ = writeln!(
+                s,
+                r#"<path d="M -5 -3.5 L 3 0 L -5 3.5 Z" fill="{colour}" transform="translate({mx:.2} {my:.2}) rotate({ang:.1})"/>"#
+            );
         }
     }
     for w in &plan.coverage_waypoints_local_m {
         let (x, y) = v.p(DVec2::new(w[0], w[1]));
-        let _ = writeln!(s, r##"<circle cx="{x:.2}" cy="{y:.2}" r="3.2" fill="#222"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<circle cx="{x:.2}" cy="{y:.2}" r="3.2" fill="#222"/>"##
+        );
     }
     for d in &plan.dropped_waypoints {
         let (x, y) = v.p(DVec2::new(d.local_m[0], d.local_m[1]));
-        let _ = writeln!(s, r##"<path d="M {} {} l 8 8 m 0 -8 l -8 8" stroke="#c0392b" stroke-width="2"/>"##, x - 4.0, y - 4.0);
+        let _ = writeln!(
+            s,
+            r##"<path d="M {} {} l 8 8 m 0 -8 l -8 8" stroke="#c0392b" stroke-width="2"/>"##,
+            x - 4.0,
+            y - 4.0
+        );
     }
     for st in &farm.stations {
         let (x, y) = v.p(st.position);
@@ -121,8 +181,17 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
             })
             .collect::<Vec<_>>()
             .join(" ");
-        let _ = writeln!(s, r##"<polygon points="{star}" fill="#f39c12" stroke="#7e5109"/>"##);
-        let _ = writeln!(s, r#"<text x="{:.2}" y="{:.2}">{}</text>"#, x + 10.0, y - 6.0, esc(&st.id.0));
+        let _ = writeln!(
+            s,
+            r##"<polygon points="{star}" fill="#f39c12" stroke="#7e5109"/>"##
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.2}" y="{:.2}">{}</text>"#,
+            x + 10.0,
+            y - 6.0,
+            esc(&st.id.0)
+        );
     }
     let mut y = height + 70.0;
     let _ = writeln!(
@@ -155,7 +224,12 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
 
 /// A grouped bar chart: one group per label, one bar per series, with
 /// value labels.
-pub fn bar_chart(title: &str, y_label: &str, groups: &[String], series: &[(String, Vec<Option<f64>>)]) -> String {
+pub fn bar_chart(
+    title: &str,
+    y_label: &str,
+    groups: &[String],
+    series: &[(String, Vec<Option<f64>>)],
+) -> String {
     let width = 900.0;
     let height = 420.0;
     let (left, right, top, bottom) = (70.0, 20.0, 40.0, 90.0);
@@ -167,15 +241,33 @@ pub fn bar_chart(title: &str, y_label: &str, groups: &[String], series: &[(Strin
     let plot_w = width - left - right;
     let plot_h = height - top - bottom;
     let mut s = String::new();
-    let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#);
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
     let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    let _ = writeln!(s, r#"<text x="{left}" y="24" font-size="15">{}</text>"#, esc(title));
+    let _ = writeln!(
+        s,
+        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
+        esc(title)
+    );
     for k in 0..=5 {
         let val = max * k as f64 / 5.0;
         let y = top + plot_h - plot_h * k as f64 / 5.0;
-        let _ = writeln!(s, r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{val:.0}</text>"##, width - right, left - 6.0, y + 4.0);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{val:.0}</text>"##,
+            width - right,
+            left - 6.0,
+            y + 4.0
+        );
     }
-    let _ = writeln!(s, r#"<text transform="translate(18 {:.1}) rotate(-90)" text-anchor="middle">{}</text>"#, top + plot_h / 2.0, esc(y_label));
+    let _ = writeln!(
+        s,
+        r#"<text transform="translate(18 {:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
+        top + plot_h / 2.0,
+        esc(y_label)
+    );
     let gw = plot_w / groups.len().max(1) as f64;
     let bw = gw * 0.8 / series.len().max(1) as f64;
     for (g, label) in groups.iter().enumerate() {
@@ -185,17 +277,39 @@ pub fn bar_chart(title: &str, y_label: &str, groups: &[String], series: &[(Strin
                 let h = plot_h * val / max;
                 let x = gx + k as f64 * bw;
                 let colour = TOUR_COLOURS[k % TOUR_COLOURS.len()];
-                let _ = writeln!(s, r#"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{h:.1}" fill="{colour}"/>"#, top + plot_h - h, bw * 0.92);
-                let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="10">{val:.1}</text>"#, x + bw * 0.46, top + plot_h - h - 3.0);
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{h:.1}" fill="{colour}"/>"#,
+                    top + plot_h - h,
+                    bw * 0.92
+                );
+                let _ = writeln!(
+                    s,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" font-size="10">{val:.1}</text>"#,
+                    x + bw * 0.46,
+                    top + plot_h - h - 3.0
+                );
             }
         }
-        let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, gx + gw * 0.4, top + plot_h + 18.0, esc(label));
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            gx + gw * 0.4,
+            top + plot_h + 18.0,
+            esc(label)
+        );
     }
     for (k, (name, _)) in series.iter().enumerate() {
         let x = left + k as f64 * 160.0;
         let y = height - 30.0;
         let colour = TOUR_COLOURS[k % TOUR_COLOURS.len()];
-        let _ = writeln!(s, r#"<rect x="{x:.1}" y="{:.1}" width="12" height="12" fill="{colour}"/><text x="{:.1}" y="{y:.1}">{}</text>"#, y - 10.0, x + 16.0, esc(name));
+        let _ = writeln!(
+            s,
+            r#"<rect x="{x:.1}" y="{:.1}" width="12" height="12" fill="{colour}"/><text x="{:.1}" y="{y:.1}">{}</text>"#,
+            y - 10.0,
+            x + 16.0,
+            esc(name)
+        );
     }
     s.push_str("</svg>\n");
     s

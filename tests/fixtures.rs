@@ -13,7 +13,8 @@ fn check(def: Farm, rel: &str) {
         let text = serde_json::to_string_pretty(&farm_to_geojson(&def)).expect("serialise") + "\n";
         std::fs::write(&path, text).expect("write fixture");
     }
-    let read = parse_farm(&std::fs::read_to_string(&path).expect("fixture exists")).expect("fixture parses");
+    let read = parse_farm(&std::fs::read_to_string(&path).expect("fixture exists"))
+        .expect("fixture parses");
     assert_eq!(read.name, def.name);
     assert_eq!(read.stations.len(), def.stations.len());
     assert_eq!(read.obstacles.len(), def.obstacles.len());
@@ -23,13 +24,23 @@ fn check(def: Farm, rel: &str) {
     }
     for (a, b) in read.stations.iter().zip(&def.stations) {
         assert_eq!(a.id, b.id);
-        assert!(close(a.position, b.position), "station {} {} vs {}", a.id, a.position, b.position);
+        assert!(
+            close(a.position, b.position),
+            "station {} {} vs {}",
+            a.id,
+            a.position,
+            b.position
+        );
     }
     for (a, b) in read.obstacles.iter().zip(&def.obstacles) {
         assert_eq!(a.name, b.name);
         assert_eq!(a.height_m, b.height_m);
         let (pa, pb) = (a.footprint.outline(), b.footprint.outline());
-        assert!(pa.iter().zip(&pb).all(|(x, y)| close(*x, *y)), "obstacle {}", a.name);
+        assert!(
+            pa.iter().zip(&pb).all(|(x, y)| close(*x, *y)),
+            "obstacle {}",
+            a.name
+        );
     }
 }
 

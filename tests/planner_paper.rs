@@ -23,7 +23,10 @@ fn cfg(drones: usize, solver: SolverKind, direct: bool) -> PlanConfig {
 fn grid_is_the_papers_and_the_maple_waypoint_is_dropped() {
     let farm = common::paper_farm();
     let p = plan(&farm, &cfg(1, SolverKind::BackAndForth, false)).expect("plans");
-    assert_eq!(p.coverage_waypoints_local_m.len() + p.dropped_waypoints.len(), 30);
+    assert_eq!(
+        p.coverage_waypoints_local_m.len() + p.dropped_waypoints.len(),
+        30
+    );
     assert_eq!(p.dropped_waypoints.len(), 1);
     assert_eq!(p.dropped_waypoints[0].local_m, [57.0, 133.0]);
     for w in &p.coverage_waypoints_local_m {
@@ -35,12 +38,21 @@ fn grid_is_the_papers_and_the_maple_waypoint_is_dropped() {
 #[test]
 fn best_solver_reaches_the_independent_optimum_on_every_seed() {
     let farm = common::paper_farm();
-    for (drones, direct, target) in [(1, true, 154.7), (2, true, 156.9), (1, false, 154.7), (2, false, 156.9)] {
+    for (drones, direct, target) in [
+        (1, true, 154.7),
+        (2, true, 156.9),
+        (1, false, 154.7),
+        (2, false, 156.9),
+    ] {
         let c = cfg(drones, SolverKind::Best, direct);
         let prep = prepare(&farm, &c).expect("prepares");
         for seed in 0..30 {
             let p = plan_prepared(&farm, &PlanConfig { seed, ..c.clone() }, &prep).expect("plans");
-            assert!(p.drones.iter().all(|d| d.valid), "seed {seed}: {:?}", p.drones.iter().map(|d| &d.problems).collect::<Vec<_>>());
+            assert!(
+                p.drones.iter().all(|d| d.valid),
+                "seed {seed}: {:?}",
+                p.drones.iter().map(|d| &d.problems).collect::<Vec<_>>()
+            );
             assert!(
                 p.total_energy_kj <= target,
                 "{drones} drone(s), direct only {direct}, seed {seed}: {:.3} kJ > {target}",
@@ -61,13 +73,22 @@ fn ant_colonies_return_valid_tours_on_every_seed() {
             c.aco.iterations = 15;
             let prep = prepare(&farm, &c).expect("prepares");
             for seed in 0..30 {
-                let p = plan_prepared(&farm, &PlanConfig { seed, ..c.clone() }, &prep).expect("plans");
+                let p =
+                    plan_prepared(&farm, &PlanConfig { seed, ..c.clone() }, &prep).expect("plans");
                 for d in &p.drones {
-                    assert!(d.valid, "{solver:?} seed {seed} drone {}: {:?}", d.drone, d.problems);
+                    assert!(
+                        d.valid,
+                        "{solver:?} seed {seed} drone {}: {:?}",
+                        d.drone, d.problems
+                    );
                 }
                 // Never worse than the paper's own means by much: every
                 // waypoint is on the tour, so it is at least the best tour.
-                assert!(p.total_energy_kj >= 152.0 && p.total_energy_kj < 200.0, "{}", p.total_energy_kj);
+                assert!(
+                    p.total_energy_kj >= 152.0 && p.total_energy_kj < 200.0,
+                    "{}",
+                    p.total_energy_kj
+                );
             }
         }
     }
@@ -76,7 +97,14 @@ fn ant_colonies_return_valid_tours_on_every_seed() {
 #[test]
 fn ant_system_with_the_papers_parameters_beats_the_papers_mean() {
     let farm = common::paper_farm();
-    let p = plan(&farm, &PlanConfig { seed: 7, ..cfg(1, SolverKind::As, false) }).expect("plans");
+    let p = plan(
+        &farm,
+        &PlanConfig {
+            seed: 7,
+            ..cfg(1, SolverKind::As, false)
+        },
+    )
+    .expect("plans");
     assert!(p.drones[0].valid);
     assert!(p.total_energy_kj < 154.9, "AS {:.2} kJ", p.total_energy_kj);
 }
@@ -105,7 +133,14 @@ fn paper_split_is_x_le_95_with_s1_and_the_optimised_split_is_no_longer() {
     for k in &p.drones[1].waypoint_order {
         assert!(p.coverage_waypoints_local_m[*k][0] > 95.0);
     }
-    let o = plan(&farm, &PlanConfig { split: SplitMethod::Optimized, ..cfg(2, SolverKind::Best, false) }).expect("plans");
+    let o = plan(
+        &farm,
+        &PlanConfig {
+            split: SplitMethod::Optimized,
+            ..cfg(2, SolverKind::Best, false)
+        },
+    )
+    .expect("plans");
     assert!(o.drones.iter().all(|d| d.valid));
     assert!(o.longest_tour_energy_kj <= p.longest_tour_energy_kj + 1e-6);
 }
@@ -114,7 +149,14 @@ fn paper_split_is_x_le_95_with_s1_and_the_optimised_split_is_no_longer() {
 fn crossing_drones_fly_at_different_altitudes() {
     let farm = common::paper_farm();
     for split in [SplitMethod::Strips, SplitMethod::Optimized] {
-        let p = plan(&farm, &PlanConfig { split, ..cfg(2, SolverKind::Best, false) }).expect("plans");
+        let p = plan(
+            &farm,
+            &PlanConfig {
+                split,
+                ..cfg(2, SolverKind::Best, false)
+            },
+        )
+        .expect("plans");
         if p.path_crossings > 0 {
             assert_ne!(p.drones[0].altitude_m, p.drones[1].altitude_m);
         } else {

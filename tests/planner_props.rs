@@ -10,7 +10,9 @@ use common::v;
 use glam::DVec2;
 use guard_core::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId};
 use guard_core::geo::{LatLon, LocalFrame};
-use guard_core::geometry::{point_in_ring, point_segment_distance, segment_outline_distance, segment_ring_distance};
+use guard_core::geometry::{
+    point_in_ring, point_segment_distance, segment_outline_distance, segment_ring_distance,
+};
 use guard_core::plan::airspace::Conflict;
 use guard_core::plan::solvers::SolverKind;
 use guard_core::plan::{Plan, PlanConfig, PlanError, plan};
@@ -30,22 +32,32 @@ struct Spec {
 fn spec() -> impl Strategy<Value = Spec> {
     (
         prop::collection::vec(110.0f64..220.0, 5..11),
-        prop::collection::vec((-120.0f64..120.0, -100.0f64..100.0, 5.0f64..35.0, 5.0f64..35.0), 0..5),
+        prop::collection::vec(
+            (
+                -120.0f64..120.0,
+                -100.0f64..100.0,
+                5.0f64..35.0,
+                5.0f64..35.0,
+            ),
+            0..5,
+        ),
         prop::collection::vec((-120.0f64..120.0, -100.0f64..100.0, 2.0f64..9.0), 0..4),
         24.0f64..50.0,
         1usize..3,
         0usize..4,
         any::<u64>(),
     )
-        .prop_map(|(radii, boxes, trees, spacing, drones, solver, seed)| Spec {
-            radii,
-            boxes,
-            trees,
-            spacing,
-            drones,
-            solver,
-            seed,
-        })
+        .prop_map(
+            |(radii, boxes, trees, spacing, drones, solver, seed)| Spec {
+                radii,
+                boxes,
+                trees,
+                spacing,
+                drones,
+                solver,
+                seed,
+            },
+        )
 }
 
 const CENTRE: DVec2 = DVec2::new(250.0, 200.0);
@@ -76,7 +88,10 @@ fn build(s: &Spec) -> Option<Farm> {
             name: format!("tree{i}"),
             kind: ObstacleKind::Tree,
             height_m: 25.0,
-            footprint: Footprint::Circle { center: CENTRE + v(*x, *y), radius_m: *r },
+            footprint: Footprint::Circle {
+                center: CENTRE + v(*x, *y),
+                radius_m: *r,
+            },
         });
     }
     // Stations: the first free spots near the centre.
@@ -86,11 +101,20 @@ fn build(s: &Spec) -> Option<Farm> {
             let a = j as f64 / 12.0 * std::f64::consts::TAU;
             let p = CENTRE + DVec2::new(a.cos(), a.sin()) * (ring as f64 * 9.0);
             let clear = obstacles.iter().all(|o| match &o.footprint {
-                Footprint::Polygon(r) => !point_in_ring(p, r) && segment_ring_distance(p, p, r) > 6.0,
+                Footprint::Polygon(r) => {
+                    !point_in_ring(p, r) && segment_ring_distance(p, p, r) > 6.0
+                }
                 Footprint::Circle { center, radius_m } => p.distance(*center) > radius_m + 6.0,
             });
-            if clear && stations.iter().all(|s: &Station| s.position.distance(p) > 15.0) {
-                stations.push(Station { id: StationId(format!("S{}", stations.len() + 1)), position: p });
+            if clear
+                && stations
+                    .iter()
+                    .all(|s: &Station| s.position.distance(p) > 15.0)
+            {
+                stations.push(Station {
+                    id: StationId(format!("S{}", stations.len() + 1)),
+                    position: p,
+                });
                 if stations.len() == 2 {
                     break 'search;
                 }
@@ -99,8 +123,14 @@ fn build(s: &Spec) -> Option<Farm> {
     }
     Farm::new(
         "random".into(),
-        LocalFrame::new(LatLon { lat_deg: 45.0, lon_deg: -93.0 }),
-        Boundary { outer, holes: vec![] },
+        LocalFrame::new(LatLon {
+            lat_deg: 45.0,
+            lon_deg: -93.0,
+        }),
+        Boundary {
+            outer,
+            holes: vec![],
+        },
         obstacles,
         vec![],
         vec![],
@@ -113,7 +143,9 @@ fn build(s: &Spec) -> Option<Farm> {
 fn obstacle_distance(a: DVec2, b: DVec2, fp: &Footprint) -> f64 {
     match fp {
         Footprint::Polygon(r) => segment_ring_distance(a, b, r),
-        Footprint::Circle { center, radius_m } => (point_segment_distance(*center, a, b) - radius_m).max(0.0),
+        Footprint::Circle { center, radius_m } => {
+            (point_segment_distance(*center, a, b) - radius_m).max(0.0)
+        }
     }
 }
 
@@ -127,7 +159,10 @@ fn recompute(path: &[[f64; 2]]) -> (f64, f64) {
             if d1.length() == 0.0 || d2.length() == 0.0 {
                 0.0
             } else {
-                (d1.dot(d2) / (d1.length() * d2.length())).clamp(-1.0, 1.0).acos().to_degrees()
+                (d1.dot(d2) / (d1.length() * d2.length()))
+                    .clamp(-1.0, 1.0)
+                    .acos()
+                    .to_degrees()
             }
         })
         .sum();
@@ -148,29 +183,65 @@ fn check(farm: &Farm, cfg: &PlanConfig, p: &Plan) -> Result<(), TestCaseError> {
             seen[*k] += 1;
             let w = p.coverage_waypoints_local_m[*k];
             let on_path = d.path_local_m.iter().filter(|q| **q == w).count();
-            prop_assert_eq!(on_path, 1, "waypoint {} appears {} times on the path", k, on_path);
+            prop_assert_eq!(
+                on_path,
+                1,
+                "waypoint {} appears {} times on the path",
+                k,
+                on_path
+            );
         }
         for s in d.path_local_m.windows(2) {
             let (a, b) = (v(s[0][0], s[0][1]), v(s[1][0], s[1][1]));
             for o in &farm.obstacles {
                 let dist = obstacle_distance(a, b, &o.footprint);
-                prop_assert!(dist >= cfg.clearance_m - tol, "segment {a}->{b} is {dist:.3} m from {}", o.name);
+                prop_assert!(
+                    dist >= cfg.clearance_m - tol,
+                    "segment {a}->{b} is {dist:.3} m from {}",
+                    o.name
+                );
             }
             prop_assert!(point_in_ring(a, &farm.boundary.outer));
             let edge = segment_outline_distance(a, b, &farm.boundary.outer);
-            prop_assert!(edge >= cfg.boundary_margin_m - tol, "segment {a}->{b} is {edge:.3} m from the boundary");
+            prop_assert!(
+                edge >= cfg.boundary_margin_m - tol,
+                "segment {a}->{b} is {edge:.3} m from the boundary"
+            );
         }
         let (dist, turn) = recompute(&d.path_local_m);
-        prop_assert!((dist - d.distance_m).abs() < 1e-6, "distance {} vs {}", dist, d.distance_m);
-        prop_assert!((turn - d.turn_deg).abs() < 1e-4, "turn {} vs {}", turn, d.turn_deg);
+        prop_assert!(
+            (dist - d.distance_m).abs() < 1e-6,
+            "distance {} vs {}",
+            dist,
+            d.distance_m
+        );
+        prop_assert!(
+            (turn - d.turn_deg).abs() < 1e-4,
+            "turn {} vs {}",
+            turn,
+            d.turn_deg
+        );
         let e = 0.1164 * dist + 0.0173 * turn;
-        prop_assert!((e - d.energy_kj).abs() < 1e-5, "energy {} vs {}", e, d.energy_kj);
+        prop_assert!(
+            (e - d.energy_kj).abs() < 1e-5,
+            "energy {} vs {}",
+            e,
+            d.energy_kj
+        );
     }
-    prop_assert!(seen.iter().all(|n| *n == 1), "every kept waypoint exactly once: {:?}", seen);
+    prop_assert!(
+        seen.iter().all(|n| *n == 1),
+        "every kept waypoint exactly once: {:?}",
+        seen
+    );
     for dr in &p.dropped_waypoints {
         let w = v(dr.local_m[0], dr.local_m[1]);
         if let Conflict::Obstacle(name) = &dr.reason {
-            let o = farm.obstacles.iter().find(|o| &o.name == name).expect("named obstacle exists");
+            let o = farm
+                .obstacles
+                .iter()
+                .find(|o| &o.name == name)
+                .expect("named obstacle exists");
             prop_assert!(obstacle_distance(w, w, &o.footprint) < cfg.clearance_m + tol);
         }
     }

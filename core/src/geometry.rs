@@ -168,16 +168,14 @@ pub fn convex_hull(points: &[DVec2]) -> Vec<DVec2> {
     }
     let mut lower: Vec<DVec2> = Vec::new();
     for &p in &pts {
-        while lower.len() >= 2 && orient(lower[lower.len() - 2], lower[lower.len() - 1], p) <= 0.0
-        {
+        while lower.len() >= 2 && orient(lower[lower.len() - 2], lower[lower.len() - 1], p) <= 0.0 {
             lower.pop();
         }
         lower.push(p);
     }
     let mut upper: Vec<DVec2> = Vec::new();
     for &p in pts.iter().rev() {
-        while upper.len() >= 2 && orient(upper[upper.len() - 2], upper[upper.len() - 1], p) <= 0.0
-        {
+        while upper.len() >= 2 && orient(upper[upper.len() - 2], upper[upper.len() - 1], p) <= 0.0 {
             upper.pop();
         }
         upper.push(p);

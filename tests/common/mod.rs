@@ -3,7 +3,9 @@
 #![allow(dead_code)]
 
 use glam::DVec2;
-use guard_core::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone};
+use guard_core::farm::{
+    Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone,
+};
 use guard_core::geo::{LatLon, LocalFrame};
 
 pub fn v(x: f64, y: f64) -> DVec2 {
@@ -46,10 +48,30 @@ pub fn paper_farm() -> Farm {
             holes: vec![],
         },
         vec![
-            obstacle("house", ObstacleKind::Building, 9.0, rect(107.0, 38.0, 130.0, 68.0)),
-            obstacle("greenhouse", ObstacleKind::Building, 6.0, rect(148.0, 86.0, 160.0, 116.0)),
-            obstacle("oak", ObstacleKind::Tree, 18.0, rect(107.0, 7.0, 122.0, 22.0)),
-            obstacle("maple", ObstacleKind::Tree, 15.0, rect(53.0, 129.0, 69.0, 144.0)),
+            obstacle(
+                "house",
+                ObstacleKind::Building,
+                9.0,
+                rect(107.0, 38.0, 130.0, 68.0),
+            ),
+            obstacle(
+                "greenhouse",
+                ObstacleKind::Building,
+                6.0,
+                rect(148.0, 86.0, 160.0, 116.0),
+            ),
+            obstacle(
+                "oak",
+                ObstacleKind::Tree,
+                18.0,
+                rect(107.0, 7.0, 122.0, 22.0),
+            ),
+            obstacle(
+                "maple",
+                ObstacleKind::Tree,
+                15.0,
+                rect(53.0, 129.0, 69.0, 144.0),
+            ),
         ],
         vec![],
         vec![],
@@ -81,22 +103,47 @@ pub fn creek_farm() -> Farm {
             lat_deg: 44.9105,
             lon_deg: -92.9342,
         }),
-        Boundary { outer, holes: vec![] },
+        Boundary {
+            outer,
+            holes: vec![],
+        },
         vec![
             obstacle(
                 "north tree line",
                 ObstacleKind::Tree,
                 22.0,
-                vec![v(200.0, 212.0), v(325.0, 195.0), v(327.0, 203.0), v(202.0, 222.0)],
+                vec![
+                    v(200.0, 212.0),
+                    v(325.0, 195.0),
+                    v(327.0, 203.0),
+                    v(202.0, 222.0),
+                ],
             ),
-            obstacle("barn", ObstacleKind::Building, 11.0, rect(130.0, 20.0, 160.0, 45.0)),
+            obstacle(
+                "barn",
+                ObstacleKind::Building,
+                11.0,
+                rect(130.0, 20.0, 160.0, 45.0),
+            ),
             obstacle(
                 "farmhouse",
                 ObstacleKind::Building,
                 8.0,
-                vec![v(60.0, 30.0), v(85.0, 30.0), v(85.0, 42.0), v(72.0, 42.0), v(72.0, 55.0), v(60.0, 55.0)],
+                vec![
+                    v(60.0, 30.0),
+                    v(85.0, 30.0),
+                    v(85.0, 42.0),
+                    v(72.0, 42.0),
+                    v(72.0, 55.0),
+                    v(60.0, 55.0),
+                ],
             ),
-            obstacle("silo", ObstacleKind::Other, 20.0, rect(165.0, 25.0, 171.0, 31.0)),
+            obstacle(
+                "silo",
+                ObstacleKind::Other,
+                20.0,
+                rect(165.0, 25.0, 171.0, 31.0),
+            ),
             Obstacle {
                 name: "lone cottonwood".into(),
                 kind: ObstacleKind::Tree,
@@ -120,7 +167,12 @@ pub fn creek_farm() -> Farm {
         }],
         vec![Zone {
             name: "under the tree line".into(),
-            footprint: Footprint::Polygon(vec![v(200.0, 200.0), v(325.0, 183.0), v(327.0, 195.0), v(200.0, 212.0)]),
+            footprint: Footprint::Polygon(vec![
+                v(200.0, 200.0),
+                v(325.0, 183.0),
+                v(327.0, 195.0),
+                v(200.0, 212.0),
+            ]),
         }],
         vec![station("D1", 120.0, 70.0), station("D2", 185.0, 70.0)],
     )
@@ -133,5 +185,7 @@ pub fn guard_bin() -> std::path::PathBuf {
 }
 
 pub fn fixture(rel: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(rel)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(rel)
 }

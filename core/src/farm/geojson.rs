@@ -11,7 +11,9 @@
 //! Parsing works on text, never on files, and reports the feature (index,
 //! role and name) of every problem.
 
-use super::{Boundary, Farm, FarmError, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone};
+use super::{
+    Boundary, Farm, FarmError, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone,
+};
 use crate::geo::{LatLon, LocalFrame};
 use glam::DVec2;
 use serde_json::{Value, json};
@@ -177,8 +179,14 @@ pub fn parse_farm(text: &str) -> Result<Farm, FarmError> {
     let mut raws = Vec::with_capacity(features.len());
     for (i, f) in features.iter().enumerate() {
         let props = f.get("properties").cloned().unwrap_or(Value::Null);
-        let role = props.get("role").and_then(Value::as_str).map(str::to_string);
-        let fname = props.get("name").and_then(Value::as_str).map(str::to_string);
+        let role = props
+            .get("role")
+            .and_then(Value::as_str)
+            .map(str::to_string);
+        let fname = props
+            .get("name")
+            .and_then(Value::as_str)
+            .map(str::to_string);
         let feature = match (&role, &fname) {
             (Some(r), Some(n)) => format!("feature #{i} ({r} '{n}')"),
             (Some(r), None) => format!("feature #{i} ({r})"),
@@ -222,8 +230,14 @@ pub fn parse_farm(text: &str) -> Result<Farm, FarmError> {
     let origin = match doc.get(ORIGIN_MEMBER) {
         Some(v) => position(ORIGIN_MEMBER, v)?,
         None => LatLon {
-            lat_deg: b_rings[0].iter().map(|p| p.lat_deg).fold(f64::INFINITY, f64::min),
-            lon_deg: b_rings[0].iter().map(|p| p.lon_deg).fold(f64::INFINITY, f64::min),
+            lat_deg: b_rings[0]
+                .iter()
+                .map(|p| p.lat_deg)
+                .fold(f64::INFINITY, f64::min),
+            lon_deg: b_rings[0]
+                .iter()
+                .map(|p| p.lon_deg)
+                .fold(f64::INFINITY, f64::min),
         },
     };
     let frame = LocalFrame::new(origin);
@@ -385,11 +399,15 @@ pub fn farm_to_geojson(farm: &Farm) -> Value {
         "geometry": {"type": "Polygon", "coordinates": rings},
     }));
     for o in &farm.obstacles {
-        let mut props = json!({"role": "obstacle", "name": o.name, "kind": o.kind, "height_m": o.height_m});
+        let mut props =
+            json!({"role": "obstacle", "name": o.name, "kind": o.kind, "height_m": o.height_m});
         let geometry = footprint_geometry(f, &o.footprint, &mut props);
         features.push(json!({"type": "Feature", "properties": props, "geometry": geometry}));
     }
-    for (role, zones) in [("no_fly", &farm.no_fly), ("non_observable", &farm.non_observable)] {
+    for (role, zones) in [
+        ("no_fly", &farm.no_fly),
+        ("non_observable", &farm.non_observable),
+    ] {
         for z in zones {
             let mut props = json!({"role": role, "name": z.name});
             let geometry = footprint_geometry(f, &z.footprint, &mut props);

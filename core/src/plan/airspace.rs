@@ -282,8 +282,7 @@ impl Airspace {
         let Footprint::Polygon(outer) = &self.outer else {
             return Some(Conflict::OutsideBoundary);
         };
-        if !point_in_ring(p, outer) || point_outline_distance(p, outer) < self.boundary_margin_m
-        {
+        if !point_in_ring(p, outer) || point_outline_distance(p, outer) < self.boundary_margin_m {
             return Some(Conflict::OutsideBoundary);
         }
         for (k, h) in self.holes.iter().enumerate() {

@@ -228,7 +228,9 @@ impl<'a> LocalCosts<'a> {
         }
         match &self.turn {
             Some(t) => t[(h * self.m + i) * self.m + j],
-            None => self.costs.turn_kj(self.nodes[h], self.nodes[i], self.nodes[j]),
+            None => self
+                .costs
+                .turn_kj(self.nodes[h], self.nodes[i], self.nodes[j]),
         }
     }
 

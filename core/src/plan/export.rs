@@ -60,7 +60,9 @@ fn fence_item(farm: &Farm, fp: &Footprint, inclusion: bool) -> (Option<Value>, O
             let g = farm.frame.to_wgs84(*center);
             (
                 None,
-                Some(json!({"circle": {"center": [g.lat_deg, g.lon_deg], "radius": radius_m}, "inclusion": inclusion, "version": 1})),
+                Some(
+                    json!({"circle": {"center": [g.lat_deg, g.lon_deg], "radius": radius_m}, "inclusion": inclusion, "version": 1}),
+                ),
             )
         }
     }

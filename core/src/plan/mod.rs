@@ -137,7 +137,9 @@ pub enum PlanError {
     #[error("station '{0}' cannot be reached from station '{1}' by any safe path")]
     StationsDisconnected(String, String),
     /// Nothing left to cover.
-    #[error("no coverage waypoint is flyable ({dropped} dropped); try a smaller spacing, a lower clearance or another grid offset")]
+    #[error(
+        "no coverage waypoint is flyable ({dropped} dropped); try a smaller spacing, a lower clearance or another grid offset"
+    )]
     NoWaypoints {
         /// How many grid points were dropped.
         dropped: usize,
@@ -270,52 +272,103 @@ impl PlanConfig {
             return Err(config_err(
                 "altitude_m",
                 self.altitude_m,
-                &format!("must be above 0 and at most max_altitude_m ({})", self.max_altitude_m),
+                &format!(
+                    "must be above 0 and at most max_altitude_m ({})",
+                    self.max_altitude_m
+                ),
             ));
         }
         if !nonneg(self.clearance_m) {
-            return Err(config_err("clearance_m", self.clearance_m, "must be 0 or more"));
+            return Err(config_err(
+                "clearance_m",
+                self.clearance_m,
+                "must be 0 or more",
+            ));
         }
         if !pos(self.vertical_clearance_m) {
-            return Err(config_err("vertical_clearance_m", self.vertical_clearance_m, "must be above 0"));
+            return Err(config_err(
+                "vertical_clearance_m",
+                self.vertical_clearance_m,
+                "must be above 0",
+            ));
         }
         if !nonneg(self.boundary_margin_m) {
-            return Err(config_err("boundary_margin_m", self.boundary_margin_m, "must be 0 or more"));
+            return Err(config_err(
+                "boundary_margin_m",
+                self.boundary_margin_m,
+                "must be 0 or more",
+            ));
         }
         if !pos(self.grid.spacing_m) {
-            return Err(config_err("spacing_m", self.grid.spacing_m, "must be above 0"));
+            return Err(config_err(
+                "spacing_m",
+                self.grid.spacing_m,
+                "must be above 0",
+            ));
         }
         if !self.grid.angle_deg.is_finite() || !self.grid.offset_m.iter().all(|x| x.is_finite()) {
-            return Err(config_err("grid", format!("{:?}", self.grid), "angle and offset must be finite"));
+            return Err(config_err(
+                "grid",
+                format!("{:?}", self.grid),
+                "angle and offset must be finite",
+            ));
         }
         if self.drones == 0 {
             return Err(config_err("drones", 0, "at least one drone"));
         }
         if !nonneg(self.altitude_step_m) {
-            return Err(config_err("altitude_step_m", self.altitude_step_m, "must be 0 or more"));
+            return Err(config_err(
+                "altitude_step_m",
+                self.altitude_step_m,
+                "must be 0 or more",
+            ));
         }
         let a = &self.aco;
         if a.ants == 0 || a.iterations == 0 {
-            return Err(config_err("aco", format!("{} ants x {} iterations", a.ants, a.iterations), "needs at least one ant and one iteration"));
+            return Err(config_err(
+                "aco",
+                format!("{} ants x {} iterations", a.ants, a.iterations),
+                "needs at least one ant and one iteration",
+            ));
         }
         if !(a.evaporation > 0.0 && a.evaporation < 1.0) {
-            return Err(config_err("aco.evaporation", a.evaporation, "must be in (0, 1)"));
+            return Err(config_err(
+                "aco.evaporation",
+                a.evaporation,
+                "must be in (0, 1)",
+            ));
         }
         if !(pos(a.tau_min) && pos(a.tau_max) && a.tau_min <= a.tau_max) {
-            return Err(config_err("aco.tau", format!("[{}, {}]", a.tau_min, a.tau_max), "bounds must be positive with min <= max"));
+            return Err(config_err(
+                "aco.tau",
+                format!("[{}, {}]", a.tau_min, a.tau_max),
+                "bounds must be positive with min <= max",
+            ));
         }
         if !(nonneg(a.alpha) && nonneg(a.beta) && pos(a.deposit_q)) {
-            return Err(config_err("aco", format!("alpha {} beta {} Q {}", a.alpha, a.beta, a.deposit_q), "exponents must be 0 or more and Q above 0"));
+            return Err(config_err(
+                "aco",
+                format!("alpha {} beta {} Q {}", a.alpha, a.beta, a.deposit_q),
+                "exponents must be 0 or more and Q above 0",
+            ));
         }
         if !(pos(self.energy.kj_per_m) && nonneg(self.energy.kj_per_deg)) {
-            return Err(config_err("energy", format!("{:?}", self.energy), "kJ/m must be above 0 and kJ/deg 0 or more"));
+            return Err(config_err(
+                "energy",
+                format!("{:?}", self.energy),
+                "kJ/m must be above 0 and kJ/deg 0 or more",
+            ));
         }
         if let SplitMethod::Threshold { x_m } = self.split {
             if !x_m.is_finite() {
                 return Err(config_err("split", x_m, "threshold must be finite"));
             }
             if self.drones != 2 {
-                return Err(config_err("split", "threshold", "a threshold split is for exactly 2 drones"));
+                return Err(config_err(
+                    "split",
+                    "threshold",
+                    "a threshold split is for exactly 2 drones",
+                ));
             }
         }
         Ok(())
@@ -354,7 +407,10 @@ pub fn prepare(farm: &Farm, cfg: &PlanConfig) -> Result<Prepared, PlanError> {
                 stations: farm.stations.len(),
             });
         }
-        farm.stations[..cfg.drones].iter().map(|s| s.id.clone()).collect()
+        farm.stations[..cfg.drones]
+            .iter()
+            .map(|s| s.id.clone())
+            .collect()
     } else {
         if cfg.stations.len() != cfg.drones {
             return Err(config_err(
@@ -408,7 +464,10 @@ pub fn prepare(farm: &Farm, cfg: &PlanConfig) -> Result<Prepared, PlanError> {
     let routes = Routes::new(airspace, nodes);
     for k in 1..ns {
         if !routes.reachable(0, k) {
-            return Err(PlanError::StationsDisconnected(ids[k].0.clone(), ids[0].0.clone()));
+            return Err(PlanError::StationsDisconnected(
+                ids[k].0.clone(),
+                ids[0].0.clone(),
+            ));
         }
     }
     // Keep only waypoints every station can reach; the graph was built with
@@ -481,7 +540,10 @@ pub fn check_tour(
     for (k, w) in waypoints.iter().enumerate() {
         let visits = path.iter().filter(|p| *p == w).count();
         if visits != 1 {
-            problems.push(format!("waypoint {k} at ({:.1}, {:.1}) is visited {visits} times", w.x, w.y));
+            problems.push(format!(
+                "waypoint {k} at ({:.1}, {:.1}) is visited {visits} times",
+                w.x, w.y
+            ));
         }
     }
     for (k, s) in path.windows(2).enumerate() {
@@ -506,7 +568,9 @@ pub fn plan_prepared(farm: &Farm, cfg: &PlanConfig, prep: &Prepared) -> Result<P
     let costs = Costs::new(&prep.routes, &cfg.energy).direct_only(cfg.direct_edges_only);
     let ns = prep.stations.len();
     let station_nodes: Vec<usize> = (0..ns).collect();
-    let wp_nodes: Vec<usize> = (0..prep.waypoints.len()).map(|k| prep.waypoint_node(k)).collect();
+    let wp_nodes: Vec<usize> = (0..prep.waypoints.len())
+        .map(|k| prep.waypoint_node(k))
+        .collect();
     let grid_of = |node: usize| prep.grid[node - ns];
     let shares = split(
         &costs,
@@ -564,7 +628,12 @@ pub fn plan_prepared(farm: &Farm, cfg: &PlanConfig, prep: &Prepared) -> Result<P
             .zip(order.iter().copied().chain(std::iter::once(*station)))
             .filter(|(a, b)| !prep.routes.via(*a, *b).is_empty())
             .count();
-        let mut problems = check_tour(prep.routes.airspace(), prep.routes.node(*station), &wps, path);
+        let mut problems = check_tour(
+            prep.routes.airspace(),
+            prep.routes.node(*station),
+            &wps,
+            path,
+        );
         if cfg.direct_edges_only && detour_legs > 0 {
             problems.push(format!(
                 "{detour_legs} leg(s) need a detour round an obstacle, and detours are off (direct edges only)"

@@ -6,7 +6,8 @@
 //!   takes x <= 95 with S1, drone 2 the rest with S2).
 //! * [`SplitMethod::Threshold`]: two drones, split at a given x.
 //! * [`SplitMethod::Optimized`]: GUARD's own: starts from strips along x and
-//!   along y and moves border waypoints between neighbouring sub-areas while
+//!   along y and from sectors around the docks, keeps the best, and moves
+//!   border waypoints between neighbouring sub-areas while
 //!   the objective (total energy, or the longest tour) improves, each
 //!   candidate priced by solving its tours.
 //!
@@ -116,6 +117,50 @@ fn strips(costs: &Costs, waypoints: &[usize], k: usize, along_x: bool) -> Vec<Ve
         .collect()
 }
 
+/// Sector partitions around the stations' centroid: waypoints sorted by
+/// bearing, cut into `k` arcs at 16 rotations and, for two drones, with
+/// the first arc a few waypoints smaller or larger than half. Docks often
+/// sit mid-farm, where petals beat strips.
+fn sectors(
+    costs: &Costs,
+    stations: &[usize],
+    waypoints: &[usize],
+    k: usize,
+) -> Vec<Vec<Vec<usize>>> {
+    let c = stations
+        .iter()
+        .map(|s| costs.routes().node(*s))
+        .fold(glam::DVec2::ZERO, |a, b| a + b)
+        / stations.len() as f64;
+    let mut w: Vec<(f64, usize)> = waypoints
+        .iter()
+        .map(|p| {
+            let d = costs.routes().node(*p) - c;
+            (d.y.atan2(d.x), *p)
+        })
+        .collect();
+    w.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let n = w.len();
+    let mut out = Vec::new();
+    let sizes: Vec<isize> = if k == 2 { (-3..=3).collect() } else { vec![0] };
+    for rot in 0..16 {
+        let shift = rot * n / 16;
+        let rotated: Vec<usize> = (0..n).map(|i| w[(i + shift) % n].1).collect();
+        for ds in &sizes {
+            let mut cuts: Vec<usize> = (0..=k).map(|g| g * n / k).collect();
+            if k == 2 {
+                cuts[1] = (cuts[1] as isize + ds).clamp(1, n as isize - 1) as usize;
+            }
+            out.push(
+                (0..k)
+                    .map(|g| rotated[cuts[g]..cuts[g + 1]].to_vec())
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
 /// Objective of a set of shares: (total, longest) energy, each tour solved
 /// quickly with the best solver.
 fn price(
@@ -182,11 +227,19 @@ pub fn split(
             assign_stations(costs, stations, groups)
         }
         SplitMethod::Optimized => {
+            let mut starts: Vec<Vec<Vec<usize>>> = vec![
+                strips(costs, waypoints, k, true),
+                strips(costs, waypoints, k, false),
+            ];
+            starts.extend(sectors(costs, stations, waypoints, k));
             let mut best: Option<(f64, Vec<Share>)> = None;
-            for along_x in [true, false] {
-                let shares = assign_stations(costs, stations, strips(costs, waypoints, k, along_x));
+            for groups in starts {
+                if groups.iter().any(|g| g.is_empty()) {
+                    continue;
+                }
+                let shares = assign_stations(costs, stations, groups);
                 let s = score(objective, price(costs, stations, &shares, grid_of, seed));
-                if best.as_ref().is_none_or(|(b, _)| s < *b) {
+                if best.as_ref().is_none_or(|(b, _)| s < *b - 1e-9) {
                     best = Some((s, shares));
                 }
             }
@@ -196,7 +249,9 @@ pub fn split(
             // Move border waypoints (a grid neighbour in another share).
             for _pass in 0..20 {
                 let mut improved = false;
-                let owner = |shares: &[Share], w: usize| shares.iter().position(|s| s.waypoints.contains(&w));
+                let owner = |shares: &[Share], w: usize| {
+                    shares.iter().position(|s| s.waypoints.contains(&w))
+                };
                 let all: Vec<usize> = waypoints.to_vec();
                 for &w in &all {
                     let Some(from) = owner(&cur, w) else { continue };
@@ -208,7 +263,7 @@ pub fn split(
                         .iter()
                         .filter(|o| {
                             let (ro, co) = grid_of(**o);
-                            (ro - r).abs() + (co - c).abs() == 1
+                            (ro - r).abs().max((co - c).abs()) == 1
                         })
                         .filter_map(|o| owner(&cur, *o))
                         .filter(|g| *g != from)

@@ -93,7 +93,11 @@ pub fn solve(p: &Problem, variant: Variant, params: &AcoParams, seed: u64) -> (V
     let m = lc.len();
     let eta_b = |h: usize, i: usize, j: usize| -> f64 {
         let c = lc.leg(i, j) + lc.turn(h, i, j);
-        if c > 0.0 { (1.0 / c).powf(params.beta) } else { 1e12 }
+        if c > 0.0 {
+            (1.0 / c).powf(params.beta)
+        } else {
+            1e12
+        }
     };
     // eta^beta tabulated when small.
     let eta_cube: Option<Vec<f64>> = (m <= ETA_CUBE_LIMIT).then(|| {

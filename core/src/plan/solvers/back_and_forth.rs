@@ -27,7 +27,12 @@ pub fn solve(p: &Problem) -> Vec<usize> {
 }
 
 /// One serpentine: lines of the grid (rows or columns), in order.
-pub fn serpentine(p: &Problem, by_rows: bool, first_line_low: bool, first_dir_up: bool) -> Vec<usize> {
+pub fn serpentine(
+    p: &Problem,
+    by_rows: bool,
+    first_line_low: bool,
+    first_dir_up: bool,
+) -> Vec<usize> {
     let mut lines: BTreeMap<i64, Vec<(i64, usize)>> = BTreeMap::new();
     for (w, (row, col)) in p.waypoints.iter().zip(&p.grid) {
         let (line, along) = if by_rows { (*row, *col) } else { (*col, *row) };

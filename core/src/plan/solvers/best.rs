@@ -9,8 +9,8 @@
 //! stream, and the best tour overall wins. Candidate lists keep large farms
 //! fast. It always returns a complete tour.
 
-use super::back_and_forth::serpentine;
 use super::super::costs::LocalCosts;
+use super::back_and_forth::serpentine;
 use super::local_search::{Candidates, Tour};
 use super::{Problem, below};
 use rand_chacha::ChaCha8Rng;
@@ -44,7 +44,11 @@ impl Default for BestParams {
 /// straight distance, so big farms never price every pair.
 fn greedy(lc: &LocalCosts, cand: &Candidates) -> Vec<usize> {
     let m = lc.len();
-    let pos: Vec<glam::DVec2> = lc.nodes.iter().map(|n| lc.global().routes().node(*n)).collect();
+    let pos: Vec<glam::DVec2> = lc
+        .nodes
+        .iter()
+        .map(|n| lc.global().routes().node(*n))
+        .collect();
     let mut visited = vec![false; m];
     visited[0] = true;
     let (mut h, mut i) = (0usize, 0usize);
@@ -64,7 +68,11 @@ fn greedy(lc: &LocalCosts, cand: &Candidates) -> Vec<usize> {
         if best.1 == usize::MAX {
             best.1 = (1..m)
                 .filter(|j| !visited[*j])
-                .min_by(|a, b| pos[i].distance_squared(pos[*a]).total_cmp(&pos[i].distance_squared(pos[*b])))
+                .min_by(|a, b| {
+                    pos[i]
+                        .distance_squared(pos[*a])
+                        .total_cmp(&pos[i].distance_squared(pos[*b]))
+                })
                 .unwrap_or(0);
         }
         visited[best.1] = true;
@@ -101,7 +109,14 @@ fn double_bridge(t: &mut Vec<usize>, rng: &mut ChaCha8Rng) -> Vec<usize> {
     out.extend_from_slice(&t[b..c]);
     out.extend_from_slice(&t[a..b]);
     out.extend_from_slice(&t[c..]);
-    let touched = vec![t[a - 1], t[a], t[b - 1], t[b], t[c - 1], *t.get(c).unwrap_or(&0)];
+    let touched = vec![
+        t[a - 1],
+        t[a],
+        t[b - 1],
+        t[b],
+        t[c - 1],
+        *t.get(c).unwrap_or(&0),
+    ];
     *t = out;
     touched
 }
@@ -142,7 +157,8 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
     pool.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut best = pool[0].clone();
     for r in 0..params.restarts.max(1) {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(r as u64 + 1)));
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (0x9E37_79B9_7F4A_7C15u64.wrapping_mul(r as u64 + 1)));
         let (mut cur_e, cur_order) = pool[r % pool.len()].clone();
         let mut cur = Tour::new(&lc, &cur_order);
         for _ in 0..params.kicks {

@@ -166,7 +166,13 @@ impl<'a> Tour<'a> {
         let l_in = if single { 0 } else { self.t[e - 1] };
         let common = [(pp, self.prev(pp), nn), (nn, pp, self.next(nn))];
         let fwd = if single {
-            self.delta(&[common[0], common[1], (xx, self.prev(xx), f), (f, xx, yy), (yy, f, self.next(yy))])
+            self.delta(&[
+                common[0],
+                common[1],
+                (xx, self.prev(xx), f),
+                (f, xx, yy),
+                (yy, f, self.next(yy)),
+            ])
         } else {
             self.delta(&[
                 common[0],
@@ -241,7 +247,12 @@ impl<'a> Tour<'a> {
             let mut touched: Option<Vec<usize>> = None;
             'moves: for &c in &cand.lists[v] {
                 let (i, j) = (self.pos[v], self.pos[c as usize]);
-                for (a, b) in [(i + 1, j), (j + 1, i), (j, i.wrapping_sub(1)), (i, j.wrapping_sub(1))] {
+                for (a, b) in [
+                    (i + 1, j),
+                    (j + 1, i),
+                    (j, i.wrapping_sub(1)),
+                    (i, j.wrapping_sub(1)),
+                ] {
                     if let Some(t) = self.try_reverse(a, b) {
                         touched = Some(t.to_vec());
                         break 'moves;
