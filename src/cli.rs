@@ -21,7 +21,7 @@ pub struct Cli {
 #[derive(Subcommand, Debug)]
 enum Command {
     /// Plan energy-efficient coverage tours over a farm (or `plan compare`).
-    Plan(PlanCmd),
+    Plan(Box<PlanCmd>),
     /// Farm maps: check one and print what GUARD reads from it.
     Farm {
         #[command(subcommand)]
@@ -194,7 +194,7 @@ impl PlanOpts {
             cfg.grid.spacing_m = s;
         }
         if let Some(fov) = self.camera_fov_deg {
-            if !(fov > 0.0 && fov < 180.0) || !(0.0..1.0).contains(&self.overlap) {
+            if !(fov > 0.0 && fov < 180.0 && (0.0..1.0).contains(&self.overlap)) {
                 bail!(
                     "--camera-fov-deg must be in (0, 180) and --overlap in [0, 1), got {fov} and {}",
                     self.overlap

@@ -6,7 +6,7 @@ use anyhow::Result;
 use guard_core::farm::Farm;
 use guard_core::plan::export::{plan_geojson, qgc_plan};
 use guard_core::plan::{PlanConfig, plan};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Cruise speed written into `.plan` files, m/s (assumed).
 pub const CRUISE_SPEED_MPS: f64 = 5.0;
@@ -20,9 +20,9 @@ pub struct Outputs {
     pub svg: Option<PathBuf>,
 }
 
-fn numbered(path: &PathBuf, drone: usize, drones: usize) -> PathBuf {
+fn numbered(path: &Path, drone: usize, drones: usize) -> PathBuf {
     if drones == 1 {
-        return path.clone();
+        return path.to_path_buf();
     }
     let stem = path
         .file_stem()
