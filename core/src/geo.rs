@@ -76,8 +76,8 @@ mod tests {
         let p = DVec2::new(245.0, 190.0);
         let back = f.to_local(f.to_wgs84(p));
         assert!((back - p).length() < 1e-9);
-        // One degree of latitude near 45 N is about 111.1 km.
-        assert!((f.m_per_deg_lat - 111_141.0).abs() < 50.0);
-        assert!((f.m_per_deg_lon - 78_850.0).abs() < 100.0);
+        // WGS84 radii of curvature at 44.854 N, computed independently.
+        assert!((f.m_per_deg_lat - 111_128.92).abs() < 0.01);
+        assert!((f.m_per_deg_lon - 79_046.82).abs() < 0.01);
     }
 }
