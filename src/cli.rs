@@ -129,6 +129,22 @@ pub struct PlanOpts {
     /// Iterations (AS, MMAS; the paper: 138).
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// AS/MMAS evaporation rate rho (the paper: 0.01336).
+    #[arg(long)]
+    pub evaporation: Option<f64>,
+    /// AS/MMAS pheromone exponent alpha (the paper: 2.391).
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// AS/MMAS heuristic exponent beta (the paper: 3.985).
+    #[arg(long)]
+    pub beta: Option<f64>,
+    /// MMAS pheromone bounds MIN,MAX (the paper: 1.0,2.027; MAX is also the
+    /// initial pheromone).
+    #[arg(long, value_parser = parse_pair)]
+    pub tau: Option<[f64; 2]>,
+    /// AS/MMAS deposit constant Q (an ant deposits Q / energy in kJ).
+    #[arg(long)]
+    pub deposit_q: Option<f64>,
     /// Best solver: independent restarts.
     #[arg(long)]
     pub restarts: Option<usize>,
@@ -226,6 +242,22 @@ impl PlanOpts {
         }
         if let Some(i) = self.iterations {
             cfg.aco.iterations = i;
+        }
+        if let Some(x) = self.evaporation {
+            cfg.aco.evaporation = x;
+        }
+        if let Some(x) = self.alpha {
+            cfg.aco.alpha = x;
+        }
+        if let Some(x) = self.beta {
+            cfg.aco.beta = x;
+        }
+        if let Some([lo, hi]) = self.tau {
+            cfg.aco.tau_min = lo;
+            cfg.aco.tau_max = hi;
+        }
+        if let Some(x) = self.deposit_q {
+            cfg.aco.deposit_q = x;
         }
         if let Some(r) = self.restarts {
             cfg.best.restarts = r;

@@ -134,11 +134,7 @@ impl Airspace {
     /// `boundary_margin_m` inside the boundary.
     pub fn new(farm: &Farm, altitude_m: f64, clearance: Clearance, boundary_margin_m: f64) -> Self {
         let clearance_m = clearance.horizontal_m;
-        let z_scale = if clearance.horizontal_m > 0.0 && clearance.vertical_m > 0.0 {
-            clearance.horizontal_m / clearance.vertical_m
-        } else {
-            1.0
-        };
+        let z_scale = clearance.z_scale();
         let solids = farm
             .obstacles
             .iter()
@@ -232,12 +228,6 @@ impl Airspace {
     /// Flight altitude in the clearance frame.
     fn z(&self) -> f64 {
         self.altitude_m * self.z_scale
-    }
-
-    /// Whether obstacle `height_m` tall must be flown round (not over) at
-    /// this altitude.
-    pub fn blocks(&self, height_m: f64) -> bool {
-        (self.altitude_m - height_m) * self.z_scale < self.clearance_m
     }
 
     /// Margin kept inside the boundary, metres.
@@ -370,6 +360,27 @@ impl Airspace {
                     .unwrap_or(0.0)
             })
             .fold(f64::INFINITY, f64::min)
+    }
+}
+
+fn blocks(altitude_m: f64, height_m: f64, horizontal_m: f64, z_scale: f64) -> bool {
+    (altitude_m - height_m) * z_scale < horizontal_m
+}
+
+impl Clearance {
+    /// Scale of the vertical axis that makes this clearance a sphere.
+    fn z_scale(&self) -> f64 {
+        if self.horizontal_m > 0.0 && self.vertical_m > 0.0 {
+            self.horizontal_m / self.vertical_m
+        } else {
+            1.0
+        }
+    }
+
+    /// Whether an obstacle `height_m` tall must be flown round (not over)
+    /// at `altitude_m`.
+    pub fn blocks(&self, altitude_m: f64, height_m: f64) -> bool {
+        blocks(altitude_m, height_m, self.horizontal_m, self.z_scale())
     }
 }
 

@@ -8,6 +8,7 @@
 //! flight altitude as exclusions; the stations are rally points. Pure text
 //! out; writing files is the caller's job.
 
+use super::airspace::Clearance;
 use super::{DronePlan, Plan};
 use crate::farm::{Farm, Footprint};
 use serde_json::{Value, json};
@@ -96,7 +97,11 @@ pub fn qgc_plan(farm: &Farm, plan: &Plan, drone: &DronePlan, cruise_speed_mps: f
         add(&z.footprint, false);
     }
     for o in &farm.obstacles {
-        if (alt - o.height_m) * plan.clearance_m / plan.vertical_clearance_m < plan.clearance_m {
+        let clearance = Clearance {
+            horizontal_m: plan.clearance_m,
+            vertical_m: plan.vertical_clearance_m,
+        };
+        if clearance.blocks(alt, o.height_m) {
             add(&o.footprint, false);
         }
     }
