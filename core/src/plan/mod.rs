@@ -537,8 +537,15 @@ pub fn check_tour(
     if path.first() != Some(&station) || path.last() != Some(&station) {
         problems.push("the path does not start and end at its station".to_string());
     }
+    // Waypoints are counted between the two station ends, so one that sits
+    // on the station itself is still counted once.
+    let interior: &[DVec2] = if path.len() >= 2 {
+        &path[1..path.len() - 1]
+    } else {
+        &[]
+    };
     for (k, w) in waypoints.iter().enumerate() {
-        let visits = path.iter().filter(|p| *p == w).count();
+        let visits = interior.iter().filter(|p| *p == w).count();
         if visits != 1 {
             problems.push(format!(
                 "waypoint {k} at ({:.1}, {:.1}) is visited {visits} times",
