@@ -227,13 +227,6 @@ impl<'a> Tour<'a> {
         }
         let mut queued = vec![false; m];
         let mut queue: VecDeque<usize> = VecDeque::new();
-        let all: Vec<usize> = (1..m).collect();
-        for &v in start.unwrap_or(&all) {
-            if v != 0 && !queued[v] {
-                queued[v] = true;
-                queue.push_back(v);
-            }
-        }
         let push = |queue: &mut VecDeque<usize>, queued: &mut Vec<bool>, vs: &[usize]| {
             for &v in vs {
                 if v != 0 && !queued[v] {
@@ -242,6 +235,8 @@ impl<'a> Tour<'a> {
                 }
             }
         };
+        let all: Vec<usize> = (1..m).collect();
+        push(&mut queue, &mut queued, start.unwrap_or(&all));
         while let Some(v) = queue.pop_front() {
             queued[v] = false;
             let mut touched: Option<Vec<usize>> = None;
