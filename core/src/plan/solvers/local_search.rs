@@ -276,3 +276,123 @@ impl<'a> Tour<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId};
+    use crate::geo::{LatLon, LocalFrame};
+    use crate::plan::airspace::{Airspace, Clearance};
+    use crate::plan::costs::Costs;
+    use crate::plan::energy::LinearEnergyModel;
+    use crate::plan::routes::Routes;
+    use glam::DVec2;
+    use rand_chacha::ChaCha8Rng;
+    use rand_core::{Rng, SeedableRng};
+
+    fn rect(x0: f64, y0: f64, x1: f64, y1: f64) -> Vec<DVec2> {
+        vec![
+            DVec2::new(x0, y0),
+            DVec2::new(x1, y0),
+            DVec2::new(x1, y1),
+            DVec2::new(x0, y1),
+        ]
+    }
+
+    /// Every move the search applies lowers the tour's energy as recomputed
+    /// from scratch, checked over random tours on a farm whose obstacles
+    /// force detours.
+    #[test]
+    fn applied_moves_really_improve() {
+        let farm = Farm::new(
+            "t".into(),
+            LocalFrame::new(LatLon {
+                lat_deg: 45.0,
+                lon_deg: -93.0,
+            }),
+            Boundary {
+                outer: rect(0.0, 0.0, 200.0, 160.0),
+                holes: vec![],
+            },
+            vec![
+                Obstacle {
+                    name: "a".into(),
+                    kind: ObstacleKind::Building,
+                    height_m: 30.0,
+                    footprint: Footprint::Polygon(rect(60.0, 40.0, 90.0, 70.0)),
+                },
+                Obstacle {
+                    name: "b".into(),
+                    kind: ObstacleKind::Tree,
+                    height_m: 30.0,
+                    footprint: Footprint::Circle {
+                        center: DVec2::new(140.0, 110.0),
+                        radius_m: 8.0,
+                    },
+                },
+            ],
+            vec![],
+            vec![],
+            vec![Station {
+                id: StationId("S".into()),
+                position: DVec2::new(100.0, 150.0),
+            }],
+        )
+        .expect("valid farm");
+        let air = Airspace::new(
+            &farm,
+            15.0,
+            Clearance {
+                horizontal_m: 3.0,
+                vertical_m: 10.0,
+            },
+            2.0,
+        );
+        let mut nodes = vec![DVec2::new(100.0, 150.0)];
+        for j in 0..4 {
+            for i in 0..5 {
+                let p = DVec2::new(20.0 + 40.0 * i as f64, 15.0 + 40.0 * j as f64);
+                if air.point_conflict(p).is_none() {
+                    nodes.push(p);
+                }
+            }
+        }
+        let routes = Routes::new(air, nodes);
+        let model = LinearEnergyModel::default();
+        let costs = Costs::new(&routes, &model);
+        let wps: Vec<usize> = (1..routes.len()).collect();
+        let lc = LocalCosts::new(&costs, 0, &wps);
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let n = wps.len();
+        let mut applied = 0;
+        for _ in 0..400 {
+            let mut order: Vec<usize> = (1..=n).collect();
+            for k in (1..n).rev() {
+                order.swap(k, (rng.next_u64() % (k as u64 + 1)) as usize);
+            }
+            let mut t = Tour::new(&lc, &order);
+            let (a, b) = (
+                1 + (rng.next_u64() % n as u64) as usize,
+                1 + (rng.next_u64() % n as u64) as usize,
+            );
+            let before = lc.tour(&t.order());
+            let moved = if rng.next_u64() % 2 == 0 {
+                t.try_reverse(a.min(b), a.max(b)).is_some()
+            } else {
+                let e = (a + (rng.next_u64() % 3) as usize).min(n);
+                t.try_move(a, e, (rng.next_u64() % (n as u64 + 1)) as usize)
+                    .is_some()
+            };
+            if moved {
+                applied += 1;
+                let after = lc.tour(&t.order());
+                assert!(
+                    after < before - 1e-9,
+                    "a move made the tour worse: {before} -> {after}"
+                );
+                assert!((t.energy() - after).abs() < 1e-9);
+            }
+        }
+        assert!(applied > 50, "only {applied} moves applied");
+    }
+}
