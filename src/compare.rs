@@ -43,6 +43,22 @@ struct Row {
     paper_valid_of_30: Option<usize>,
 }
 
+impl Row {
+    /// The measured columns in table order, each with the decimals the
+    /// table shows.
+    fn measures(&self) -> [(f64, usize); 7] {
+        [
+            (self.mean_energy_kj, 2),
+            (self.best_energy_kj, 2),
+            (self.worst_energy_kj, 2),
+            (self.mean_longest_tour_kj, 2),
+            (self.mean_distance_m, 1),
+            (self.mean_turn_deg, 1),
+            (self.mean_ms_per_trial, 1),
+        ]
+    }
+}
+
 fn mean(v: &[f64]) -> f64 {
     if v.is_empty() {
         f64::NAN
@@ -165,44 +181,38 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
             (Some(e), None) => format!("{e:.1}"),
             _ => "-".into(),
         };
+        let shown: Vec<String> = r
+            .measures()
+            .iter()
+            .map(|(v, d)| format!("{v:.d$}"))
+            .collect();
+        let full: Vec<String> = r
+            .measures()
+            .iter()
+            .map(|(v, _)| format!("{v:.4}"))
+            .collect();
         let _ = writeln!(
             table,
-            "| {} | {} | {} | {}/{} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {:.1} | {:.1} | {} |",
+            "| {} | {} | {} | {}/{} | {} | {paper} |",
             r.drones,
             r.solver,
             r.split,
             r.valid,
             r.trials,
-            r.mean_energy_kj,
-            r.best_energy_kj,
-            r.worst_energy_kj,
-            r.mean_longest_tour_kj,
-            r.mean_distance_m,
-            r.mean_turn_deg,
-            r.mean_ms_per_trial,
-            paper
+            shown.join(" | ")
         );
+        let opt = |x: Option<String>| x.unwrap_or_default();
         let _ = writeln!(
             csv,
-            "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.3},{:.3},{:.3},{},{}",
+            "{},{},{},{},{},{},{},{}",
             r.drones,
             r.solver,
             r.split,
             r.trials,
             r.valid,
-            r.mean_energy_kj,
-            r.best_energy_kj,
-            r.worst_energy_kj,
-            r.mean_longest_tour_kj,
-            r.mean_distance_m,
-            r.mean_turn_deg,
-            r.mean_ms_per_trial,
-            r.paper_mean_energy_kj
-                .map(|x| x.to_string())
-                .unwrap_or_default(),
-            r.paper_valid_of_30
-                .map(|x| x.to_string())
-                .unwrap_or_default()
+            full.join(","),
+            opt(r.paper_mean_energy_kj.map(|x| x.to_string())),
+            opt(r.paper_valid_of_30.map(|x| x.to_string()))
         );
     }
     print!("{table}");

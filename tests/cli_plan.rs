@@ -12,11 +12,22 @@ fn run(args: &[&str]) -> std::process::Output {
         .expect("guard runs")
 }
 
+/// Runs guard and insists it succeeds, showing its errors when not.
+fn run_ok(args: &[&str]) -> std::process::Output {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "guard {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 #[test]
 fn plan_writes_json_qgc_geojson_and_svg() {
     let dir = tempdir("plan-two-drones");
     let farm = common::fixture("farms/guard-paper.geojson");
-    let out = run(&[
+    run_ok(&[
         "plan",
         farm.to_str().expect("utf8"),
         "--drones",
@@ -26,11 +37,6 @@ fn plan_writes_json_qgc_geojson_and_svg() {
         "--out-dir",
         dir.to_str().expect("utf8"),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let plan: Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("plan.json")).expect("plan.json"))
             .expect("json");
@@ -124,7 +130,7 @@ fn plan_writes_json_qgc_geojson_and_svg() {
 fn plan_to_stdout_and_every_solver() {
     let farm = common::fixture("farms/creek-bend.geojson");
     for solver in ["back-and-forth", "as", "mmas", "best"] {
-        let out = run(&[
+        let out = run_ok(&[
             "plan",
             farm.to_str().expect("utf8"),
             "--solver",
@@ -134,11 +140,6 @@ fn plan_to_stdout_and_every_solver() {
             "--iterations",
             "10",
         ]);
-        assert!(
-            out.status.success(),
-            "{solver}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
         let plan: Value = serde_json::from_slice(&out.stdout).expect("plan JSON on stdout");
         assert_eq!(plan["solver"], solver);
         assert_eq!(plan["drones"][0]["valid"], true, "{solver}");
@@ -199,7 +200,7 @@ fn bad_input_gets_a_clear_error_and_exit_code_2() {
 fn compare_reproduces_the_experiment_table() {
     let dir = tempdir("compare");
     let farm = common::fixture("farms/guard-paper.geojson");
-    let out = run(&[
+    let out = run_ok(&[
         "plan",
         "compare",
         farm.to_str().expect("utf8"),
@@ -212,11 +213,6 @@ fn compare_reproduces_the_experiment_table() {
         "--out-dir",
         dir.to_str().expect("utf8"),
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
         table.contains("| 1 | as |")

@@ -164,3 +164,49 @@ fn crossing_drones_fly_at_different_altitudes() {
         }
     }
 }
+
+#[test]
+fn a_fenced_in_waypoint_is_dropped_as_unreachable() {
+    use guard_core::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId};
+    use guard_core::geo::{LatLon, LocalFrame};
+    let wall = |x0, y0, x1, y1| Obstacle {
+        name: format!("wall {x0},{y0}"),
+        kind: ObstacleKind::Other,
+        height_m: 20.0,
+        footprint: Footprint::Polygon(common::rect(x0, y0, x1, y1)),
+    };
+    let farm = Farm::new(
+        "pen".into(),
+        LocalFrame::new(LatLon {
+            lat_deg: 45.0,
+            lon_deg: -93.0,
+        }),
+        Boundary {
+            outer: common::rect(0.0, 0.0, 190.0, 190.0),
+            holes: vec![],
+        },
+        vec![
+            wall(80.0, 80.0, 110.0, 82.0),
+            wall(80.0, 108.0, 110.0, 110.0),
+            wall(80.0, 80.0, 82.0, 110.0),
+            wall(108.0, 80.0, 110.0, 110.0),
+        ],
+        vec![],
+        vec![],
+        vec![Station {
+            id: StationId("S1".into()),
+            position: common::v(100.0, 170.0),
+        }],
+    )
+    .expect("valid farm");
+    let p = plan(&farm, &cfg(1, SolverKind::Best, false)).expect("plans");
+    let unreachable: Vec<_> = p
+        .dropped_waypoints
+        .iter()
+        .filter(|d| d.reason == guard_core::plan::airspace::Conflict::Unreachable)
+        .collect();
+    assert_eq!(unreachable.len(), 1);
+    assert_eq!(unreachable[0].local_m, [95.0, 95.0]);
+    assert!(p.drones[0].valid, "{:?}", p.drones[0].problems);
+    assert_eq!(p.coverage_waypoints_local_m.len(), 24);
+}

@@ -100,8 +100,9 @@ pub struct Airspace {
 }
 
 fn prism(ring: &[DVec2], height: f32) -> Option<SharedShape> {
-    let pts3 = |idx: &[DVec2]| -> Vec<Vector> {
-        idx.iter()
+    let pts3 = |corners: &[DVec2]| -> Vec<Vector> {
+        corners
+            .iter()
             .flat_map(|p| {
                 [
                     Vector::new(p.x as f32, p.y as f32, 0.0),
@@ -142,15 +143,14 @@ impl Airspace {
                 let h = (o.height_m * z_scale) as f32;
                 let (shape, pose) = match &o.footprint {
                     Footprint::Polygon(ring) => {
-                        let hull = convex_hull(ring);
-                        let is_box = hull.len() == 4
-                            && ring.len() == 4
+                        // An axis-aligned rectangle is a cuboid; anything
+                        // else a prism.
+                        let (lo, hi) = bounds(ring);
+                        let is_box = ring.len() == 4
                             && ring.iter().all(|p| {
-                                let (lo, hi) = bounds(ring);
                                 (p.x == lo.x || p.x == hi.x) && (p.y == lo.y || p.y == hi.y)
                             });
                         if is_box {
-                            let (lo, hi) = bounds(ring);
                             let c = (lo + hi) / 2.0;
                             let half = (hi - lo) / 2.0;
                             (
@@ -341,25 +341,6 @@ impl Airspace {
             }
         }
         None
-    }
-
-    /// Smallest distance from the segment to any obstacle in the clearance
-    /// frame, metres (infinite when there are none); the segment is flyable
-    /// when this is at least the horizontal clearance. For reports and tests.
-    pub fn segment_obstacle_distance(&self, a: DVec2, b: DVec2) -> f64 {
-        let z = self.z() as f32;
-        let seg = Segment::new(
-            Vector::new(a.x as f32, a.y as f32, z),
-            Vector::new(b.x as f32, b.y as f32, z),
-        );
-        self.solids
-            .iter()
-            .map(|s| {
-                parry3d::query::distance(&Pose::IDENTITY, &seg, &s.pose, s.shape.as_ref())
-                    .map(|r| r.distance as f64)
-                    .unwrap_or(0.0)
-            })
-            .fold(f64::INFINITY, f64::min)
     }
 }
 

@@ -49,11 +49,6 @@ impl<'a> Costs<'a> {
         self.routes
     }
 
-    /// The energy model.
-    pub fn model(&self) -> &'a dyn EnergyModel {
-        self.model
-    }
-
     /// Energy of the leg from `i` to `j` (its straight segments and the
     /// turns inside a detour), kJ; infinite when unreachable.
     pub fn leg_kj(&self, i: usize, j: usize) -> f64 {
@@ -232,21 +227,5 @@ impl<'a> LocalCosts<'a> {
                 .costs
                 .turn_kj(self.nodes[h], self.nodes[i], self.nodes[j]),
         }
-    }
-
-    /// Energy of a tour in local numbers (station excluded from `order`).
-    pub fn tour(&self, order: &[usize]) -> f64 {
-        let n = order.len();
-        if n == 0 {
-            return 0.0;
-        }
-        let mut e = 0.0;
-        let mut prev = 0;
-        for k in 0..n {
-            let next = if k + 1 == n { 0 } else { order[k + 1] };
-            e += self.leg(prev, order[k]) + self.turn(prev, order[k], next);
-            prev = order[k];
-        }
-        e + self.leg(prev, 0)
     }
 }

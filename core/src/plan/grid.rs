@@ -56,13 +56,17 @@ pub struct GridPoint {
     pub col: i64,
 }
 
-/// Grid points inside the boundary's outer ring, row by row from the
-/// south-west. Refuses (returns empty) a spacing that would give more than
-/// `max_points` candidate points.
-pub fn grid_points(boundary: &Boundary, cfg: &GridConfig, max_points: usize) -> Vec<GridPoint> {
+/// Grid points inside the boundary, row by row from the south-west (empty
+/// when none falls inside). `None` when the spacing is not a positive number
+/// or would lay more than `max_points` candidate points.
+pub fn grid_points(
+    boundary: &Boundary,
+    cfg: &GridConfig,
+    max_points: usize,
+) -> Option<Vec<GridPoint>> {
     let s = cfg.spacing_m;
     if !(s.is_finite() && s > 0.0) {
-        return Vec::new();
+        return None;
     }
     let a = cfg.angle_deg.to_radians();
     let local: Vec<DVec2> = boundary.outer.iter().map(|p| rotate(*p, -a)).collect();
@@ -74,8 +78,8 @@ pub fn grid_points(boundary: &Boundary, cfg: &GridConfig, max_points: usize) -> 
     let start = lo + DVec2::new(cfg.offset_m[0], cfg.offset_m[1]) + DVec2::splat(s / 2.0);
     let nx = ((hi.x - start.x) / s).floor() as i64 + 1;
     let ny = ((hi.y - start.y) / s).floor() as i64 + 1;
-    if nx <= 0 || ny <= 0 || (nx as f64) * (ny as f64) > max_points as f64 {
-        return Vec::new();
+    if (nx.max(0) as f64) * (ny.max(0) as f64) > max_points as f64 {
+        return None;
     }
     let mut out = Vec::new();
     for j in 0..ny {
@@ -91,7 +95,7 @@ pub fn grid_points(boundary: &Boundary, cfg: &GridConfig, max_points: usize) -> 
             }
         }
     }
-    out
+    Some(out)
 }
 
 #[cfg(test)]
@@ -109,7 +113,7 @@ mod tests {
             ],
             holes: vec![],
         };
-        let g = grid_points(&b, &GridConfig::default(), 1_000_000);
+        let g = grid_points(&b, &GridConfig::default(), 1_000_000).expect("small grid");
         assert_eq!(g.len(), 30);
         assert_eq!(g[0].position, DVec2::new(19.0, 19.0));
         assert_eq!(g[29].position, DVec2::new(209.0, 171.0));

@@ -440,13 +440,12 @@ pub fn prepare(farm: &Farm, cfg: &PlanConfig) -> Result<Prepared, PlanError> {
             });
         }
     }
-    let pts = grid_points(&farm.boundary, &cfg.grid, cfg.max_waypoints);
-    if pts.is_empty() {
-        return Err(PlanError::TooManyWaypoints {
+    let pts = grid_points(&farm.boundary, &cfg.grid, cfg.max_waypoints).ok_or(
+        PlanError::TooManyWaypoints {
             spacing_m: cfg.grid.spacing_m,
             max: cfg.max_waypoints,
-        });
-    }
+        },
+    )?;
     let mut dropped = Vec::new();
     let mut kept = Vec::new();
     for g in pts {
@@ -489,10 +488,9 @@ pub fn prepare(farm: &Farm, cfg: &PlanConfig) -> Result<Prepared, PlanError> {
                 });
             }
         }
-        let airspace = Airspace::new(farm, cfg.altitude_m, cfg.clearance(), cfg.boundary_margin_m);
         let mut nodes = station_pos;
         nodes.extend(still.iter().map(|g| g.position));
-        (Routes::new(airspace, nodes), still)
+        (routes.with_nodes(nodes), still)
     };
     if kept.is_empty() {
         return Err(PlanError::NoWaypoints {

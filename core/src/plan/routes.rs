@@ -154,6 +154,18 @@ impl Routes {
         }
     }
 
+    /// The same airspace and visibility graph over other nodes; their legs
+    /// are resolved afresh.
+    pub fn with_nodes(self, nodes: Vec<DVec2>) -> Self {
+        let n = nodes.len();
+        Routes {
+            nodes,
+            state: (0..n * n).map(|_| Cell::new(UNKNOWN)).collect(),
+            detours: RefCell::new(Vec::new()),
+            ..self
+        }
+    }
+
     /// The airspace the legs were checked in.
     pub fn airspace(&self) -> &Airspace {
         &self.airspace

@@ -128,7 +128,12 @@ pub fn solve(p: &Problem, params: &BestParams, seed: u64) -> (Vec<usize>, f64) {
         return (Vec::new(), 0.0);
     }
     let lc = LocalCosts::new(p.costs, p.station, &p.waypoints);
-    let local_of = |w: usize| p.waypoints.iter().position(|x| *x == w).map(|k| k + 1);
+    // Local number of each global waypoint node (serpentines give globals).
+    let mut local = vec![usize::MAX; p.costs.routes().len()];
+    for (k, w) in p.waypoints.iter().enumerate() {
+        local[*w] = k + 1;
+    }
+    let local_of = |w: usize| Some(local[w]).filter(|l| *l != usize::MAX);
     let cand = Candidates::nearest(&lc, params.candidates.max(4));
     let mut starts: Vec<Vec<usize>> = Vec::new();
     for by_rows in [true, false] {

@@ -375,7 +375,8 @@ mod tests {
                 1 + (rng.next_u64() % n as u64) as usize,
                 1 + (rng.next_u64() % n as u64) as usize,
             );
-            let before = lc.tour(&t.order());
+            // Local numbers equal node numbers here (station 0, waypoints 1..).
+            let before = costs.tour_kj(0, &t.order());
             let moved = if rng.next_u64() % 2 == 0 {
                 t.try_reverse(a.min(b), a.max(b)).is_some()
             } else {
@@ -385,7 +386,7 @@ mod tests {
             };
             if moved {
                 applied += 1;
-                let after = lc.tour(&t.order());
+                let after = costs.tour_kj(0, &t.order());
                 assert!(
                     after < before - 1e-9,
                     "a move made the tour worse: {before} -> {after}"
