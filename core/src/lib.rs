@@ -9,7 +9,12 @@
 //! (`rand_chacha`), so the twin and the real adapters drive the very same
 //! code and the same seed always gives the same bytes out.
 
+pub mod camera;
 pub mod farm;
 pub mod geo;
 pub mod geometry;
+pub mod mission;
 pub mod plan;
+pub mod sun;
+pub mod time;
+pub mod vision;

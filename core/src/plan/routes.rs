@@ -283,6 +283,19 @@ impl Routes {
         })
     }
 
+    /// The safe path from any point `a` to any point `b` (both flyable): the
+    /// points after `a`, ending with `b`; `None` when no safe path exists.
+    /// Used for flights off the plan's nodes (return to the dock from a
+    /// deterrence, the approach to a herd).
+    pub fn path_between(&self, a: DVec2, b: DVec2) -> Option<Vec<DVec2>> {
+        if a == b || self.airspace.segment_conflict(a, b).is_none() {
+            return Some(vec![b]);
+        }
+        let mut d = self.shortest_detour(a, b)?;
+        d.via.push(b);
+        Some(d.via)
+    }
+
     /// The leg from node `i` to node `j`, or `None` when no safe path exists.
     pub fn leg(&self, i: usize, j: usize) -> Option<Leg> {
         let s = self.resolve(i, j);

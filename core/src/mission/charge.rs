@@ -1,0 +1,319 @@
+//! The charge manager: what the pack holds, what the way home costs, and
+//! whether the drone may take off.
+//!
+//! The energy left is estimated from telemetry (the weakest cell's state of
+//! charge times the pack's rated energy, less an estimation margin). The
+//! return reserve is the energy of the actual safe path home under the
+//! planner's energy model, plus landing, plus a fixed reserve of the pack.
+//! A pack is "safe" only after a charge that completed normally; a charger
+//! fault, an over-temperature pause or an open thermal fuse make it unsafe,
+//! and an unsafe pack never flies. Pure bookkeeping: no I/O.
+
+use super::io::{BatteryStatus, ChargerState, DockStatus, Fault};
+use serde::{Deserialize, Serialize};
+
+/// The flight pack's rating.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PackSpec {
+    /// Cells in series (the paper: 6).
+    pub cells: u32,
+    /// Capacity, ampere-hours (the paper charges at 0.8 C = 6 A, so 7.5 Ah).
+    pub capacity_ah: f64,
+    /// Nominal cell voltage, volts (LiPo: 3.7 V).
+    pub nominal_cell_v: f64,
+}
+
+impl Default for PackSpec {
+    fn default() -> Self {
+        PackSpec {
+            cells: 6,
+            capacity_ah: 7.5,
+            nominal_cell_v: 3.7,
+        }
+    }
+}
+
+impl PackSpec {
+    /// Rated energy, kJ (6 x 3.7 V x 7.5 Ah = 166.5 Wh = 599.4 kJ).
+    pub fn energy_kj(&self) -> f64 {
+        f64::from(self.cells) * self.nominal_cell_v * self.capacity_ah * 3.6
+    }
+}
+
+/// Charge-manager parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ChargeConfig {
+    /// Energy that must be left on landing, fraction of the rated energy
+    /// (0.15: PX4's default low-battery threshold `BAT_LOW_THR`).
+    pub reserve_fraction: f64,
+    /// Allowance for the state-of-charge estimate's error, fraction of the
+    /// rated energy (assumed).
+    pub estimate_margin_fraction: f64,
+    /// Least state of charge to take off with, unless the last charge
+    /// completed (assumed).
+    pub takeoff_soc: f64,
+    /// Largest pack temperature to take off with, degrees Celsius (assumed:
+    /// LiPo makers' 45-60 C discharge limit, kept low).
+    pub max_takeoff_temperature_c: f64,
+    /// Seconds to wait after a charger fault before trying again.
+    pub charger_retry_s: f64,
+}
+
+impl Default for ChargeConfig {
+    fn default() -> Self {
+        ChargeConfig {
+            reserve_fraction: 0.15,
+            estimate_margin_fraction: 0.01,
+            takeoff_soc: 0.95,
+            max_takeoff_temperature_c: 45.0,
+            charger_retry_s: 120.0,
+        }
+    }
+}
+
+/// Something the charge manager noticed in a dock report.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ChargeNote {
+    /// A charge completed normally.
+    Complete {
+        /// Charge put in, ampere-hours.
+        ah: f64,
+    },
+    /// A fault appeared.
+    Fault(Fault),
+    /// A fault cleared.
+    Cleared(Fault),
+}
+
+/// The charge manager.
+#[derive(Debug, Clone)]
+pub struct ChargeManager {
+    pack: PackSpec,
+    cfg: ChargeConfig,
+    soc: f64,
+    temperature_c: f64,
+    safe: bool,
+    fuse_open: bool,
+    charger: ChargerState,
+    charged_ah_total: f64,
+    sessions_completed: u32,
+}
+
+impl ChargeManager {
+    /// A manager for `pack`; `charged_safely` says whether the pack on board
+    /// at start was charged safely (its state of charge comes with telemetry).
+    pub fn new(pack: PackSpec, cfg: ChargeConfig, charged_safely: bool) -> Self {
+        ChargeManager {
+            pack,
+            cfg,
+            soc: 0.0,
+            temperature_c: 20.0,
+            safe: charged_safely,
+            fuse_open: false,
+            charger: ChargerState::Idle,
+            charged_ah_total: 0.0,
+            sessions_completed: 0,
+        }
+    }
+
+    /// Parameters.
+    pub fn config(&self) -> &ChargeConfig {
+        &self.cfg
+    }
+
+    /// Latest state of charge, 0..1.
+    pub fn soc(&self) -> f64 {
+        self.soc
+    }
+
+    /// Charger state last reported.
+    pub fn charger(&self) -> ChargerState {
+        self.charger
+    }
+
+    /// Whether the pack was charged safely and may fly.
+    pub fn pack_safe(&self) -> bool {
+        self.safe && !self.fuse_open
+    }
+
+    /// Whether the thermal fuse is open.
+    pub fn fuse_open(&self) -> bool {
+        self.fuse_open
+    }
+
+    /// Equivalent full cycles charged so far.
+    pub fn cycles(&self) -> f64 {
+        self.charged_ah_total / self.pack.capacity_ah
+    }
+
+    /// Charges completed normally.
+    pub fn sessions_completed(&self) -> u32 {
+        self.sessions_completed
+    }
+
+    /// Energy the pack holds by the estimate, kJ (never negative).
+    pub fn energy_left_kj(&self) -> f64 {
+        ((self.soc - self.cfg.estimate_margin_fraction) * self.pack.energy_kj()).max(0.0)
+    }
+
+    /// Energy that must remain on landing, kJ.
+    pub fn reserve_kj(&self) -> f64 {
+        self.cfg.reserve_fraction * self.pack.energy_kj()
+    }
+
+    /// Whether flying `leg_kj` and then `home_kj` (both from the planner's
+    /// model, landing included) leaves at least the reserve.
+    pub fn can_afford(&self, leg_kj: f64, home_kj: f64) -> bool {
+        self.energy_left_kj() >= leg_kj + home_kj + self.reserve_kj()
+    }
+
+    /// A telemetry report of the pack.
+    pub fn on_battery(&mut self, b: &BatteryStatus) {
+        if b.soc.is_finite() {
+            self.soc = b.soc.clamp(0.0, 1.0);
+        }
+        if b.temperature_c.is_finite() {
+            self.temperature_c = b.temperature_c;
+        }
+    }
+
+    /// A dock report: updates the charger state and the pack's safety.
+    pub fn on_dock(&mut self, d: &DockStatus) -> Vec<ChargeNote> {
+        let mut notes = Vec::new();
+        if d.pack_temperature_c.is_finite() {
+            self.temperature_c = d.pack_temperature_c;
+        }
+        if d.thermal_fuse_open && !self.fuse_open {
+            self.fuse_open = true;
+            self.safe = false;
+            notes.push(ChargeNote::Fault(Fault::ThermalFuse));
+        }
+        let before = self.charger;
+        if d.charger != before {
+            match d.charger {
+                ChargerState::Complete => {
+                    self.safe = true;
+                    self.sessions_completed += 1;
+                    self.charged_ah_total += d.session_ah.max(0.0);
+                    notes.push(ChargeNote::Complete { ah: d.session_ah });
+                }
+                ChargerState::Fault => {
+                    self.safe = false;
+                    notes.push(ChargeNote::Fault(Fault::Charger));
+                }
+                ChargerState::PausedOverTemperature => {
+                    self.safe = false;
+                    notes.push(ChargeNote::Fault(Fault::OverTemperature));
+                }
+                ChargerState::ConstantCurrent | ChargerState::ConstantVoltage => {
+                    if before == ChargerState::PausedOverTemperature {
+                        notes.push(ChargeNote::Cleared(Fault::OverTemperature));
+                    }
+                    if before == ChargerState::Fault {
+                        notes.push(ChargeNote::Cleared(Fault::Charger));
+                    }
+                }
+                ChargerState::Idle => {}
+            }
+            self.charger = d.charger;
+        }
+        notes
+    }
+
+    /// Go/no-go before take-off: `Err` says why not.
+    pub fn go_no_go(&self) -> Result<(), String> {
+        if self.fuse_open {
+            return Err("the pack's thermal fuse is open: the pack must be replaced".into());
+        }
+        if !self.safe {
+            return Err("the pack was not charged safely (charger fault or over-temperature since the last complete charge)".into());
+        }
+        if matches!(
+            self.charger,
+            ChargerState::ConstantCurrent | ChargerState::ConstantVoltage
+        ) {
+            return Err(format!("charging ({:.0} %)", self.soc * 100.0));
+        }
+        if self.soc < self.cfg.takeoff_soc && self.charger != ChargerState::Complete {
+            return Err(format!(
+                "state of charge {:.0} % is below the take-off level {:.0} %",
+                self.soc * 100.0,
+                self.cfg.takeoff_soc * 100.0
+            ));
+        }
+        if self.temperature_c > self.cfg.max_takeoff_temperature_c {
+            return Err(format!(
+                "pack at {:.0} C is too warm to fly",
+                self.temperature_c
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dock(charger: ChargerState) -> DockStatus {
+        DockStatus {
+            contacts_ok: true,
+            contact_resistance_mohm: Some(20.0),
+            charger,
+            pack_temperature_c: 25.0,
+            thermal_fuse_open: false,
+            session_ah: 6.0,
+        }
+    }
+
+    fn battery(soc: f64) -> BatteryStatus {
+        BatteryStatus {
+            soc,
+            voltage_v: 24.0,
+            current_a: 0.0,
+            temperature_c: 25.0,
+        }
+    }
+
+    #[test]
+    fn an_unsafe_charge_grounds_the_pack_until_a_clean_one() {
+        let mut c = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
+        c.on_battery(&battery(1.0));
+        assert!(c.go_no_go().is_ok());
+        c.on_dock(&dock(ChargerState::ConstantCurrent));
+        assert!(c.go_no_go().is_err(), "no take-off while charging");
+        assert_eq!(
+            c.on_dock(&dock(ChargerState::Fault)),
+            vec![ChargeNote::Fault(Fault::Charger)]
+        );
+        c.on_dock(&dock(ChargerState::Idle));
+        assert!(
+            c.go_no_go().is_err(),
+            "a pack is unsafe after a charger fault"
+        );
+        c.on_dock(&dock(ChargerState::ConstantVoltage));
+        assert_eq!(
+            c.on_dock(&dock(ChargerState::Complete)),
+            vec![ChargeNote::Complete { ah: 6.0 }]
+        );
+        assert!(c.go_no_go().is_ok());
+        assert!((c.cycles() - 0.8).abs() < 1e-12);
+        let mut fused = dock(ChargerState::Idle);
+        fused.thermal_fuse_open = true;
+        c.on_dock(&fused);
+        assert!(c.go_no_go().is_err());
+    }
+
+    #[test]
+    fn the_reserve_is_the_path_home_plus_a_fixed_share() {
+        let mut c = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
+        c.on_battery(&battery(0.5));
+        let left = c.energy_left_kj();
+        assert!((left - 0.49 * 599.4).abs() < 1e-9);
+        let reserve = c.reserve_kj();
+        assert!(c.can_afford(10.0, left - reserve - 10.0));
+        assert!(!c.can_afford(10.0, left - reserve - 9.0));
+    }
+}

@@ -1,0 +1,388 @@
+//! The only types that cross the mission core's boundary: `Input` (what
+//! happened, pushed in with its time), `Command` (what a vehicle, dock or
+//! sensor should do) and `Event` (what an operator or a log wants to know).
+//! Plain serde data; no behaviour lives here.
+
+use crate::camera::CameraPose;
+use crate::time::Timestamp;
+pub use crate::vision::Detection;
+use crate::vision::TrackId;
+use serde::{Deserialize, Serialize};
+
+/// Whether the vehicle is on the ground or flying.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LandedState {
+    /// On the ground.
+    OnGround,
+    /// Flying.
+    InAir,
+}
+
+/// Vehicle state from the flight controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Telemetry {
+    /// Estimated position, local ENU metres (z above ground).
+    pub position_m: [f64; 3],
+    /// Whether the motors are armed.
+    pub armed: bool,
+    /// On the ground or in the air.
+    pub landed: LandedState,
+}
+
+/// The flight pack as the flight controller reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BatteryStatus {
+    /// State of charge of the weakest cell, 0..1.
+    pub soc: f64,
+    /// Pack voltage, volts.
+    pub voltage_v: f64,
+    /// Current drawn, amperes (negative while charging).
+    pub current_a: f64,
+    /// Pack temperature, degrees Celsius.
+    pub temperature_c: f64,
+}
+
+/// What the GPS says of its own quality.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GpsStatus {
+    /// A 3D fix (RTK or not).
+    pub fix: bool,
+    /// Horizontal position uncertainty, metres.
+    pub eph_m: f64,
+}
+
+/// The detector's output for one camera frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// When the frame was exposed.
+    pub taken_at: Timestamp,
+    /// The camera's pose at that moment.
+    pub camera: CameraPose,
+    /// What was found (may be empty).
+    pub detections: Vec<Detection>,
+}
+
+/// The charger's state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChargerState {
+    /// Not charging.
+    Idle,
+    /// Constant-current phase.
+    ConstantCurrent,
+    /// Constant-voltage phase (balancing).
+    ConstantVoltage,
+    /// Stopped by itself: the pack is too warm; it resumes when cool.
+    PausedOverTemperature,
+    /// The charge finished normally.
+    Complete,
+    /// The charger stopped with a fault.
+    Fault,
+}
+
+/// What the dock controller reports.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DockStatus {
+    /// The charging contacts touch the drone's pads.
+    pub contacts_ok: bool,
+    /// Measured contact resistance, milliohms (`None` without contact).
+    pub contact_resistance_mohm: Option<f64>,
+    /// Charger state.
+    pub charger: ChargerState,
+    /// Pack temperature at the dock's sensor, degrees Celsius.
+    pub pack_temperature_c: f64,
+    /// The pack's thermal fuse has opened: the pack must not be used.
+    pub thermal_fuse_open: bool,
+    /// Charge delivered in this session, ampere-hours.
+    pub session_ah: f64,
+}
+
+/// The weather now.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Weather {
+    /// Mean wind speed, metres per second.
+    pub wind_mps: f64,
+    /// Rain rate, millimetres per hour.
+    pub rain_mm_h: f64,
+}
+
+/// Something that happened, pushed into the mission with its time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "input", rename_all = "snake_case")]
+pub enum Input {
+    /// The patrol window: from dusk to dawn.
+    PatrolWindow {
+        /// Start of patrol.
+        dusk: Timestamp,
+        /// Must be docked by then.
+        dawn: Timestamp,
+    },
+    /// Vehicle state.
+    Telemetry(Telemetry),
+    /// Pack state.
+    Battery(BatteryStatus),
+    /// GPS quality.
+    Gps(GpsStatus),
+    /// The detector's output for a frame.
+    Frame(Frame),
+    /// The detector is running (sent every few seconds with its frame count).
+    DetectorAlive {
+        /// Frames processed since start.
+        frames: u64,
+    },
+    /// Dock and charger state.
+    Dock(DockStatus),
+    /// A vehicle command with this sequence number has been done (reached
+    /// the point, reached take-off altitude, touched down).
+    Reached {
+        /// The command's sequence number.
+        seq: u32,
+    },
+    /// A vehicle command was refused.
+    Rejected {
+        /// The command's sequence number.
+        seq: u32,
+        /// Why, in the vehicle's words.
+        reason: String,
+    },
+    /// The link to the flight controller is down.
+    LinkLost,
+    /// The link is back.
+    LinkRestored,
+    /// Weather.
+    Weather(Weather),
+    /// The operator asks to stop flying (land at the dock and stay).
+    OperatorStop,
+    /// The operator allows flying again.
+    OperatorResume,
+}
+
+/// What the core wants done.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "command", rename_all = "snake_case")]
+pub enum Command {
+    /// Arm and climb vertically to `altitude_m` above the dock.
+    TakeOff {
+        /// Sequence number, answered by `Reached` or `Rejected`.
+        seq: u32,
+        /// Altitude above ground, metres.
+        altitude_m: f64,
+    },
+    /// Fly straight to a point at a speed.
+    GoTo {
+        /// Sequence number.
+        seq: u32,
+        /// Target, local ENU metres.
+        target_m: [f64; 3],
+        /// Ground speed, metres per second.
+        speed_mps: f64,
+    },
+    /// Stop and hover where you are.
+    Hold {
+        /// Sequence number.
+        seq: u32,
+    },
+    /// Descend vertically and land on the pad below, then disarm.
+    Land {
+        /// Sequence number.
+        seq: u32,
+    },
+    /// Switch the deterrent (lights and sound) on or off.
+    Deterrent {
+        /// On or off.
+        on: bool,
+    },
+    /// Start charging.
+    StartCharge,
+    /// Stop charging.
+    StopCharge,
+    /// Switch the detector on or off.
+    Detector {
+        /// On or off.
+        on: bool,
+    },
+}
+
+/// Why the drone is going home.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ReturnReason {
+    /// The energy left is what the way home needs plus the reserve.
+    Battery,
+    /// Wind or rain beyond the limits.
+    Weather,
+    /// Dawn is near.
+    Dawn,
+    /// GPS degraded for too long.
+    Gps,
+    /// The detector is silent: patrolling blind is pointless.
+    Detector,
+    /// The operator asked.
+    Operator,
+    /// The vehicle refused commands.
+    VehicleRefused,
+}
+
+/// Why a confirmed deer is not answered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Declined {
+    /// Already deterring another herd.
+    Busy,
+    /// Going home for this reason.
+    Returning(ReturnReason),
+    /// Not enough energy to fly there and back with the reserve.
+    Energy,
+    /// The herd is in another drone's sub-area.
+    OtherDrone,
+    /// The policy chose not to.
+    Policy,
+}
+
+/// A fault the core noticed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fault {
+    /// The flight controller link is down.
+    LinkLost,
+    /// GPS fix lost or too uncertain.
+    GpsDegraded,
+    /// No word from the detector.
+    DetectorSilent,
+    /// The dock's contacts did not make after landing.
+    DockContact,
+    /// The charger reported a fault.
+    Charger,
+    /// The pack got too warm while charging.
+    OverTemperature,
+    /// The pack's thermal fuse is open.
+    ThermalFuse,
+    /// The vehicle refused a command.
+    CommandRejected,
+}
+
+/// How a deterrence flight ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeterOutcome {
+    /// The herd left the field (or the drone's sub-area).
+    DeerLeft,
+    /// The herd was lost from view.
+    Lost,
+    /// The time limit was reached.
+    TimeLimit,
+    /// Interrupted to go home.
+    Aborted,
+}
+
+/// What an operator or a log wants to know.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    /// Took off.
+    TookOff {
+        /// State of charge at take-off.
+        soc: f64,
+    },
+    /// Not taking off.
+    NoGo {
+        /// Why.
+        reason: String,
+    },
+    /// A tour waypoint was reached.
+    Waypoint {
+        /// Index in the tour.
+        index: usize,
+    },
+    /// A whole lap of the tour was flown.
+    LapComplete {
+        /// Laps so far.
+        laps: u64,
+    },
+    /// A deer track was confirmed.
+    DeerConfirmed {
+        /// Track.
+        track: TrackId,
+        /// Ground position, local metres.
+        position_m: [f64; 2],
+        /// Mean confidence of its detections.
+        confidence: f64,
+    },
+    /// A confirmed deer is not answered.
+    DeterrenceDeclined {
+        /// Track.
+        track: TrackId,
+        /// Why.
+        reason: Declined,
+    },
+    /// A deterrence flight began.
+    DeterrenceStarted {
+        /// Track.
+        track: TrackId,
+    },
+    /// A deterrence flight ended.
+    DeterrenceEnded {
+        /// Track.
+        track: TrackId,
+        /// How.
+        outcome: DeterOutcome,
+        /// How long it lasted, seconds.
+        duration_s: f64,
+    },
+    /// Going home.
+    Returning {
+        /// Why.
+        reason: ReturnReason,
+        /// Estimated energy of the way home, kJ.
+        home_kj: f64,
+        /// Energy left, kJ.
+        energy_left_kj: f64,
+    },
+    /// Touched down on the pad.
+    Landed {
+        /// Attempt number, from 1.
+        attempt: u32,
+    },
+    /// On the pad with the contacts made.
+    Docked,
+    /// Landing again after the contacts failed.
+    LandingRetry {
+        /// The next attempt's number.
+        attempt: u32,
+    },
+    /// Gave up docking: on the pad, disarmed, not charging.
+    DockingAbandoned {
+        /// Attempts made.
+        attempts: u32,
+    },
+    /// Charging started.
+    ChargeStarted {
+        /// State of charge at the start.
+        soc: f64,
+    },
+    /// Charging finished normally.
+    ChargeComplete {
+        /// Charge put in, ampere-hours.
+        ah: f64,
+        /// Equivalent full cycles so far.
+        cycles: f64,
+    },
+    /// A fault was noticed.
+    Fault {
+        /// Which.
+        fault: Fault,
+        /// Details.
+        detail: String,
+    },
+    /// A fault cleared.
+    Cleared {
+        /// Which.
+        fault: Fault,
+    },
+    /// Hovering in place until a fault clears.
+    Holding {
+        /// Why.
+        fault: Fault,
+    },
+}

@@ -1,0 +1,1658 @@
+//! The mission: the supervisor that patrols, deters, goes home, charges and
+//! resumes, as a sans-IO state machine (after `quinn-proto`).
+//!
+//! Drivers (the twin, the real adapters) push what happened with
+//! [`Mission::handle_input`], call [`Mission::handle_timeout`] when
+//! [`Mission::poll_timeout`] is due (spurious calls are harmless), and pull
+//! [`Command`]s and [`Event`]s. The mission composes the planner's routes
+//! and energy model, the vision filter and tracker, the charge manager and a
+//! [`Policy`]; it never does I/O, reads a clock or draws random numbers.
+//!
+//! Safety rules act before the policy (a shield): the drone only leaves a
+//! known safe point for the next one when the energy left covers that leg,
+//! the safe path home from its end, landing, a contingency hover and the
+//! reserve; it goes home for weather, dawn, a silent detector or degraded
+//! GPS; it never takes off on a pack that was not charged safely. Every
+//! flight starts and ends at a point the mission commanded, so its paths
+//! are the planner's checked legs or safe paths between such points.
+//!
+//! Several drones: one mission per drone, each with its station and tour.
+//! A herd belongs to the drone whose tour waypoint is nearest to it; a drone
+//! answers only herds in its own sub-area and ends a deterrence when the
+//! herd crosses into another's, whose drone then confirms and answers it on
+//! its own. No messages between drones are needed.
+
+pub mod charge;
+pub mod io;
+pub mod policy;
+
+pub use charge::{ChargeConfig, ChargeManager, ChargeNote, PackSpec};
+pub use io::*;
+pub use policy::{Action, FlightStatus, Observation, Policy, RulePolicy};
+
+use crate::camera::{Camera, Intrinsics};
+use crate::farm::Farm;
+use crate::plan::airspace::{Airspace, Clearance};
+use crate::plan::energy::{EnergyModel, LinearEnergyModel, path_cost};
+use crate::plan::routes::Routes;
+use crate::time::{Duration, Timestamp};
+use crate::vision::{GroundFilter, TrackId, Tracker, TrackerConfig};
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+
+/// Everything that shapes the mission's behaviour. Every field has a
+/// default; "assumed" marks values no source gives.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionConfig {
+    /// Patrol ground speed, m/s (assumed).
+    pub cruise_speed_mps: f64,
+    /// Speed towards a herd, m/s (assumed).
+    pub deter_speed_mps: f64,
+    /// Climb rate on take-off, m/s (assumed; PX4 `MPC_Z_VEL_MAX_UP` is 3).
+    pub climb_mps: f64,
+    /// Descent rate on landing, m/s (assumed; PX4 `MPC_LAND_SPEED` is 0.7).
+    pub descent_mps: f64,
+    /// Power while hovering, kW (assumed for a 6S quadcopter of this size).
+    pub hover_kw: f64,
+    /// Hover time every flight decision budgets for (a GPS hold, a link
+    /// failsafe), seconds.
+    pub contingency_hover_s: f64,
+    /// Altitude of the hop when a landing is retried, metres.
+    pub retry_altitude_m: f64,
+    /// Landings tried before giving up docking.
+    pub landing_attempts: u32,
+    /// No flight above this mean wind, m/s (assumed: small quadcopters'
+    /// usual limit).
+    pub max_wind_mps: f64,
+    /// No flight above this rain rate, mm/h (assumed: no IP rating).
+    pub max_rain_mm_h: f64,
+    /// GPS is degraded above this horizontal uncertainty, metres.
+    pub max_gps_eph_m: f64,
+    /// Hover this long waiting for GPS before going home, seconds.
+    pub gps_hold_s: f64,
+    /// The detector is silent after this long without word, seconds.
+    pub detector_timeout_s: f64,
+    /// Longest deterrence, seconds (assumed).
+    pub deter_max_s: f64,
+    /// Follow a herd once it has moved this far, metres.
+    pub deter_retarget_m: f64,
+    /// Be on the pad this long before dawn, seconds.
+    pub dawn_margin_s: f64,
+    /// Don't start a sortie shorter than this before dawn, seconds.
+    pub min_sortie_s: f64,
+    /// Wait this long for a vehicle command's answer beyond its expected
+    /// duration, seconds.
+    pub command_timeout_s: f64,
+    /// Times a refused or unanswered command is sent again.
+    pub command_retries: u32,
+    /// Detector confidence threshold (the paper's F1-optimal 0.337).
+    pub confidence_threshold: f64,
+    /// Camera intrinsics.
+    pub camera: Intrinsics,
+    /// Camera gimbal pitch, degrees (negative looks down; assumed).
+    pub camera_pitch_deg: f64,
+    /// Track confirmation.
+    pub tracker: TrackerConfig,
+    /// Charge management.
+    pub charge: ChargeConfig,
+    /// The flight pack.
+    pub pack: PackSpec,
+    /// Whether the pack on board at start was charged safely.
+    pub initial_pack_safe: bool,
+}
+
+impl Default for MissionConfig {
+    fn default() -> Self {
+        MissionConfig {
+            cruise_speed_mps: 5.0,
+            deter_speed_mps: 8.0,
+            climb_mps: 2.0,
+            descent_mps: 1.0,
+            hover_kw: 0.45,
+            contingency_hover_s: 90.0,
+            retry_altitude_m: 3.0,
+            landing_attempts: 3,
+            max_wind_mps: 10.0,
+            max_rain_mm_h: 0.5,
+            max_gps_eph_m: 1.5,
+            gps_hold_s: 60.0,
+            detector_timeout_s: 15.0,
+            deter_max_s: 240.0,
+            deter_retarget_m: 5.0,
+            dawn_margin_s: 300.0,
+            min_sortie_s: 600.0,
+            command_timeout_s: 20.0,
+            command_retries: 3,
+            confidence_threshold: 0.337,
+            camera: Intrinsics::default(),
+            camera_pitch_deg: -60.0,
+            tracker: TrackerConfig::default(),
+            charge: ChargeConfig::default(),
+            pack: PackSpec::default(),
+            initial_pack_safe: true,
+        }
+    }
+}
+
+/// Why a mission cannot be set up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum MissionError {
+    /// A configuration value is out of range.
+    #[error("mission config: {field} = {value}: {problem}")]
+    Config {
+        /// The field.
+        field: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        problem: &'static str,
+    },
+    /// The tour is empty.
+    #[error("the tour of drone {0} has no waypoints")]
+    EmptyTour(usize),
+    /// A tour point has no safe path from the previous one.
+    #[error("no safe path from the station or waypoint before tour point {0}")]
+    Unreachable(usize),
+}
+
+impl MissionConfig {
+    /// Check every value.
+    pub fn validate(&self) -> Result<(), MissionError> {
+        let positive = [
+            ("cruise_speed_mps", self.cruise_speed_mps),
+            ("deter_speed_mps", self.deter_speed_mps),
+            ("climb_mps", self.climb_mps),
+            ("descent_mps", self.descent_mps),
+            ("retry_altitude_m", self.retry_altitude_m),
+            ("detector_timeout_s", self.detector_timeout_s),
+            ("deter_max_s", self.deter_max_s),
+            ("command_timeout_s", self.command_timeout_s),
+            ("pack.capacity_ah", self.pack.capacity_ah),
+            ("pack.nominal_cell_v", self.pack.nominal_cell_v),
+            ("tracker.max_age_s", self.tracker.max_age_s),
+            ("tracker.gate_m", self.tracker.gate_m),
+            ("camera.hfov_deg", self.camera.hfov_deg),
+        ];
+        for (field, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(MissionError::Config {
+                    field,
+                    value,
+                    problem: "must be a positive number",
+                });
+            }
+        }
+        let non_negative = [
+            ("hover_kw", self.hover_kw),
+            ("contingency_hover_s", self.contingency_hover_s),
+            ("max_wind_mps", self.max_wind_mps),
+            ("max_rain_mm_h", self.max_rain_mm_h),
+            ("max_gps_eph_m", self.max_gps_eph_m),
+            ("gps_hold_s", self.gps_hold_s),
+            ("deter_retarget_m", self.deter_retarget_m),
+            ("dawn_margin_s", self.dawn_margin_s),
+            ("min_sortie_s", self.min_sortie_s),
+            ("charge.charger_retry_s", self.charge.charger_retry_s),
+        ];
+        for (field, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(MissionError::Config {
+                    field,
+                    value,
+                    problem: "must be a number >= 0",
+                });
+            }
+        }
+        let fractions = [
+            ("confidence_threshold", self.confidence_threshold),
+            ("charge.reserve_fraction", self.charge.reserve_fraction),
+            (
+                "charge.estimate_margin_fraction",
+                self.charge.estimate_margin_fraction,
+            ),
+            ("charge.takeoff_soc", self.charge.takeoff_soc),
+        ];
+        for (field, value) in fractions {
+            if !(0.0..=1.0).contains(&value) {
+                return Err(MissionError::Config {
+                    field,
+                    value,
+                    problem: "must be between 0 and 1",
+                });
+            }
+        }
+        if !(-90.0..=0.0).contains(&self.camera_pitch_deg) {
+            return Err(MissionError::Config {
+                field: "camera_pitch_deg",
+                value: self.camera_pitch_deg,
+                problem: "must be between -90 (straight down) and 0 (level)",
+            });
+        }
+        if self.landing_attempts == 0
+            || self.tracker.confirm_hits == 0
+            || self.tracker.window_frames == 0
+        {
+            return Err(MissionError::Config {
+                field: "landing_attempts / tracker.confirm_hits / tracker.window_frames",
+                value: 0.0,
+                problem: "must be at least 1",
+            });
+        }
+        if self.tracker.confirm_hits > self.tracker.window_frames.min(32) {
+            return Err(MissionError::Config {
+                field: "tracker.confirm_hits",
+                value: f64::from(self.tracker.confirm_hits),
+                problem: "cannot exceed tracker.window_frames (at most 32)",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// The tour one drone flies, with its surroundings.
+#[derive(Debug, Clone)]
+pub struct Assignment {
+    /// Drone number, from 1.
+    pub drone: usize,
+    /// Its station (dock), local metres.
+    pub station_m: DVec2,
+    /// Flight altitude, metres.
+    pub altitude_m: f64,
+    /// Tour waypoints in order (station excluded).
+    pub tour_m: Vec<DVec2>,
+    /// The other drones' tour waypoints (for sub-area ownership).
+    pub others_m: Vec<DVec2>,
+    /// Clearance kept from obstacles.
+    pub clearance: Clearance,
+    /// Margin kept inside the boundary, metres.
+    pub boundary_margin_m: f64,
+    /// Energy model.
+    pub energy: LinearEnergyModel,
+}
+
+impl Assignment {
+    /// Drone `index` (from 0) of a plan.
+    pub fn from_plan(plan: &crate::plan::Plan, farm: &Farm, index: usize) -> Option<Assignment> {
+        let d = plan.drones.get(index)?;
+        let station = farm.station(&d.station.0)?.position;
+        let pt = |k: &usize| {
+            let p = plan.coverage_waypoints_local_m[*k];
+            DVec2::new(p[0], p[1])
+        };
+        Some(Assignment {
+            drone: d.drone,
+            station_m: station,
+            altitude_m: d.altitude_m,
+            tour_m: d.waypoint_order.iter().map(pt).collect(),
+            others_m: plan
+                .drones
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != index)
+                .flat_map(|(_, o)| o.waypoint_order.iter().map(pt))
+                .collect(),
+            clearance: Clearance {
+                horizontal_m: plan.clearance_m,
+                vertical_m: plan.vertical_clearance_m,
+            },
+            boundary_margin_m: plan.boundary_margin_m,
+            energy: LinearEnergyModel {
+                kj_per_m: plan.energy_model.kj_per_m,
+                kj_per_deg: plan.energy_model.kj_per_deg,
+            },
+        })
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Phase {
+    Docked,
+    TakingOff { retry: bool },
+    Airborne,
+    Landing { touched: bool },
+    Abandoned,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Activity {
+    Patrol,
+    Deter {
+        track: TrackId,
+        since: Timestamp,
+        last_m: DVec2,
+    },
+    Return(ReturnReason),
+}
+
+#[derive(Debug, Clone)]
+struct Pending {
+    cmd: Command,
+    deadline: Timestamp,
+    tries: u32,
+    sent: bool,
+}
+
+/// One drone's mission.
+pub struct Mission<P: Policy = RulePolicy> {
+    cfg: MissionConfig,
+    policy: P,
+    a: Assignment,
+    routes: Routes,
+    filter: GroundFilter,
+    tracker: Tracker,
+    charge: ChargeManager,
+    /// Safe path from tour point k-1 (the station for k = 0) to tour point
+    /// k; entry n is from the last waypoint to the station.
+    legs: Vec<Vec<DVec2>>,
+    /// Energy home (path, landing) from each tour point.
+    home_kj: Vec<f64>,
+    phase: Phase,
+    activity: Activity,
+    next_wp: usize,
+    laps: u64,
+    at: DVec2,
+    came_from: Option<DVec2>,
+    target: Option<DVec2>,
+    target_is_goal: bool,
+    route: VecDeque<DVec2>,
+    replan: bool,
+    seq: u32,
+    pending: Option<Pending>,
+    window: Option<(Timestamp, Timestamp)>,
+    weather: Weather,
+    gps_bad_since: Option<Timestamp>,
+    holding: bool,
+    link_up: bool,
+    detector_seen: Timestamp,
+    detector_fault: bool,
+    landing_attempt: u32,
+    charge_retry_at: Option<Timestamp>,
+    charging_requested: bool,
+    operator_stop: bool,
+    last_nogo: Option<String>,
+    deterrent_on: bool,
+    commands: VecDeque<Command>,
+    events: VecDeque<Event>,
+}
+
+impl Mission<RulePolicy> {
+    /// A mission with the rule-based policy.
+    pub fn new(farm: &Farm, a: Assignment, cfg: MissionConfig) -> Result<Self, MissionError> {
+        Mission::with_policy(farm, a, cfg, RulePolicy)
+    }
+}
+
+impl<P: Policy> Mission<P> {
+    /// A mission with a policy of the caller's.
+    pub fn with_policy(
+        farm: &Farm,
+        a: Assignment,
+        cfg: MissionConfig,
+        policy: P,
+    ) -> Result<Self, MissionError> {
+        cfg.validate()?;
+        if a.tour_m.is_empty() {
+            return Err(MissionError::EmptyTour(a.drone));
+        }
+        let airspace = Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m);
+        let mut nodes = vec![a.station_m];
+        nodes.extend(a.tour_m.iter().copied());
+        let routes = Routes::new(airspace, nodes);
+        let n = a.tour_m.len();
+        let mut legs = Vec::with_capacity(n + 1);
+        for k in 0..=n {
+            let (i, j) = (k, if k == n { 0 } else { k + 1 });
+            if !routes.reachable(i, j) {
+                return Err(MissionError::Unreachable(k));
+            }
+            let mut leg = routes.via(i, j);
+            leg.push(routes.node(j));
+            legs.push(leg);
+        }
+        let mut m = Mission {
+            filter: GroundFilter::new(
+                cfg.confidence_threshold,
+                farm.boundary.clone(),
+                farm.non_observable.clone(),
+            ),
+            tracker: Tracker::new(cfg.tracker),
+            charge: ChargeManager::new(cfg.pack, cfg.charge, cfg.initial_pack_safe),
+            legs,
+            home_kj: Vec::new(),
+            phase: Phase::Docked,
+            activity: Activity::Patrol,
+            next_wp: 0,
+            laps: 0,
+            at: a.station_m,
+            came_from: None,
+            target: None,
+            target_is_goal: false,
+            route: VecDeque::new(),
+            replan: false,
+            seq: 0,
+            pending: None,
+            window: None,
+            weather: Weather {
+                wind_mps: 0.0,
+                rain_mm_h: 0.0,
+            },
+            gps_bad_since: None,
+            holding: false,
+            link_up: true,
+            detector_seen: Timestamp(0),
+            detector_fault: false,
+            landing_attempt: 0,
+            charge_retry_at: None,
+            charging_requested: false,
+            operator_stop: false,
+            last_nogo: None,
+            deterrent_on: false,
+            commands: VecDeque::new(),
+            events: VecDeque::new(),
+            routes,
+            a,
+            cfg,
+            policy,
+        };
+        m.home_kj = (0..n)
+            .map(|k| {
+                let p = m.a.tour_m[k];
+                m.home_from(p).unwrap_or(f64::INFINITY)
+            })
+            .collect();
+        Ok(m)
+    }
+
+    /// The drone this mission flies.
+    pub fn drone(&self) -> usize {
+        self.a.drone
+    }
+
+    /// The assignment.
+    pub fn assignment(&self) -> &Assignment {
+        &self.a
+    }
+
+    /// The charge manager.
+    pub fn charge(&self) -> &ChargeManager {
+        &self.charge
+    }
+
+    /// Laps completed.
+    pub fn laps(&self) -> u64 {
+        self.laps
+    }
+
+    /// The flight status, as a policy sees it.
+    pub fn flight_status(&self) -> FlightStatus {
+        match (self.phase, self.activity) {
+            (Phase::Docked | Phase::Abandoned, _) => FlightStatus::Docked,
+            (Phase::TakingOff { .. }, _) => FlightStatus::TakingOff,
+            (Phase::Landing { .. }, _) => FlightStatus::Landing,
+            (Phase::Airborne, Activity::Patrol) => FlightStatus::Patrolling,
+            (Phase::Airborne, Activity::Deter { .. }) => FlightStatus::Deterring,
+            (Phase::Airborne, Activity::Return(_)) => FlightStatus::Returning,
+        }
+    }
+
+    /// Whether the drone gave up docking and waits for an operator.
+    pub fn docking_abandoned(&self) -> bool {
+        self.phase == Phase::Abandoned
+    }
+
+    /// Next command to execute.
+    pub fn poll_command(&mut self) -> Option<Command> {
+        self.commands.pop_front()
+    }
+
+    /// Next event to report.
+    pub fn poll_event(&mut self) -> Option<Event> {
+        self.events.pop_front()
+    }
+
+    // ----- energy and time estimates -------------------------------------
+
+    fn landing_kj(&self) -> f64 {
+        self.cfg.hover_kw * self.a.altitude_m / self.cfg.descent_mps
+    }
+
+    fn contingency_kj(&self) -> f64 {
+        // One hover contingency and one worst-case turn.
+        self.cfg.hover_kw * self.cfg.contingency_hover_s + self.a.energy.turn_kj(180.0)
+    }
+
+    /// Energy of flying `pts` from the current point (turn there included
+    /// when the incoming heading is known).
+    fn route_kj(&self, pts: &[DVec2]) -> f64 {
+        let mut path = Vec::with_capacity(pts.len() + 2);
+        if let Some(c) = self.came_from {
+            path.push(c);
+        }
+        path.push(self.at);
+        path.extend_from_slice(pts);
+        let mut e = path_cost(&self.a.energy, &path).energy_kj;
+        if let Some(c) = self.came_from {
+            e -= self.a.energy.segment_kj(c.distance(self.at));
+        }
+        e
+    }
+
+    fn route_len(&self, pts: &[DVec2]) -> f64 {
+        let mut prev = self.at;
+        let mut l = 0.0;
+        for p in pts {
+            l += prev.distance(*p);
+            prev = *p;
+        }
+        l
+    }
+
+    /// Energy from `p` home along the safe path, landing included, with an
+    /// unknown heading at `p` (a worst-case turn there).
+    fn home_from(&self, p: DVec2) -> Option<f64> {
+        let path = self.routes.path_between(p, self.a.station_m)?;
+        let mut full = vec![p];
+        full.extend(path);
+        Some(
+            path_cost(&self.a.energy, &full).energy_kj
+                + self.a.energy.turn_kj(180.0)
+                + self.landing_kj(),
+        )
+    }
+
+    fn home_time_s(&self, p: DVec2) -> f64 {
+        let len = match self.routes.path_between(p, self.a.station_m) {
+            Some(path) => {
+                let mut prev = p;
+                path.iter()
+                    .map(|q| {
+                        let d = prev.distance(*q);
+                        prev = *q;
+                        d
+                    })
+                    .sum()
+            }
+            None => 0.0,
+        };
+        len / self.cfg.cruise_speed_mps + self.a.altitude_m / self.cfg.descent_mps
+    }
+
+    /// The goal point of patrol index `k` (n: the station).
+    fn goal(&self, k: usize) -> DVec2 {
+        self.a.tour_m.get(k).copied().unwrap_or(self.a.station_m)
+    }
+
+    fn home_kj_of_goal(&self, k: usize) -> f64 {
+        match self.home_kj.get(k) {
+            Some(e) => *e,
+            None => self.landing_kj(),
+        }
+    }
+
+    /// Whether a point is in this drone's sub-area.
+    fn owns(&self, p: DVec2) -> bool {
+        if self.a.others_m.is_empty() {
+            return true;
+        }
+        let mine = self
+            .a
+            .tour_m
+            .iter()
+            .map(|q| q.distance_squared(p))
+            .fold(f64::INFINITY, f64::min);
+        let theirs = self
+            .a
+            .others_m
+            .iter()
+            .map(|q| q.distance_squared(p))
+            .fold(f64::INFINITY, f64::min);
+        mine <= theirs
+    }
+
+    // ----- commands -------------------------------------------------------
+
+    fn next_seq(&mut self) -> u32 {
+        self.seq = self.seq.wrapping_add(1);
+        self.seq
+    }
+
+    fn send_vehicle(&mut self, now: Timestamp, cmd: Command, expected_s: f64) {
+        let deadline = now + Duration::from_secs_f64(expected_s * 1.5 + self.cfg.command_timeout_s);
+        let sent = self.link_up;
+        if sent {
+            self.commands.push_back(cmd.clone());
+        }
+        self.pending = Some(Pending {
+            cmd,
+            deadline,
+            tries: 0,
+            sent,
+        });
+    }
+
+    fn goto(&mut self, now: Timestamp, p: DVec2) {
+        let speed = match self.activity {
+            Activity::Deter { .. } => self.cfg.deter_speed_mps,
+            _ => self.cfg.cruise_speed_mps,
+        };
+        let seq = self.next_seq();
+        self.target = Some(p);
+        let dist = self.at.distance(p);
+        self.send_vehicle(
+            now,
+            Command::GoTo {
+                seq,
+                target_m: [p.x, p.y, self.a.altitude_m],
+                speed_mps: speed,
+            },
+            dist / speed,
+        );
+    }
+
+    fn set_deterrent(&mut self, on: bool) {
+        if self.deterrent_on != on {
+            self.deterrent_on = on;
+            self.commands.push_back(Command::Deterrent { on });
+        }
+    }
+
+    // ----- the decisions ---------------------------------------------------
+
+    /// A reason to go home now that no policy may override.
+    fn shield(&self, now: Timestamp) -> Option<ReturnReason> {
+        if self.operator_stop {
+            return Some(ReturnReason::Operator);
+        }
+        if !self.weather_ok() {
+            return Some(ReturnReason::Weather);
+        }
+        if self.detector_fault
+            && now.since(self.detector_seen)
+                > Duration::from_secs_f64(2.0 * self.cfg.detector_timeout_s)
+        {
+            return Some(ReturnReason::Detector);
+        }
+        if let Some(since) = self.gps_bad_since
+            && now.since(since) > Duration::from_secs_f64(self.cfg.gps_hold_s)
+        {
+            return Some(ReturnReason::Gps);
+        }
+        match self.window {
+            Some((dusk, dawn)) if now >= dusk => {
+                let need = self.home_time_s(self.at) + self.cfg.dawn_margin_s;
+                (now + Duration::from_secs_f64(need) >= dawn).then_some(ReturnReason::Dawn)
+            }
+            _ => Some(ReturnReason::Dawn),
+        }
+    }
+
+    fn weather_ok(&self) -> bool {
+        self.weather.wind_mps <= self.cfg.max_wind_mps
+            && self.weather.rain_mm_h <= self.cfg.max_rain_mm_h
+    }
+
+    fn start_return(&mut self, now: Timestamp, reason: ReturnReason) {
+        if matches!(self.activity, Activity::Return(_)) {
+            return;
+        }
+        self.end_deterrence(now, DeterOutcome::Aborted);
+        let home_kj = self
+            .home_from(self.target.unwrap_or(self.at))
+            .unwrap_or(f64::INFINITY);
+        self.events.push_back(Event::Returning {
+            reason,
+            home_kj,
+            energy_left_kj: self.charge.energy_left_kj(),
+        });
+        self.activity = Activity::Return(reason);
+        self.replan = true;
+        self.route.clear();
+        if self.target.is_none() && !self.holding {
+            self.advance(now);
+        }
+    }
+
+    fn end_deterrence(&mut self, now: Timestamp, outcome: DeterOutcome) {
+        if let Activity::Deter { track, since, .. } = self.activity {
+            self.set_deterrent(false);
+            self.events.push_back(Event::DeterrenceEnded {
+                track,
+                outcome,
+                duration_s: now.since(since).as_secs_f64(),
+            });
+            self.activity = Activity::Patrol;
+            self.replan = true;
+            self.route.clear();
+        }
+    }
+
+    fn observation(&self, track: Option<(TrackId, f64, DVec2)>, margin_kj: f64) -> Observation {
+        Observation {
+            detection_confidence: track.map_or(0.0, |t| t.1),
+            track: track.map(|t| t.0),
+            track_distance_m: track.map_or(0.0, |t| t.2.distance(self.at)),
+            flight: self.flight_status(),
+            battery_soc: self.charge.soc(),
+            energy_margin_kj: margin_kj,
+            waypoint_index: self.next_wp,
+            waypoints_total: self.a.tour_m.len(),
+        }
+    }
+
+    /// A point near `p` the drone may fly to: `p` itself when free, else
+    /// the first free point on the way to the nearest tour waypoint.
+    fn safe_target(&self, p: DVec2) -> DVec2 {
+        let airspace = self.routes.airspace();
+        if airspace.point_conflict(p).is_none() {
+            return p;
+        }
+        let nearest = self
+            .a
+            .tour_m
+            .iter()
+            .copied()
+            .min_by(|x, y| x.distance_squared(p).total_cmp(&y.distance_squared(p)))
+            .unwrap_or(self.a.station_m);
+        let d = nearest.distance(p);
+        let steps = (d.ceil() as usize).max(1);
+        for s in 1..steps {
+            let q = p + (nearest - p) * (s as f64 / steps as f64);
+            if airspace.point_conflict(q).is_none() {
+                return q;
+            }
+        }
+        nearest
+    }
+
+    /// The drone is at `self.at` with nothing to fly: choose what next.
+    fn advance(&mut self, now: Timestamp) {
+        if self.phase != Phase::Airborne || self.holding {
+            return;
+        }
+        if self.replan {
+            self.replan = false;
+            self.plan_activity(now);
+            return;
+        }
+        if let Some(p) = self.route.pop_front() {
+            self.target_is_goal = self.route.is_empty() && self.activity == Activity::Patrol;
+            self.goto(now, p);
+            return;
+        }
+        match self.activity {
+            Activity::Patrol => self.patrol_decision(now),
+            Activity::Deter { track, .. } => {
+                if let Some(t) = self.tracker.get(track).copied()
+                    && t.position_m.distance(self.at) > self.cfg.deter_retarget_m
+                {
+                    self.replan = true;
+                    self.advance(now);
+                } else {
+                    self.check_deterrence(now);
+                }
+            }
+            Activity::Return(_) => {
+                // Over the pad: land.
+                self.landing_attempt = 1;
+                self.land(now);
+            }
+        }
+    }
+
+    fn land(&mut self, now: Timestamp) {
+        self.set_deterrent(false);
+        self.phase = Phase::Landing { touched: false };
+        let seq = self.next_seq();
+        self.send_vehicle(
+            now,
+            Command::Land { seq },
+            self.a.altitude_m / self.cfg.descent_mps,
+        );
+    }
+
+    /// Plan the route of the current activity from `self.at`.
+    fn plan_activity(&mut self, now: Timestamp) {
+        match self.activity {
+            Activity::Patrol => {
+                let goal = self.goal(self.next_wp);
+                let path = self
+                    .routes
+                    .path_between(self.at, goal)
+                    .unwrap_or_else(|| vec![goal]);
+                self.route = path.into();
+                self.advance(now);
+            }
+            Activity::Return(_) => {
+                let station = self.a.station_m;
+                let path = self
+                    .routes
+                    .path_between(self.at, station)
+                    .unwrap_or_else(|| vec![station]);
+                self.route = path.into();
+                self.advance(now);
+            }
+            Activity::Deter { track, since, .. } => {
+                let last = self.tracker.get(track).map(|t| t.position_m);
+                let Some(herd) = last else {
+                    self.check_deterrence(now);
+                    return;
+                };
+                let target = self.safe_target(herd);
+                match self.routes.path_between(self.at, target) {
+                    Some(path) => {
+                        let leg = self.route_kj(&path);
+                        let home = self.home_from(target).unwrap_or(f64::INFINITY);
+                        if !self.charge.can_afford(leg + self.contingency_kj(), home) {
+                            self.start_return(now, ReturnReason::Battery);
+                            return;
+                        }
+                        self.activity = Activity::Deter {
+                            track,
+                            since,
+                            last_m: herd,
+                        };
+                        self.route = path.into();
+                        self.advance(now);
+                    }
+                    None => self.end_deterrence(now, DeterOutcome::Lost),
+                }
+            }
+        }
+    }
+
+    /// At a tour point: go on, deter, or go home.
+    fn patrol_decision(&mut self, now: Timestamp) {
+        if let Some(r) = self.shield(now) {
+            self.start_return(now, r);
+            return;
+        }
+        let goal = self.goal(self.next_wp);
+        let on_tour = self.came_from.is_some() && self.at == self.prev_goal();
+        let path = if on_tour {
+            self.legs[self.next_wp].clone()
+        } else {
+            self.routes
+                .path_between(self.at, goal)
+                .unwrap_or_else(|| vec![goal])
+        };
+        let leg = self.route_kj(&path);
+        let home = self.home_kj_of_goal(self.next_wp);
+        let margin = self.charge.energy_left_kj()
+            - leg
+            - home
+            - self.contingency_kj()
+            - self.charge.reserve_kj();
+        if margin < 0.0 {
+            self.start_return(now, ReturnReason::Battery);
+            return;
+        }
+        let t_need = self.route_len(&path) / self.cfg.cruise_speed_mps
+            + self.home_time_s(goal)
+            + self.cfg.dawn_margin_s;
+        if let Some((_, dawn)) = self.window
+            && now + Duration::from_secs_f64(t_need) >= dawn
+        {
+            self.start_return(now, ReturnReason::Dawn);
+            return;
+        }
+        match self.policy.decide(&self.observation(None, margin)) {
+            Action::ReturnToDock => self.start_return(now, ReturnReason::Operator),
+            Action::Continue | Action::Deter => {
+                self.route = path.into();
+                self.advance(now);
+            }
+        }
+    }
+
+    fn prev_goal(&self) -> DVec2 {
+        if self.next_wp == 0 {
+            self.a.station_m
+        } else {
+            self.a.tour_m[self.next_wp - 1]
+        }
+    }
+
+    fn check_deterrence(&mut self, now: Timestamp) {
+        let Activity::Deter {
+            track,
+            since,
+            last_m,
+        } = self.activity
+        else {
+            return;
+        };
+        let outcome = match self.tracker.get(track) {
+            _ if now.since(since) >= Duration::from_secs_f64(self.cfg.deter_max_s) => {
+                Some(DeterOutcome::TimeLimit)
+            }
+            Some(t) if !self.owns(t.position_m) => Some(DeterOutcome::DeerLeft),
+            Some(_) => None,
+            None => {
+                let near_edge =
+                    self.routes.airspace().point_conflict(last_m).is_some() || !self.owns(last_m);
+                Some(if near_edge {
+                    DeterOutcome::DeerLeft
+                } else {
+                    DeterOutcome::Lost
+                })
+            }
+        };
+        if let Some(o) = outcome {
+            self.end_deterrence(now, o);
+            if self.target.is_none() {
+                self.advance(now);
+            }
+        }
+    }
+
+    fn on_confirmed(&mut self, now: Timestamp, id: TrackId) {
+        let Some(t) = self.tracker.get(id).copied() else {
+            return;
+        };
+        self.events.push_back(Event::DeerConfirmed {
+            track: id,
+            position_m: [t.position_m.x, t.position_m.y],
+            confidence: t.confidence(),
+        });
+        if self.phase != Phase::Airborne {
+            return;
+        }
+        let declined = match self.activity {
+            Activity::Return(r) => Some(Declined::Returning(r)),
+            Activity::Deter { .. } => Some(Declined::Busy),
+            Activity::Patrol if !self.owns(t.position_m) => Some(Declined::OtherDrone),
+            Activity::Patrol => None,
+        };
+        if let Some(reason) = declined {
+            self.events
+                .push_back(Event::DeterrenceDeclined { track: id, reason });
+            return;
+        }
+        if let Some(r) = self.shield(now) {
+            self.events.push_back(Event::DeterrenceDeclined {
+                track: id,
+                reason: Declined::Returning(r),
+            });
+            self.start_return(now, r);
+            return;
+        }
+        let from = self.target.unwrap_or(self.at);
+        let herd = self.safe_target(t.position_m);
+        let leg_len = from.distance(herd) + self.at.distance(from);
+        let leg_kj = self.a.energy.segment_kj(leg_len * 1.5) + self.a.energy.turn_kj(360.0);
+        let home = self.home_from(herd).unwrap_or(f64::INFINITY);
+        let margin = self.charge.energy_left_kj()
+            - leg_kj
+            - home
+            - self.contingency_kj()
+            - self.charge.reserve_kj();
+        if margin < 0.0 {
+            self.events.push_back(Event::DeterrenceDeclined {
+                track: id,
+                reason: Declined::Energy,
+            });
+            return;
+        }
+        match self
+            .policy
+            .decide(&self.observation(Some((id, t.confidence(), t.position_m)), margin))
+        {
+            Action::Deter => {
+                self.events
+                    .push_back(Event::DeterrenceStarted { track: id });
+                self.set_deterrent(true);
+                self.activity = Activity::Deter {
+                    track: id,
+                    since: now,
+                    last_m: t.position_m,
+                };
+                self.replan = true;
+                self.route.clear();
+                if self.target.is_none() && !self.holding {
+                    self.advance(now);
+                }
+            }
+            Action::Continue => self.events.push_back(Event::DeterrenceDeclined {
+                track: id,
+                reason: Declined::Policy,
+            }),
+            Action::ReturnToDock => {
+                self.events.push_back(Event::DeterrenceDeclined {
+                    track: id,
+                    reason: Declined::Policy,
+                });
+                self.start_return(now, ReturnReason::Operator);
+            }
+        }
+    }
+
+    // ----- on the ground -----------------------------------------------------
+
+    fn try_take_off(&mut self, now: Timestamp) {
+        if self.phase != Phase::Docked || self.pending.is_some() {
+            return;
+        }
+        let reason = self.no_go(now);
+        match reason {
+            None => {
+                if self.charging_requested {
+                    self.charging_requested = false;
+                    self.commands.push_back(Command::StopCharge);
+                }
+                self.last_nogo = None;
+                self.events.push_back(Event::TookOff {
+                    soc: self.charge.soc(),
+                });
+                self.commands.push_back(Command::Detector { on: true });
+                self.detector_seen = now;
+                self.detector_fault = false;
+                self.tracker = Tracker::new(self.cfg.tracker);
+                self.phase = Phase::TakingOff { retry: false };
+                let seq = self.next_seq();
+                self.send_vehicle(
+                    now,
+                    Command::TakeOff {
+                        seq,
+                        altitude_m: self.a.altitude_m,
+                    },
+                    self.a.altitude_m / self.cfg.climb_mps,
+                );
+            }
+            Some(r) => {
+                let in_window = self
+                    .window
+                    .is_some_and(|(dusk, dawn)| now >= dusk && now < dawn);
+                if in_window && self.last_nogo.as_deref() != Some(r.as_str()) {
+                    self.events.push_back(Event::NoGo { reason: r.clone() });
+                    self.last_nogo = Some(r);
+                }
+            }
+        }
+    }
+
+    fn no_go(&self, now: Timestamp) -> Option<String> {
+        let Some((dusk, dawn)) = self.window else {
+            return Some("no patrol window yet".into());
+        };
+        if now < dusk
+            || now + Duration::from_secs_f64(self.cfg.min_sortie_s + self.cfg.dawn_margin_s) >= dawn
+        {
+            return Some("outside the patrol window".into());
+        }
+        if self.operator_stop {
+            return Some("stopped by the operator".into());
+        }
+        if !self.weather_ok() {
+            return Some(format!(
+                "weather: wind {:.1} m/s (limit {:.1}), rain {:.1} mm/h (limit {:.1})",
+                self.weather.wind_mps,
+                self.cfg.max_wind_mps,
+                self.weather.rain_mm_h,
+                self.cfg.max_rain_mm_h
+            ));
+        }
+        if !self.link_up {
+            return Some("no link to the flight controller".into());
+        }
+        if self.gps_bad_since.is_some() {
+            return Some("GPS degraded".into());
+        }
+        if let Err(e) = self.charge.go_no_go() {
+            return Some(e);
+        }
+        let climb = self.cfg.hover_kw * self.a.altitude_m / self.cfg.climb_mps;
+        let first = self.goal(self.next_wp);
+        let leg = self
+            .routes
+            .path_between(self.a.station_m, first)
+            .map_or(f64::INFINITY, |p| {
+                let mut full = vec![self.a.station_m];
+                full.extend(p);
+                path_cost(&self.a.energy, &full).energy_kj
+            });
+        if !self.charge.can_afford(
+            climb + leg + self.contingency_kj(),
+            self.home_kj_of_goal(self.next_wp),
+        ) {
+            return Some("not enough energy for the first leg and the way home".into());
+        }
+        None
+    }
+
+    fn on_docked(&mut self, now: Timestamp) {
+        self.phase = Phase::Docked;
+        self.activity = Activity::Patrol;
+        self.target = None;
+        self.came_from = None;
+        self.route.clear();
+        self.replan = false;
+        self.at = self.a.station_m;
+        self.holding = false;
+        self.events.push_back(Event::Docked);
+        self.commands.push_back(Command::Detector { on: false });
+        self.start_charge(now);
+    }
+
+    fn start_charge(&mut self, _now: Timestamp) {
+        if self.charge.fuse_open() {
+            return;
+        }
+        self.charging_requested = true;
+        self.charge_retry_at = None;
+        self.events.push_back(Event::ChargeStarted {
+            soc: self.charge.soc(),
+        });
+        self.commands.push_back(Command::StartCharge);
+    }
+
+    // ----- the driver's API -------------------------------------------------
+
+    /// Something happened at `now`.
+    pub fn handle_input(&mut self, now: Timestamp, input: Input) {
+        match input {
+            Input::PatrolWindow { dusk, dawn } => {
+                if dawn > dusk {
+                    self.window = Some((dusk, dawn));
+                    self.last_nogo = None;
+                }
+            }
+            Input::Telemetry(t) => self.on_telemetry(now, &t),
+            Input::Battery(b) => {
+                self.charge.on_battery(&b);
+                self.hover_energy_check(now);
+            }
+            Input::Gps(g) => self.on_gps(now, &g),
+            Input::Frame(f) => self.on_frame(now, &f),
+            Input::DetectorAlive { .. } => self.on_detector_alive(now),
+            Input::Dock(d) => self.on_dock(now, &d),
+            Input::Reached { seq } => self.on_reached(now, seq),
+            Input::Rejected { seq, reason } => self.on_rejected(now, seq, reason),
+            Input::LinkLost => {
+                if self.link_up {
+                    self.link_up = false;
+                    self.events.push_back(Event::Fault {
+                        fault: Fault::LinkLost,
+                        detail: "no heartbeat from the flight controller".into(),
+                    });
+                    if let Some(p) = &mut self.pending {
+                        p.sent = false;
+                    }
+                }
+            }
+            Input::LinkRestored => {
+                if !self.link_up {
+                    self.link_up = true;
+                    self.events.push_back(Event::Cleared {
+                        fault: Fault::LinkLost,
+                    });
+                    self.resend_pending(now);
+                }
+            }
+            Input::Weather(w) => {
+                if w.wind_mps.is_finite() && w.rain_mm_h.is_finite() {
+                    self.weather = w;
+                }
+                if self.phase == Phase::Airborne
+                    && !self.weather_ok()
+                    && !matches!(self.activity, Activity::Return(_))
+                {
+                    self.start_return(now, ReturnReason::Weather);
+                }
+            }
+            Input::OperatorStop => {
+                self.operator_stop = true;
+                if self.phase == Phase::Airborne {
+                    self.start_return(now, ReturnReason::Operator);
+                }
+            }
+            Input::OperatorResume => {
+                self.operator_stop = false;
+                if self.phase == Phase::Abandoned {
+                    self.phase = Phase::Docked;
+                    self.start_charge(now);
+                }
+            }
+        }
+        self.try_take_off(now);
+    }
+
+    fn resend_pending(&mut self, now: Timestamp) {
+        if let Some(p) = &mut self.pending
+            && !p.sent
+        {
+            p.sent = true;
+            p.deadline = now + Duration::from_secs_f64(self.cfg.command_timeout_s * 3.0);
+            self.commands.push_back(p.cmd.clone());
+        }
+    }
+
+    fn on_telemetry(&mut self, now: Timestamp, t: &Telemetry) {
+        // The vehicle landed on its own (a failsafe during a link loss).
+        if self.phase == Phase::Airborne && t.landed == LandedState::OnGround && !t.armed {
+            let p = DVec2::new(t.position_m[0], t.position_m[1]);
+            self.pending = None;
+            self.end_deterrence(now, DeterOutcome::Aborted);
+            self.set_deterrent(false);
+            if p.distance(self.a.station_m) < 2.0 {
+                self.phase = Phase::Landing { touched: true };
+                self.landing_attempt = 1;
+                self.events.push_back(Event::Landed { attempt: 1 });
+            } else {
+                self.phase = Phase::Abandoned;
+                self.events
+                    .push_back(Event::DockingAbandoned { attempts: 0 });
+            }
+        }
+    }
+
+    fn on_gps(&mut self, now: Timestamp, g: &GpsStatus) {
+        let bad = !g.fix || !(g.eph_m <= self.cfg.max_gps_eph_m);
+        if bad && self.gps_bad_since.is_none() {
+            self.gps_bad_since = Some(now);
+            self.events.push_back(Event::Fault {
+                fault: Fault::GpsDegraded,
+                detail: format!("fix {}, eph {:.1} m", g.fix, g.eph_m),
+            });
+            if self.phase == Phase::Airborne && self.target.is_some() && !self.holding {
+                self.holding = true;
+                self.events.push_back(Event::Holding {
+                    fault: Fault::GpsDegraded,
+                });
+                let seq = self.next_seq();
+                self.send_vehicle(now, Command::Hold { seq }, 0.0);
+            }
+        } else if !bad && self.gps_bad_since.is_some() {
+            self.gps_bad_since = None;
+            self.events.push_back(Event::Cleared {
+                fault: Fault::GpsDegraded,
+            });
+            self.resume_from_hold(now);
+        }
+    }
+
+    fn resume_from_hold(&mut self, now: Timestamp) {
+        if !self.holding {
+            return;
+        }
+        self.holding = false;
+        match self.target {
+            // The rest of the segment it was on: a part of a safe segment.
+            Some(p) => {
+                let seq = self.next_seq();
+                let speed = self.cfg.cruise_speed_mps;
+                self.send_vehicle(
+                    now,
+                    Command::GoTo {
+                        seq,
+                        target_m: [p.x, p.y, self.a.altitude_m],
+                        speed_mps: speed,
+                    },
+                    self.at.distance(p) / speed,
+                );
+            }
+            None => self.advance(now),
+        }
+    }
+
+    fn on_detector_alive(&mut self, now: Timestamp) {
+        self.detector_seen = now;
+        if self.detector_fault {
+            self.detector_fault = false;
+            self.events.push_back(Event::Cleared {
+                fault: Fault::DetectorSilent,
+            });
+        }
+    }
+
+    fn on_frame(&mut self, now: Timestamp, f: &Frame) {
+        self.on_detector_alive(now);
+        if self.phase != Phase::Airborne {
+            return;
+        }
+        let cam = Camera::new(self.cfg.camera, &f.camera);
+        let sightings: Vec<_> = f
+            .detections
+            .iter()
+            .filter_map(|d| self.filter.locate(&cam, d).ok())
+            .collect();
+        let confirmed = self.tracker.update(f.taken_at, &sightings);
+        for id in confirmed {
+            self.on_confirmed(now, id);
+        }
+        if let Activity::Deter { track, since, .. } = self.activity {
+            if let Some(t) = self.tracker.get(track).copied() {
+                self.activity = Activity::Deter {
+                    track,
+                    since,
+                    last_m: t.position_m,
+                };
+                if self.target.is_none()
+                    && !self.holding
+                    && t.position_m.distance(self.at) > self.cfg.deter_retarget_m
+                {
+                    self.replan = true;
+                    self.advance(now);
+                    return;
+                }
+            }
+            self.check_deterrence(now);
+        }
+    }
+
+    fn on_dock(&mut self, now: Timestamp, d: &DockStatus) {
+        for note in self.charge.on_dock(d) {
+            match note {
+                ChargeNote::Complete { ah } => {
+                    self.charging_requested = false;
+                    self.events.push_back(Event::ChargeComplete {
+                        ah,
+                        cycles: self.charge.cycles(),
+                    });
+                }
+                ChargeNote::Fault(fault) => {
+                    self.events.push_back(Event::Fault {
+                        fault,
+                        detail: format!(
+                            "charger {:?}, pack {:.1} C",
+                            d.charger, d.pack_temperature_c
+                        ),
+                    });
+                    if fault == Fault::Charger && self.charging_requested {
+                        self.charging_requested = false;
+                        self.commands.push_back(Command::StopCharge);
+                        self.charge_retry_at = Some(
+                            now + Duration::from_secs_f64(self.charge.config().charger_retry_s),
+                        );
+                    }
+                }
+                ChargeNote::Cleared(fault) => self.events.push_back(Event::Cleared { fault }),
+            }
+        }
+        if let Phase::Landing { touched: true } = self.phase {
+            if d.contacts_ok {
+                self.on_docked(now);
+            } else if self.landing_attempt < self.cfg.landing_attempts {
+                self.landing_attempt += 1;
+                self.events.push_back(Event::Fault {
+                    fault: Fault::DockContact,
+                    detail: format!("contacts open after landing {}", self.landing_attempt - 1),
+                });
+                self.events.push_back(Event::LandingRetry {
+                    attempt: self.landing_attempt,
+                });
+                self.phase = Phase::TakingOff { retry: true };
+                let seq = self.next_seq();
+                self.send_vehicle(
+                    now,
+                    Command::TakeOff {
+                        seq,
+                        altitude_m: self.cfg.retry_altitude_m,
+                    },
+                    self.cfg.retry_altitude_m / self.cfg.climb_mps,
+                );
+            } else {
+                self.phase = Phase::Abandoned;
+                self.events.push_back(Event::Fault {
+                    fault: Fault::DockContact,
+                    detail: format!("contacts open after {} landings", self.landing_attempt),
+                });
+                self.events.push_back(Event::DockingAbandoned {
+                    attempts: self.landing_attempt,
+                });
+            }
+        }
+    }
+
+    fn on_reached(&mut self, now: Timestamp, seq: u32) {
+        let Some(p) = &self.pending else { return };
+        let matches = match &p.cmd {
+            Command::TakeOff { seq: s, .. }
+            | Command::GoTo { seq: s, .. }
+            | Command::Hold { seq: s }
+            | Command::Land { seq: s } => *s == seq,
+            _ => false,
+        };
+        if !matches {
+            return;
+        }
+        let cmd = p.cmd.clone();
+        self.pending = None;
+        match (self.phase, cmd) {
+            (Phase::TakingOff { retry: true }, _) => {
+                // Hop done: land again.
+                self.phase = Phase::Landing { touched: false };
+                let seq = self.next_seq();
+                self.send_vehicle(
+                    now,
+                    Command::Land { seq },
+                    self.cfg.retry_altitude_m / self.cfg.descent_mps,
+                );
+            }
+            (Phase::TakingOff { retry: false }, _) => {
+                self.phase = Phase::Airborne;
+                self.activity = Activity::Patrol;
+                self.at = self.a.station_m;
+                self.came_from = None;
+                self.target = None;
+                self.replan = true;
+                self.advance(now);
+            }
+            (Phase::Landing { .. }, Command::Land { .. }) => {
+                self.phase = Phase::Landing { touched: true };
+                self.events.push_back(Event::Landed {
+                    attempt: self.landing_attempt.max(1),
+                });
+            }
+            (Phase::Airborne, Command::GoTo { .. }) => {
+                let Some(t) = self.target.take() else { return };
+                self.came_from = Some(self.at);
+                self.at = t;
+                if self.target_is_goal {
+                    self.target_is_goal = false;
+                    if self.next_wp >= self.a.tour_m.len() {
+                        self.next_wp = 0;
+                        self.laps += 1;
+                        self.events
+                            .push_back(Event::LapComplete { laps: self.laps });
+                    } else {
+                        self.next_wp += 1;
+                    }
+                }
+                self.advance(now);
+            }
+            _ => {}
+        }
+    }
+
+    fn on_rejected(&mut self, now: Timestamp, seq: u32, reason: String) {
+        let Some(p) = &mut self.pending else { return };
+        let s = match &p.cmd {
+            Command::TakeOff { seq, .. }
+            | Command::GoTo { seq, .. }
+            | Command::Hold { seq }
+            | Command::Land { seq } => *seq,
+            _ => return,
+        };
+        if s != seq {
+            return;
+        }
+        self.events.push_back(Event::Fault {
+            fault: Fault::CommandRejected,
+            detail: format!("command {seq} refused: {reason}"),
+        });
+        if p.tries < self.cfg.command_retries {
+            p.tries += 1;
+            // Send it again after a short pause (handled by the deadline).
+            p.sent = false;
+            p.deadline = now + Duration::from_secs(2);
+            return;
+        }
+        self.give_up_command(now);
+    }
+
+    fn give_up_command(&mut self, now: Timestamp) {
+        let Some(p) = self.pending.take() else { return };
+        match (self.phase, &p.cmd) {
+            (Phase::TakingOff { retry: false }, _) => {
+                self.phase = Phase::Docked;
+                self.events.push_back(Event::NoGo {
+                    reason: "the vehicle refused to take off".into(),
+                });
+            }
+            (Phase::Airborne, Command::GoTo { .. })
+                if !matches!(self.activity, Activity::Return(_)) =>
+            {
+                // Keep the target: going home starts from it.
+                self.start_return(now, ReturnReason::VehicleRefused);
+                if let Some(t) = self.target {
+                    let seq = self.next_seq();
+                    self.send_vehicle(
+                        now,
+                        Command::GoTo {
+                            seq,
+                            target_m: [t.x, t.y, self.a.altitude_m],
+                            speed_mps: self.cfg.cruise_speed_mps,
+                        },
+                        self.at.distance(t) / self.cfg.cruise_speed_mps,
+                    );
+                }
+            }
+            _ => {
+                // Nothing better to do than to ask again.
+                self.pending = Some(Pending {
+                    tries: 0,
+                    sent: false,
+                    ..p
+                });
+                self.resend_pending(now);
+            }
+        }
+    }
+
+    fn hover_energy_check(&mut self, now: Timestamp) {
+        if self.phase != Phase::Airborne || self.target.is_some() {
+            return;
+        }
+        if matches!(self.activity, Activity::Deter { .. }) {
+            let home = self.home_from(self.at).unwrap_or(f64::INFINITY);
+            if !self.charge.can_afford(self.contingency_kj(), home) {
+                self.start_return(now, ReturnReason::Battery);
+            }
+        }
+    }
+
+    /// When [`Mission::handle_timeout`] should next be called.
+    pub fn poll_timeout(&self) -> Option<Timestamp> {
+        let mut t: Option<Timestamp> = None;
+        let mut at = |x: Timestamp| t = Some(t.map_or(x, |y: Timestamp| y.min(x)));
+        if let Some(p) = &self.pending {
+            at(p.deadline);
+        }
+        match self.phase {
+            Phase::Docked => {
+                if let Some((dusk, _)) = self.window {
+                    at(dusk);
+                }
+                if let Some(r) = self.charge_retry_at {
+                    at(r);
+                }
+            }
+            Phase::Airborne => {
+                at(self.detector_seen + Duration::from_secs_f64(self.cfg.detector_timeout_s));
+                if self.detector_fault {
+                    at(self.detector_seen
+                        + Duration::from_secs_f64(2.0 * self.cfg.detector_timeout_s));
+                }
+                if let Some(s) = self.gps_bad_since {
+                    at(s + Duration::from_secs_f64(self.cfg.gps_hold_s));
+                }
+                if let Activity::Deter { since, track, .. } = self.activity {
+                    at(since + Duration::from_secs_f64(self.cfg.deter_max_s));
+                    // Tracks expire: check for a lost herd.
+                    if let Some(t) = self.tracker.get(track) {
+                        at(t.last_seen
+                            + Duration::from_secs_f64(self.cfg.tracker.max_age_s)
+                            + Duration(1));
+                    }
+                    if let Some((_, dawn)) = self.window {
+                        at(dawn
+                            - Duration::from_secs_f64(
+                                self.home_time_s(self.at) + self.cfg.dawn_margin_s,
+                            ));
+                    }
+                }
+            }
+            _ => {}
+        }
+        t
+    }
+
+    /// Time passed: act on whatever is due. Safe to call at any time.
+    pub fn handle_timeout(&mut self, now: Timestamp) {
+        if let Some(p) = &self.pending
+            && now >= p.deadline
+        {
+            if !p.sent && self.link_up {
+                self.resend_pending(now);
+            } else if self.link_up {
+                let tries = p.tries;
+                if tries < self.cfg.command_retries {
+                    if let Some(p) = &mut self.pending {
+                        p.tries += 1;
+                        p.sent = false;
+                    }
+                    self.resend_pending(now);
+                } else {
+                    self.give_up_command(now);
+                }
+            }
+        }
+        if let Some(r) = self.charge_retry_at
+            && now >= r
+            && self.phase == Phase::Docked
+        {
+            self.start_charge(now);
+        }
+        if self.phase == Phase::Airborne {
+            let silent = now.since(self.detector_seen)
+                >= Duration::from_secs_f64(self.cfg.detector_timeout_s);
+            if silent && !self.detector_fault {
+                self.detector_fault = true;
+                self.events.push_back(Event::Fault {
+                    fault: Fault::DetectorSilent,
+                    detail: format!(
+                        "no frames for {:.0} s; restarting it",
+                        self.cfg.detector_timeout_s
+                    ),
+                });
+                self.commands.push_back(Command::Detector { on: false });
+                self.commands.push_back(Command::Detector { on: true });
+            }
+            self.tracker.expire(now);
+            if let Activity::Deter { .. } = self.activity {
+                if let Some(r) = self.shield(now) {
+                    self.start_return(now, r);
+                } else {
+                    self.check_deterrence(now);
+                }
+            }
+            if self.holding
+                && let Some(s) = self.gps_bad_since
+                && now.since(s) >= Duration::from_secs_f64(self.cfg.gps_hold_s)
+            {
+                // Waited long enough: finish the segment and go home.
+                self.start_return(now, ReturnReason::Gps);
+                self.resume_from_hold(now);
+            }
+            if self.target.is_none() && !self.holding && self.pending.is_none() {
+                self.advance(now);
+            }
+        }
+        self.try_take_off(now);
+    }
+}
+
+#[cfg(test)]
+mod tests;

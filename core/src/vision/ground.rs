@@ -1,0 +1,192 @@
+//! Geofence-aware rejection: a detection's ground contact point (the bottom
+//! centre of its box) is projected through the camera onto the ground and
+//! kept only inside the boundary, outside non-observable zones, and when
+//! the box's size is plausible for a deer at that range.
+
+use super::Detection;
+use crate::camera::Camera;
+use crate::farm::{Boundary, Footprint, Zone};
+use crate::geometry::point_in_ring;
+use glam::DVec2;
+use serde::{Deserialize, Serialize};
+
+/// A detection placed on the map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Sighting {
+    /// Ground contact point, local metres.
+    pub ground_m: DVec2,
+    /// Distance from the camera, metres.
+    pub range_m: f64,
+    /// Detector confidence.
+    pub confidence: f64,
+}
+
+/// Why a detection was not kept.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Rejection {
+    /// Confidence under the threshold.
+    BelowThreshold,
+    /// Not the deer class.
+    OtherClass,
+    /// The box's foot is at or above the horizon.
+    AboveHorizon,
+    /// The ground point lies outside the field.
+    OutsideBoundary,
+    /// The ground point lies in a zone the camera cannot observe.
+    NonObservable(String),
+    /// The box is too small or too large for a deer at that range.
+    ImplausibleSize {
+        /// Size the box implies, metres.
+        size_m: f64,
+    },
+}
+
+/// The filter: a threshold and the parts of the map it needs.
+#[derive(Debug, Clone)]
+pub struct GroundFilter {
+    /// Detections below this confidence are dropped (the paper's F1-optimal
+    /// threshold is 0.337).
+    pub threshold: f64,
+    /// Smallest and largest plausible deer extent, metres.
+    pub size_range_m: (f64, f64),
+    boundary: Boundary,
+    non_observable: Vec<Zone>,
+}
+
+impl GroundFilter {
+    /// A filter for a field with its non-observable zones.
+    pub fn new(threshold: f64, boundary: Boundary, non_observable: Vec<Zone>) -> Self {
+        GroundFilter {
+            threshold,
+            size_range_m: (0.4, 3.5),
+            boundary,
+            non_observable,
+        }
+    }
+
+    /// Place a detection on the map or say why not.
+    pub fn locate(&self, camera: &Camera, d: &Detection) -> Result<Sighting, Rejection> {
+        if d.class != 0 {
+            return Err(Rejection::OtherClass);
+        }
+        if !(d.confidence >= self.threshold) {
+            return Err(Rejection::BelowThreshold);
+        }
+        let [x1, y1, x2, y2] = d.bbox_px;
+        let foot = [(x1 + x2) / 2.0, y2];
+        let g = camera.ground_point(foot).ok_or(Rejection::AboveHorizon)?;
+        let ground = g.truncate();
+        if !self.boundary.contains(ground) {
+            return Err(Rejection::OutsideBoundary);
+        }
+        for z in &self.non_observable {
+            let inside = match &z.footprint {
+                Footprint::Polygon(r) => point_in_ring(ground, r),
+                Footprint::Circle { center, radius_m } => ground.distance(*center) <= *radius_m,
+            };
+            if inside {
+                return Err(Rejection::NonObservable(z.name.clone()));
+            }
+        }
+        let range = g.distance(camera.centre());
+        let extent_px = (x2 - x1).max(y2 - y1).max(0.0);
+        let size_m = extent_px * range / camera.intrinsics().focal_px();
+        if !(self.size_range_m.0..=self.size_range_m.1).contains(&size_m) {
+            return Err(Rejection::ImplausibleSize { size_m });
+        }
+        Ok(Sighting {
+            ground_m: ground,
+            range_m: range,
+            confidence: d.confidence,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{CameraPose, Intrinsics};
+    use glam::DVec3;
+
+    fn square() -> Boundary {
+        Boundary {
+            outer: vec![
+                DVec2::new(0.0, 0.0),
+                DVec2::new(100.0, 0.0),
+                DVec2::new(100.0, 100.0),
+                DVec2::new(0.0, 100.0),
+            ],
+            holes: vec![],
+        }
+    }
+
+    fn cam(x: f64) -> Camera {
+        Camera::new(
+            Intrinsics::default(),
+            &CameraPose {
+                position_m: [x, 50.0, 15.0],
+                yaw_rad: 0.0,
+                pitch_rad: (-60.0f64).to_radians(),
+            },
+        )
+    }
+
+    #[test]
+    fn a_deer_box_lands_where_the_deer_stands() {
+        let zone = Zone {
+            name: "shed shade".into(),
+            footprint: Footprint::Circle {
+                center: DVec2::new(30.0, 20.0),
+                radius_m: 5.0,
+            },
+        };
+        let f = GroundFilter::new(0.337, square(), vec![zone]);
+        let c = cam(40.0);
+        let deer = DVec3::new(52.0, 48.0, 0.0);
+        let bbox = c.box_of(deer, 1.6, 1.0).expect("visible");
+        let d = Detection {
+            bbox_px: bbox,
+            confidence: 0.8,
+            class: 0,
+        };
+        let s = f.locate(&c, &d).expect("kept");
+        assert!(
+            s.ground_m.distance(deer.truncate()) < 1.5,
+            "{:?}",
+            s.ground_m
+        );
+        assert_eq!(
+            f.locate(
+                &c,
+                &Detection {
+                    confidence: 0.2,
+                    ..d
+                }
+            ),
+            Err(Rejection::BelowThreshold)
+        );
+        // The same box seen from a camera 60 m further east is outside.
+        let outside = cam(100.0);
+        let b2 = outside
+            .box_of(DVec3::new(112.0, 48.0, 0.0), 1.6, 1.0)
+            .expect("visible");
+        assert_eq!(
+            f.locate(&outside, &Detection { bbox_px: b2, ..d }),
+            Err(Rejection::OutsideBoundary)
+        );
+        // A box the size of a barn is no deer.
+        let big = c.box_of(deer, 9.0, 6.0).expect("visible");
+        assert!(matches!(
+            f.locate(&c, &Detection { bbox_px: big, ..d }),
+            Err(Rejection::ImplausibleSize { .. })
+        ));
+        let shade = c.box_of(DVec3::new(30.0, 20.0, 0.0), 1.6, 1.0);
+        if let Some(b) = shade {
+            assert_eq!(
+                f.locate(&c, &Detection { bbox_px: b, ..d }),
+                Err(Rejection::NonObservable("shed shade".into()))
+            );
+        }
+    }
+}

@@ -1,0 +1,26 @@
+//! What the camera saw, turned into deer on the map.
+//!
+//! Detections (pixel boxes with a confidence) are placed on the ground
+//! through the camera model and filtered by the farm map
+//! ([`ground`]: geofence-aware rejection), then associated over frames into
+//! tracks ([`track`]) so that one false positive never triggers a
+//! deterrence flight. Pure: the detector itself runs in an adapter.
+
+pub mod ground;
+pub mod track;
+
+pub use ground::{GroundFilter, Rejection, Sighting};
+pub use track::{Track, TrackId, Tracker, TrackerConfig};
+
+use serde::{Deserialize, Serialize};
+
+/// One object the detector found in a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Box in pixels: x1, y1, x2, y2.
+    pub bbox_px: [f64; 4],
+    /// Confidence, 0..1.
+    pub confidence: f64,
+    /// Class index (0: deer).
+    pub class: u32,
+}
