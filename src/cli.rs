@@ -22,6 +22,10 @@ pub struct Cli {
 enum Command {
     /// Plan energy-efficient coverage tours over a farm (or `plan compare`).
     Plan(Box<PlanCmd>),
+    /// Simulate a season dusk to dawn in the digital twin and report it.
+    Season(Box<SeasonCmd>),
+    /// Simulate one night with its full trace.
+    Night(Box<NightCmd>),
     /// Farm maps: check one and print what GUARD reads from it.
     Farm {
         #[command(subcommand)]
@@ -72,6 +76,56 @@ enum PlanSub {
         #[arg(long, default_value = "out/compare")]
         out_dir: PathBuf,
     },
+}
+
+/// Options of the twin's runs.
+#[derive(Args, Debug)]
+struct TwinOpts {
+    /// The farm map (GeoJSON).
+    #[arg(long)]
+    farm: PathBuf,
+    /// Number of drones (one station each).
+    #[arg(long, default_value_t = 1)]
+    drones: usize,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scenario file (TOML); the defaults are documented in
+    /// fixtures/scenarios/default.toml.
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+struct SeasonCmd {
+    #[command(flatten)]
+    twin: TwinOpts,
+    /// First evening, YYYY-MM-DD (the farmer plants mid-April).
+    #[arg(long, default_value = "2025-04-15")]
+    from: String,
+    /// Last evening, YYYY-MM-DD (last harvest end of October).
+    #[arg(long, default_value = "2025-10-31")]
+    to: String,
+    /// Night whose battery trace and track are plotted (default: the middle one).
+    #[arg(long)]
+    trace: Option<String>,
+}
+
+#[derive(Args, Debug)]
+struct NightCmd {
+    #[command(flatten)]
+    twin: TwinOpts,
+    /// The evening, YYYY-MM-DD.
+    #[arg(long)]
+    date: String,
+}
+
+fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
+    s.parse()
+        .map_err(|e: String| anyhow::anyhow!("--{flag}: {e}"))
 }
 
 /// Options shared by `plan` and `plan compare`.
@@ -319,6 +373,39 @@ pub fn run(cli: Cli) -> Result<()> {
                 )
             }
         },
+        Command::Season(c) => {
+            let f = read_farm(&c.twin.farm)?;
+            let args = crate::season_cmd::SeasonArgs {
+                drones: c.twin.drones,
+                from: parse_date("from", &c.from)?,
+                to: parse_date("to", &c.to)?,
+                seed: c.twin.seed,
+                scenario: c.twin.scenario,
+                out: c.twin.out,
+                trace: c
+                    .trace
+                    .as_deref()
+                    .map(|t| parse_date("trace", t))
+                    .transpose()?,
+                full_trace: false,
+            };
+            crate::season_cmd::run(&f, &args)
+        }
+        Command::Night(c) => {
+            let f = read_farm(&c.twin.farm)?;
+            let date = parse_date("date", &c.date)?;
+            let args = crate::season_cmd::SeasonArgs {
+                drones: c.twin.drones,
+                from: date,
+                to: date,
+                seed: c.twin.seed,
+                scenario: c.twin.scenario,
+                out: c.twin.out,
+                trace: Some(date),
+                full_trace: true,
+            };
+            crate::season_cmd::run(&f, &args)
+        }
         Command::Farm {
             command: FarmCmd::Check { farm },
         } => {

@@ -7,6 +7,7 @@
 mod cli;
 mod compare;
 mod plan_cmd;
+mod season_cmd;
 mod svg;
 
 use clap::Parser;

@@ -60,21 +60,93 @@ fn footprint(out: &mut String, v: &View, fp: &Footprint, style: &str) {
     }
 }
 
+fn view_for(farm: &Farm, width: f64) -> View {
+    let (lo, hi) = farm.boundary.bounds();
+    let ext = hi - lo;
+    let scale = (width - 80.0) / ext.x.max(1.0);
+    View {
+        lo,
+        scale,
+        height: ext.y * scale,
+        margin: 40.0,
+    }
+}
+
+/// The field, its zones and obstacles.
+fn farm_layer(s: &mut String, v: &View, farm: &Farm) {
+    let mut outer = String::new();
+    let _ = write!(outer, "M {} Z", v.points(&farm.boundary.outer));
+    for h in &farm.boundary.holes {
+        let _ = write!(outer, " M {} Z", v.points(h));
+    }
+    let _ = writeln!(
+        s,
+        r##"<path d="{outer}" fill="#eef6e4" fill-rule="evenodd" stroke="#e67e22" stroke-width="2.5"/>"##
+    );
+    for z in &farm.non_observable {
+        footprint(
+            s,
+            &v,
+            &z.footprint,
+            r##"fill="#bbbbbb" fill-opacity="0.35" stroke="#888" stroke-dasharray="4 3""##,
+        );
+    }
+    for z in &farm.no_fly {
+        footprint(
+            s,
+            &v,
+            &z.footprint,
+            r##"fill="#7fb3e6" fill-opacity="0.6" stroke="#2c6fb2""##,
+        );
+    }
+    for o in &farm.obstacles {
+        let fill = match o.kind {
+            ObstacleKind::Tree => "#3c8d3c",
+            ObstacleKind::Building => "#4a6fa5",
+            ObstacleKind::Other => "#7f7f7f",
+        };
+        footprint(
+            s,
+            &v,
+            &o.footprint,
+            &format!(r##"fill="{fill}" fill-opacity="0.75" stroke="#222" stroke-width="0.8""##),
+        );
+    }
+}
+
+/// The docks, as stars with their ids.
+fn stations_layer(s: &mut String, v: &View, farm: &Farm) {
+    for st in &farm.stations {
+        let (x, y) = v.p(st.position);
+        let star: String = (0..10)
+            .map(|k| {
+                let r = if k % 2 == 0 { 9.0 } else { 4.0 };
+                let a = std::f64::consts::PI * (k as f64 / 5.0) - std::f64::consts::FRAC_PI_2;
+                format!("{:.2},{:.2}", x + r * a.cos(), y + r * a.sin())
+            })
+            .collect::<Vec<_>>()
+            .join(" ");
+        let _ = writeln!(
+            s,
+            r##"<polygon points="{star}" fill="#f39c12" stroke="#7e5109"/>"##
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.2}" y="{:.2}">{}</text>"#,
+            x + 10.0,
+            y - 6.0,
+            esc(&st.id.0)
+        );
+    }
+}
+
 /// The farm, its obstacles and zones, the waypoints (dropped ones crossed)
 /// and every drone's tour, with a legend of the figures.
 pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
-    let (lo, hi) = farm.boundary.bounds();
-    let ext = hi - lo;
     let width = 900.0;
-    let scale = (width - 80.0) / ext.x.max(1.0);
-    let height = ext.y * scale;
+    let v = view_for(farm, width);
+    let height = v.height;
     let legend_h = 30.0 + 18.0 * plan.drones.len() as f64;
-    let v = View {
-        lo,
-        scale,
-        height,
-        margin: 40.0,
-    };
     let total_h = height + 80.0 + legend_h;
     let mut s = String::new();
     let _ = writeln!(
@@ -89,44 +161,7 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
         plan.solver.name(),
         plan.seed
     );
-    let mut outer = String::new();
-    let _ = write!(outer, "M {} Z", v.points(&farm.boundary.outer));
-    for h in &farm.boundary.holes {
-        let _ = write!(outer, " M {} Z", v.points(h));
-    }
-    let _ = writeln!(
-        s,
-        r##"<path d="{outer}" fill="#eef6e4" fill-rule="evenodd" stroke="#e67e22" stroke-width="2.5"/>"##
-    );
-    for z in &farm.non_observable {
-        footprint(
-            &mut s,
-            &v,
-            &z.footprint,
-            r##"fill="#bbbbbb" fill-opacity="0.35" stroke="#888" stroke-dasharray="4 3""##,
-        );
-    }
-    for z in &farm.no_fly {
-        footprint(
-            &mut s,
-            &v,
-            &z.footprint,
-            r##"fill="#7fb3e6" fill-opacity="0.6" stroke="#2c6fb2""##,
-        );
-    }
-    for o in &farm.obstacles {
-        let fill = match o.kind {
-            ObstacleKind::Tree => "#3c8d3c",
-            ObstacleKind::Building => "#4a6fa5",
-            ObstacleKind::Other => "#7f7f7f",
-        };
-        footprint(
-            &mut s,
-            &v,
-            &o.footprint,
-            &format!(r##"fill="{fill}" fill-opacity="0.75" stroke="#222" stroke-width="0.8""##),
-        );
-    }
+    farm_layer(&mut s, &v, farm);
     for (k, d) in plan.drones.iter().enumerate() {
         let colour = TOUR_COLOURS[k % TOUR_COLOURS.len()];
         let pts: Vec<DVec2> = d
@@ -171,28 +206,7 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
             y - 4.0
         );
     }
-    for st in &farm.stations {
-        let (x, y) = v.p(st.position);
-        let star: String = (0..10)
-            .map(|k| {
-                let r = if k % 2 == 0 { 9.0 } else { 4.0 };
-                let a = std::f64::consts::PI * (k as f64 / 5.0) - std::f64::consts::FRAC_PI_2;
-                format!("{:.2},{:.2}", x + r * a.cos(), y + r * a.sin())
-            })
-            .collect::<Vec<_>>()
-            .join(" ");
-        let _ = writeln!(
-            s,
-            r##"<polygon points="{star}" fill="#f39c12" stroke="#7e5109"/>"##
-        );
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.2}" y="{:.2}">{}</text>"#,
-            x + 10.0,
-            y - 6.0,
-            esc(&st.id.0)
-        );
-    }
+    stations_layer(&mut s, &v, farm);
     let mut y = height + 70.0;
     let _ = writeln!(
         s,
@@ -311,6 +325,160 @@ pub fn bar_chart(
             esc(name)
         );
     }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// One line of a line chart: name and (x, y) points.
+pub type Series = (String, Vec<(f64, f64)>);
+
+/// A line chart with labelled x ticks; y from `y_range` or the data.
+pub fn line_chart(
+    title: &str,
+    y_label: &str,
+    x_ticks: &[(f64, String)],
+    series: &[Series],
+    y_range: Option<(f64, f64)>,
+) -> String {
+    let (width, height) = (900.0, 380.0);
+    let (left, right, top, bottom) = (70.0, 20.0, 40.0, 70.0);
+    let xs = series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
+    let (x0, x1) = if x0.is_finite() && x1 > x0 {
+        (x0, x1)
+    } else {
+        (0.0, 1.0)
+    };
+    let (y0, y1) = y_range.unwrap_or_else(|| {
+        let m = series
+            .iter()
+            .flat_map(|(_, p)| p.iter().map(|q| q.1))
+            .fold(0.0f64, f64::max);
+        (0.0, if m > 0.0 { m * 1.05 } else { 1.0 })
+    });
+    let pw = width - left - right;
+    let ph = height - top - bottom;
+    let px = |x: f64| left + (x - x0) / (x1 - x0) * pw;
+    let py = |y: f64| top + ph - (y - y0) / (y1 - y0).max(1e-12) * ph;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+    let _ = writeln!(
+        s,
+        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
+        esc(title)
+    );
+    for k in 0..=5 {
+        let val = y0 + (y1 - y0) * k as f64 / 5.0;
+        let y = py(val);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{val:.0}</text>"##,
+            width - right,
+            left - 6.0,
+            y + 4.0
+        );
+    }
+    for (x, label) in x_ticks {
+        let xx = px(*x);
+        let _ = writeln!(
+            s,
+            r##"<line x1="{xx:.1}" x2="{xx:.1}" y1="{top}" y2="{:.1}" stroke="#eee"/><text x="{xx:.1}" y="{:.1}" text-anchor="middle">{}</text>"##,
+            top + ph,
+            top + ph + 16.0,
+            esc(label)
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<text transform="translate(18 {:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
+        top + ph / 2.0,
+        esc(y_label)
+    );
+    for (k, (name, pts)) in series.iter().enumerate() {
+        let colour = TOUR_COLOURS[k % TOUR_COLOURS.len()];
+        let path: Vec<String> = pts
+            .iter()
+            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
+            .collect();
+        let _ = writeln!(
+            s,
+            r#"<polyline points="{}" fill="none" stroke="{colour}" stroke-width="1.6"/>"#,
+            path.join(" ")
+        );
+        let ly = height - 22.0;
+        let lx = left + k as f64 * 260.0;
+        let _ = writeln!(
+            s,
+            r#"<rect x="{lx:.0}" y="{:.0}" width="14" height="4" fill="{colour}"/><text x="{:.0}" y="{ly:.0}">{}</text>"#,
+            ly - 5.0,
+            lx + 20.0,
+            esc(name)
+        );
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// The farm with a season's deer incursions (entry to grazing spot; red
+/// when scared off, grey when not) and one night's flown track.
+pub fn season_map(
+    farm: &Farm,
+    title: &str,
+    incursions: &[([f64; 2], [f64; 2], bool)],
+    track: &[(usize, [f64; 2], [f64; 2])],
+) -> String {
+    let width = 900.0;
+    let v = view_for(farm, width);
+    let total_h = v.height + 110.0;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0}" height="{total_h:.0}" viewBox="0 0 {width:.0} {total_h:.0}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+    let _ = writeln!(
+        s,
+        r#"<text x="40" y="24" font-size="15">{}</text>"#,
+        esc(title)
+    );
+    farm_layer(&mut s, &v, farm);
+    for (d, a, b) in track {
+        let colour = TOUR_COLOURS[(d.saturating_sub(1)) % TOUR_COLOURS.len()];
+        let (p, q) = (v.p(DVec2::new(a[0], a[1])), v.p(DVec2::new(b[0], b[1])));
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-opacity="0.35" stroke-width="1.2"/>"#,
+            p.0, p.1, q.0, q.1
+        );
+    }
+    for (entry, spot, deterred) in incursions {
+        let (p, q) = (
+            v.p(DVec2::new(entry[0], entry[1])),
+            v.p(DVec2::new(spot[0], spot[1])),
+        );
+        let colour = if *deterred { "#c0392b" } else { "#555555" };
+        let _ = writeln!(
+            s,
+            r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-opacity="0.25"/><circle cx="{:.1}" cy="{:.1}" r="2.2" fill="{colour}" fill-opacity="0.6"/>"#,
+            p.0, p.1, q.0, q.1, q.0, q.1
+        );
+    }
+    stations_layer(&mut s, &v, farm);
+    let y = v.height + 75.0;
+    let _ = writeln!(
+        s,
+        r##"<circle cx="46" cy="{:.0}" r="3" fill="#c0392b"/><text x="56" y="{y:.0}">incursion scared off (entry to grazing spot)</text><circle cx="346" cy="{:.0}" r="3" fill="#555555"/><text x="356" y="{y:.0}">incursion not scared off</text><rect x="600" y="{:.0}" width="14" height="4" fill="{}"/><text x="620" y="{y:.0}">drone track of the traced night</text>"##,
+        y - 4.0,
+        y - 4.0,
+        y - 5.0,
+        TOUR_COLOURS[0]
+    );
     s.push_str("</svg>\n");
     s
 }

@@ -1,8 +1,27 @@
 //! GUARD's digital twin: a deterministic discrete-event simulator of farm,
-//! drone, battery, dock, deer and sensors that drives the very same
-//! `guard-core` mission API the real adapters drive.
+//! drone, battery, dock, deer, sensing and weather that drives the very same
+//! `guard-core` [`Mission`](guard_core::mission::Mission) API the real
+//! adapters drive, so whole seasons run in well under a second.
 //!
-//! Not built yet: the mission core and the twin are the next piece of work
-//! (issue "Mission core and the digital twin"). This crate must never read a
-//! wall clock or ambient randomness: virtual time and seeded `rand_chacha`
-//! streams only, so the same seed gives the same bytes out.
+//! Time is the core's integer microseconds; the queue orders events by
+//! (time, sequence number); every random draw comes from a `rand_chacha`
+//! stream of its own subsystem. Same seed, farm and scenario: the same
+//! event log, byte for byte. This crate must never read a wall clock or
+//! ambient randomness, and it never decides for the drone: only the mission
+//! does.
+
+pub mod battery;
+pub mod charger;
+pub mod deer;
+pub mod log;
+pub mod report;
+pub mod rng;
+pub mod scenario;
+pub mod season;
+pub mod sensing;
+pub mod weather;
+pub mod world;
+
+pub use scenario::{Scenario, ScenarioError};
+pub use season::{Season, SeasonError, run_season};
+pub use world::{RunConfig, World};

@@ -39,7 +39,8 @@ use crate::time::{Duration, Timestamp};
 use crate::vision::{GroundFilter, TrackId, Tracker, TrackerConfig};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
+use std::cell::RefCell;
+use std::collections::{BTreeMap, VecDeque};
 
 /// Everything that shapes the mission's behaviour. Every field has a
 /// default; "assumed" marks values no source gives.
@@ -373,6 +374,10 @@ pub struct Mission<P: Policy = RulePolicy> {
     operator_stop: bool,
     last_nogo: Option<String>,
     deterrent_on: bool,
+    /// Latest time handed in: timeouts at or before it are done.
+    last_now: Timestamp,
+    /// Safe paths already found, by their end points' bits.
+    paths: RefCell<BTreeMap<[u64; 4], Option<Vec<DVec2>>>>,
     commands: VecDeque<Command>,
     events: VecDeque<Event>,
 }
@@ -449,6 +454,8 @@ impl<P: Policy> Mission<P> {
             operator_stop: false,
             last_nogo: None,
             deterrent_on: false,
+            last_now: Timestamp(i64::MIN),
+            paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
             events: VecDeque::new(),
             routes,
@@ -549,10 +556,26 @@ impl<P: Policy> Mission<P> {
         l
     }
 
+    /// The safe path from `a` to `b` (memoised: tour points, the station and
+    /// deterrence points repeat all season).
+    fn safe_path(&self, a: DVec2, b: DVec2) -> Option<Vec<DVec2>> {
+        let key = [a.x.to_bits(), a.y.to_bits(), b.x.to_bits(), b.y.to_bits()];
+        if let Some(p) = self.paths.borrow().get(&key) {
+            return p.clone();
+        }
+        let p = self.routes.path_between(a, b);
+        let mut cache = self.paths.borrow_mut();
+        if cache.len() > 50_000 {
+            cache.clear();
+        }
+        cache.insert(key, p.clone());
+        p
+    }
+
     /// Energy from `p` home along the safe path, landing included, with an
     /// unknown heading at `p` (a worst-case turn there).
     fn home_from(&self, p: DVec2) -> Option<f64> {
-        let path = self.routes.path_between(p, self.a.station_m)?;
+        let path = self.safe_path(p, self.a.station_m)?;
         let mut full = vec![p];
         full.extend(path);
         Some(
@@ -563,7 +586,7 @@ impl<P: Policy> Mission<P> {
     }
 
     fn home_time_s(&self, p: DVec2) -> f64 {
-        let len = match self.routes.path_between(p, self.a.station_m) {
+        let len = match self.safe_path(p, self.a.station_m) {
             Some(path) => {
                 let mut prev = p;
                 path.iter()
@@ -785,7 +808,7 @@ impl<P: Policy> Mission<P> {
             Activity::Patrol => self.patrol_decision(now),
             Activity::Deter { track, .. } => {
                 if let Some(t) = self.tracker.get(track).copied()
-                    && t.position_m.distance(self.at) > self.cfg.deter_retarget_m
+                    && self.safe_target(t.position_m).distance(self.at) > self.cfg.deter_retarget_m
                 {
                     self.replan = true;
                     self.advance(now);
@@ -840,7 +863,7 @@ impl<P: Policy> Mission<P> {
                     return;
                 };
                 let target = self.safe_target(herd);
-                match self.routes.path_between(self.at, target) {
+                match self.safe_path(self.at, target) {
                     Some(path) => {
                         let leg = self.route_kj(&path);
                         let home = self.home_from(target).unwrap_or(f64::INFINITY);
@@ -1151,6 +1174,7 @@ impl<P: Policy> Mission<P> {
 
     /// Something happened at `now`.
     pub fn handle_input(&mut self, now: Timestamp, input: Input) {
+        self.last_now = self.last_now.max(now);
         match input {
             Input::PatrolWindow { dusk, dawn } => {
                 if dawn > dusk {
@@ -1330,7 +1354,7 @@ impl<P: Policy> Mission<P> {
                 };
                 if self.target.is_none()
                     && !self.holding
-                    && t.position_m.distance(self.at) > self.cfg.deter_retarget_m
+                    && self.safe_target(t.position_m).distance(self.at) > self.cfg.deter_retarget_m
                 {
                     self.replan = true;
                     self.advance(now);
@@ -1543,10 +1567,16 @@ impl<P: Policy> Mission<P> {
         }
     }
 
-    /// When [`Mission::handle_timeout`] should next be called.
+    /// When [`Mission::handle_timeout`] should next be called: always
+    /// later than the latest time handed in, so a driver cannot spin.
     pub fn poll_timeout(&self) -> Option<Timestamp> {
         let mut t: Option<Timestamp> = None;
-        let mut at = |x: Timestamp| t = Some(t.map_or(x, |y: Timestamp| y.min(x)));
+        let floor = self.last_now;
+        let mut at = |x: Timestamp| {
+            if x > floor {
+                t = Some(t.map_or(x, |y: Timestamp| y.min(x)));
+            }
+        };
         if let Some(p) = &self.pending {
             at(p.deadline);
         }
@@ -1591,6 +1621,7 @@ impl<P: Policy> Mission<P> {
 
     /// Time passed: act on whatever is due. Safe to call at any time.
     pub fn handle_timeout(&mut self, now: Timestamp) {
+        self.last_now = self.last_now.max(now);
         if let Some(p) = &self.pending
             && now >= p.deadline
         {
