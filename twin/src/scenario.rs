@@ -222,6 +222,10 @@ pub struct DeerModel {
     /// Mean time before a scared herd comes back, minutes (the farmer: they
     /// go where they remember food and come back later; assumed value).
     pub return_mean_min: f64,
+    /// Share of its unfinished grazing a scared herd still wants when it
+    /// comes back (the farmer: they eat at "other areas they remember have
+    /// food" meanwhile; assumed).
+    pub return_appetite_share: f64,
     /// Crop damage per deer-minute in the field, kg (assumed).
     pub damage_kg_per_deer_min: f64,
     /// First day of the growing season, MM-DD (the farmer: mid-April).
@@ -250,6 +254,7 @@ impl Default for DeerModel {
             habituation_floor: 0.4,
             flee_check_s: 5.0,
             return_mean_min: 90.0,
+            return_appetite_share: 0.5,
             damage_kg_per_deer_min: 0.03,
             planting: "04-15".into(),
             harvest: "10-31".into(),
@@ -637,6 +642,7 @@ impl Scenario {
             ("flee_probability_passing", e.flee_probability_passing),
             ("habituation_per_scare", e.habituation_per_scare),
             ("habituation_floor", e.habituation_floor),
+            ("return_appetite_share", e.return_appetite_share),
         ] {
             if !(0.0..=1.0).contains(&x) {
                 return Err(invalid("deer", f, x, "must be between 0 and 1"));

@@ -1162,11 +1162,12 @@ impl<'a> World<'a> {
         };
         let away = (p - from_drone).normalize_or_zero();
         let out = self.terrain.nearest_edge(p + away * 30.0);
-        let remaining = match self.herds[h].motion {
+        let unfinished = match self.herds[h].motion {
             Motion::Grazing { until, .. } => until.since(now).as_secs_f64().max(0.0),
             Motion::Moving { exit: false, .. } => self.herds[h].graze_left_s,
             _ => 0.0,
         };
+        let remaining = unfinished * m.return_appetite_share;
         let herd = &mut self.herds[h];
         herd.scares += 1;
         herd.fleeing = true;

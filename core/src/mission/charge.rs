@@ -52,7 +52,10 @@ pub struct ChargeConfig {
     /// rated energy (assumed).
     pub estimate_margin_fraction: f64,
     /// Least state of charge to take off with, unless the last charge
-    /// completed (assumed).
+    /// completed. A charge may be cut short at this level: the balance
+    /// charger's constant-current phase has no penalty for partial charges,
+    /// and short sorties revisit the field more often (the README's
+    /// `takeoff_soc` table: 0.6 against 0.95 finds 60 % more herds).
     pub takeoff_soc: f64,
     /// Largest pack temperature to take off with, degrees Celsius (assumed:
     /// LiPo makers' 45-60 C discharge limit, kept low).
@@ -66,7 +69,7 @@ impl Default for ChargeConfig {
         ChargeConfig {
             reserve_fraction: 0.15,
             estimate_margin_fraction: 0.01,
-            takeoff_soc: 0.95,
+            takeoff_soc: 0.6,
             max_takeoff_temperature_c: 45.0,
             charger_retry_s: 120.0,
         }
@@ -98,6 +101,8 @@ pub struct ChargeManager {
     fuse_open: bool,
     charger: ChargerState,
     charged_ah_total: f64,
+    session_open: bool,
+    session_ah_seen: f64,
     sessions_completed: u32,
 }
 
@@ -114,6 +119,8 @@ impl ChargeManager {
             fuse_open: false,
             charger: ChargerState::Idle,
             charged_ah_total: 0.0,
+            session_open: false,
+            session_ah_seen: 0.0,
             sessions_completed: 0,
         }
     }
@@ -143,9 +150,15 @@ impl ChargeManager {
         self.fuse_open
     }
 
-    /// Equivalent full cycles charged so far.
+    /// Equivalent full cycles charged so far (every session's charge,
+    /// completed or cut short for a take-off).
     pub fn cycles(&self) -> f64 {
-        self.charged_ah_total / self.pack.capacity_ah
+        let open = if self.session_open {
+            self.session_ah_seen
+        } else {
+            0.0
+        };
+        (self.charged_ah_total + open) / self.pack.capacity_ah
     }
 
     /// Charges completed normally.
@@ -190,13 +203,25 @@ impl ChargeManager {
             self.safe = false;
             notes.push(ChargeNote::Fault(Fault::ThermalFuse));
         }
+        let active = matches!(
+            d.charger,
+            ChargerState::ConstantCurrent
+                | ChargerState::ConstantVoltage
+                | ChargerState::PausedOverTemperature
+        );
+        if active {
+            self.session_open = true;
+            self.session_ah_seen = d.session_ah.max(0.0);
+        } else if self.session_open {
+            self.session_open = false;
+            self.charged_ah_total += d.session_ah.max(self.session_ah_seen).max(0.0);
+        }
         let before = self.charger;
         if d.charger != before {
             match d.charger {
                 ChargerState::Complete => {
                     self.safe = true;
                     self.sessions_completed += 1;
-                    self.charged_ah_total += d.session_ah.max(0.0);
                     notes.push(ChargeNote::Complete { ah: d.session_ah });
                 }
                 ChargerState::Fault => {
@@ -230,13 +255,14 @@ impl ChargeManager {
         if !self.safe {
             return Err("the pack was not charged safely (charger fault or over-temperature since the last complete charge)".into());
         }
-        if matches!(
+        let charging = matches!(
             self.charger,
             ChargerState::ConstantCurrent | ChargerState::ConstantVoltage
-        ) {
-            return Err(format!("charging ({:.0} %)", self.soc * 100.0));
-        }
+        );
         if self.soc < self.cfg.takeoff_soc && self.charger != ChargerState::Complete {
+            if charging {
+                return Err(format!("charging ({:.0} %)", self.soc * 100.0));
+            }
             return Err(format!(
                 "state of charge {:.0} % is below the take-off level {:.0} %",
                 self.soc * 100.0,
@@ -283,7 +309,12 @@ mod tests {
         c.on_battery(&battery(1.0));
         assert!(c.go_no_go().is_ok());
         c.on_dock(&dock(ChargerState::ConstantCurrent));
-        assert!(c.go_no_go().is_err(), "no take-off while charging");
+        c.on_battery(&battery(0.5));
+        assert!(
+            c.go_no_go().is_err(),
+            "no take-off while charging a low pack"
+        );
+        c.on_battery(&battery(1.0));
         assert_eq!(
             c.on_dock(&dock(ChargerState::Fault)),
             vec![ChargeNote::Fault(Fault::Charger)]
