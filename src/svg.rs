@@ -449,11 +449,11 @@ pub fn season_map(
     );
     farm_layer(&mut s, &v, farm);
     for (d, a, b) in track {
-        let colour = TOUR_COLOURS[(d.saturating_sub(1)) % TOUR_COLOURS.len()];
+        let colour = TOUR_COLOURS[(d.saturating_sub(1) + 1) % TOUR_COLOURS.len()];
         let (p, q) = (v.p(DVec2::new(a[0], a[1])), v.p(DVec2::new(b[0], b[1])));
         let _ = writeln!(
             s,
-            r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-opacity="0.35" stroke-width="1.2"/>"#,
+            r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{colour}" stroke-opacity="0.8" stroke-width="1.6"/>"#,
             p.0, p.1, q.0, q.1
         );
     }
@@ -477,7 +477,7 @@ pub fn season_map(
         y - 4.0,
         y - 4.0,
         y - 5.0,
-        TOUR_COLOURS[0]
+        TOUR_COLOURS[1]
     );
     s.push_str("</svg>\n");
     s

@@ -2,6 +2,8 @@
 //! as their definitions in local metres, and a path to the built `guard`.
 #![allow(dead_code)]
 
+pub mod random_farm;
+
 use glam::DVec2;
 use guard_core::farm::{
     Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId, Zone,

@@ -1087,9 +1087,14 @@ impl<P: Policy> Mission<P> {
                 let in_window = self
                     .window
                     .is_some_and(|(dusk, dawn)| now >= dusk && now < dawn);
-                if in_window && self.last_nogo.as_deref() != Some(r.as_str()) {
-                    self.events.push_back(Event::NoGo { reason: r.clone() });
-                    self.last_nogo = Some(r);
+                // Report each kind of reason once, not every percent of charge.
+                let kind: String = r
+                    .chars()
+                    .take_while(|c| !c.is_ascii_digit() && *c != '(')
+                    .collect();
+                if in_window && self.last_nogo.as_deref() != Some(kind.as_str()) {
+                    self.events.push_back(Event::NoGo { reason: r });
+                    self.last_nogo = Some(kind);
                 }
             }
         }
