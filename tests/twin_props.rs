@@ -1,0 +1,115 @@
+//! Property tests over whole runs of the twin: random farms, seeds, weather
+//! and fault schedules. Whatever happens: never outside the geofence, never
+//! inside an obstacle's clearance, never below the reserve in flight, never
+//! a depleted pack, docked at every dawn; every confirmed deer is answered
+//! or declined for a reason the rules allow; the same seed gives the same
+//! event log.
+
+mod common;
+
+use common::random_farm::{build, spec};
+use guard_core::time::Date;
+use guard_twin::scenario::{FaultKind, FaultSpec};
+use guard_twin::{Scenario, run_season};
+use proptest::prelude::*;
+use serde_json::Value;
+
+const KINDS: [FaultKind; 7] = [
+    FaultKind::LinkLoss,
+    FaultKind::GpsDegraded,
+    FaultKind::DetectorSilent,
+    FaultKind::DockContact,
+    FaultKind::ChargerFault,
+    FaultKind::Overheat,
+    FaultKind::CommandRejected,
+];
+
+fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
+    prop::collection::vec(
+        (0usize..7, 0u32..3, 0.0f64..8.0, 5.0f64..900.0, 0.0f64..60.0),
+        0..5,
+    )
+    .prop_map(|v| {
+        v.into_iter()
+            .map(|(k, night, at_h, duration_s, heat_w)| FaultSpec {
+                kind: KINDS[k],
+                night,
+                at_h,
+                // A flight controller that refuses every command for minutes
+                // cannot be flown by anyone: its own failsafes govern then
+                // (see the README). Refusals here are glitches.
+                duration_s: if KINDS[k] == FaultKind::CommandRejected { duration_s.min(30.0) } else { duration_s },
+                heat_w,
+                drone: 1,
+            })
+            .collect()
+    })
+}
+
+/// Every confirmed track gets an answer right away: a deterrence, or a
+/// decline for being busy, going home, short of energy, or another drone's.
+fn check_answers(log: &str) -> Result<(), TestCaseError> {
+    let ev: Vec<Value> = log.lines().map(|l| serde_json::from_str(l).expect("json")).collect();
+    for (i, e) in ev.iter().enumerate() {
+        if e["event"] != "deer_confirmed" {
+            continue;
+        }
+        let (drone, track) = (&e["drone"], &e["track"]);
+        let answer = ev[i + 1..]
+            .iter()
+            .find(|x| &x["drone"] == drone && &x["track"] == track && x["event"] != "deer_confirmed");
+        let Some(a) = answer else {
+            return Err(TestCaseError::fail(format!("track {track} of drone {drone} never answered")));
+        };
+        match a["event"].as_str() {
+            Some("deterrence_started") => {}
+            Some("deterrence_declined") => {
+                let r = &a["reason"];
+                let ok = r == "busy" || r == "energy" || r == "other_drone" || r.get("returning").is_some();
+                prop_assert!(ok, "declined for {r}");
+            }
+            other => return Err(TestCaseError::fail(format!("track {track}: {other:?} before an answer"))),
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, ..ProptestConfig::default() })]
+
+    #[test]
+    fn whole_runs_keep_every_safety_rule(
+        s in spec(),
+        seed in any::<u64>(),
+        wind in 0.0f64..9.0,
+        rain in 0.0f64..0.2,
+        visits in 0.5f64..6.0,
+        faults in faults(),
+        start in 0i64..150,
+    ) {
+        let Some(farm) = build(&s) else { return Ok(()) };
+        let mut sc = Scenario::default();
+        sc.plan.grid.spacing_m = s.spacing;
+        sc.weather.wind_mean_mps = wind;
+        sc.weather.rain_start_per_h = rain;
+        sc.deer.visits_per_night = visits;
+        sc.faults = faults;
+        let from = Date::from_days_since_epoch("2025-04-20".parse::<Date>().expect("date").days_since_epoch() + start);
+        let to = Date::from_days_since_epoch(from.days_since_epoch() + 3);
+        let drones = s.drones.min(farm.stations.len());
+        let run = |seed| run_season(&farm, &sc, drones, from, to, seed, None, true, None, &mut |_| {});
+        let a = match run(seed) {
+            Ok(a) => a,
+            // A random farm the planner cannot tour is the planner's to refuse.
+            Err(guard_twin::SeasonError::Plan(_)) => return Ok(()),
+            Err(e) => return Err(TestCaseError::fail(e.to_string())),
+        };
+        let v = a.summary.violations;
+        prop_assert_eq!(v.total(), 0, "violations {:?} on farm {:?}", v, s);
+        prop_assert!(a.nights.iter().all(|n| n.closed));
+        let log = String::from_utf8(a.log.clone().expect("log")).expect("utf-8");
+        check_answers(&log)?;
+        let b = run(seed).expect("second run");
+        prop_assert_eq!(a.summary.event_log_sha256, b.summary.event_log_sha256);
+    }
+}
