@@ -2,26 +2,8 @@
 
 mod common;
 
+use common::{run, run_ok, tempdir};
 use serde_json::Value;
-use std::process::Command;
-
-fn run(args: &[&str]) -> std::process::Output {
-    Command::new(common::guard_bin())
-        .args(args)
-        .output()
-        .expect("guard runs")
-}
-
-/// Runs guard and insists it succeeds, showing its errors when not.
-fn run_ok(args: &[&str]) -> std::process::Output {
-    let out = run(args);
-    assert!(
-        out.status.success(),
-        "guard {args:?} failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 #[test]
 fn plan_writes_json_qgc_geojson_and_svg() {
@@ -231,11 +213,4 @@ fn compare_reproduces_the_experiment_table() {
             .expect("svg")
             .contains("paper, 1 drone")
     );
-}
-
-fn tempdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("guard-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
 }

@@ -38,7 +38,11 @@ fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
                 // A flight controller that refuses every command for minutes
                 // cannot be flown by anyone: its own failsafes govern then
                 // (see the README). Refusals here are glitches.
-                duration_s: if KINDS[k] == FaultKind::CommandRejected { duration_s.min(30.0) } else { duration_s },
+                duration_s: if KINDS[k] == FaultKind::CommandRejected {
+                    duration_s.min(30.0)
+                } else {
+                    duration_s
+                },
                 heat_w,
                 drone: 1,
             })
@@ -49,26 +53,38 @@ fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
 /// Every confirmed track gets an answer right away: a deterrence, or a
 /// decline for being busy, going home, short of energy, or another drone's.
 fn check_answers(log: &str) -> Result<(), TestCaseError> {
-    let ev: Vec<Value> = log.lines().map(|l| serde_json::from_str(l).expect("json")).collect();
+    let ev: Vec<Value> = log
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("json"))
+        .collect();
     for (i, e) in ev.iter().enumerate() {
         if e["event"] != "deer_confirmed" {
             continue;
         }
         let (drone, track) = (&e["drone"], &e["track"]);
-        let answer = ev[i + 1..]
-            .iter()
-            .find(|x| &x["drone"] == drone && &x["track"] == track && x["event"] != "deer_confirmed");
+        let answer = ev[i + 1..].iter().find(|x| {
+            &x["drone"] == drone && &x["track"] == track && x["event"] != "deer_confirmed"
+        });
         let Some(a) = answer else {
-            return Err(TestCaseError::fail(format!("track {track} of drone {drone} never answered")));
+            return Err(TestCaseError::fail(format!(
+                "track {track} of drone {drone} never answered"
+            )));
         };
         match a["event"].as_str() {
             Some("deterrence_started") => {}
             Some("deterrence_declined") => {
                 let r = &a["reason"];
-                let ok = r == "busy" || r == "energy" || r == "other_drone" || r.get("returning").is_some();
+                let ok = r == "busy"
+                    || r == "energy"
+                    || r == "other_drone"
+                    || r.get("returning").is_some();
                 prop_assert!(ok, "declined for {r}");
             }
-            other => return Err(TestCaseError::fail(format!("track {track}: {other:?} before an answer"))),
+            other => {
+                return Err(TestCaseError::fail(format!(
+                    "track {track}: {other:?} before an answer"
+                )));
+            }
         }
     }
     Ok(())

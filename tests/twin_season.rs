@@ -12,7 +12,8 @@ use guard_twin::{Scenario, run_season};
 use serde_json::Value;
 
 fn farm(name: &str) -> Farm {
-    let text = std::fs::read_to_string(common::fixture(&format!("farms/{name}.geojson"))).expect("fixture");
+    let text = std::fs::read_to_string(common::fixture(&format!("farms/{name}.geojson")))
+        .expect("fixture");
     parse_farm(&text).expect("valid farm")
 }
 
@@ -23,7 +24,19 @@ fn date(s: &str) -> Date {
 fn run(sc: &Scenario, nights: i64, seed: u64) -> Season {
     let from = date("2025-07-01");
     let to = Date::from_days_since_epoch(from.days_since_epoch() + nights - 1);
-    run_season(&farm("guard-paper"), sc, 1, from, to, seed, None, true, None, &mut |_| {}).expect("season runs")
+    run_season(
+        &farm("guard-paper"),
+        sc,
+        1,
+        from,
+        to,
+        seed,
+        None,
+        true,
+        None,
+        &mut |_| {},
+    )
+    .expect("season runs")
 }
 
 fn with_fault(toml: &str) -> Scenario {
@@ -32,15 +45,29 @@ fn with_fault(toml: &str) -> Scenario {
 
 fn events(s: &Season) -> Vec<Value> {
     let text = String::from_utf8(s.log.clone().expect("log kept")).expect("utf-8");
-    text.lines().map(|l| serde_json::from_str(l).expect("json line")).collect()
+    text.lines()
+        .map(|l| serde_json::from_str(l).expect("json line"))
+        .collect()
 }
 
 fn kinds(ev: &[Value]) -> Vec<String> {
     ev.iter()
         .map(|e| {
-            let k = e.get("event").or_else(|| e.get("world")).and_then(Value::as_str).unwrap_or("");
-            let detail = e.get("fault").or_else(|| e.get("reason")).and_then(Value::as_str).unwrap_or("");
-            if detail.is_empty() { k.to_string() } else { format!("{k}:{detail}") }
+            let k = e
+                .get("event")
+                .or_else(|| e.get("world"))
+                .and_then(Value::as_str)
+                .unwrap_or("");
+            let detail = e
+                .get("fault")
+                .or_else(|| e.get("reason"))
+                .and_then(Value::as_str)
+                .unwrap_or("");
+            if detail.is_empty() {
+                k.to_string()
+            } else {
+                format!("{k}:{detail}")
+            }
         })
         .collect()
 }
@@ -48,7 +75,10 @@ fn kinds(ev: &[Value]) -> Vec<String> {
 fn assert_safe(s: &Season) {
     let v = s.summary.violations;
     assert_eq!(v.total(), 0, "violations {v:?}");
-    assert!(s.nights.iter().all(|n| n.closed), "every night reached its dawn");
+    assert!(
+        s.nights.iter().all(|n| n.closed),
+        "every night reached its dawn"
+    );
 }
 
 #[test]
@@ -75,29 +105,56 @@ fn same_seed_same_log_other_seed_other_log() {
 
 #[test]
 fn a_short_link_loss_is_ridden_out_and_a_long_one_ends_in_the_vehicles_return() {
-    let s = run(&with_fault("[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.05\nduration_s = 20\n"), 1, 2);
+    let s = run(
+        &with_fault("[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.05\nduration_s = 20\n"),
+        1,
+        2,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
     assert!(k.contains(&"fault:link_lost".to_string()), "{k:?}");
     assert!(k.contains(&"cleared:link_lost".to_string()));
-    let long = run(&with_fault("[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.05\nduration_s = 400\n"), 1, 2);
+    let long = run(
+        &with_fault("[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.05\nduration_s = 400\n"),
+        1,
+        2,
+    );
     assert_safe(&long);
     let k = kinds(&events(&long));
-    let lost = k.iter().position(|x| x == "fault:link_lost").expect("link lost");
+    let lost = k
+        .iter()
+        .position(|x| x == "fault:link_lost")
+        .expect("link lost");
     // The flight controller flew home and landed on its own; the mission
     // found it on the pad when the link came back, and flew again later.
-    assert!(k[lost..].iter().any(|x| x == "landed"), "{:?}", &k[lost..lost + 8]);
+    assert!(
+        k[lost..].iter().any(|x| x == "landed"),
+        "{:?}",
+        &k[lost..lost + 8]
+    );
     assert!(k[lost..].iter().any(|x| x == "took_off"));
 }
 
 #[test]
 fn degraded_gps_holds_then_goes_home() {
-    let s = run(&with_fault("[[faults]]\nkind = \"gps_degraded\"\nnight = 0\nat_h = 0.05\nduration_s = 20\n"), 1, 3);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"gps_degraded\"\nnight = 0\nat_h = 0.05\nduration_s = 20\n",
+        ),
+        1,
+        3,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
     assert!(k.contains(&"holding:gps_degraded".to_string()), "{k:?}");
     assert!(!k.contains(&"returning:gps".to_string()));
-    let s = run(&with_fault("[[faults]]\nkind = \"gps_degraded\"\nnight = 0\nat_h = 0.05\nduration_s = 300\n"), 1, 3);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"gps_degraded\"\nnight = 0\nat_h = 0.05\nduration_s = 300\n",
+        ),
+        1,
+        3,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
     assert!(k.contains(&"returning:gps".to_string()), "{k:?}");
@@ -105,7 +162,13 @@ fn degraded_gps_holds_then_goes_home() {
 
 #[test]
 fn a_silent_detector_is_restarted_then_the_drone_goes_home() {
-    let s = run(&with_fault("[[faults]]\nkind = \"detector_silent\"\nnight = 0\nat_h = 0.02\nduration_s = 200\n"), 1, 4);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"detector_silent\"\nnight = 0\nat_h = 0.02\nduration_s = 200\n",
+        ),
+        1,
+        4,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
     assert!(k.contains(&"fault:detector_silent".to_string()), "{k:?}");
@@ -114,49 +177,113 @@ fn a_silent_detector_is_restarted_then_the_drone_goes_home() {
 
 #[test]
 fn failed_contacts_are_retried_then_docking_is_abandoned_safely() {
-    let s = run(&with_fault("[[faults]]\nkind = \"dock_contact\"\nnight = 0\nat_h = 0.0\nduration_s = 36000\n"), 1, 5);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"dock_contact\"\nnight = 0\nat_h = 0.0\nduration_s = 36000\n",
+        ),
+        1,
+        5,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
-    assert!(k.iter().filter(|x| *x == "landing_retry").count() >= 2, "{k:?}");
-    let gave_up = k.iter().position(|x| x == "docking_abandoned").expect("abandoned");
-    assert!(!k[gave_up..].iter().any(|x| x == "took_off"), "no flight after giving up");
+    assert!(
+        k.iter().filter(|x| *x == "landing_retry").count() >= 2,
+        "{k:?}"
+    );
+    let gave_up = k
+        .iter()
+        .position(|x| x == "docking_abandoned")
+        .expect("abandoned");
+    assert!(
+        !k[gave_up..].iter().any(|x| x == "took_off"),
+        "no flight after giving up"
+    );
 }
 
 #[test]
 fn never_flies_on_a_pack_charged_with_a_fault() {
     // The first sortie is over within 12 minutes; at 0.3 h it is charging.
-    let s = run(&with_fault("[[faults]]\nkind = \"charger_fault\"\nnight = 0\nat_h = 0.3\nduration_s = 900\n"), 1, 6);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"charger_fault\"\nnight = 0\nat_h = 0.3\nduration_s = 900\n",
+        ),
+        1,
+        6,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
-    let fault = k.iter().position(|x| x == "fault:charger").expect("charger fault seen");
-    let next_takeoff = k[fault..].iter().position(|x| x == "took_off").map(|p| p + fault);
-    let complete = k[fault..].iter().position(|x| x == "charge_complete").map(|p| p + fault);
+    let fault = k
+        .iter()
+        .position(|x| x == "fault:charger")
+        .expect("charger fault seen");
+    let next_takeoff = k[fault..]
+        .iter()
+        .position(|x| x == "took_off")
+        .map(|p| p + fault);
+    let complete = k[fault..]
+        .iter()
+        .position(|x| x == "charge_complete")
+        .map(|p| p + fault);
     if let Some(t) = next_takeoff {
-        assert!(complete.is_some_and(|c| c < t), "took off before a clean charge: {:?}", &k[fault..t + 1]);
+        assert!(
+            complete.is_some_and(|c| c < t),
+            "took off before a clean charge: {:?}",
+            &k[fault..t + 1]
+        );
     }
 }
 
 #[test]
 fn an_overheating_pack_pauses_charging_and_an_open_fuse_grounds_the_drone() {
-    let s = run(&with_fault("[[faults]]\nkind = \"overheat\"\nnight = 0\nat_h = 0.25\nduration_s = 3600\nheat_w = 25\n"), 1, 7);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"overheat\"\nnight = 0\nat_h = 0.25\nduration_s = 3600\nheat_w = 25\n",
+        ),
+        1,
+        7,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
-    let hot = k.iter().position(|x| x == "fault:over_temperature").expect("over-temperature seen");
-    let next_takeoff = k[hot..].iter().position(|x| x == "took_off").map(|p| p + hot);
-    let complete = k[hot..].iter().position(|x| x == "charge_complete").map(|p| p + hot);
+    let hot = k
+        .iter()
+        .position(|x| x == "fault:over_temperature")
+        .expect("over-temperature seen");
+    let next_takeoff = k[hot..]
+        .iter()
+        .position(|x| x == "took_off")
+        .map(|p| p + hot);
+    let complete = k[hot..]
+        .iter()
+        .position(|x| x == "charge_complete")
+        .map(|p| p + hot);
     if let Some(t) = next_takeoff {
         assert!(complete.is_some_and(|c| c < t), "{:?}", &k[hot..t + 1]);
     }
-    let s = run(&with_fault("[[faults]]\nkind = \"overheat\"\nnight = 0\nat_h = 0.25\nduration_s = 20000\nheat_w = 120\n"), 2, 7);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"overheat\"\nnight = 0\nat_h = 0.25\nduration_s = 20000\nheat_w = 120\n",
+        ),
+        2,
+        7,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
-    let fuse = k.iter().position(|x| x == "fault:thermal_fuse").expect("fuse opened");
+    let fuse = k
+        .iter()
+        .position(|x| x == "fault:thermal_fuse")
+        .expect("fuse opened");
     assert!(!k[fuse..].iter().any(|x| x == "took_off"));
 }
 
 #[test]
 fn refused_commands_are_retried() {
-    let s = run(&with_fault("[[faults]]\nkind = \"command_rejected\"\nnight = 0\nat_h = 0.05\nduration_s = 3\n"), 1, 8);
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"command_rejected\"\nnight = 0\nat_h = 0.05\nduration_s = 3\n",
+        ),
+        1,
+        8,
+    );
     assert_safe(&s);
     let k = kinds(&events(&s));
     assert!(k.contains(&"fault:command_rejected".to_string()), "{k:?}");
@@ -167,22 +294,51 @@ fn refused_commands_are_retried() {
 fn high_wind_all_night_keeps_the_drone_docked() {
     let csv = "time_utc,wind_mps,rain_mm_h\n2025-06-30T00:00,14.0,0\n";
     let farm = farm("guard-paper");
-    let s = run_season(&farm, &Scenario::default(), 1, date("2025-07-01"), date("2025-07-02"), 1, None, true, Some(csv), &mut |_| {})
-        .expect("season");
+    let s = run_season(
+        &farm,
+        &Scenario::default(),
+        1,
+        date("2025-07-01"),
+        date("2025-07-02"),
+        1,
+        None,
+        true,
+        Some(csv),
+        &mut |_| {},
+    )
+    .expect("season");
     assert_safe(&s);
     assert_eq!(s.summary.flight_hours, 0.0);
     assert!(s.summary.weather_no_go_nights >= 1);
-    assert_eq!(s.summary.deer_minutes_in_field, s.summary.deer_minutes_in_field_without_drone);
+    assert_eq!(
+        s.summary.deer_minutes_in_field,
+        s.summary.deer_minutes_in_field_without_drone
+    );
 }
 
 #[test]
 fn two_drones_share_the_farm_safely() {
     let from = date("2025-07-01");
-    let s = run_season(&farm("guard-paper"), &Scenario::default(), 2, from, date("2025-07-07"), 3, None, true, None, &mut |_| {})
-        .expect("season");
+    let s = run_season(
+        &farm("guard-paper"),
+        &Scenario::default(),
+        2,
+        from,
+        date("2025-07-07"),
+        3,
+        None,
+        true,
+        None,
+        &mut |_| {},
+    )
+    .expect("season");
     assert_safe(&s);
     let ev = events(&s);
     for d in [1, 2] {
-        assert!(ev.iter().any(|e| e["drone"] == d && e["event"] == "took_off"), "drone {d} flies");
+        assert!(
+            ev.iter()
+                .any(|e| e["drone"] == d && e["event"] == "took_off"),
+            "drone {d} flies"
+        );
     }
 }

@@ -191,3 +191,30 @@ pub fn fixture(rel: &str) -> std::path::PathBuf {
         .join("fixtures")
         .join(rel)
 }
+
+/// Runs `guard` with arguments.
+pub fn run(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(guard_bin())
+        .args(args)
+        .output()
+        .expect("guard runs")
+}
+
+/// Runs `guard` and insists it succeeds, showing its errors when not.
+pub fn run_ok(args: &[&str]) -> std::process::Output {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "guard {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// A fresh temporary folder for one test.
+pub fn tempdir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("guard-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}

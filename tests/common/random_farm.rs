@@ -127,4 +127,3 @@ pub fn build(s: &Spec) -> Option<Farm> {
     )
     .ok()
 }
-

@@ -764,6 +764,13 @@ impl<P: Policy> Mission<P> {
         }
     }
 
+    /// Whether a herd at `p` is far enough from the drone to follow it.
+    fn should_retarget(&self, p: DVec2) -> bool {
+        // The cheap test first: the safe target is never farther than the herd.
+        p.distance(self.at) > self.cfg.deter_retarget_m
+            && self.safe_target(p).distance(self.at) > self.cfg.deter_retarget_m
+    }
+
     /// A point near `p` the drone may fly to: `p` itself when free, else
     /// the first free point on the way to the nearest tour waypoint.
     fn safe_target(&self, p: DVec2) -> DVec2 {
@@ -808,7 +815,7 @@ impl<P: Policy> Mission<P> {
             Activity::Patrol => self.patrol_decision(now),
             Activity::Deter { track, .. } => {
                 if let Some(t) = self.tracker.get(track).copied()
-                    && self.safe_target(t.position_m).distance(self.at) > self.cfg.deter_retarget_m
+                    && self.should_retarget(t.position_m)
                 {
                     self.replan = true;
                     self.advance(now);
@@ -840,18 +847,14 @@ impl<P: Policy> Mission<P> {
         match self.activity {
             Activity::Patrol => {
                 let goal = self.goal(self.next_wp);
-                let path = self
-                    .routes
-                    .path_between(self.at, goal)
-                    .unwrap_or_else(|| vec![goal]);
+                let path = self.safe_path(self.at, goal).unwrap_or_else(|| vec![goal]);
                 self.route = path.into();
                 self.advance(now);
             }
             Activity::Return(_) => {
                 let station = self.a.station_m;
                 let path = self
-                    .routes
-                    .path_between(self.at, station)
+                    .safe_path(self.at, station)
                     .unwrap_or_else(|| vec![station]);
                 self.route = path.into();
                 self.advance(now);
@@ -896,9 +899,7 @@ impl<P: Policy> Mission<P> {
         let path = if on_tour {
             self.legs[self.next_wp].clone()
         } else {
-            self.routes
-                .path_between(self.at, goal)
-                .unwrap_or_else(|| vec![goal])
+            self.safe_path(self.at, goal).unwrap_or_else(|| vec![goal])
         };
         let leg = self.route_kj(&path);
         let home = self.home_kj_of_goal(self.next_wp);
@@ -1133,8 +1134,7 @@ impl<P: Policy> Mission<P> {
         let climb = self.cfg.hover_kw * self.a.altitude_m / self.cfg.climb_mps;
         let first = self.goal(self.next_wp);
         let leg = self
-            .routes
-            .path_between(self.a.station_m, first)
+            .safe_path(self.a.station_m, first)
             .map_or(f64::INFINITY, |p| {
                 let mut full = vec![self.a.station_m];
                 full.extend(p);
@@ -1357,10 +1357,7 @@ impl<P: Policy> Mission<P> {
                     since,
                     last_m: t.position_m,
                 };
-                if self.target.is_none()
-                    && !self.holding
-                    && self.safe_target(t.position_m).distance(self.at) > self.cfg.deter_retarget_m
-                {
+                if self.target.is_none() && !self.holding && self.should_retarget(t.position_m) {
                     self.replan = true;
                     self.advance(now);
                     return;

@@ -329,6 +329,11 @@ impl Airspace {
             if hi.x < s.lo.x || hi.y < s.lo.y || lo.x > s.hi.x || lo.y > s.hi.y {
                 continue;
             }
+            // The distance in 3D is never below the distance in the plane:
+            // a segment that far from the footprint needs no exact query.
+            if planar_distance_segment(a, b, &s.footprint) >= self.clearance_m + TOLERANCE_M {
+                continue;
+            }
             let d = match parry3d::query::distance(&Pose::IDENTITY, &seg, &s.pose, s.shape.as_ref())
             {
                 Ok(r) => r.distance as f64,
