@@ -86,7 +86,7 @@ fn farm_layer(s: &mut String, v: &View, farm: &Farm) {
     for z in &farm.non_observable {
         footprint(
             s,
-            &v,
+            v,
             &z.footprint,
             r##"fill="#bbbbbb" fill-opacity="0.35" stroke="#888" stroke-dasharray="4 3""##,
         );
@@ -94,7 +94,7 @@ fn farm_layer(s: &mut String, v: &View, farm: &Farm) {
     for z in &farm.no_fly {
         footprint(
             s,
-            &v,
+            v,
             &z.footprint,
             r##"fill="#7fb3e6" fill-opacity="0.6" stroke="#2c6fb2""##,
         );
@@ -107,7 +107,7 @@ fn farm_layer(s: &mut String, v: &View, farm: &Farm) {
         };
         footprint(
             s,
-            &v,
+            v,
             &o.footprint,
             &format!(r##"fill="{fill}" fill-opacity="0.75" stroke="#222" stroke-width="0.8""##),
         );

@@ -75,7 +75,7 @@ impl Rand {
 
     /// Poisson with the given mean (Knuth; means here are small).
     pub fn poisson(&mut self, mean: f64) -> u32 {
-        if !(mean > 0.0) {
+        if mean.is_nan() || mean <= 0.0 {
             return 0;
         }
         let l = (-mean.min(50.0)).exp();

@@ -366,8 +366,11 @@ impl SensingTable {
                     "range_m and p_detect must have the same length",
                 ));
             }
-            if row.range_m.windows(2).any(|w| !(w[1] > w[0]))
-                || row.range_m.iter().any(|r| !(*r > 0.0))
+            if row
+                .range_m
+                .windows(2)
+                .any(|w| w[1].is_nan() || w[1] <= w[0])
+                || row.range_m.iter().any(|r| r.is_nan() || *r <= 0.0)
             {
                 return Err(invalid(
                     "sensing.table",
@@ -478,7 +481,7 @@ fn one() -> usize {
 }
 
 /// The whole scenario.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Scenario {
     /// The coverage plan's settings (the drone count comes from the run).
@@ -499,22 +502,6 @@ pub struct Scenario {
     pub weather: WeatherModel,
     /// Injected faults.
     pub faults: Vec<FaultSpec>,
-}
-
-impl Default for Scenario {
-    fn default() -> Self {
-        Scenario {
-            plan: PlanConfig::default(),
-            mission: MissionConfig::default(),
-            vehicle: VehicleModel::default(),
-            battery: BatteryModel::default(),
-            dock: DockModel::default(),
-            deer: DeerModel::default(),
-            sensing: SensingModel::default(),
-            weather: WeatherModel::default(),
-            faults: Vec::new(),
-        }
-    }
 }
 
 /// Parse "MM-DD".

@@ -8,6 +8,7 @@ use guard_core::time::{Date, Duration, Timestamp};
 
 /// Where the weather comes from.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)]
 pub enum WeatherSource {
     /// The seeded model.
     Seeded {

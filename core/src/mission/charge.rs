@@ -330,7 +330,8 @@ mod tests {
             vec![ChargeNote::Complete { ah: 6.0 }]
         );
         assert!(c.go_no_go().is_ok());
-        assert!((c.cycles() - 0.8).abs() < 1e-12);
+        // Two sessions of 6 Ah each (the faulted one counts too): 12 / 7.5.
+        assert!((c.cycles() - 1.6).abs() < 1e-12, "{}", c.cycles());
         let mut fused = dock(ChargerState::Idle);
         fused.thermal_fuse_open = true;
         c.on_dock(&fused);

@@ -1277,7 +1277,7 @@ impl<P: Policy> Mission<P> {
     }
 
     fn on_gps(&mut self, now: Timestamp, g: &GpsStatus) {
-        let bad = !g.fix || !(g.eph_m <= self.cfg.max_gps_eph_m);
+        let bad = !g.fix || g.eph_m.is_nan() || g.eph_m > self.cfg.max_gps_eph_m;
         if bad && self.gps_bad_since.is_none() {
             self.gps_bad_since = Some(now);
             self.events.push_back(Event::Fault {

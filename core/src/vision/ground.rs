@@ -70,7 +70,7 @@ impl GroundFilter {
         if d.class != 0 {
             return Err(Rejection::OtherClass);
         }
-        if !(d.confidence >= self.threshold) {
+        if d.confidence.is_nan() || d.confidence < self.threshold {
             return Err(Rejection::BelowThreshold);
         }
         let [x1, y1, x2, y2] = d.bbox_px;
