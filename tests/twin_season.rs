@@ -342,3 +342,36 @@ fn two_drones_share_the_farm_safely() {
         );
     }
 }
+
+#[test]
+fn a_whole_season_has_zero_violations_in_every_night() {
+    let s = run_season(
+        &farm("guard-paper"),
+        &Scenario::default(),
+        1,
+        date("2025-04-15"),
+        date("2025-10-31"),
+        0,
+        None,
+        false,
+        None,
+        &mut |_| {},
+    )
+    .expect("season");
+    assert_eq!(s.nights.len(), 200);
+    for n in &s.nights {
+        assert_eq!(
+            n.violations.total(),
+            0,
+            "night {}: {:?}",
+            n.date,
+            n.violations
+        );
+        assert!(n.closed);
+    }
+    assert!(
+        s.summary.damage_reduction_pct > 20.0,
+        "{}",
+        s.summary.damage_reduction_pct
+    );
+}
