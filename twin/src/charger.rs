@@ -13,8 +13,7 @@ pub struct Charger {
     pub state: ChargerState,
     /// Charge put in this session, Ah.
     pub session_ah: f64,
-    /// The charger is broken until this time (an injected fault), seconds
-    /// of virtual time since the start; `None` when healthy.
+    /// The charger is broken (an injected fault): it faults when started.
     pub broken: bool,
 }
 

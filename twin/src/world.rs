@@ -12,7 +12,7 @@ use crate::log::{EventLog, WorldEvent};
 use crate::report::{Incursion, NightStats, Trace};
 use crate::rng::{Rand, Stream};
 use crate::scenario::{FaultKind, Scenario, parse_month_day};
-use crate::sensing::{self, Light};
+use crate::sensing;
 use crate::weather::WeatherSource;
 use glam::{DVec2, DVec3};
 use guard_core::camera::{Camera, CameraPose};
@@ -459,7 +459,7 @@ impl<'a> World<'a> {
             let mut progressed = false;
             while let Some(e) = self.drones[d].mission.poll_event() {
                 progressed = true;
-                self.on_mission_event(d, &e);
+                self.on_mission_event(&e);
                 self.log.mission(self.now, d + 1, &e);
             }
             if let Some(c) = self.drones[d].mission.poll_command() {
@@ -476,7 +476,7 @@ impl<'a> World<'a> {
         self.nights.last_mut()
     }
 
-    fn on_mission_event(&mut self, d: usize, e: &Event) {
+    fn on_mission_event(&mut self, e: &Event) {
         match e {
             Event::LapComplete { .. } => {
                 if let Some(n) = self.night_mut() {
@@ -524,7 +524,6 @@ impl<'a> World<'a> {
                 } else if let Some(n) = self.night_mut() {
                     n.false_confirmations += 1;
                 }
-                let _ = d;
             }
             _ => {}
         }
@@ -1549,17 +1548,13 @@ impl<'a> World<'a> {
                 if self.drones[d].charger_gen != g {
                     return;
                 }
-                let before = self.drones[d].charger.state;
                 self.settle(d);
-                let after = self.drones[d].charger.state;
-                let _ = before;
                 if !self.drones[d].charger.active() {
                     self.drones[d].charger_ticking = false;
                 } else {
                     let t = self.now + Duration::from_secs_f64(self.sc.battery.charger_tick_s);
                     self.push(t, Ev::ChargerTick(d, g));
                 }
-                let _ = after;
                 self.report_dock(d);
             }
             Ev::Sense => self.sense(),
@@ -1589,9 +1584,4 @@ impl<'a> World<'a> {
             Ev::Failsafe(d, g) => self.failsafe(d, g),
         }
     }
-}
-
-/// Light at a moment (re-exported for the renderer's replays).
-pub fn light_at(sc: &Scenario, t: Timestamp, dusk: Timestamp, dawn: Timestamp) -> Light {
-    sensing::light(&sc.sensing, t, dusk, dawn)
 }
