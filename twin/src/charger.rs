@@ -151,8 +151,9 @@ mod tests {
         assert!(p.soc_min() > 0.97, "{}", p.soc_min());
         let spread = p.cells.iter().map(|c| c.soc).fold(0.0, f64::max) - p.soc_min();
         assert!(spread < 0.01, "balanced: {spread}");
-        // 0.8 x 7.5 Ah at 6 A is an hour of CC, plus the CV tail.
-        assert!((3300.0..5400.0).contains(&t), "{t} s");
+        // 0.8 x 7.5 Ah at 6 A is an hour of CC, plus the CV tail, which
+        // here also bleeds off the 3 % the third cell was ahead (0.3 A).
+        assert!((3300.0..7200.0).contains(&t), "{t} s");
     }
 
     #[test]

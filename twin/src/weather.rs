@@ -149,7 +149,7 @@ mod tests {
                 .contains("line 1")
         );
         assert!(
-            parse_csv("x\n2025-07-01T00:00,abc,0\n")
+            parse_csv("time_utc,wind_mps,rain_mm_h\n2025-07-01T00:00,abc,0\n")
                 .expect_err("number")
                 .contains("line 2")
         );
