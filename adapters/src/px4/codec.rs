@@ -131,12 +131,12 @@ impl Codec {
                 component_id: raw.component_id(),
                 sequence: raw.sequence(),
             };
-            return Some(
+            Some(
                 match MavMessage::parse(MavlinkVersion::V2, id, raw.payload()) {
                     Ok(m) => Ok((header, m)),
                     Err(_) => Err(FrameError::BadPayload(id)),
                 },
-            );
+            )
         }
     }
 
