@@ -13,3 +13,4 @@
 //! distance.
 
 pub mod codec;
+pub mod vehicle;

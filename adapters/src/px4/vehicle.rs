@@ -1,0 +1,957 @@
+//! The translation between the mission core's commands and inputs and PX4's
+//! MAVLink, sans-IO: messages and the time in, messages and core inputs
+//! out. It keeps our 1 Hz heartbeat, watches PX4's (a silence longer than
+//! the timeout is `LinkLost`, the next heartbeat `LinkRestored`), waits for
+//! every COMMAND_LONG's COMMAND_ACK with retries and a timeout, uploads the
+//! geofence with the mission protocol before the first arming, streams
+//! offboard position setpoints at 20 Hz (started before switching to
+//! OFFBOARD, as PX4 requires), and reports a vehicle command as `Reached`
+//! when PX4's telemetry shows it done, or `Rejected` with PX4's reason.
+//! Decisions stay in the core: this module only carries them out.
+
+use glam::{DVec2, DVec3};
+use guard_core::geo::{LatLon, LocalFrame};
+use guard_core::mission::{BatteryStatus, Command, GpsStatus, Input, LandedState, Telemetry};
+use guard_core::time::{Duration, Timestamp};
+use mavlink::dialects::common::*;
+use std::collections::VecDeque;
+
+/// PX4's main modes (custom_mode bits 16..24).
+pub mod px4_mode {
+    /// AUTO (sub-modes in bits 24..32).
+    pub const AUTO: u8 = 4;
+    /// OFFBOARD.
+    pub const OFFBOARD: u8 = 6;
+    /// POSCTL.
+    pub const POSCTL: u8 = 3;
+    /// AUTO.TAKEOFF.
+    pub const AUTO_TAKEOFF: u8 = 2;
+    /// AUTO.LOITER.
+    pub const AUTO_LOITER: u8 = 3;
+    /// AUTO.RTL.
+    pub const AUTO_RTL: u8 = 5;
+    /// AUTO.LAND.
+    pub const AUTO_LAND: u8 = 6;
+}
+
+/// A PX4 mode decoded from a heartbeat's custom_mode.
+pub fn mode_name(custom_mode: u32) -> String {
+    let main = ((custom_mode >> 16) & 0xFF) as u8;
+    let sub = ((custom_mode >> 24) & 0xFF) as u8;
+    match (main, sub) {
+        (1, _) => "MANUAL".into(),
+        (2, _) => "ALTCTL".into(),
+        (3, _) => "POSCTL".into(),
+        (4, 1) => "AUTO.READY".into(),
+        (4, 2) => "AUTO.TAKEOFF".into(),
+        (4, 3) => "AUTO.LOITER".into(),
+        (4, 4) => "AUTO.MISSION".into(),
+        (4, 5) => "AUTO.RTL".into(),
+        (4, 6) => "AUTO.LAND".into(),
+        (4, 9) => "AUTO.PRECLAND".into(),
+        (5, _) => "ACRO".into(),
+        (6, _) => "OFFBOARD".into(),
+        (7, _) => "STABILIZED".into(),
+        (m, s) => format!("UNKNOWN({m}.{s})"),
+    }
+}
+
+/// How the adapter talks to PX4.
+#[derive(Debug, Clone)]
+pub struct VehicleConfig {
+    /// PX4's system id.
+    pub target_system: u8,
+    /// PX4's autopilot component id.
+    pub target_component: u8,
+    /// No PX4 heartbeat for this long is a lost link, seconds.
+    pub heartbeat_timeout_s: f64,
+    /// Wait this long for a COMMAND_ACK, seconds.
+    pub ack_timeout_s: f64,
+    /// Times a command is sent again after a timeout.
+    pub retries: u32,
+    /// Offboard setpoint rate, Hz (PX4 needs more than 2).
+    pub setpoint_hz: f64,
+    /// A GoTo is reached within this horizontal distance, metres.
+    pub acceptance_m: f64,
+    /// ... and this vertical one, metres.
+    pub altitude_tolerance_m: f64,
+    /// The drone's station (PX4's home), farm metres.
+    pub station_m: DVec2,
+    /// The farm's frame, for WGS84.
+    pub frame: LocalFrame,
+    /// Refuse to fly when PX4's home is farther than this from the station, metres.
+    pub max_home_offset_m: f64,
+    /// The geofence to upload before arming: the inclusion ring first,
+    /// then exclusion rings, farm metres.
+    pub fence_inclusion: Vec<DVec2>,
+    /// Exclusion rings.
+    pub fence_exclusions: Vec<Vec<DVec2>>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Task {
+    Idle,
+    /// Arming then NAV_TAKEOFF, then climbing.
+    TakeOff {
+        seq: u32,
+        altitude_m: f64,
+    },
+    /// Offboard to a point.
+    GoTo {
+        seq: u32,
+        target: DVec3,
+    },
+    /// Landing.
+    Land {
+        seq: u32,
+    },
+}
+
+#[derive(Debug, Clone)]
+struct PendingCommand {
+    cmd: COMMAND_LONG_DATA,
+    sent_at: Timestamp,
+    tries: u32,
+    /// The core's command this serves, answered `Rejected` on failure.
+    for_seq: Option<u32>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Fence {
+    NotSent,
+    Sending { sent_at: Timestamp, tries: u32 },
+    Accepted,
+    Refused,
+}
+
+/// The adapter's view of PX4.
+pub struct Px4Vehicle {
+    cfg: VehicleConfig,
+    out: VecDeque<MavMessage>,
+    inputs: VecDeque<Input>,
+    log: VecDeque<String>,
+    last_heartbeat: Option<Timestamp>,
+    link_up: bool,
+    next_heartbeat: Timestamp,
+    next_setpoint: Timestamp,
+    armed: bool,
+    custom_mode: u32,
+    landed: LandedState,
+    position: Option<DVec3>,
+    home: Option<LatLon>,
+    home_alt_amsl_m: Option<f64>,
+    task: Task,
+    pending: Option<PendingCommand>,
+    setpoint: Option<DVec3>,
+    setpoints_sent: u32,
+    fence: Fence,
+    intervals_requested: bool,
+}
+
+fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
+    [
+        (p.y - station.y) as f32,
+        (p.x - station.x) as f32,
+        (-p.z) as f32,
+    ]
+}
+
+fn ned_to_farm(station: DVec2, n: f32, e: f32, d: f32) -> DVec3 {
+    DVec3::new(
+        station.x + f64::from(e),
+        station.y + f64::from(n),
+        -f64::from(d),
+    )
+}
+
+impl Px4Vehicle {
+    /// A vehicle adapter; nothing is sent until time passes.
+    pub fn new(cfg: VehicleConfig, now: Timestamp) -> Self {
+        Px4Vehicle {
+            cfg,
+            out: VecDeque::new(),
+            inputs: VecDeque::new(),
+            log: VecDeque::new(),
+            last_heartbeat: None,
+            link_up: false,
+            next_heartbeat: now,
+            next_setpoint: now,
+            armed: false,
+            custom_mode: 0,
+            landed: LandedState::OnGround,
+            position: None,
+            home: None,
+            home_alt_amsl_m: None,
+            task: Task::Idle,
+            pending: None,
+            setpoint: None,
+            setpoints_sent: 0,
+            fence: Fence::NotSent,
+            intervals_requested: false,
+        }
+    }
+
+    /// Next message to send to PX4.
+    pub fn poll_transmit(&mut self) -> Option<MavMessage> {
+        self.out.pop_front()
+    }
+
+    /// Next input for the mission.
+    pub fn poll_input(&mut self) -> Option<Input> {
+        self.inputs.pop_front()
+    }
+
+    /// Next line for the decision log.
+    pub fn poll_log(&mut self) -> Option<String> {
+        self.log.pop_front()
+    }
+
+    /// Whether PX4 is heard.
+    pub fn link_up(&self) -> bool {
+        self.link_up
+    }
+
+    /// Whether the motors are armed.
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// PX4's mode, decoded.
+    pub fn mode(&self) -> String {
+        mode_name(self.custom_mode)
+    }
+
+    /// Latest position, farm metres.
+    pub fn position(&self) -> Option<DVec3> {
+        self.position
+    }
+
+    /// Whether the geofence was accepted.
+    pub fn fence_accepted(&self) -> bool {
+        self.fence == Fence::Accepted
+    }
+
+    /// Distance from PX4's home to the station, metres, once known.
+    pub fn home_offset_m(&self) -> Option<f64> {
+        self.home
+            .map(|h| self.cfg.frame.to_local(h).distance(self.cfg.station_m))
+    }
+
+    fn say(&mut self, s: String) {
+        self.log.push_back(s);
+    }
+
+    fn command(&mut self, now: Timestamp, command: MavCmd, params: [f32; 7], for_seq: Option<u32>) {
+        let cmd = COMMAND_LONG_DATA {
+            param1: params[0],
+            param2: params[1],
+            param3: params[2],
+            param4: params[3],
+            param5: params[4],
+            param6: params[5],
+            param7: params[6],
+            command,
+            target_system: self.cfg.target_system,
+            target_component: self.cfg.target_component,
+            confirmation: 0,
+        };
+        self.out.push_back(MavMessage::COMMAND_LONG(cmd.clone()));
+        self.pending = Some(PendingCommand {
+            cmd,
+            sent_at: now,
+            tries: 0,
+            for_seq,
+        });
+    }
+
+    fn reject(&mut self, seq: Option<u32>, reason: String) {
+        self.say(format!("rejected: {reason}"));
+        if let Some(seq) = seq {
+            self.inputs.push_back(Input::Rejected { seq, reason });
+        }
+        self.task = Task::Idle;
+    }
+
+    fn request_intervals(&mut self, now: Timestamp) {
+        // (message id, interval in microseconds): what the core needs.
+        for (id, us) in [
+            (33u32, 100_000.0f32),
+            (32, 100_000.0),
+            (245, 500_000.0),
+            (147, 1_000_000.0),
+            (24, 1_000_000.0),
+            (1, 1_000_000.0),
+        ] {
+            let cmd = COMMAND_LONG_DATA {
+                param1: id as f32,
+                param2: us,
+                param3: 0.0,
+                param4: 0.0,
+                param5: 0.0,
+                param6: 0.0,
+                param7: 0.0,
+                command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                target_system: self.cfg.target_system,
+                target_component: self.cfg.target_component,
+                confirmation: 0,
+            };
+            self.out.push_back(MavMessage::COMMAND_LONG(cmd));
+        }
+        let _ = now;
+        self.intervals_requested = true;
+    }
+
+    fn fence_items(&self) -> Vec<MISSION_ITEM_INT_DATA> {
+        let mut rings = vec![(
+            MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            &self.cfg.fence_inclusion,
+        )];
+        for r in &self.cfg.fence_exclusions {
+            rings.push((MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, r));
+        }
+        let mut items = Vec::new();
+        for (command, ring) in rings {
+            for p in ring.iter() {
+                let ll = self.cfg.frame.to_wgs84(*p);
+                items.push(MISSION_ITEM_INT_DATA {
+                    param1: ring.len() as f32,
+                    param2: 0.0,
+                    param3: 0.0,
+                    param4: 0.0,
+                    x: (ll.lat_deg * 1e7).round() as i32,
+                    y: (ll.lon_deg * 1e7).round() as i32,
+                    z: 0.0,
+                    seq: items.len() as u16,
+                    command,
+                    target_system: self.cfg.target_system,
+                    target_component: self.cfg.target_component,
+                    frame: MavFrame::MAV_FRAME_GLOBAL,
+                    current: 0,
+                    autocontinue: 0,
+                    mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+                });
+            }
+        }
+        items
+    }
+
+    fn send_fence_count(&mut self, now: Timestamp, tries: u32) {
+        let n = self.fence_items().len() as u16;
+        self.out
+            .push_back(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: n,
+                target_system: self.cfg.target_system,
+                target_component: self.cfg.target_component,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+                opaque_id: 0,
+            }));
+        self.fence = Fence::Sending {
+            sent_at: now,
+            tries,
+        };
+    }
+
+    fn start_setpoints(&mut self, target: DVec3) {
+        self.setpoint = Some(target);
+    }
+
+    fn send_setpoint(&mut self) {
+        let Some(sp) = self.setpoint else { return };
+        let [x, y, z] = farm_to_ned(self.cfg.station_m, sp);
+        let ignore = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VX_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VY_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VZ_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+        self.out
+            .push_back(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+                SET_POSITION_TARGET_LOCAL_NED_DATA {
+                    time_boot_ms: 0,
+                    x,
+                    y,
+                    z,
+                    vx: 0.0,
+                    vy: 0.0,
+                    vz: 0.0,
+                    afx: 0.0,
+                    afy: 0.0,
+                    afz: 0.0,
+                    yaw: 0.0,
+                    yaw_rate: 0.0,
+                    type_mask: ignore,
+                    target_system: self.cfg.target_system,
+                    target_component: self.cfg.target_component,
+                    coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                },
+            ));
+        self.setpoints_sent += 1;
+    }
+
+    fn in_offboard(&self) -> bool {
+        ((self.custom_mode >> 16) & 0xFF) as u8 == px4_mode::OFFBOARD
+    }
+
+    /// A command from the mission.
+    pub fn handle_command(&mut self, now: Timestamp, c: &Command) {
+        match *c {
+            Command::TakeOff { seq, altitude_m } => {
+                if !self.link_up {
+                    return self.reject(Some(seq), "no link to PX4".into());
+                }
+                if self.fence != Fence::Accepted {
+                    return self.reject(Some(seq), "the geofence is not on the vehicle".into());
+                }
+                if let Some(off) = self.home_offset_m()
+                    && off > self.cfg.max_home_offset_m
+                {
+                    return self.reject(
+                        Some(seq),
+                        format!(
+                            "PX4's home is {off:.1} m from the station (limit {:.1} m)",
+                            self.cfg.max_home_offset_m
+                        ),
+                    );
+                }
+                self.task = Task::TakeOff { seq, altitude_m };
+                self.say(format!("take off to {altitude_m:.1} m: arming"));
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    Some(seq),
+                );
+            }
+            Command::GoTo { seq, target_m, .. } => {
+                let target = DVec3::from_array(target_m);
+                self.task = Task::GoTo { seq, target };
+                self.start_setpoints(target);
+                if !self.in_offboard() && self.pending.is_none() {
+                    // PX4 takes OFFBOARD only with setpoints already flowing:
+                    // the switch is sent from handle_timeout once 10 went out.
+                    self.setpoints_sent = 0;
+                }
+            }
+            Command::Hold { seq } => {
+                if let Some(p) = self.position {
+                    self.start_setpoints(p);
+                }
+                self.task = Task::Idle;
+                self.inputs.push_back(Input::Reached { seq });
+            }
+            Command::Land { seq } => {
+                self.task = Task::Land { seq };
+                self.setpoint = None;
+                self.say("landing".into());
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_NAV_LAND,
+                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+                    Some(seq),
+                );
+            }
+            Command::Deterrent { on } => {
+                // The deterrent hangs on relay 0 (best effort, no answer awaited).
+                let cmd = COMMAND_LONG_DATA {
+                    param1: 0.0,
+                    param2: if on { 1.0 } else { 0.0 },
+                    param3: 0.0,
+                    param4: 0.0,
+                    param5: 0.0,
+                    param6: 0.0,
+                    param7: 0.0,
+                    command: MavCmd::MAV_CMD_DO_SET_RELAY,
+                    target_system: self.cfg.target_system,
+                    target_component: self.cfg.target_component,
+                    confirmation: 0,
+                };
+                self.out.push_back(MavMessage::COMMAND_LONG(cmd));
+            }
+            Command::StartCharge | Command::StopCharge | Command::Detector { .. } => {}
+        }
+    }
+
+    /// A message from PX4.
+    pub fn handle_message(&mut self, now: Timestamp, sys: u32, m: &MavMessage) {
+        if sys != u32::from(self.cfg.target_system) {
+            return;
+        }
+        match m {
+            MavMessage::HEARTBEAT(h) => {
+                if h.autopilot == MavAutopilot::MAV_AUTOPILOT_INVALID {
+                    return;
+                }
+                self.last_heartbeat = Some(now);
+                if !self.link_up {
+                    self.link_up = true;
+                    self.say(format!("PX4 heard, mode {}", mode_name(h.custom_mode)));
+                    self.inputs.push_back(Input::LinkRestored);
+                    if !self.intervals_requested {
+                        self.request_intervals(now);
+                    }
+                    if self.fence == Fence::NotSent {
+                        self.send_fence_count(now, 0);
+                    }
+                }
+                let armed = h
+                    .base_mode
+                    .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED);
+                if h.custom_mode != self.custom_mode {
+                    self.say(format!("mode {}", mode_name(h.custom_mode)));
+                }
+                self.custom_mode = h.custom_mode;
+                if armed != self.armed {
+                    self.armed = armed;
+                    self.say(if armed {
+                        "armed".into()
+                    } else {
+                        "disarmed".into()
+                    });
+                }
+                self.check_land_done();
+            }
+            MavMessage::COMMAND_ACK(a) => self.on_ack(now, a),
+            MavMessage::LOCAL_POSITION_NED(p) => {
+                let pos = ned_to_farm(self.cfg.station_m, p.x, p.y, p.z);
+                self.position = Some(pos);
+                self.inputs.push_back(Input::Telemetry(Telemetry {
+                    position_m: pos.to_array(),
+                    armed: self.armed,
+                    landed: self.landed,
+                }));
+                self.check_progress();
+            }
+            MavMessage::GLOBAL_POSITION_INT(g)
+                if !self.armed && self.landed == LandedState::OnGround =>
+            {
+                // On the pad, disarmed: this is PX4's home.
+                self.home = Some(LatLon {
+                    lat_deg: f64::from(g.lat) / 1e7,
+                    lon_deg: f64::from(g.lon) / 1e7,
+                });
+                self.home_alt_amsl_m = Some(f64::from(g.alt) / 1000.0);
+            }
+            MavMessage::EXTENDED_SYS_STATE(s) => {
+                self.landed = match s.landed_state {
+                    MavLandedState::MAV_LANDED_STATE_ON_GROUND => LandedState::OnGround,
+                    _ => LandedState::InAir,
+                };
+                self.check_land_done();
+            }
+            MavMessage::BATTERY_STATUS(b) => {
+                let cells: Vec<f64> = b
+                    .voltages
+                    .iter()
+                    .filter(|v| **v != u16::MAX && **v != 0)
+                    .map(|v| f64::from(*v) / 1000.0)
+                    .collect();
+                let soc = if b.battery_remaining >= 0 {
+                    f64::from(b.battery_remaining) / 100.0
+                } else {
+                    return;
+                };
+                self.inputs.push_back(Input::Battery(BatteryStatus {
+                    soc,
+                    voltage_v: cells.iter().sum(),
+                    current_a: f64::from(b.current_battery) / 100.0,
+                    temperature_c: if b.temperature == i16::MAX {
+                        20.0
+                    } else {
+                        f64::from(b.temperature) / 100.0
+                    },
+                }));
+            }
+            MavMessage::GPS_RAW_INT(g) => {
+                let fix = matches!(
+                    g.fix_type,
+                    GpsFixType::GPS_FIX_TYPE_3D_FIX
+                        | GpsFixType::GPS_FIX_TYPE_DGPS
+                        | GpsFixType::GPS_FIX_TYPE_RTK_FLOAT
+                        | GpsFixType::GPS_FIX_TYPE_RTK_FIXED
+                );
+                let eph_m = if g.eph == u16::MAX {
+                    99.0
+                } else {
+                    f64::from(g.eph) / 100.0
+                };
+                self.inputs.push_back(Input::Gps(GpsStatus { fix, eph_m }));
+            }
+            MavMessage::MISSION_REQUEST_INT(r)
+                if r.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE =>
+            {
+                if let Some(item) = self.fence_items().get(usize::from(r.seq)).cloned() {
+                    self.out.push_back(MavMessage::MISSION_ITEM_INT(item));
+                    if let Fence::Sending { tries, .. } = self.fence {
+                        self.fence = Fence::Sending {
+                            sent_at: now,
+                            tries,
+                        };
+                    }
+                }
+            }
+            MavMessage::MISSION_ACK(a)
+                if a.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE =>
+            {
+                if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED {
+                    self.fence = Fence::Accepted;
+                    self.say(format!(
+                        "geofence accepted ({} vertices)",
+                        self.fence_items().len()
+                    ));
+                } else {
+                    self.fence = Fence::Refused;
+                    self.say(format!("geofence refused: {:?}", a.mavtype));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn on_ack(&mut self, now: Timestamp, a: &COMMAND_ACK_DATA) {
+        let Some(p) = &self.pending else { return };
+        if a.command != p.cmd.command {
+            return;
+        }
+        let for_seq = p.for_seq;
+        if a.result == MavResult::MAV_RESULT_IN_PROGRESS {
+            if let Some(p) = &mut self.pending {
+                p.sent_at = now;
+            }
+            return;
+        }
+        let cmd = a.command;
+        self.pending = None;
+        if a.result != MavResult::MAV_RESULT_ACCEPTED {
+            return self.reject(for_seq, format!("{cmd:?}: {:?}", a.result));
+        }
+        match (cmd, self.task) {
+            (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, Task::TakeOff { seq, altitude_m }) => {
+                let amsl = self.home_alt_amsl_m.unwrap_or(0.0) + altitude_m;
+                self.say(format!("armed; NAV_TAKEOFF to {amsl:.1} m AMSL"));
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_NAV_TAKEOFF,
+                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, amsl as f32],
+                    Some(seq),
+                );
+            }
+            (MavCmd::MAV_CMD_DO_SET_MODE, _) => self.say("OFFBOARD accepted".into()),
+            _ => {}
+        }
+    }
+
+    fn check_progress(&mut self) {
+        let Some(p) = self.position else { return };
+        match self.task {
+            Task::TakeOff { seq, altitude_m }
+                if self.pending.is_none() && p.z >= altitude_m - self.cfg.altitude_tolerance_m =>
+            {
+                self.task = Task::Idle;
+                // Hold here under offboard control from now on.
+                self.start_setpoints(p);
+                self.inputs.push_back(Input::Reached { seq });
+            }
+            Task::GoTo { seq, target } => {
+                let horiz = p.truncate().distance(target.truncate());
+                if horiz <= self.cfg.acceptance_m
+                    && (p.z - target.z).abs() <= self.cfg.altitude_tolerance_m
+                {
+                    self.task = Task::Idle;
+                    self.inputs.push_back(Input::Reached { seq });
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn check_land_done(&mut self) {
+        if let Task::Land { seq } = self.task
+            && self.pending.is_none()
+            && self.landed == LandedState::OnGround
+            && !self.armed
+        {
+            self.task = Task::Idle;
+            self.setpoint = None;
+            self.say("landed and disarmed".into());
+            self.inputs.push_back(Input::Reached { seq });
+        }
+    }
+
+    /// When [`Px4Vehicle::handle_timeout`] is next due.
+    pub fn poll_timeout(&self) -> Timestamp {
+        let mut t = self.next_heartbeat;
+        if self.setpoint.is_some() {
+            t = t.min(self.next_setpoint);
+        }
+        if let Some(p) = &self.pending {
+            t = t.min(p.sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s));
+        }
+        if let Some(h) = self.last_heartbeat
+            && self.link_up
+        {
+            t = t.min(h + Duration::from_secs_f64(self.cfg.heartbeat_timeout_s));
+        }
+        if let Fence::Sending { sent_at, .. } = self.fence {
+            t = t.min(sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0));
+        }
+        t
+    }
+
+    /// Time passed.
+    pub fn handle_timeout(&mut self, now: Timestamp) {
+        if now >= self.next_heartbeat {
+            self.out.push_back(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+                custom_mode: 0,
+                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+                base_mode: MavModeFlag::empty(),
+                system_status: MavState::MAV_STATE_ACTIVE,
+                mavlink_version: 3,
+            }));
+            self.next_heartbeat = now + Duration::from_secs(1);
+        }
+        if let Some(h) = self.last_heartbeat
+            && self.link_up
+            && now.since(h) > Duration::from_secs_f64(self.cfg.heartbeat_timeout_s)
+        {
+            self.link_up = false;
+            self.say(format!(
+                "no heartbeat from PX4 for {:.1} s",
+                self.cfg.heartbeat_timeout_s
+            ));
+            self.inputs.push_back(Input::LinkLost);
+        }
+        if self.setpoint.is_some() && now >= self.next_setpoint {
+            self.send_setpoint();
+            self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
+            let want_offboard = matches!(self.task, Task::GoTo { .. });
+            if want_offboard
+                && !self.in_offboard()
+                && self.pending.is_none()
+                && self.setpoints_sent >= 10
+                && self.link_up
+            {
+                self.say("switching to OFFBOARD".into());
+                let seq = match self.task {
+                    Task::GoTo { seq, .. } => Some(seq),
+                    _ => None,
+                };
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_DO_SET_MODE,
+                    [1.0, f32::from(px4_mode::OFFBOARD), 0.0, 0.0, 0.0, 0.0, 0.0],
+                    seq,
+                );
+            }
+        }
+        if let Some(p) = &self.pending
+            && now.since(p.sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s)
+        {
+            if p.tries < self.cfg.retries {
+                let mut p = p.clone();
+                p.tries += 1;
+                p.sent_at = now;
+                p.cmd.confirmation = p.tries.min(255) as u8;
+                self.out.push_back(MavMessage::COMMAND_LONG(p.cmd.clone()));
+                self.pending = Some(p);
+            } else {
+                let (cmd, seq) = (p.cmd.command, p.for_seq);
+                self.pending = None;
+                self.reject(
+                    seq,
+                    format!("{cmd:?}: no answer after {} tries", self.cfg.retries + 1),
+                );
+            }
+        }
+        if let Fence::Sending { sent_at, tries } = self.fence
+            && now.since(sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0)
+        {
+            if tries < self.cfg.retries {
+                self.send_fence_count(now, tries + 1);
+            } else {
+                self.fence = Fence::Refused;
+                self.say("geofence upload: no answer".into());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg() -> VehicleConfig {
+        VehicleConfig {
+            target_system: 1,
+            target_component: 1,
+            heartbeat_timeout_s: 3.0,
+            ack_timeout_s: 1.0,
+            retries: 2,
+            setpoint_hz: 20.0,
+            acceptance_m: 1.0,
+            altitude_tolerance_m: 0.5,
+            station_m: DVec2::new(100.0, 50.0),
+            frame: LocalFrame::new(LatLon {
+                lat_deg: 44.9,
+                lon_deg: -93.0,
+            }),
+            max_home_offset_m: 5.0,
+            fence_inclusion: vec![
+                DVec2::ZERO,
+                DVec2::new(200.0, 0.0),
+                DVec2::new(200.0, 150.0),
+                DVec2::new(0.0, 150.0),
+            ],
+            fence_exclusions: vec![],
+        }
+    }
+
+    fn t(s: f64) -> Timestamp {
+        Timestamp(1_000_000_000) + Duration::from_secs_f64(s)
+    }
+
+    fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode,
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode: if armed {
+                MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED
+                    | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            } else {
+                MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            },
+            system_status: MavState::MAV_STATE_STANDBY,
+            mavlink_version: 3,
+        })
+    }
+
+    fn drain(v: &mut Px4Vehicle) -> (Vec<MavMessage>, Vec<Input>) {
+        let mut m = Vec::new();
+        while let Some(x) = v.poll_transmit() {
+            m.push(x);
+        }
+        let mut i = Vec::new();
+        while let Some(x) = v.poll_input() {
+            i.push(x);
+        }
+        (m, i)
+    }
+
+    #[test]
+    fn frames_relate_farm_and_ned_through_the_station() {
+        let s = DVec2::new(100.0, 50.0);
+        let p = DVec3::new(130.0, 90.0, 15.0);
+        let ned = farm_to_ned(s, p);
+        assert_eq!(ned, [40.0, 30.0, -15.0]);
+        assert_eq!(ned_to_farm(s, ned[0], ned[1], ned[2]), p);
+        assert_eq!(mode_name(6 << 16), "OFFBOARD");
+        assert_eq!(mode_name((4 << 16) | (2 << 24)), "AUTO.TAKEOFF");
+    }
+
+    #[test]
+    fn heartbeat_watchdog_fence_upload_and_a_refused_takeoff() {
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_timeout(t(0.0));
+        let (m, _) = drain(&mut v);
+        assert!(matches!(m[0], MavMessage::HEARTBEAT(_)), "our heartbeat");
+        v.handle_message(t(0.1), 1, &heartbeat(0, false));
+        let (m, i) = drain(&mut v);
+        assert_eq!(i, vec![Input::LinkRestored]);
+        assert!(m.iter().any(|x| matches!(x, MavMessage::MISSION_COUNT(c) if c.count == 4 && c.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE)));
+        // No fence on the vehicle yet: take-off refused.
+        v.handle_command(
+            t(0.2),
+            &Command::TakeOff {
+                seq: 7,
+                altitude_m: 15.0,
+            },
+        );
+        let (_, i) = drain(&mut v);
+        assert!(matches!(&i[..], [Input::Rejected { seq: 7, .. }]));
+        // PX4 asks for the four vertices and accepts.
+        for k in 0..4 {
+            v.handle_message(
+                t(0.3),
+                1,
+                &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                    seq: k,
+                    target_system: 255,
+                    target_component: 190,
+                    mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+                }),
+            );
+        }
+        let (m, _) = drain(&mut v);
+        assert_eq!(
+            m.iter()
+                .filter(|x| matches!(x, MavMessage::MISSION_ITEM_INT(_)))
+                .count(),
+            4
+        );
+        v.handle_message(
+            t(0.4),
+            1,
+            &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: 255,
+                target_component: 190,
+                mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+                opaque_id: 0,
+            }),
+        );
+        assert!(v.fence_accepted());
+        // Arming denied: the core hears `Rejected` with PX4's reason.
+        v.handle_command(
+            t(0.5),
+            &Command::TakeOff {
+                seq: 8,
+                altitude_m: 15.0,
+            },
+        );
+        v.handle_message(
+            t(0.6),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                result: MavResult::MAV_RESULT_DENIED,
+                progress: 0,
+                result_param2: 0,
+                target_system: 255,
+                target_component: 190,
+            }),
+        );
+        let (_, i) = drain(&mut v);
+        assert!(
+            matches!(&i[..], [Input::Rejected { seq: 8, reason }] if reason.contains("DENIED")),
+            "{i:?}"
+        );
+        // Silence: link lost after the timeout.
+        v.handle_timeout(t(3.5));
+        let (_, i) = drain(&mut v);
+        assert!(i.contains(&Input::LinkLost));
+    }
+
+    #[test]
+    fn an_unanswered_command_is_retried_then_rejected() {
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(t(0.0), 1, &heartbeat(0, true));
+        drain(&mut v);
+        v.handle_command(t(0.0), &Command::Land { seq: 3 });
+        let mut sent = 0;
+        let mut rejected = false;
+        for k in 1..8 {
+            v.handle_message(t(k as f64 * 0.9), 1, &heartbeat(0, true));
+            v.handle_timeout(t(k as f64 * 1.01));
+            let (m, i) = drain(&mut v);
+            sent += m.iter().filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND)).count();
+            rejected |= i
+                .iter()
+                .any(|x| matches!(x, Input::Rejected { seq: 3, .. }));
+        }
+        assert_eq!(sent, 3, "the first send and two retries");
+        assert!(rejected);
+    }
+}
