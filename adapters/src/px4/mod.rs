@@ -1,4 +1,4 @@
-//! PX4 over MAVLink 2: the codec ([`codec`]); the translation between the
+//! PX4 over MAVLink 2: the codec ([`codec`]), the translation between the
 //! mission core's types and MAVLink ([`vehicle`]), both sans-IO, and the
 //! transports ([`link`]: UDP, TCP, serial).
 //!
@@ -13,4 +13,5 @@
 //! distance.
 
 pub mod codec;
+pub mod link;
 pub mod vehicle;
