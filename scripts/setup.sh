@@ -11,3 +11,7 @@ fi
 if ! .venv/bin/python -c "import shapely" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "shapely>=2,<3"
 fi
+# pymavlink: an independent MAVLink implementation, for the PX4 test vehicle.
+if ! .venv/bin/python -c "import pymavlink" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "pymavlink>=2.4,<3"
+fi

@@ -4,7 +4,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-cargo test --workspace --release
+GUARD_REQUIRE_PYMAVLINK=1 cargo test --workspace --release
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fails=0

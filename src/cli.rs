@@ -26,6 +26,8 @@ enum Command {
     Season(Box<SeasonCmd>),
     /// Simulate one night with its full trace.
     Night(Box<NightCmd>),
+    /// Fly a real drone: the mission core against PX4 over MAVLink 2.
+    Fly(Box<FlyCmd>),
     /// Farm maps: check one and print what GUARD reads from it.
     Farm {
         #[command(subcommand)]
@@ -121,6 +123,56 @@ struct NightCmd {
     /// The evening, YYYY-MM-DD.
     #[arg(long)]
     date: String,
+}
+
+#[derive(Args, Debug)]
+struct FlyCmd {
+    /// MAVLink link: udpin:0.0.0.0:14540 (PX4 SITL's onboard link),
+    /// udpout:HOST:PORT, tcp:HOST:PORT or serial:/dev/ttyTHS1:921600.
+    #[arg(long)]
+    link: String,
+    /// The farm map (GeoJSON).
+    #[arg(long)]
+    farm: PathBuf,
+    /// A plan written by `guard plan` (default: plan the farm now).
+    #[arg(long)]
+    plan: Option<PathBuf>,
+    /// Fly this many laps of the tour, then land on the dock and stop.
+    #[arg(long)]
+    laps: Option<u64>,
+    /// The dock controller: tcp:HOST:PORT or serial:DEVICE:BAUD.
+    #[arg(long)]
+    dock: Option<String>,
+    /// MAVLink 2 signing key: a file of 32 bytes or 64 hex digits.
+    #[arg(long)]
+    signing_key: Option<PathBuf>,
+    /// Fly without MAVLink signing.
+    #[arg(long)]
+    no_signing: bool,
+    /// Connect, upload the geofence, check home, print what would happen; never arm.
+    #[arg(long)]
+    dry_run: bool,
+    /// Scenario file (its [plan] and [mission] sections are used).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Which drone of the plan, from 1.
+    #[arg(long, default_value_t = 1)]
+    drone: usize,
+    /// Patrol from now for this many hours instead of dusk to dawn.
+    #[arg(long)]
+    window_h: Option<f64>,
+    /// Simulator speed factor; must match the simulator's (1 for a real drone).
+    #[arg(long, default_value_t = 1.0)]
+    time_scale: f64,
+    /// Write the event log (the twin's JSONL format) to this file.
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Refuse to fly when PX4's home is farther than this from the station, metres.
+    #[arg(long, default_value_t = 5.0)]
+    max_home_offset_m: f64,
+    /// Give up when PX4 is not heard within this many seconds.
+    #[arg(long, default_value_t = 30.0)]
+    connect_timeout_s: f64,
 }
 
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
@@ -405,6 +457,28 @@ pub fn run(cli: Cli) -> Result<()> {
                 full_trace: true,
             };
             crate::season_cmd::run(&f, &args)
+        }
+        Command::Fly(c) => {
+            let f = read_farm(&c.farm)?;
+            crate::fly_cmd::run(
+                &f,
+                &crate::fly_cmd::FlyArgs {
+                    link: c.link,
+                    plan: c.plan,
+                    laps: c.laps,
+                    dock: c.dock,
+                    signing_key: c.signing_key,
+                    no_signing: c.no_signing,
+                    dry_run: c.dry_run,
+                    scenario: c.scenario,
+                    drone: c.drone,
+                    window_h: c.window_h,
+                    time_scale: c.time_scale,
+                    log: c.log,
+                    max_home_offset_m: c.max_home_offset_m,
+                    connect_timeout_s: c.connect_timeout_s,
+                },
+            )
         }
         Command::Farm {
             command: FarmCmd::Check { farm },

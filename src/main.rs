@@ -6,6 +6,7 @@
 
 mod cli;
 mod compare;
+mod fly_cmd;
 mod plan_cmd;
 mod season_cmd;
 mod svg;

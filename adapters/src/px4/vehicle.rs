@@ -637,7 +637,11 @@ impl Px4Vehicle {
                     Some(seq),
                 );
             }
-            (MavCmd::MAV_CMD_DO_SET_MODE, _) => self.say("OFFBOARD accepted".into()),
+            (MavCmd::MAV_CMD_DO_SET_MODE, _) => {
+                // Taken as done until the next heartbeat says otherwise.
+                self.custom_mode = u32::from(px4_mode::OFFBOARD) << 16;
+                self.say("OFFBOARD accepted".into());
+            }
             _ => {}
         }
     }

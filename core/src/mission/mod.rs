@@ -75,6 +75,9 @@ pub struct MissionConfig {
     pub gps_hold_s: f64,
     /// The detector is silent after this long without word, seconds.
     pub detector_timeout_s: f64,
+    /// Whether a silent detector sends the drone home (off only for flights
+    /// without a camera, which then see no deer).
+    pub require_detector: bool,
     /// Longest deterrence, seconds (assumed).
     pub deter_max_s: f64,
     /// Follow a herd once it has moved this far, metres.
@@ -120,6 +123,7 @@ impl Default for MissionConfig {
             max_gps_eph_m: 1.5,
             gps_hold_s: 60.0,
             detector_timeout_s: 15.0,
+            require_detector: true,
             deter_max_s: 240.0,
             deter_retarget_m: 5.0,
             dawn_margin_s: 300.0,
@@ -1651,7 +1655,7 @@ impl<P: Policy> Mission<P> {
         if self.phase == Phase::Airborne {
             let silent = now.since(self.detector_seen)
                 >= Duration::from_secs_f64(self.cfg.detector_timeout_s);
-            if silent && !self.detector_fault {
+            if silent && !self.detector_fault && self.cfg.require_detector {
                 self.detector_fault = true;
                 self.events.push_back(Event::Fault {
                     fault: Fault::DetectorSilent,

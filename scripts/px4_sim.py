@@ -1,0 +1,213 @@
+#!/usr/bin/env python3
+"""A test vehicle that answers as PX4 does, built on pymavlink (an
+independent MAVLink implementation): heartbeats with PX4's custom modes,
+COMMAND_ACK for every COMMAND_LONG, arming, NAV_TAKEOFF, OFFBOARD only with
+setpoints already streaming (and a fall-back to AUTO.LOITER when they stop),
+position-setpoint following with simple kinematics, NAV_LAND with disarm on
+touchdown, the fence mission protocol, and a battery that drains in flight
+and charges on the pad (standing in for the dock).
+
+Faults for tests: --reject-first NAV_TAKEOFF refuses the first such
+command (TEMPORARILY_REJECTED); --link-loss-at T --link-loss-for D goes
+silent and deaf for D simulated seconds, T after the first take-off.
+
+Time runs --speed times faster than the wall clock, as PX4 SITL's speed
+factor; `guard fly --time-scale` must be the same.
+"""
+import argparse
+import math
+import os
+import sys
+import time
+
+os.environ["MAVLINK20"] = "1"  # PX4 speaks MAVLink 2; so must the test vehicle.
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mav
+
+PX4_MAIN = {"POSCTL": 3, "AUTO": 4, "OFFBOARD": 6}
+PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "LAND": 6}
+
+
+def custom_mode(main, sub=0):
+    return (main << 16) | (sub << 24)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--port", type=int, required=True)
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--home", default="44.9,-93.0,250.0")
+    ap.add_argument("--cruise", type=float, default=5.0)
+    ap.add_argument("--drain-pct-per-min", type=float, default=6.0)
+    ap.add_argument("--charge-pct-per-min", type=float, default=60.0)
+    ap.add_argument("--reject-first", default="")
+    ap.add_argument("--link-loss-at", type=float, default=-1.0)
+    ap.add_argument("--link-loss-for", type=float, default=0.0)
+    ap.add_argument("--max-wall-s", type=float, default=600.0)
+    a = ap.parse_args()
+    lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
+    m_per_deg_lat = 111_132.0
+    m_per_deg_lon = 111_320.0 * math.cos(math.radians(lat0))
+
+    conn = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{a.port}", source_system=1, source_component=1, dialect="common"
+    )
+    conn.mav.srcSystem = 1
+    conn.mav.srcComponent = 1
+    m = conn.mav
+
+    t = 0.0  # simulated seconds
+    armed = False
+    mode = custom_mode(PX4_MAIN["POSCTL"])
+    pos = [0.0, 0.0, 0.0]  # NED
+    sp = None
+    sp_time = -1e9
+    takeoff_alt = 0.0
+    battery = 100.0
+    first_takeoff = None
+    rejected = set()
+    fence_n = 0
+    fence_got = 0
+    next_hb = next_pos = next_slow = 0.0
+    wall0 = time.time()
+    last_wall = wall0
+
+    def silent():
+        if first_takeoff is None or a.link_loss_at < 0:
+            return False
+        s = first_takeoff + a.link_loss_at
+        return s <= t < s + a.link_loss_for
+
+    def ack(cmd, result):
+        m.command_ack_send(cmd, result)
+
+    while time.time() - wall0 < a.max_wall_s:
+        now = time.time()
+        dt = (now - last_wall) * a.speed
+        last_wall = now
+        t += dt
+        quiet = silent()
+
+        # Incoming.
+        while True:
+            msg = conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            if quiet:
+                continue
+            typ = msg.get_type()
+            if typ == "COMMAND_LONG":
+                c = msg.command
+                name = mav.enums["MAV_CMD"][c].name.replace("MAV_CMD_", "") if c in mav.enums["MAV_CMD"] else str(c)
+                if name == a.reject_first and name not in rejected:
+                    rejected.add(name)
+                    ack(c, mav.MAV_RESULT_TEMPORARILY_REJECTED)
+                    print(f"sim t={t:.1f}: rejected {name} once", flush=True)
+                    continue
+                if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
+                    if msg.param1 > 0.5 and fence_got < fence_n:
+                        ack(c, mav.MAV_RESULT_DENIED)
+                    else:
+                        armed = msg.param1 > 0.5
+                        ack(c, mav.MAV_RESULT_ACCEPTED)
+                elif c == mav.MAV_CMD_NAV_TAKEOFF:
+                    if not armed:
+                        ack(c, mav.MAV_RESULT_DENIED)
+                    else:
+                        takeoff_alt = msg.param7 - alt0
+                        mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["TAKEOFF"])
+                        if first_takeoff is None:
+                            first_takeoff = t
+                        ack(c, mav.MAV_RESULT_ACCEPTED)
+                elif c == mav.MAV_CMD_DO_SET_MODE:
+                    if int(msg.param2) == PX4_MAIN["OFFBOARD"]:
+                        if t - sp_time < 1.0 and armed:
+                            mode = custom_mode(PX4_MAIN["OFFBOARD"])
+                            ack(c, mav.MAV_RESULT_ACCEPTED)
+                        else:
+                            ack(c, mav.MAV_RESULT_TEMPORARILY_REJECTED)
+                    else:
+                        ack(c, mav.MAV_RESULT_UNSUPPORTED)
+                elif c == mav.MAV_CMD_NAV_LAND:
+                    mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LAND"])
+                    ack(c, mav.MAV_RESULT_ACCEPTED)
+                else:
+                    ack(c, mav.MAV_RESULT_ACCEPTED)
+            elif typ == "SET_POSITION_TARGET_LOCAL_NED":
+                sp = [msg.x, msg.y, msg.z]
+                sp_time = t
+            elif typ == "MISSION_COUNT" and msg.mission_type == mav.MAV_MISSION_TYPE_FENCE:
+                fence_n = msg.count
+                fence_got = 0
+                if fence_n:
+                    m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, mav.MAV_MISSION_TYPE_FENCE)
+            elif typ == "MISSION_ITEM_INT" and msg.mission_type == mav.MAV_MISSION_TYPE_FENCE:
+                if msg.seq == fence_got:
+                    fence_got += 1
+                    if fence_got < fence_n:
+                        m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), fence_got, mav.MAV_MISSION_TYPE_FENCE)
+                    else:
+                        m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_FENCE)
+                        print(f"sim t={t:.1f}: fence of {fence_n} vertices accepted", flush=True)
+
+        # Kinematics.
+        main_mode = (mode >> 16) & 0xFF
+        sub = (mode >> 24) & 0xFF
+        def move_to(target, vmax_xy, vmax_z):
+            dx, dy, dz = target[0] - pos[0], target[1] - pos[1], target[2] - pos[2]
+            dxy = math.hypot(dx, dy)
+            step = vmax_xy * dt
+            if dxy > step:
+                pos[0] += dx / dxy * step
+                pos[1] += dy / dxy * step
+            else:
+                pos[0], pos[1] = target[0], target[1]
+            stepz = vmax_z * dt
+            pos[2] += max(-stepz, min(stepz, dz))
+        if armed and main_mode == PX4_MAIN["AUTO"] and sub == PX4_AUTO["TAKEOFF"]:
+            move_to([pos[0], pos[1], -takeoff_alt], 0.0, 3.0)
+            if abs(pos[2] + takeoff_alt) < 0.05:
+                mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
+        elif armed and main_mode == PX4_MAIN["OFFBOARD"]:
+            if t - sp_time > 0.5:
+                mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])  # offboard lost
+            elif sp is not None:
+                move_to(sp, a.cruise * 1.6, 3.0)
+        elif armed and main_mode == PX4_MAIN["AUTO"] and sub == PX4_AUTO["LAND"]:
+            move_to([pos[0], pos[1], 0.0], 0.0, 1.0)
+            if pos[2] >= -0.01:
+                pos[2] = 0.0
+                armed = False
+                mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
+        on_ground = pos[2] >= -0.05 and not armed
+        if armed:
+            battery = max(0.0, battery - a.drain_pct_per_min * dt / 60.0)
+        elif on_ground:
+            battery = min(100.0, battery + a.charge_pct_per_min * dt / 60.0)
+
+        # Outgoing.
+        if not quiet:
+            if t >= next_hb:
+                base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+                m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode, mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY)
+                next_hb = t + 1.0
+            if t >= next_pos:
+                tb = int(t * 1000) & 0xFFFFFFFF
+                m.local_position_ned_send(tb, pos[0], pos[1], pos[2], 0, 0, 0)
+                lat = lat0 + pos[0] / m_per_deg_lat
+                lon = lon0 + pos[1] / m_per_deg_lon
+                m.global_position_int_send(tb, int(lat * 1e7), int(lon * 1e7), int((alt0 - pos[2]) * 1000), int(-pos[2] * 1000), 0, 0, 0, 0)
+                next_pos = t + 0.1
+            if t >= next_slow:
+                landed = mav.MAV_LANDED_STATE_ON_GROUND if on_ground else mav.MAV_LANDED_STATE_IN_AIR
+                m.extended_sys_state_send(mav.MAV_VTOL_STATE_MC, landed)
+                cells = [int(3700 + 5 * battery)] * 6 + [65535] * 4
+                m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1500 if armed else -500, -1, -1, int(battery))
+                m.gps_raw_int_send(int(t * 1e6), 6, int(lat0 * 1e7), int(lon0 * 1e7), int(alt0 * 1000), 5, 8, 0, 0, 20)
+                next_slow = t + 0.5
+        time.sleep(0.005)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,446 @@
+//! `guard fly`: the mission core in real time against PX4 over MAVLink 2,
+//! with the dock controller when there is one. This file owns the clock
+//! and the sockets; every decision is the core's, every translation the
+//! adapters'. Each decision is logged on stderr as it happens.
+
+use crate::season_cmd::read_scenario;
+use anyhow::{Context, Result, bail};
+use glam::DVec2;
+use guard_adapters::dock::DockCodec;
+use guard_adapters::px4::codec::Codec;
+use guard_adapters::px4::link::Link;
+use guard_adapters::px4::vehicle::{Px4Vehicle, VehicleConfig};
+use guard_core::farm::Farm;
+use guard_core::mission::{Assignment, ChargerState, Command, DockStatus, Event, Input, Mission};
+use guard_core::plan::airspace::Clearance;
+use guard_core::plan::energy::LinearEnergyModel;
+use guard_core::time::{Duration, Timestamp};
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// What `guard fly` was asked.
+pub struct FlyArgs {
+    /// MAVLink link URL.
+    pub link: String,
+    /// A plan JSON from `guard plan` (default: plan the farm now).
+    pub plan: Option<PathBuf>,
+    /// Fly this many laps, then land and stop.
+    pub laps: Option<u64>,
+    /// Dock controller: `tcp:HOST:PORT` or `serial:DEV:BAUD`.
+    pub dock: Option<String>,
+    /// Signing key file (32 raw bytes or 64 hex digits).
+    pub signing_key: Option<PathBuf>,
+    /// Turn signing off.
+    pub no_signing: bool,
+    /// Connect, check, say what would happen; never arm.
+    pub dry_run: bool,
+    /// Scenario (its [plan] and [mission] sections).
+    pub scenario: Option<PathBuf>,
+    /// Which drone of the plan, from 1.
+    pub drone: usize,
+    /// Patrol from now for this many hours instead of dusk to dawn.
+    pub window_h: Option<f64>,
+    /// Simulation speed factor (SITL only; 1 for real flights).
+    pub time_scale: f64,
+    /// Write the event log here (the twin's format).
+    pub log: Option<PathBuf>,
+    /// PX4's home must be within this of the station, metres.
+    pub max_home_offset_m: f64,
+    /// Give up when PX4 is not heard for this long at start, seconds.
+    pub connect_timeout_s: f64,
+}
+
+struct Clock {
+    t0: Timestamp,
+    i0: Instant,
+    scale: f64,
+}
+
+impl Clock {
+    fn now(&self) -> Timestamp {
+        self.t0 + Duration::from_secs_f64(self.i0.elapsed().as_secs_f64() * self.scale)
+    }
+    fn wall(&self, d: Duration) -> std::time::Duration {
+        std::time::Duration::from_secs_f64((d.as_secs_f64() / self.scale).clamp(0.0, 0.05))
+    }
+}
+
+fn read_key(path: &PathBuf) -> Result<[u8; 32]> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read signing key {}", path.display()))?;
+    let text = String::from_utf8_lossy(&bytes);
+    let hex = text.trim();
+    let mut key = [0u8; 32];
+    if bytes.len() == 32 {
+        key.copy_from_slice(&bytes);
+        return Ok(key);
+    }
+    if hex.len() == 64 && hex.chars().all(|c| c.is_ascii_hexdigit()) {
+        for (k, b) in key.iter_mut().enumerate() {
+            *b = u8::from_str_radix(&hex[2 * k..2 * k + 2], 16).context("hex digit")?;
+        }
+        return Ok(key);
+    }
+    bail!(
+        "signing key {} must be 32 raw bytes or 64 hex digits (it has {} bytes)",
+        path.display(),
+        bytes.len()
+    )
+}
+
+/// The drone's tour from a plan JSON written by `guard plan`.
+fn assignment_from_plan_json(farm: &Farm, path: &PathBuf, drone: usize) -> Result<Assignment> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read plan {}", path.display()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("plan {} is not JSON", path.display()))?;
+    let bad = |what: &str| anyhow::anyhow!("plan {}: {what}", path.display());
+    let wps: Vec<DVec2> = v["coverage_waypoints_local_m"]
+        .as_array()
+        .ok_or_else(|| bad("no coverage_waypoints_local_m"))?
+        .iter()
+        .map(|p| Some(DVec2::new(p.get(0)?.as_f64()?, p.get(1)?.as_f64()?)))
+        .collect::<Option<_>>()
+        .ok_or_else(|| bad("a waypoint is not [x, y]"))?;
+    let drones = v["drones"].as_array().ok_or_else(|| bad("no drones"))?;
+    let order_of = |d: &serde_json::Value| -> Option<Vec<DVec2>> {
+        d["waypoint_order"]
+            .as_array()?
+            .iter()
+            .map(|k| wps.get(k.as_u64()? as usize).copied())
+            .collect()
+    };
+    let me = drones
+        .get(drone - 1)
+        .ok_or_else(|| bad(&format!("has {} drone(s), not drone {drone}", drones.len())))?;
+    let station_id = me["station"]
+        .as_str()
+        .ok_or_else(|| bad("drone without a station"))?;
+    let station = farm
+        .station(station_id)
+        .ok_or_else(|| bad(&format!("station '{station_id}' is not on the farm")))?;
+    let num = |key: &str| v[key].as_f64().ok_or_else(|| bad(&format!("no {key}")));
+    Ok(Assignment {
+        drone,
+        station_m: station.position,
+        altitude_m: me["altitude_m"]
+            .as_f64()
+            .ok_or_else(|| bad("no altitude_m"))?,
+        tour_m: order_of(me).ok_or_else(|| bad("waypoint_order refers to missing waypoints"))?,
+        others_m: drones
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != drone - 1)
+            .filter_map(|(_, d)| order_of(d))
+            .flatten()
+            .collect(),
+        clearance: Clearance {
+            horizontal_m: num("clearance_m")?,
+            vertical_m: num("vertical_clearance_m")?,
+        },
+        boundary_margin_m: num("boundary_margin_m")?,
+        energy: LinearEnergyModel {
+            kj_per_m: v["energy_model"]["kj_per_m"]
+                .as_f64()
+                .ok_or_else(|| bad("no energy_model.kj_per_m"))?,
+            kj_per_deg: v["energy_model"]["kj_per_deg"]
+                .as_f64()
+                .ok_or_else(|| bad("no energy_model.kj_per_deg"))?,
+        },
+    })
+}
+
+fn stamp(clock: &Clock, now: Timestamp) -> String {
+    format!("[{:9.2} s]", now.since(clock.t0).as_secs_f64())
+}
+
+/// Run `guard fly`.
+pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
+    if !(a.time_scale > 0.0 && a.time_scale <= 100.0) {
+        bail!("--time-scale {} must be in (0, 100]", a.time_scale);
+    }
+    if a.drone == 0 {
+        bail!("--drone counts from 1");
+    }
+    let (sc, _) = read_scenario(a.scenario.as_deref())?;
+    let assignment = match &a.plan {
+        Some(p) => assignment_from_plan_json(farm, p, a.drone)?,
+        None => {
+            let mut pc = sc.plan.clone();
+            pc.drones = pc.drones.max(a.drone);
+            let plan = guard_core::plan::plan(farm, &pc).context("planning the farm")?;
+            Assignment::from_plan(&plan, farm, a.drone - 1)
+                .ok_or_else(|| anyhow::anyhow!("the plan has no drone {}", a.drone))?
+        }
+    };
+    let key = match (&a.signing_key, a.no_signing) {
+        (Some(_), true) => bail!("--signing-key and --no-signing contradict each other"),
+        (Some(p), false) => Some(read_key(p)?),
+        (None, true) => None,
+        (None, false) => bail!(
+            "MAVLink signing is on by default: give --signing-key FILE, or --no-signing to fly without it"
+        ),
+    };
+    let mut link = Link::open(&a.link)?;
+    let mut codec = Codec::new(245, 191, key);
+    let clock = Clock {
+        t0: Timestamp(
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_micros() as i64)
+                .unwrap_or(0),
+        ),
+        i0: Instant::now(),
+        scale: a.time_scale,
+    };
+    let now = clock.now();
+    let exclusions = farm
+        .no_fly
+        .iter()
+        .map(|z| z.footprint.outline())
+        .chain(farm.boundary.holes.iter().cloned())
+        .collect();
+    let mut vehicle = Px4Vehicle::new(
+        VehicleConfig {
+            target_system: 1,
+            target_component: 1,
+            heartbeat_timeout_s: 3.0,
+            ack_timeout_s: 1.5,
+            retries: 3,
+            setpoint_hz: 20.0,
+            acceptance_m: 1.0,
+            altitude_tolerance_m: 0.6,
+            station_m: assignment.station_m,
+            frame: farm.frame,
+            max_home_offset_m: a.max_home_offset_m,
+            fence_inclusion: farm.boundary.outer.clone(),
+            fence_exclusions: exclusions,
+        },
+        now,
+    );
+    let tour_len: f64 = {
+        let mut p = assignment.station_m;
+        let mut l = 0.0;
+        for q in assignment
+            .tour_m
+            .iter()
+            .chain(std::iter::once(&assignment.station_m))
+        {
+            l += p.distance(*q);
+            p = *q;
+        }
+        l
+    };
+    eprintln!(
+        "guard fly: drone {} from ({:.1}, {:.1}) at {:.0} m, {} waypoints, {:.0} m a lap; link {}; signing {}",
+        assignment.drone,
+        assignment.station_m.x,
+        assignment.station_m.y,
+        assignment.altitude_m,
+        assignment.tour_m.len(),
+        tour_len,
+        a.link,
+        if key.is_some() { "on" } else { "OFF" }
+    );
+    // No camera source in this build of `guard fly` yet (the vision issue
+    // brings the detector): the patrol flies, and sees no deer.
+    let mut mission_cfg = sc.mission.clone();
+    mission_cfg.require_detector = false;
+    eprintln!("no camera: flying without the detector; no deer will be seen");
+    let mut mission =
+        Mission::new(farm, assignment, mission_cfg).context("setting up the mission")?;
+    let mut dock = match &a.dock {
+        Some(url) => Some((Link::open(url)?, DockCodec::new())),
+        None => None,
+    };
+    let mut log = guard_twin::log::EventLog::new(a.log.is_some());
+    let (dusk, dawn) = match a.window_h {
+        Some(h) => (now, now + Duration::from_secs_f64(h * 3600.0)),
+        None => {
+            let o = farm.frame.origin;
+            let n = guard_core::sun::night(now.date(), o.lat_deg, o.lon_deg)
+                .ok_or_else(|| anyhow::anyhow!("the sun neither sets nor rises here today"))?;
+            (n.dusk, n.dawn)
+        }
+    };
+    // The patrol window is given once PX4 is heard and has the geofence.
+    let mut window_sent = false;
+    if dusk > now {
+        eprintln!(
+            "{} patrol window opens at dusk, in {:.0} min",
+            stamp(&clock, now),
+            dusk.since(now).as_secs_f64() / 60.0
+        );
+    }
+    let mut laps = 0u64;
+    let mut stopping = false;
+    let mut frame_errors = 0u64;
+    let started = Instant::now();
+    let mut heard = false;
+    loop {
+        let now = clock.now();
+        vehicle.handle_timeout(now);
+        mission.handle_timeout(now);
+        // Pump until quiet.
+        let mut finished = false;
+        loop {
+            let mut busy = false;
+            while let Some(m) = vehicle.poll_transmit() {
+                busy = true;
+                let bytes = codec.encode(&m);
+                if let Err(e) = link.send(&bytes) {
+                    eprintln!("{} link send failed: {e}", stamp(&clock, now));
+                }
+            }
+            while let Some(l) = vehicle.poll_log() {
+                eprintln!("{} px4: {l}", stamp(&clock, now));
+            }
+            while let Some(i) = vehicle.poll_input() {
+                busy = true;
+                if a.dry_run {
+                    continue;
+                }
+                mission.handle_input(now, i);
+            }
+            while let Some(c) = mission.poll_command() {
+                busy = true;
+                eprintln!(
+                    "{} core: {}",
+                    stamp(&clock, now),
+                    serde_json::to_string(&c).unwrap_or_default()
+                );
+                match (&c, &mut dock) {
+                    (Command::StartCharge | Command::StopCharge, Some((l, _))) => {
+                        if let Some(b) = DockCodec::encode(&c)
+                            && let Err(e) = l.send(b)
+                        {
+                            eprintln!("{} dock send failed: {e}", stamp(&clock, now));
+                        }
+                    }
+                    (Command::StartCharge, None) => {
+                        eprintln!("{} no dock: not charging", stamp(&clock, now))
+                    }
+                    _ => vehicle.handle_command(now, &c),
+                }
+            }
+            while let Some(e) = mission.poll_event() {
+                busy = true;
+                eprintln!(
+                    "{} event: {}",
+                    stamp(&clock, now),
+                    serde_json::to_string(&e).unwrap_or_default()
+                );
+                log.mission(now, mission.drone(), &e);
+                match e {
+                    Event::LapComplete { .. } => {
+                        laps += 1;
+                        if a.laps.is_some_and(|n| laps >= n) && !stopping {
+                            stopping = true;
+                            eprintln!("{} {laps} lap(s) flown: going home", stamp(&clock, now));
+                            mission.handle_input(now, Input::OperatorStop);
+                        }
+                    }
+                    Event::Landed { .. } if dock.is_none() => {
+                        // No dock controller: the pad is taken as the pad.
+                        mission.handle_input(
+                            now,
+                            Input::Dock(DockStatus {
+                                contacts_ok: true,
+                                contact_resistance_mohm: None,
+                                charger: ChargerState::Idle,
+                                pack_temperature_c: 20.0,
+                                thermal_fuse_open: false,
+                                session_ah: 0.0,
+                            }),
+                        );
+                    }
+                    Event::Docked | Event::DockingAbandoned { .. } if stopping => finished = true,
+                    _ => {}
+                }
+            }
+            if !busy {
+                break;
+            }
+        }
+        if finished {
+            eprintln!("{} done: {laps} lap(s), on the pad", stamp(&clock, now));
+            break;
+        }
+        heard |= vehicle.link_up();
+        if !window_sent && !a.dry_run && vehicle.link_up() && vehicle.fence_accepted() {
+            window_sent = true;
+            mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
+        }
+        if !heard && started.elapsed().as_secs_f64() > a.connect_timeout_s {
+            bail!(
+                "no heartbeat from PX4 on {} within {:.0} s",
+                a.link,
+                a.connect_timeout_s
+            );
+        }
+        if a.dry_run && vehicle.fence_accepted() && vehicle.home_offset_m().is_some() {
+            let off = vehicle.home_offset_m().unwrap_or(f64::NAN);
+            println!(
+                "dry run: PX4 in {} ({}), geofence accepted, home {:.1} m from the station (limit {:.1} m)",
+                vehicle.mode(),
+                if vehicle.armed() { "armed" } else { "disarmed" },
+                off,
+                a.max_home_offset_m
+            );
+            if off > a.max_home_offset_m {
+                bail!("PX4's home is {off:.1} m from the station: refusing to fly");
+            }
+            println!(
+                "would take off at {} and fly {} of the {:.0} m tour at {:.0} m, then land on the pad; nothing was armed",
+                if dusk > now { "dusk" } else { "once" },
+                a.laps
+                    .map_or("laps until dawn".to_string(), |n| format!("{n} lap(s)")),
+                tour_len,
+                mission.assignment().altitude_m
+            );
+            break;
+        }
+        // Wait for bytes or the next deadline.
+        let next = vehicle
+            .poll_timeout()
+            .min(mission.poll_timeout().unwrap_or(vehicle.poll_timeout()));
+        let wait = clock.wall(next.since(clock.now()));
+        if let Some(bytes) = link.recv(wait) {
+            let now = clock.now();
+            if bytes.is_empty() {
+                bail!("link {} closed", a.link);
+            }
+            codec.push(&bytes);
+            while let Some(r) = codec.next_frame() {
+                match r {
+                    Ok((h, m)) => vehicle.handle_message(now, h.system_id, &m),
+                    Err(e) => {
+                        frame_errors += 1;
+                        if frame_errors <= 5 || frame_errors % 100 == 0 {
+                            eprintln!("{} link: {e} ({frame_errors} so far)", stamp(&clock, now));
+                        }
+                    }
+                }
+            }
+        }
+        if let Some((l, codec)) = &mut dock
+            && let Some(bytes) = l.recv(std::time::Duration::ZERO)
+        {
+            let now = clock.now();
+            for r in codec.push(&bytes) {
+                match r {
+                    Ok(i) if !a.dry_run => mission.handle_input(now, i),
+                    Ok(_) => {}
+                    Err(e) => eprintln!("{} dock: {e}", stamp(&clock, now)),
+                }
+            }
+        }
+    }
+    if let Some(path) = &a.log {
+        let (hash, text) = log.finish();
+        std::fs::write(path, text.unwrap_or_default())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        eprintln!("event log {} (sha256 {hash})", path.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,242 @@
+//! `guard fly` against a test vehicle built on pymavlink (an independent
+//! MAVLink implementation) that answers as PX4 does, on loopback, at 8x
+//! speed: it takes off (the first NAV_TAKEOFF is refused and retried),
+//! rides out a link loss, comes home on a low battery, recharges on the
+//! pad, finishes a lap of the paper's farm and lands. Also: a dry run, and
+//! signing that refuses an unsigned vehicle.
+//!
+//! `scripts/test.sh` installs pymavlink into `.venv` and sets
+//! GUARD_REQUIRE_PYMAVLINK=1, so these run in CI; run alone without it
+//! they say why they are skipped.
+
+mod common;
+
+use std::process::{Child, Command, Stdio};
+
+fn python() -> Option<std::path::PathBuf> {
+    let py = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    let ok = Command::new(&py)
+        .args(["-c", "import pymavlink"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if ok {
+        return Some(py);
+    }
+    assert!(
+        std::env::var("GUARD_REQUIRE_PYMAVLINK").is_err(),
+        "pymavlink is missing from .venv: run scripts/setup.sh"
+    );
+    eprintln!("skipped: pymavlink is not installed in .venv (scripts/setup.sh installs it)");
+    None
+}
+
+fn free_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
+}
+
+/// The paper farm's station S1, where the vehicle's home is.
+const HOME: &str = "44.85534978,-92.81667167,250";
+
+struct Sim(Child);
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn sim(py: &std::path::Path, port: u16, extra: &[&str]) -> Sim {
+    let script = common::fixture("../scripts/px4_sim.py");
+    let mut args = vec![
+        script.to_string_lossy().into_owned(),
+        "--port".into(),
+        port.to_string(),
+        "--home".into(),
+        HOME.into(),
+        "--max-wall-s".into(),
+        "240".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    Sim(Command::new(py)
+        .args(&args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("test vehicle starts"))
+}
+
+fn paper() -> String {
+    common::fixture("farms/guard-paper.geojson")
+        .to_string_lossy()
+        .into_owned()
+}
+
+#[test]
+fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
+    let Some(py) = python() else { return };
+    let port = free_port();
+    let _sim = sim(
+        &py,
+        port,
+        &[
+            "--speed",
+            "8",
+            "--reject-first",
+            "NAV_TAKEOFF",
+            "--link-loss-at",
+            "20",
+            "--link-loss-for",
+            "6",
+            "--drain-pct-per-min",
+            "35",
+        ],
+    );
+    let dir = common::tempdir("fly-lap");
+    let log = dir.join("events.jsonl");
+    let out = common::run(&[
+        "fly",
+        "--link",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--farm",
+        &paper(),
+        "--laps",
+        "1",
+        "--no-signing",
+        "--window-h",
+        "2",
+        "--time-scale",
+        "8",
+        "--log",
+        &log.to_string_lossy(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "guard fly failed:\n{err}");
+    for needle in [
+        "geofence accepted",
+        "MAV_CMD_NAV_TAKEOFF: MAV_RESULT_TEMPORARILY_REJECTED",
+        "\"fault\":\"link_lost\"",
+        "\"cleared\",\"fault\":\"link_lost\"",
+        "\"reason\":\"battery\"",
+        "\"lap_complete\",\"laps\":1",
+        "landed and disarmed",
+        "done: 1 lap(s), on the pad",
+    ] {
+        assert!(
+            err.contains(needle),
+            "no '{needle}' in the decision log:\n{err}"
+        );
+    }
+    let text = std::fs::read_to_string(&log).expect("event log");
+    assert!(
+        text.lines()
+            .all(|l| serde_json::from_str::<serde_json::Value>(l).is_ok())
+    );
+    assert!(text.contains("\"event\":\"docked\""));
+}
+
+#[test]
+fn dry_run_checks_and_never_arms() {
+    let Some(py) = python() else { return };
+    let port = free_port();
+    let _sim = sim(&py, port, &["--speed", "1"]);
+    let out = common::run(&[
+        "fly",
+        "--link",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--farm",
+        &paper(),
+        "--no-signing",
+        "--dry-run",
+        "--laps",
+        "2",
+    ]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("geofence accepted") && stdout.contains("nothing was armed"),
+        "{stdout}"
+    );
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("arming"));
+}
+
+#[test]
+fn signing_refuses_an_unsigned_vehicle_and_garbage_never_crashes() {
+    let Some(py) = python() else { return };
+    let dir = common::tempdir("fly-signing");
+    let key = dir.join("key.hex");
+    std::fs::write(
+        &key,
+        "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n",
+    )
+    .expect("key");
+    let port = free_port();
+    let _sim = sim(&py, port, &["--speed", "1"]);
+    let out = common::run(&[
+        "fly",
+        "--link",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--farm",
+        &paper(),
+        "--signing-key",
+        &key.to_string_lossy(),
+        "--dry-run",
+        "--connect-timeout-s",
+        "3",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("unsigned frame refused") && err.contains("no heartbeat from PX4"),
+        "{err}"
+    );
+
+    // Garbage on the link: errors are counted, nothing panics.
+    let port = free_port();
+    let spray = std::thread::spawn(move || {
+        let s = std::net::UdpSocket::bind("127.0.0.1:0").expect("socket");
+        let mut x: u32 = 12345;
+        for _ in 0..400 {
+            let mut buf = [0u8; 64];
+            for b in &mut buf {
+                x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+                *b = (x >> 16) as u8;
+            }
+            buf[0] = 0xFD;
+            let _ = s.send_to(&buf, ("127.0.0.1", port));
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    });
+    let out = common::run(&[
+        "fly",
+        "--link",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--farm",
+        &paper(),
+        "--no-signing",
+        "--dry-run",
+        "--connect-timeout-s",
+        "3",
+    ]);
+    let _ = spray.join();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no heartbeat from PX4") && !err.contains("panicked"),
+        "{err}"
+    );
+
+    let out = common::run(&["fly", "--link", "udpin:127.0.0.1:1", "--farm", &paper()]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--signing-key"),
+        "signing is on by default"
+    );
+}
