@@ -416,7 +416,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                     Ok((h, m)) => vehicle.handle_message(now, h.system_id, &m),
                     Err(e) => {
                         frame_errors += 1;
-                        if frame_errors <= 5 || frame_errors % 100 == 0 {
+                        if frame_errors <= 5 || frame_errors.is_multiple_of(100) {
                             eprintln!("{} link: {e} ({frame_errors} so far)", stamp(&clock, now));
                         }
                     }
