@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what GUARD's commands and tests need beyond the Rust toolchain:
-# a local Python environment (.venv) with shapely, used to check plans
-# independently. Safe to run again; does nothing that is already done.
+# a local Python environment (.venv) with shapely, used to check plans,
+# and pymavlink, for the PX4 test vehicle.
+# Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v cargo >/dev/null || { echo "setup: cargo is missing: install Rust (rustup) first" >&2; exit 1; }
