@@ -17,6 +17,7 @@ factor; `guard fly --time-scale` must be the same.
 import argparse
 import math
 import os
+import socket
 import sys
 import time
 
@@ -44,6 +45,7 @@ def main():
     ap.add_argument("--link-loss-at", type=float, default=-1.0)
     ap.add_argument("--link-loss-for", type=float, default=0.0)
     ap.add_argument("--max-wall-s", type=float, default=600.0)
+    ap.add_argument("--dock-port", type=int, default=0, help="also be the dock controller (line protocol) on this TCP port")
     a = ap.parse_args()
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
     m_per_deg_lat = 111_132.0
@@ -63,6 +65,7 @@ def main():
     sp = None
     sp_time = -1e9
     takeoff_alt = 0.0
+    land_xy = [0.0, 0.0]
     battery = 100.0
     first_takeoff = None
     rejected = set()
@@ -71,6 +74,18 @@ def main():
     next_hb = next_pos = next_slow = 0.0
     wall0 = time.time()
     last_wall = wall0
+
+    dock_srv = dock = None
+    dock_buf = b""
+    charging = False
+    session_ah = 0.0
+    next_dock = 0.0
+    if a.dock_port:
+        dock_srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        dock_srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        dock_srv.bind(("127.0.0.1", a.dock_port))
+        dock_srv.listen(1)
+        dock_srv.setblocking(False)
 
     def silent():
         if first_takeoff is None or a.link_loss_at < 0:
@@ -130,6 +145,10 @@ def main():
                         ack(c, mav.MAV_RESULT_UNSUPPORTED)
                 elif c == mav.MAV_CMD_NAV_LAND:
                     mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LAND"])
+                    if not (math.isnan(msg.param5) or math.isnan(msg.param6)):
+                        land_xy = [(msg.param5 - lat0) * m_per_deg_lat, (msg.param6 - lon0) * m_per_deg_lon]
+                    else:
+                        land_xy = [pos[0], pos[1]]
                     ack(c, mav.MAV_RESULT_ACCEPTED)
                 else:
                     ack(c, mav.MAV_RESULT_ACCEPTED)
@@ -174,16 +193,57 @@ def main():
             elif sp is not None:
                 move_to(sp, a.cruise * 1.6, 3.0)
         elif armed and main_mode == PX4_MAIN["AUTO"] and sub == PX4_AUTO["LAND"]:
-            move_to([pos[0], pos[1], 0.0], 0.0, 1.0)
+            move_to([land_xy[0], land_xy[1], 0.0], 0.5, 1.0)
             if pos[2] >= -0.01:
                 pos[2] = 0.0
                 armed = False
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
         on_ground = pos[2] >= -0.05 and not armed
+        on_pad = on_ground and math.hypot(pos[0], pos[1]) < 0.5
         if armed:
             battery = max(0.0, battery - a.drain_pct_per_min * dt / 60.0)
-        elif on_ground:
-            battery = min(100.0, battery + a.charge_pct_per_min * dt / 60.0)
+        elif on_ground and (charging if dock_srv else True) and on_pad:
+            gain = min(100.0 - battery, a.charge_pct_per_min * dt / 60.0)
+            battery += gain
+            session_ah += gain / 100.0 * 7.5
+
+        # The dock controller's side of the line protocol.
+        if dock_srv is not None:
+            if dock is None:
+                try:
+                    dock, _ = dock_srv.accept()
+                    dock.setblocking(False)
+                except BlockingIOError:
+                    pass
+            if dock is not None:
+                try:
+                    data = dock.recv(4096)
+                    if data == b"":
+                        dock = None
+                    dock_buf += data or b""
+                except BlockingIOError:
+                    pass
+                while b"\n" in dock_buf:
+                    line, dock_buf = dock_buf.split(b"\n", 1)
+                    line = line.strip()
+                    if line == b"CHARGE START" and on_pad:
+                        charging, session_ah = True, 0.0
+                    elif line == b"CHARGE STOP":
+                        charging = False
+                if not on_pad:
+                    charging = False
+                if dock is not None and t >= next_dock:
+                    state = "idle"
+                    if charging:
+                        state = "complete" if battery >= 100.0 else ("cv" if battery > 95.0 else "cc")
+                    cells = ",".join(f"{3.7 + 0.005 * battery:.3f}" for _ in range(6))
+                    mohm = "21.0" if on_pad else "-"
+                    line = f"STATUS contacts={1 if on_pad else 0} mohm={mohm} charger={state} cells={cells} temp_c=25.0 fuse=0 ah={session_ah:.3f}\n"
+                    try:
+                        dock.sendall(line.encode())
+                    except OSError:
+                        dock = None
+                    next_dock = t + 0.5
 
         # Outgoing.
         if not quiet:

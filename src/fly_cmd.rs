@@ -210,6 +210,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             setpoint_hz: 20.0,
             acceptance_m: 1.0,
             altitude_tolerance_m: 0.6,
+            pad_tolerance_m: 0.05,
             station_m: assignment.station_m,
             frame: farm.frame,
             max_home_offset_m: a.max_home_offset_m,
@@ -354,7 +355,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                             }),
                         );
                     }
-                    Event::Docked | Event::DockingAbandoned { .. } if stopping => finished = true,
+                    Event::Docked if stopping => finished = true,
+                    Event::DockingAbandoned { .. } => {
+                        bail!(
+                            "docking abandoned: the drone is on the pad, disarmed, not charging; an operator must look at the contacts"
+                        )
+                    }
                     _ => {}
                 }
             }

@@ -2,7 +2,8 @@
 //! MAVLink implementation) that answers as PX4 does, on loopback, at 8x
 //! speed: it takes off (the first NAV_TAKEOFF is refused and retried),
 //! rides out a link loss, comes home on a low battery, recharges on the
-//! pad, finishes a lap of the paper's farm and lands. Also: a dry run, and
+//! dock through the dock controller's line protocol (which the test
+//! vehicle also speaks), finishes a lap of the paper's farm and lands. Also: a dry run, and
 //! signing that refuses an unsigned vehicle.
 //!
 //! `scripts/test.sh` installs pymavlink into `.venv` and sets
@@ -29,6 +30,13 @@ fn python() -> Option<std::path::PathBuf> {
     );
     eprintln!("skipped: pymavlink is not installed in .venv (scripts/setup.sh installs it)");
     None
+}
+
+fn free_tcp_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .expect("a free port")
 }
 
 fn free_port() -> u16 {
@@ -79,7 +87,8 @@ fn paper() -> String {
 #[test]
 fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     let Some(py) = python() else { return };
-    let port = free_port();
+    let (port, dock_port) = (free_port(), free_tcp_port());
+    let dock_arg = dock_port.to_string();
     let _sim = sim(
         &py,
         port,
@@ -94,8 +103,12 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
             "6",
             "--drain-pct-per-min",
             "35",
+            "--dock-port",
+            &dock_arg,
         ],
     );
+    // Give the vehicle's dock a moment to listen.
+    std::thread::sleep(std::time::Duration::from_millis(700));
     let dir = common::tempdir("fly-lap");
     let log = dir.join("events.jsonl");
     let out = common::run(&[
@@ -106,6 +119,8 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
         &paper(),
         "--laps",
         "1",
+        "--dock",
+        &format!("tcp:127.0.0.1:{dock_port}"),
         "--no-signing",
         "--window-h",
         "2",
@@ -122,6 +137,9 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
         "\"fault\":\"link_lost\"",
         "\"cleared\",\"fault\":\"link_lost\"",
         "\"reason\":\"battery\"",
+        "\"command\":\"start_charge\"",
+        "\"event\":\"charge_started\"",
+        "\"command\":\"stop_charge\"",
         "\"lap_complete\",\"laps\":1",
         "landed and disarmed",
         "done: 1 lap(s), on the pad",

@@ -75,6 +75,8 @@ pub struct VehicleConfig {
     pub acceptance_m: f64,
     /// ... and this vertical one, metres.
     pub altitude_tolerance_m: f64,
+    /// Land only once this close to the pad's centre, metres.
+    pub pad_tolerance_m: f64,
     /// The drone's station (PX4's home), farm metres.
     pub station_m: DVec2,
     /// The farm's frame, for WGS84.
@@ -100,6 +102,10 @@ enum Task {
     GoTo {
         seq: u32,
         target: DVec3,
+    },
+    /// Settling over the pad before landing.
+    LandApproach {
+        seq: u32,
     },
     /// Landing.
     Land {
@@ -442,15 +448,14 @@ impl Px4Vehicle {
                 self.inputs.push_back(Input::Reached { seq });
             }
             Command::Land { seq } => {
-                self.task = Task::Land { seq };
-                self.setpoint = None;
-                self.say("landing".into());
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_NAV_LAND,
-                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
-                    Some(seq),
-                );
+                // Settle over the pad first (the last leg's acceptance radius
+                // may have left the drone a metre off), then land in place.
+                let z = self.position.map_or(0.0, |p| p.z);
+                let pad = DVec3::new(self.cfg.station_m.x, self.cfg.station_m.y, z);
+                self.task = Task::LandApproach { seq };
+                self.start_setpoints(pad);
+                self.say("over the pad: settling before landing".into());
+                self.check_progress(now);
             }
             Command::Deterrent { on } => {
                 // The deterrent hangs on relay 0 (best effort, no answer awaited).
@@ -521,7 +526,7 @@ impl Px4Vehicle {
                     armed: self.armed,
                     landed: self.landed,
                 }));
-                self.check_progress();
+                self.check_progress(now);
             }
             MavMessage::GLOBAL_POSITION_INT(g)
                 if !self.armed && self.landed == LandedState::OnGround =>
@@ -646,9 +651,22 @@ impl Px4Vehicle {
         }
     }
 
-    fn check_progress(&mut self) {
+    fn check_progress(&mut self, now: Timestamp) {
         let Some(p) = self.position else { return };
         match self.task {
+            Task::LandApproach { seq }
+                if p.truncate().distance(self.cfg.station_m) <= self.cfg.pad_tolerance_m =>
+            {
+                self.task = Task::Land { seq };
+                self.setpoint = None;
+                self.say("landing".into());
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_NAV_LAND,
+                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+                    Some(seq),
+                );
+            }
             Task::TakeOff { seq, altitude_m }
                 if self.pending.is_none() && p.z >= altitude_m - self.cfg.altitude_tolerance_m =>
             {
@@ -796,6 +814,7 @@ mod tests {
             setpoint_hz: 20.0,
             acceptance_m: 1.0,
             altitude_tolerance_m: 0.5,
+            pad_tolerance_m: 0.1,
             station_m: DVec2::new(100.0, 50.0),
             frame: LocalFrame::new(LatLon {
                 lat_deg: 44.9,
@@ -942,6 +961,20 @@ mod tests {
     fn an_unanswered_command_is_retried_then_rejected() {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
         v.handle_message(t(0.0), 1, &heartbeat(0, true));
+        // Over the pad (the station is PX4's origin), 15 m up.
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: 0,
+                x: 0.02,
+                y: -0.01,
+                z: -15.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            }),
+        );
         drain(&mut v);
         v.handle_command(t(0.0), &Command::Land { seq: 3 });
         let mut sent = 0;
