@@ -1312,19 +1312,7 @@ impl<P: Policy> Mission<P> {
         self.holding = false;
         match self.target {
             // The rest of the segment it was on: a part of a safe segment.
-            Some(p) => {
-                let seq = self.next_seq();
-                let speed = self.cfg.cruise_speed_mps;
-                self.send_vehicle(
-                    now,
-                    Command::GoTo {
-                        seq,
-                        target_m: [p.x, p.y, self.a.altitude_m],
-                        speed_mps: speed,
-                    },
-                    self.at.distance(p) / speed,
-                );
-            }
+            Some(p) => self.goto(now, p),
             None => self.advance(now),
         }
     }
@@ -1537,16 +1525,7 @@ impl<P: Policy> Mission<P> {
                 // Keep the target: going home starts from it.
                 self.start_return(now, ReturnReason::VehicleRefused);
                 if let Some(t) = self.target {
-                    let seq = self.next_seq();
-                    self.send_vehicle(
-                        now,
-                        Command::GoTo {
-                            seq,
-                            target_m: [t.x, t.y, self.a.altitude_m],
-                            speed_mps: self.cfg.cruise_speed_mps,
-                        },
-                        self.at.distance(t) / self.cfg.cruise_speed_mps,
-                    );
+                    self.goto(now, t);
                 }
             }
             _ => {
