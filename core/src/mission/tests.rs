@@ -4,6 +4,8 @@
 use super::*;
 use crate::farm::{Boundary, Station, StationId};
 use crate::geo::{LatLon, LocalFrame};
+use crate::plan::airspace::Clearance;
+use crate::plan::energy::LinearEnergyModel;
 use crate::time::Timestamp;
 
 fn farm() -> Farm {
