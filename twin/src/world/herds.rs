@@ -1,0 +1,254 @@
+//! Deer in the world: visits entering the field, grazing, leaving, fleeing
+//! from a drone and coming back, and the camera frames of the sensing model.
+
+use super::*;
+
+impl World<'_> {
+    pub(super) fn start_visit(&mut self, v: Visit) {
+        let h = v.herd;
+        if self.herds[h].in_field() {
+            return;
+        }
+        let m = &self.sc.deer;
+        let dur = v.entry.distance(v.spot) / m.walk_mps;
+        let now = self.now;
+        let herd = &mut self.herds[h];
+        herd.generation += 1;
+        herd.motion = Motion::Moving {
+            from: v.entry,
+            to: v.spot,
+            t0: now,
+            t1: now + Duration::from_secs_f64(dur),
+            exit: false,
+        };
+        herd.graze_left_s = v.graze_s;
+        herd.incursion_start = Some(now);
+        herd.fleeing = false;
+        herd.incursion = self.incursions.len();
+        let g = herd.generation;
+        let size = herd.size;
+        self.incursions.push(Incursion {
+            herd: h,
+            size,
+            start_s: now.as_secs_f64(),
+            end_s: now.as_secs_f64(),
+            entry_m: [v.entry.x, v.entry.y],
+            spot_m: [v.spot.x, v.spot.y],
+            detected: false,
+            deterred: false,
+        });
+        if let Some(n) = self.nights.last_mut() {
+            n.incursions += 1;
+        }
+        self.log.world(
+            now,
+            0,
+            &WorldEvent::DeerEntered {
+                herd: h,
+                size,
+                at_m: [v.entry.x, v.entry.y],
+            },
+        );
+        self.push(now + Duration::from_secs_f64(dur), Ev::HerdStep(h, g));
+        if !self.sense_on && !self.drones.is_empty() {
+            self.sense_on = true;
+            self.push(now, Ev::Sense);
+        }
+    }
+
+    pub(super) fn herd_step(&mut self, h: usize, g: u32) {
+        if self.herds[h].generation != g {
+            return;
+        }
+        let now = self.now;
+        let m = self.sc.deer.clone();
+        match self.herds[h].motion {
+            Motion::Moving {
+                to, exit: false, ..
+            } => {
+                let until = now + Duration::from_secs_f64(self.herds[h].graze_left_s);
+                self.herds[h].motion = Motion::Grazing { at: to, until };
+                self.push(until, Ev::HerdStep(h, g));
+            }
+            Motion::Grazing { at, .. } => {
+                let out = self.terrain.nearest_edge(at);
+                let t1 = now + Duration::from_secs_f64(at.distance(out) / m.walk_mps);
+                self.herds[h].graze_left_s = 0.0;
+                self.herds[h].motion = Motion::Moving {
+                    from: at,
+                    to: out,
+                    t0: now,
+                    t1,
+                    exit: true,
+                };
+                self.push(t1, Ev::HerdStep(h, g));
+            }
+            Motion::Moving { exit: true, .. } => {
+                self.close_incursion(h, now);
+                self.herds[h].motion = Motion::Away;
+                self.herds[h].generation += 1;
+                self.log.world(now, 0, &WorldEvent::DeerLeft { herd: h });
+            }
+            Motion::Away => {}
+        }
+    }
+
+    pub(super) fn close_incursion(&mut self, h: usize, now: Timestamp) {
+        let Some(start) = self.herds[h].incursion_start.take() else {
+            return;
+        };
+        let minutes = now.since(start).as_secs_f64() / 60.0 * f64::from(self.herds[h].size);
+        if let Some(i) = self.incursions.get_mut(self.herds[h].incursion) {
+            i.end_s = now.as_secs_f64();
+        }
+        if let Some(n) = self.nights.last_mut() {
+            n.deer_minutes += minutes;
+        }
+    }
+
+    pub(super) fn flee(&mut self, h: usize, from_drone: DVec2) {
+        let now = self.now;
+        let m = self.sc.deer.clone();
+        let Some(p) = self.herds[h].position(now) else {
+            return;
+        };
+        let away = (p - from_drone).normalize_or_zero();
+        let out = self.terrain.nearest_edge(p + away * 30.0);
+        let unfinished = match self.herds[h].motion {
+            Motion::Grazing { until, .. } => until.since(now).as_secs_f64().max(0.0),
+            Motion::Moving { exit: false, .. } => self.herds[h].graze_left_s,
+            _ => 0.0,
+        };
+        let remaining = unfinished * m.return_appetite_share;
+        let herd = &mut self.herds[h];
+        herd.scares += 1;
+        herd.fleeing = true;
+        herd.generation += 1;
+        let t1 = now + Duration::from_secs_f64(p.distance(out) / m.flee_mps);
+        herd.motion = Motion::Moving {
+            from: p,
+            to: out,
+            t0: now,
+            t1,
+            exit: true,
+        };
+        let g = herd.generation;
+        let after = herd
+            .incursion_start
+            .map_or(0.0, |s| now.since(s).as_secs_f64());
+        self.time_to_deter.push(after);
+        if let Some(i) = self.incursions.get_mut(self.herds[h].incursion) {
+            i.deterred = true;
+        }
+        self.log.world(
+            now,
+            0,
+            &WorldEvent::DeerFled {
+                herd: h,
+                after_s: after,
+            },
+        );
+        self.push(t1, Ev::HerdStep(h, g));
+        // They come back later to finish eating.
+        if remaining > 300.0 {
+            let back = now
+                + Duration::from_secs_f64(
+                    t1.since(now).as_secs_f64()
+                        + self.behaviour_rng.exponential(m.return_mean_min * 60.0),
+                );
+            if let Some((_, _, dawn)) = self.night
+                && back < dawn
+            {
+                let v = Visit {
+                    herd: h,
+                    arrive: back,
+                    entry: self.terrain.edge_point(&mut self.behaviour_rng),
+                    spot: self.terrain.crop_point(&mut self.behaviour_rng),
+                    graze_s: remaining,
+                };
+                self.visits.push(v);
+                let k = self.visits.len() - 1;
+                self.push(back, Ev::Visit(k));
+            }
+        }
+    }
+
+    pub(super) fn sense(&mut self) {
+        let now = self.now;
+        let any = self.herds.iter().any(|h| h.in_field());
+        if !any {
+            self.sense_on = false;
+            return;
+        }
+        let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
+        let l = sensing::light(&self.sc.sensing, now, dusk, dawn);
+        let fp_rate = sensing::false_positive_rate(&self.sc.sensing, l);
+        let fid = self.sc.deer.flight_initiation_m;
+        let check = Duration::from_secs_f64(self.sc.deer.flee_check_s);
+        for d in 0..self.drones.len() {
+            if !self.detector_working(d) {
+                continue;
+            }
+            let (cam, pose) = self.camera(d);
+            let mut dets = Vec::new();
+            for h in 0..self.herds.len() {
+                let mut buf = std::mem::take(&mut self.deer_buf);
+                self.herds[h].deer(now, &mut buf);
+                sensing::frame_detections(
+                    &self.sc.sensing,
+                    &cam,
+                    l,
+                    &buf,
+                    &mut self.drones[d].sensing,
+                    &mut dets,
+                );
+                self.deer_buf = buf;
+            }
+            if self.drones[d].sensing.chance(fp_rate) {
+                dets.push(sensing::false_positive(&cam, &mut self.drones[d].sensing));
+            }
+            self.drones[d].frames += 1;
+            self.deliver(
+                d,
+                Input::Frame(Frame {
+                    taken_at: now,
+                    camera: pose,
+                    detections: dets,
+                }),
+            );
+        }
+        // Flee checks: deer near an airborne drone.
+        for h in 0..self.herds.len() {
+            if !self.herds[h].in_field()
+                || self.herds[h].fleeing
+                || now.since(self.herds[h].last_check) < check
+            {
+                continue;
+            }
+            let Some(p) = self.herds[h].position(now) else {
+                continue;
+            };
+            for d in 0..self.drones.len() {
+                if self.drones[d].motion == VMotion::Ground {
+                    continue;
+                }
+                let q = self.position(d, now);
+                let slant = DVec3::new(p.x, p.y, 0.0).distance(q);
+                if slant <= fid {
+                    self.herds[h].last_check = now;
+                    let pr = deer::flee_probability(
+                        &self.sc.deer,
+                        self.herds[h].scares,
+                        self.drones[d].deterrent,
+                    );
+                    if self.behaviour_rng.chance(pr) {
+                        self.flee(h, q.truncate());
+                    }
+                    break;
+                }
+            }
+        }
+        let t = now + Duration::from_secs_f64(1.0 / self.sc.sensing.frame_hz);
+        self.push(t, Ev::Sense);
+    }
+}

@@ -1,0 +1,613 @@
+//! The discrete-event world: an event queue of (time, seq, event) that
+//! drives the farm, each drone's vehicle, pack, charger and dock, the deer,
+//! sensing, weather and injected faults, and feeds one `Mission` per drone
+//! through exactly its public API. It also referees: every flown segment is
+//! checked against the geofence and obstacle clearance, the pack against the
+//! reserve and depletion, and the pad at every dawn.
+
+mod calendar;
+mod herds;
+mod vehicle;
+
+use crate::battery::Pack;
+use crate::charger::Charger;
+use crate::deer::{self, Herd, Motion, Terrain, Visit};
+use crate::log::{EventLog, WorldEvent};
+use crate::report::{Incursion, NightStats, Trace};
+use crate::rng::{Rand, Stream};
+use crate::scenario::{FaultKind, Scenario, parse_month_day};
+use crate::sensing;
+use crate::weather::WeatherSource;
+use glam::{DVec2, DVec3};
+use guard_core::camera::{Camera, CameraPose};
+use guard_core::farm::Farm;
+use guard_core::mission::{
+    Assignment, BatteryStatus, ChargerState, Command, DockStatus, Event, Frame, GpsStatus, Input,
+    LandedState, Mission, Telemetry,
+};
+use guard_core::plan::Plan;
+use guard_core::plan::airspace::{Airspace, Conflict};
+use guard_core::plan::routes::Routes;
+use guard_core::sun;
+use guard_core::time::{Date, Duration, Timestamp};
+use std::cmp::Reverse;
+use std::collections::{BTreeMap, BinaryHeap, VecDeque};
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    /// First evening.
+    pub from: Date,
+    /// Last evening (inclusive).
+    pub to: Date,
+    /// Seed of every stream.
+    pub seed: u64,
+    /// Fly the drones (false: the counterfactual season without them).
+    pub with_drones: bool,
+    /// Record a full trace of this night.
+    pub trace_night: Option<Date>,
+    /// Keep the event log's text.
+    pub keep_log: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Ev {
+    Noon(i64),
+    Dawn(usize),
+    Weather,
+    Visit(usize),
+    HerdStep(usize, u32),
+    Arrive(usize, u32),
+    Tick(usize, u32),
+    ChargerTick(usize, u32),
+    Sense,
+    FalsePositive(usize, u32),
+    FaultStart(usize),
+    FaultEnd(usize),
+    Failsafe(usize, u32),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum VMotion {
+    Ground,
+    Hover,
+    Cruise {
+        from: DVec3,
+        to: DVec3,
+        t0: Timestamp,
+        t1: Timestamp,
+    },
+    Vertical {
+        from_z: f64,
+        to_z: f64,
+        t0: Timestamp,
+        t1: Timestamp,
+    },
+}
+
+struct Drone {
+    mission: Mission,
+    station: DVec2,
+    altitude_m: f64,
+    airspace: Airspace,
+    routes: Routes,
+    seg_cache: BTreeMap<[u64; 4], Option<Conflict>>,
+    pos: DVec3,
+    motion: VMotion,
+    motion_gen: u32,
+    last_dir: Option<DVec2>,
+    armed: bool,
+    /// The command the vehicle is executing for the mission, if any.
+    seq: Option<u32>,
+    /// Landing in progress is the vehicle's own (failsafe).
+    autonomous: Option<VecDeque<DVec2>>,
+    last_settle: Timestamp,
+    pack: Pack,
+    charger: Charger,
+    charger_gen: u32,
+    charger_ticking: bool,
+    contact_mohm: Option<f64>,
+    deterrent: bool,
+    detector_on: bool,
+    // Faults.
+    link_up: bool,
+    link_gen: u32,
+    gps_degraded: bool,
+    detector_broken: bool,
+    contact_fault: bool,
+    reject_commands: bool,
+    // Bookkeeping.
+    tick_gen: u32,
+    fp_gen: u32,
+    reserve_hit: bool,
+    depleted_hit: bool,
+    frames: u64,
+    gps: Rand,
+    sensing: Rand,
+    dock_rng: Rand,
+}
+
+/// The outcome of a run.
+pub struct Outcome {
+    /// One row a night.
+    pub nights: Vec<NightStats>,
+    /// Every incursion.
+    pub incursions: Vec<Incursion>,
+    /// SHA-256 of the event log.
+    pub log_sha256: String,
+    /// The log's text, when kept.
+    pub log: Option<Vec<u8>>,
+    /// Lines in the log.
+    pub log_lines: u64,
+    /// The trace night's details, when asked for.
+    pub trace: Option<Trace>,
+    /// Time-to-deter samples, seconds.
+    pub time_to_deter_s: Vec<f64>,
+    /// Equivalent full charge cycles per drone.
+    pub charge_cycles: Vec<f64>,
+    /// Least in-flight state of charge seen, 0..1.
+    pub min_in_flight_soc: f64,
+    /// Energy drawn in flight, kJ, all drones.
+    pub energy_kj: f64,
+    /// Why the run stopped early, if it did (a bug guard: never expected).
+    pub stalled: Option<String>,
+}
+
+/// The world.
+pub struct World<'a> {
+    farm: &'a Farm,
+    sc: &'a Scenario,
+    cfg: RunConfig,
+    now: Timestamp,
+    end: Timestamp,
+    queue: BinaryHeap<Reverse<(Timestamp, u64, Ev)>>,
+    seq: u64,
+    drones: Vec<Drone>,
+    terrain: Terrain,
+    herds: Vec<Herd>,
+    visits: Vec<Visit>,
+    visits_rng: Rand,
+    behaviour_rng: Rand,
+    weather: WeatherSource,
+    log: EventLog,
+    nights: Vec<NightStats>,
+    night: Option<(Date, Timestamp, Timestamp)>,
+    incursions: Vec<Incursion>,
+    sense_on: bool,
+    trace: Option<Trace>,
+    tracing: bool,
+    time_to_deter: Vec<f64>,
+    min_soc: f64,
+    energy_kj: f64,
+    stalled: Option<String>,
+    season: ((u32, u32), (u32, u32)),
+    deer_buf: Vec<DVec2>,
+}
+
+fn key(a: DVec2, b: DVec2) -> [u64; 4] {
+    [a.x.to_bits(), a.y.to_bits(), b.x.to_bits(), b.y.to_bits()]
+}
+
+impl<'a> World<'a> {
+    /// A world for `farm` flying `plan` (ignored without drones).
+    pub fn new(
+        farm: &'a Farm,
+        plan: &Plan,
+        sc: &'a Scenario,
+        cfg: RunConfig,
+    ) -> Result<World<'a>, String> {
+        if cfg.to < cfg.from {
+            return Err(format!(
+                "the season ends ({}) before it starts ({})",
+                cfg.to, cfg.from
+            ));
+        }
+        let weather = match &sc.weather.csv {
+            Some(_) => {
+                return Err("weather.csv must be loaded with World::with_weather_table".into());
+            }
+            None => WeatherSource::Seeded {
+                m: sc.weather.clone(),
+                rng: Rand::new(cfg.seed, Stream::Weather, 0),
+                wind: sc.weather.wind_mean_mps,
+                raining: false,
+            },
+        };
+        World::build(farm, plan, sc, cfg, weather)
+    }
+
+    /// A world whose weather comes from a table.
+    pub fn with_weather_table(
+        farm: &'a Farm,
+        plan: &Plan,
+        sc: &'a Scenario,
+        cfg: RunConfig,
+        table: Vec<(Timestamp, guard_core::mission::Weather)>,
+    ) -> Result<World<'a>, String> {
+        World::build(farm, plan, sc, cfg, WeatherSource::Table(table))
+    }
+
+    fn build(
+        farm: &'a Farm,
+        plan: &Plan,
+        sc: &'a Scenario,
+        cfg: RunConfig,
+        weather: WeatherSource,
+    ) -> Result<World<'a>, String> {
+        let start = Timestamp::from_date(cfg.from);
+        let end = Timestamp::from_date(cfg.to.succ().succ());
+        let mut drones = Vec::new();
+        if cfg.with_drones {
+            for i in 0..plan.drones.len() {
+                let a = Assignment::from_plan(plan, farm, i).ok_or_else(|| {
+                    format!("drone {} of the plan has no station on the farm", i + 1)
+                })?;
+                let mission =
+                    Mission::new(farm, a.clone(), sc.mission.clone()).map_err(|e| e.to_string())?;
+                let airspace = Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m);
+                let routes = Routes::new(
+                    Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m),
+                    vec![a.station_m],
+                );
+                let k = i as u64;
+                let mut batt = Rand::new(cfg.seed, Stream::Battery, k);
+                drones.push(Drone {
+                    mission,
+                    station: a.station_m,
+                    altitude_m: a.altitude_m,
+                    airspace,
+                    routes,
+                    seg_cache: BTreeMap::new(),
+                    pos: DVec3::new(a.station_m.x, a.station_m.y, 0.0),
+                    motion: VMotion::Ground,
+                    motion_gen: 0,
+                    last_dir: None,
+                    armed: false,
+                    seq: None,
+                    autonomous: None,
+                    last_settle: start,
+                    pack: Pack::new(&sc.battery, &mut batt),
+                    charger: Charger::default(),
+                    charger_gen: 0,
+                    charger_ticking: false,
+                    contact_mohm: Some(sc.dock.contact_mohm_mean),
+                    deterrent: false,
+                    detector_on: false,
+                    link_up: true,
+                    link_gen: 0,
+                    gps_degraded: false,
+                    detector_broken: false,
+                    contact_fault: false,
+                    reject_commands: false,
+                    tick_gen: 0,
+                    fp_gen: 0,
+                    reserve_hit: false,
+                    depleted_hit: false,
+                    frames: 0,
+                    gps: Rand::new(cfg.seed, Stream::Gps, k),
+                    sensing: Rand::new(cfg.seed, Stream::Sensing, k),
+                    dock_rng: Rand::new(cfg.seed, Stream::Dock, k),
+                });
+            }
+        }
+        let mut visits_rng = Rand::new(cfg.seed, Stream::DeerVisits, 0);
+        let sizes = deer::draw_herd_sizes(&sc.deer, &mut visits_rng);
+        let herds = sizes
+            .into_iter()
+            .map(|size| Herd {
+                size,
+                scares: 0,
+                motion: Motion::Away,
+                generation: 0,
+                incursion_start: None,
+                incursion: 0,
+                graze_left_s: 0.0,
+                last_check: Timestamp(i64::MIN / 2),
+                fleeing: false,
+            })
+            .collect();
+        let planting = parse_month_day(&sc.deer.planting).unwrap_or((4, 15));
+        let harvest = parse_month_day(&sc.deer.harvest).unwrap_or((10, 31));
+        let mut w = World {
+            farm,
+            sc,
+            now: start,
+            end,
+            queue: BinaryHeap::new(),
+            seq: 0,
+            drones,
+            terrain: Terrain::new(farm),
+            herds,
+            visits: Vec::new(),
+            visits_rng,
+            behaviour_rng: Rand::new(cfg.seed, Stream::DeerBehaviour, 0),
+            weather,
+            log: EventLog::new(cfg.keep_log),
+            nights: Vec::new(),
+            night: None,
+            incursions: Vec::new(),
+            sense_on: false,
+            trace: None,
+            tracing: false,
+            time_to_deter: Vec::new(),
+            min_soc: 1.0,
+            energy_kj: 0.0,
+            stalled: None,
+            season: (planting, harvest),
+            deer_buf: Vec::new(),
+            cfg,
+        };
+        // Local solar noon, near enough: 12:00 minus the longitude's hours.
+        let noon = Timestamp::from_date(w.cfg.from)
+            + Duration::from_secs_f64((12.0 - farm.frame.origin.lon_deg / 15.0) * 3600.0);
+        w.push(noon, Ev::Noon(w.cfg.from.days_since_epoch()));
+        w.push(start, Ev::Weather);
+        for d in 0..w.drones.len() {
+            let b = w.battery_status(d);
+            w.deliver(d, Input::Battery(b));
+        }
+        Ok(w)
+    }
+
+    fn push(&mut self, t: Timestamp, e: Ev) {
+        self.seq += 1;
+        self.queue.push(Reverse((t, self.seq, e)));
+    }
+
+    /// Run to the end.
+    pub fn run(self) -> Outcome {
+        self.run_with(&mut |_| {})
+    }
+
+    /// Run to the end, calling `progress` with the nights begun so far.
+    pub fn run_with(mut self, progress: &mut dyn FnMut(usize)) -> Outcome {
+        let mut reported = 0;
+        let mut same = 0u64;
+        let mut last_t = self.now;
+        loop {
+            if self.now == last_t {
+                same += 1;
+                if same == 1_000_000 {
+                    let status: Vec<_> = self
+                        .drones
+                        .iter()
+                        .map(|d| d.mission.flight_status())
+                        .collect();
+                    self.stalled = Some(format!(
+                        "the simulation stalled at t = {} us (no time passed in a million steps; drones {status:?})",
+                        self.now.0
+                    ));
+                    break;
+                }
+            } else {
+                same = 0;
+                last_t = self.now;
+            }
+            if self.nights.len() != reported {
+                reported = self.nights.len();
+                progress(reported);
+            }
+            let tq = self.queue.peek().map(|Reverse((t, _, _))| *t);
+            let tm = self
+                .drones
+                .iter()
+                .enumerate()
+                .filter_map(|(k, d)| d.mission.poll_timeout().map(|t| (t, k)))
+                .min();
+            match (tq, tm) {
+                (_, Some((t, k))) if tq.is_none_or(|q| t <= q) => {
+                    if t > self.end {
+                        break;
+                    }
+                    self.now = self.now.max(t);
+                    let now = self.now;
+                    self.drones[k].mission.handle_timeout(now);
+                    self.drain(k);
+                }
+                (Some(t), _) => {
+                    if t > self.end {
+                        break;
+                    }
+                    let Some(Reverse((t, _, e))) = self.queue.pop() else {
+                        break;
+                    };
+                    self.now = self.now.max(t);
+                    self.handle(e);
+                }
+                _ => break,
+            }
+        }
+        self.finish()
+    }
+
+    fn finish(mut self) -> Outcome {
+        // Close incursions still open.
+        let now = self.now;
+        for h in 0..self.herds.len() {
+            if self.herds[h].in_field() {
+                self.close_incursion(h, now);
+            }
+        }
+        let cycles = self
+            .drones
+            .iter()
+            .map(|d| d.mission.charge().cycles())
+            .collect();
+        let lines = self.log.lines();
+        let (hash, log) = self.log.finish();
+        Outcome {
+            nights: self.nights,
+            incursions: self.incursions,
+            log_sha256: hash,
+            log,
+            log_lines: lines,
+            trace: self.trace,
+            time_to_deter_s: self.time_to_deter,
+            charge_cycles: cycles,
+            min_in_flight_soc: self.min_soc,
+            energy_kj: self.energy_kj,
+            stalled: self.stalled,
+        }
+    }
+
+    // ----- delivery to the mission ------------------------------------------
+
+    fn deliver(&mut self, d: usize, input: Input) {
+        let now = self.now;
+        self.drones[d].mission.handle_input(now, input);
+        self.drain(d);
+    }
+
+    fn drain(&mut self, d: usize) {
+        loop {
+            let mut progressed = false;
+            while let Some(e) = self.drones[d].mission.poll_event() {
+                progressed = true;
+                self.on_mission_event(&e);
+                self.log.mission(self.now, d + 1, &e);
+            }
+            if let Some(c) = self.drones[d].mission.poll_command() {
+                progressed = true;
+                self.execute(d, c);
+            }
+            if !progressed {
+                break;
+            }
+        }
+    }
+
+    fn night_mut(&mut self) -> Option<&mut NightStats> {
+        self.nights.last_mut()
+    }
+
+    fn on_mission_event(&mut self, e: &Event) {
+        match e {
+            Event::LapComplete { .. } => {
+                if let Some(n) = self.night_mut() {
+                    n.laps += 1;
+                }
+            }
+            Event::DeterrenceStarted { .. } => {
+                if let Some(n) = self.night_mut() {
+                    n.deterrence_flights += 1;
+                }
+            }
+            Event::Landed { attempt } => {
+                if let Some(n) = self.night_mut() {
+                    n.landings += 1;
+                    if *attempt > 1 {
+                        n.landing_retries += 1;
+                    }
+                }
+            }
+            Event::NoGo { reason } if reason.starts_with("weather") => {
+                if let Some(n) = self.night_mut() {
+                    n.weather_no_go = true;
+                }
+            }
+            Event::DeerConfirmed { position_m, .. } => {
+                let p = DVec2::new(position_m[0], position_m[1]);
+                let now = self.now;
+                let best = self
+                    .herds
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(k, h)| h.position(now).map(|q| (q.distance(p), k)))
+                    .filter(|(dist, _)| *dist < 25.0)
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                if let Some((_, k)) = best {
+                    let inc = self.herds[k].incursion;
+                    if let Some(i) = self.incursions.get_mut(inc)
+                        && !i.detected
+                    {
+                        i.detected = true;
+                        if let Some(n) = self.nights.last_mut() {
+                            n.deer_detected += 1;
+                        }
+                    }
+                } else if let Some(n) = self.night_mut() {
+                    n.false_confirmations += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn handle(&mut self, e: Ev) {
+        match e {
+            Ev::Noon(day) => self.noon(day),
+            Ev::Dawn(idx) => self.dawn(idx),
+            Ev::Weather => {
+                let now = self.now;
+                let w = self.weather.next(now);
+                if let Some(n) = self.nights.last_mut() {
+                    n.max_wind_mps = n.max_wind_mps.max(w.wind_mps);
+                }
+                for d in 0..self.drones.len() {
+                    self.deliver(d, Input::Weather(w));
+                }
+                self.push(now + Duration::from_secs(3600), Ev::Weather);
+            }
+            Ev::Visit(k) => {
+                let v = self.visits[k].clone();
+                self.start_visit(v);
+            }
+            Ev::HerdStep(h, g) => self.herd_step(h, g),
+            Ev::Arrive(d, g) => self.arrive(d, g),
+            Ev::Tick(d, g) => {
+                if self.drones[d].tick_gen != g || self.drones[d].motion == VMotion::Ground {
+                    return;
+                }
+                self.settle(d);
+                if self.drones[d].link_up {
+                    let b = self.battery_status(d);
+                    self.deliver(d, Input::Battery(b));
+                    if self.detector_working(d) {
+                        let f = self.drones[d].frames;
+                        self.deliver(d, Input::DetectorAlive { frames: f });
+                    }
+                }
+                let t = self.now + Duration::from_secs_f64(self.sc.vehicle.telemetry_period_s);
+                self.push(t, Ev::Tick(d, g));
+            }
+            Ev::ChargerTick(d, g) => {
+                if self.drones[d].charger_gen != g {
+                    return;
+                }
+                self.settle(d);
+                if !self.drones[d].charger.active() {
+                    self.drones[d].charger_ticking = false;
+                } else {
+                    let t = self.now + Duration::from_secs_f64(self.sc.battery.charger_tick_s);
+                    self.push(t, Ev::ChargerTick(d, g));
+                }
+                self.report_dock(d);
+            }
+            Ev::Sense => self.sense(),
+            Ev::FalsePositive(d, g) => {
+                if self.drones[d].fp_gen != g {
+                    return;
+                }
+                let herds_in = self.herds.iter().any(|h| h.in_field());
+                if !herds_in && self.detector_working(d) {
+                    let (cam, pose) = self.camera(d);
+                    let fp = sensing::false_positive(&cam, &mut self.drones[d].sensing);
+                    self.drones[d].frames += 1;
+                    let now = self.now;
+                    self.deliver(
+                        d,
+                        Input::Frame(Frame {
+                            taken_at: now,
+                            camera: pose,
+                            detections: vec![fp],
+                        }),
+                    );
+                }
+                self.schedule_fp(d, g);
+            }
+            Ev::FaultStart(k) => self.fault(k, true),
+            Ev::FaultEnd(k) => self.fault(k, false),
+            Ev::Failsafe(d, g) => self.failsafe(d, g),
+        }
+    }
+}
