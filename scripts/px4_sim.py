@@ -69,8 +69,7 @@ def main():
     battery = 100.0
     first_takeoff = None
     rejected = set()
-    fence_n = 0
-    fence_got = 0
+    uploads = {}  # mission type -> [count, received]
     next_hb = next_pos = next_slow = 0.0
     wall0 = time.time()
     last_wall = wall0
@@ -120,7 +119,8 @@ def main():
                     print(f"sim t={t:.1f}: rejected {name} once", flush=True)
                     continue
                 if c == mav.MAV_CMD_COMPONENT_ARM_DISARM:
-                    if msg.param1 > 0.5 and fence_got < fence_n:
+                    fence = uploads.get(mav.MAV_MISSION_TYPE_FENCE, [0, 0])
+                    if msg.param1 > 0.5 and fence[1] < fence[0]:
                         ack(c, mav.MAV_RESULT_DENIED)
                     else:
                         armed = msg.param1 > 0.5
@@ -155,19 +155,22 @@ def main():
             elif typ == "SET_POSITION_TARGET_LOCAL_NED":
                 sp = [msg.x, msg.y, msg.z]
                 sp_time = t
-            elif typ == "MISSION_COUNT" and msg.mission_type == mav.MAV_MISSION_TYPE_FENCE:
-                fence_n = msg.count
-                fence_got = 0
-                if fence_n:
-                    m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, mav.MAV_MISSION_TYPE_FENCE)
-            elif typ == "MISSION_ITEM_INT" and msg.mission_type == mav.MAV_MISSION_TYPE_FENCE:
-                if msg.seq == fence_got:
-                    fence_got += 1
-                    if fence_got < fence_n:
-                        m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), fence_got, mav.MAV_MISSION_TYPE_FENCE)
+            elif typ == "MISSION_COUNT":
+                kind = msg.mission_type
+                uploads[kind] = [msg.count, 0]
+                if msg.count:
+                    m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), 0, kind)
+            elif typ == "MISSION_ITEM_INT" and msg.mission_type in uploads:
+                kind = msg.mission_type
+                n, got = uploads[kind]
+                if msg.seq == got:
+                    got += 1
+                    uploads[kind][1] = got
+                    if got < n:
+                        m.mission_request_int_send(msg.get_srcSystem(), msg.get_srcComponent(), got, kind)
                     else:
-                        m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_ACCEPTED, mav.MAV_MISSION_TYPE_FENCE)
-                        print(f"sim t={t:.1f}: fence of {fence_n} vertices accepted", flush=True)
+                        m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_ACCEPTED, kind)
+                        print(f"sim t={t:.1f}: upload of {n} items (type {kind}) accepted", flush=True)
 
         # Kinematics.
         main_mode = (mode >> 16) & 0xFF

@@ -173,6 +173,10 @@ struct FlyCmd {
     /// Give up when PX4 is not heard within this many seconds.
     #[arg(long, default_value_t = 30.0)]
     connect_timeout_s: f64,
+    /// Also upload the tour as a PX4 mission (take-off, waypoints, return),
+    /// a fall-back for flight without offboard.
+    #[arg(long)]
+    upload_mission: bool,
 }
 
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
@@ -477,6 +481,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     log: c.log,
                     max_home_offset_m: c.max_home_offset_m,
                     connect_timeout_s: c.connect_timeout_s,
+                    upload_mission: c.upload_mission,
                 },
             )
         }

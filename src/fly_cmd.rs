@@ -48,6 +48,9 @@ pub struct FlyArgs {
     pub max_home_offset_m: f64,
     /// Give up when PX4 is not heard for this long at start, seconds.
     pub connect_timeout_s: f64,
+    /// Also upload the tour as a PX4 mission (a fall-back for flight
+    /// without offboard).
+    pub upload_mission: bool,
 }
 
 struct Clock {
@@ -216,6 +219,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             max_home_offset_m: a.max_home_offset_m,
             fence_inclusion: farm.boundary.outer.clone(),
             fence_exclusions: exclusions,
+            mission_tour: a.upload_mission.then(|| assignment.tour_m.clone()),
+            mission_altitude_m: assignment.altitude_m,
         },
         now,
     );

@@ -119,6 +119,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
         &paper(),
         "--laps",
         "1",
+        "--upload-mission",
         "--dock",
         &format!("tcp:127.0.0.1:{dock_port}"),
         "--no-signing",
@@ -133,6 +134,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     assert!(out.status.success(), "guard fly failed:\n{err}");
     for needle in [
         "geofence accepted",
+        "tour mission accepted (31 items)",
         "MAV_CMD_NAV_TAKEOFF: MAV_RESULT_TEMPORARILY_REJECTED",
         "\"fault\":\"link_lost\"",
         "\"cleared\",\"fault\":\"link_lost\"",

@@ -88,6 +88,12 @@ pub struct VehicleConfig {
     pub fence_inclusion: Vec<DVec2>,
     /// Exclusion rings.
     pub fence_exclusions: Vec<Vec<DVec2>>,
+    /// The tour to upload as a PX4 mission after the fence (take-off, the
+    /// waypoints at `mission_altitude_m`, return), for flight without
+    /// offboard; `None` uploads none.
+    pub mission_tour: Option<Vec<DVec2>>,
+    /// The tour's altitude above home, metres.
+    pub mission_altitude_m: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -123,7 +129,7 @@ struct PendingCommand {
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum Fence {
+enum Upload {
     NotSent,
     Sending { sent_at: Timestamp, tries: u32 },
     Accepted,
@@ -150,7 +156,8 @@ pub struct Px4Vehicle {
     pending: Option<PendingCommand>,
     setpoint: Option<DVec3>,
     setpoints_sent: u32,
-    fence: Fence,
+    fence: Upload,
+    mission: Upload,
     intervals_requested: bool,
 }
 
@@ -192,7 +199,8 @@ impl Px4Vehicle {
             pending: None,
             setpoint: None,
             setpoints_sent: 0,
-            fence: Fence::NotSent,
+            fence: Upload::NotSent,
+            mission: Upload::NotSent,
             intervals_requested: false,
         }
     }
@@ -234,7 +242,12 @@ impl Px4Vehicle {
 
     /// Whether the geofence was accepted.
     pub fn fence_accepted(&self) -> bool {
-        self.fence == Fence::Accepted
+        self.fence == Upload::Accepted
+    }
+
+    /// Whether the tour mission was accepted (when one is configured).
+    pub fn mission_accepted(&self) -> bool {
+        self.mission == Upload::Accepted
     }
 
     /// Distance from PX4's home to the station, metres, once known.
@@ -307,51 +320,110 @@ impl Px4Vehicle {
         self.intervals_requested = true;
     }
 
-    fn fence_items(&self) -> Vec<MISSION_ITEM_INT_DATA> {
-        let mut rings = vec![(
-            MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-            &self.cfg.fence_inclusion,
-        )];
-        for r in &self.cfg.fence_exclusions {
-            rings.push((MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, r));
+    #[allow(clippy::too_many_arguments)]
+    fn item(
+        &self,
+        seq: usize,
+        command: MavCmd,
+        p: DVec2,
+        z: f32,
+        param1: f32,
+        kind: MavMissionType,
+    ) -> MISSION_ITEM_INT_DATA {
+        let ll = self.cfg.frame.to_wgs84(p);
+        let fence = kind == MavMissionType::MAV_MISSION_TYPE_FENCE;
+        MISSION_ITEM_INT_DATA {
+            param1,
+            param2: 0.0,
+            param3: 0.0,
+            param4: if fence { 0.0 } else { f32::NAN },
+            x: (ll.lat_deg * 1e7).round() as i32,
+            y: (ll.lon_deg * 1e7).round() as i32,
+            z,
+            seq: seq as u16,
+            command,
+            target_system: self.cfg.target_system,
+            target_component: self.cfg.target_component,
+            frame: if fence {
+                MavFrame::MAV_FRAME_GLOBAL
+            } else {
+                MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+            },
+            current: 0,
+            autocontinue: u8::from(!fence),
+            mission_type: kind,
         }
+    }
+
+    /// The items of an upload: the fence's vertices, or the tour.
+    fn items(&self, kind: MavMissionType) -> Vec<MISSION_ITEM_INT_DATA> {
         let mut items = Vec::new();
-        for (command, ring) in rings {
-            for p in ring.iter() {
-                let ll = self.cfg.frame.to_wgs84(*p);
-                items.push(MISSION_ITEM_INT_DATA {
-                    param1: ring.len() as f32,
-                    param2: 0.0,
-                    param3: 0.0,
-                    param4: 0.0,
-                    x: (ll.lat_deg * 1e7).round() as i32,
-                    y: (ll.lon_deg * 1e7).round() as i32,
-                    z: 0.0,
-                    seq: items.len() as u16,
-                    command,
-                    target_system: self.cfg.target_system,
-                    target_component: self.cfg.target_component,
-                    frame: MavFrame::MAV_FRAME_GLOBAL,
-                    current: 0,
-                    autocontinue: 0,
-                    mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
-                });
+        if kind == MavMissionType::MAV_MISSION_TYPE_FENCE {
+            let mut rings = vec![(
+                MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                &self.cfg.fence_inclusion,
+            )];
+            for r in &self.cfg.fence_exclusions {
+                rings.push((MavCmd::MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, r));
             }
+            for (command, ring) in rings {
+                for p in ring.iter() {
+                    items.push(self.item(items.len(), command, *p, 0.0, ring.len() as f32, kind));
+                }
+            }
+        } else if let Some(tour) = &self.cfg.mission_tour {
+            let alt = self.cfg.mission_altitude_m as f32;
+            let st = self.cfg.station_m;
+            items.push(self.item(0, MavCmd::MAV_CMD_NAV_TAKEOFF, st, alt, 0.0, kind));
+            for p in tour {
+                items.push(self.item(
+                    items.len(),
+                    MavCmd::MAV_CMD_NAV_WAYPOINT,
+                    *p,
+                    alt,
+                    0.0,
+                    kind,
+                ));
+            }
+            items.push(self.item(
+                items.len(),
+                MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                st,
+                0.0,
+                0.0,
+                kind,
+            ));
         }
         items
     }
 
-    fn send_fence_count(&mut self, now: Timestamp, tries: u32) {
-        let n = self.fence_items().len() as u16;
+    fn upload_mut(&mut self, kind: MavMissionType) -> &mut Upload {
+        if kind == MavMissionType::MAV_MISSION_TYPE_FENCE {
+            &mut self.fence
+        } else {
+            &mut self.mission
+        }
+    }
+
+    fn upload_name(kind: MavMissionType) -> &'static str {
+        if kind == MavMissionType::MAV_MISSION_TYPE_FENCE {
+            "geofence"
+        } else {
+            "tour mission"
+        }
+    }
+
+    fn send_count(&mut self, kind: MavMissionType, now: Timestamp, tries: u32) {
+        let n = self.items(kind).len() as u16;
         self.out
             .push_back(MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
                 count: n,
                 target_system: self.cfg.target_system,
                 target_component: self.cfg.target_component,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+                mission_type: kind,
                 opaque_id: 0,
             }));
-        self.fence = Fence::Sending {
+        *self.upload_mut(kind) = Upload::Sending {
             sent_at: now,
             tries,
         };
@@ -407,7 +479,7 @@ impl Px4Vehicle {
                 if !self.link_up {
                     return self.reject(Some(seq), "no link to PX4".into());
                 }
-                if self.fence != Fence::Accepted {
+                if self.fence != Upload::Accepted {
                     return self.reject(Some(seq), "the geofence is not on the vehicle".into());
                 }
                 if let Some(off) = self.home_offset_m()
@@ -496,8 +568,8 @@ impl Px4Vehicle {
                     if !self.intervals_requested {
                         self.request_intervals(now);
                     }
-                    if self.fence == Fence::NotSent {
-                        self.send_fence_count(now, 0);
+                    if self.fence == Upload::NotSent {
+                        self.send_count(MavMissionType::MAV_MISSION_TYPE_FENCE, now, 0);
                     }
                 }
                 let armed = h
@@ -583,31 +655,45 @@ impl Px4Vehicle {
                 };
                 self.inputs.push_back(Input::Gps(GpsStatus { fix, eph_m }));
             }
-            MavMessage::MISSION_REQUEST_INT(r)
-                if r.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE =>
-            {
-                if let Some(item) = self.fence_items().get(usize::from(r.seq)).cloned() {
+            MavMessage::MISSION_REQUEST_INT(r) => {
+                let kind = r.mission_type;
+                if let Some(item) = self.items(kind).get(usize::from(r.seq)).cloned() {
                     self.out.push_back(MavMessage::MISSION_ITEM_INT(item));
-                    if let Fence::Sending { tries, .. } = self.fence {
-                        self.fence = Fence::Sending {
+                    if let Upload::Sending { tries, .. } = *self.upload_mut(kind) {
+                        *self.upload_mut(kind) = Upload::Sending {
                             sent_at: now,
                             tries,
                         };
                     }
                 }
             }
-            MavMessage::MISSION_ACK(a)
-                if a.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE =>
-            {
+            MavMessage::MISSION_ACK(a) => {
+                let kind = a.mission_type;
+                if !matches!(
+                    kind,
+                    MavMissionType::MAV_MISSION_TYPE_FENCE
+                        | MavMissionType::MAV_MISSION_TYPE_MISSION
+                ) || !matches!(*self.upload_mut(kind), Upload::Sending { .. })
+                {
+                    return;
+                }
+                let n = self.items(kind).len();
                 if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED {
-                    self.fence = Fence::Accepted;
-                    self.say(format!(
-                        "geofence accepted ({} vertices)",
-                        self.fence_items().len()
-                    ));
+                    *self.upload_mut(kind) = Upload::Accepted;
+                    self.say(format!("{} accepted ({n} items)", Self::upload_name(kind)));
+                    if kind == MavMissionType::MAV_MISSION_TYPE_FENCE
+                        && self.cfg.mission_tour.is_some()
+                        && self.mission == Upload::NotSent
+                    {
+                        self.send_count(MavMissionType::MAV_MISSION_TYPE_MISSION, now, 0);
+                    }
                 } else {
-                    self.fence = Fence::Refused;
-                    self.say(format!("geofence refused: {:?}", a.mavtype));
+                    *self.upload_mut(kind) = Upload::Refused;
+                    self.say(format!(
+                        "{} refused: {:?}",
+                        Self::upload_name(kind),
+                        a.mavtype
+                    ));
                 }
             }
             _ => {}
@@ -715,8 +801,10 @@ impl Px4Vehicle {
         {
             t = t.min(h + Duration::from_secs_f64(self.cfg.heartbeat_timeout_s));
         }
-        if let Fence::Sending { sent_at, .. } = self.fence {
-            t = t.min(sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0));
+        for u in [self.fence, self.mission] {
+            if let Upload::Sending { sent_at, .. } = u {
+                t = t.min(sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0));
+            }
         }
         t
     }
@@ -787,14 +875,19 @@ impl Px4Vehicle {
                 );
             }
         }
-        if let Fence::Sending { sent_at, tries } = self.fence
-            && now.since(sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0)
-        {
-            if tries < self.cfg.retries {
-                self.send_fence_count(now, tries + 1);
-            } else {
-                self.fence = Fence::Refused;
-                self.say("geofence upload: no answer".into());
+        for kind in [
+            MavMissionType::MAV_MISSION_TYPE_FENCE,
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+        ] {
+            if let Upload::Sending { sent_at, tries } = *self.upload_mut(kind)
+                && now.since(sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0)
+            {
+                if tries < self.cfg.retries {
+                    self.send_count(kind, now, tries + 1);
+                } else {
+                    *self.upload_mut(kind) = Upload::Refused;
+                    self.say(format!("{} upload: no answer", Self::upload_name(kind)));
+                }
             }
         }
     }
@@ -828,6 +921,8 @@ mod tests {
                 DVec2::new(0.0, 150.0),
             ],
             fence_exclusions: vec![],
+            mission_tour: Some(vec![DVec2::new(20.0, 20.0), DVec2::new(60.0, 20.0)]),
+            mission_altitude_m: 15.0,
         }
     }
 
@@ -926,6 +1021,24 @@ mod tests {
             }),
         );
         assert!(v.fence_accepted());
+        // Then the tour: take-off, two waypoints, return.
+        let (m, _) = drain(&mut v);
+        assert!(m.iter().any(|x| matches!(x, MavMessage::MISSION_COUNT(c) if c.count == 4 && c.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION)), "{m:?}");
+        v.handle_message(
+            t(0.45),
+            1,
+            &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq: 3,
+                target_system: 255,
+                target_component: 190,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            }),
+        );
+        let (m, _) = drain(&mut v);
+        assert!(
+            matches!(&m[..], [MavMessage::MISSION_ITEM_INT(i)] if i.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH && i.seq == 3)
+        );
+        assert!(!v.mission_accepted());
         // Arming denied: the core hears `Rejected` with PX4's reason.
         v.handle_command(
             t(0.5),
