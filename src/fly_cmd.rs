@@ -260,14 +260,15 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         None => None,
     };
     let mut log = guard_twin::log::EventLog::new(a.log.is_some());
-    let (dusk, dawn) = match a.window_h {
+    let tonight = |t: Timestamp| -> Result<(Timestamp, Timestamp)> {
+        let o = farm.frame.origin;
+        let n = guard_core::sun::current_or_next_night(t, o.lat_deg, o.lon_deg)
+            .ok_or_else(|| anyhow::anyhow!("the sun neither sets nor rises here these days"))?;
+        Ok((n.dusk, n.dawn))
+    };
+    let (mut dusk, mut dawn) = match a.window_h {
         Some(h) => (now, now + Duration::from_secs_f64(h * 3600.0)),
-        None => {
-            let o = farm.frame.origin;
-            let n = guard_core::sun::night(now.date(), o.lat_deg, o.lon_deg)
-                .ok_or_else(|| anyhow::anyhow!("the sun neither sets nor rises here today"))?;
-            (n.dusk, n.dawn)
-        }
+        None => tonight(now)?,
     };
     // The patrol window is given once PX4 is heard and has the geofence.
     let mut window_sent = false;
@@ -380,6 +381,16 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         heard |= vehicle.link_up();
         if !window_sent && !a.dry_run && vehicle.link_up() && vehicle.fence_accepted() {
             window_sent = true;
+            mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
+        }
+        // Dusk to dawn, night after night.
+        if window_sent && a.window_h.is_none() && now >= dawn {
+            (dusk, dawn) = tonight(now)?;
+            eprintln!(
+                "{} next patrol window opens at dusk, in {:.0} min",
+                stamp(&clock, now),
+                dusk.since(now).as_secs_f64() / 60.0
+            );
             mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
         }
         if !heard && started.elapsed().as_secs_f64() > a.connect_timeout_s {

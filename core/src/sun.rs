@@ -81,6 +81,20 @@ pub fn night(date: Date, lat_deg: f64, lon_deg: f64) -> Option<Night> {
     (dawn > dusk).then_some(Night { date, dusk, dawn })
 }
 
+/// The night under way at `t`, or else the next one to begin.
+pub fn current_or_next_night(t: Timestamp, lat_deg: f64, lon_deg: f64) -> Option<Night> {
+    let today = t.date();
+    let yesterday = Date::from_days_since_epoch(today.days_since_epoch() - 1);
+    for d in [yesterday, today, today.succ()] {
+        if let Some(n) = night(d, lat_deg, lon_deg)
+            && t < n.dawn
+        {
+            return Some(n);
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,6 +132,22 @@ mod tests {
             (set - (23.0 * 60.0 + 1.78)).abs() < 1.0,
             "sunset {:?}",
             hm(set)
+        );
+    }
+
+    #[test]
+    fn the_night_under_way_is_found_after_midnight() {
+        let d = Date::new(2025, 7, 1).expect("date");
+        let n = night(d, 44.98, -93.27).expect("night");
+        // 08:00 UTC on 2 July is 03:00 in Minnesota: still the night of 1 July.
+        let t = Timestamp::from_date(d.succ()) + Duration::from_secs(8 * 3600);
+        assert!(t < n.dawn);
+        assert_eq!(current_or_next_night(t, 44.98, -93.27), Some(n));
+        // Noon local (17:00 UTC) on 2 July: the next night, that evening's.
+        let noon = Timestamp::from_date(d.succ()) + Duration::from_secs(17 * 3600);
+        assert_eq!(
+            current_or_next_night(noon, 44.98, -93.27).map(|n| n.date),
+            Some(d.succ())
         );
     }
 
