@@ -379,7 +379,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             break;
         }
         heard |= vehicle.link_up();
-        if !window_sent && !a.dry_run && vehicle.link_up() && vehicle.fence_accepted() {
+        if !window_sent
+            && !a.dry_run
+            && vehicle.link_up()
+            && vehicle.fence_accepted()
+            && vehicle.home_offset_m().is_some()
+        {
             window_sent = true;
             mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
         }

@@ -482,9 +482,10 @@ impl Px4Vehicle {
                 if self.fence != Upload::Accepted {
                     return self.reject(Some(seq), "the geofence is not on the vehicle".into());
                 }
-                if let Some(off) = self.home_offset_m()
-                    && off > self.cfg.max_home_offset_m
-                {
+                let Some(off) = self.home_offset_m() else {
+                    return self.reject(Some(seq), "PX4's home position is not known yet".into());
+                };
+                if off > self.cfg.max_home_offset_m {
                     return self.reject(
                         Some(seq),
                         format!(
@@ -1039,6 +1040,24 @@ mod tests {
             matches!(&m[..], [MavMessage::MISSION_ITEM_INT(i)] if i.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH && i.seq == 3)
         );
         assert!(!v.mission_accepted());
+        // PX4's home: on the station.
+        let home = cfg().frame.to_wgs84(cfg().station_m);
+        v.handle_message(
+            t(0.45),
+            1,
+            &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms: 0,
+                lat: (home.lat_deg * 1e7) as i32,
+                lon: (home.lon_deg * 1e7) as i32,
+                alt: 250_000,
+                relative_alt: 0,
+                vx: 0,
+                vy: 0,
+                vz: 0,
+                hdg: 0,
+            }),
+        );
+        assert!(v.home_offset_m().is_some_and(|d| d < 0.1));
         // Arming denied: the core hears `Rejected` with PX4's reason.
         v.handle_command(
             t(0.5),
