@@ -260,3 +260,27 @@ fn signing_refuses_an_unsigned_vehicle_and_garbage_never_crashes() {
         "signing is on by default"
     );
 }
+
+#[test]
+fn refuses_a_vehicle_whose_home_is_not_the_dock() {
+    let Some(py) = python() else { return };
+    let port = free_port();
+    // About 95 m north of the station (argparse keeps the last --home).
+    let _sim = sim(
+        &py,
+        port,
+        &["--speed", "1", "--home", "44.85620,-92.81667,250"],
+    );
+    let out = common::run(&[
+        "fly",
+        "--link",
+        &format!("udpin:127.0.0.1:{port}"),
+        "--farm",
+        &paper(),
+        "--no-signing",
+        "--dry-run",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("from the station: refusing to fly"), "{err}");
+}
