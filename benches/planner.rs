@@ -3,24 +3,17 @@
 //! ratio: the paper's farm (target: a plan in under 50 ms) and a farm of
 //! 2,000 waypoints (target: under 10 s). Run with `cargo bench --bench planner`.
 
+mod common;
+
+use common::paper_farm;
 use criterion::{Criterion, criterion_group};
 use glam::DVec2;
-use guard_core::farm::geojson::parse_farm;
 use guard_core::farm::{Boundary, Farm, Footprint, Obstacle, ObstacleKind, Station, StationId};
 use guard_core::geo::{LatLon, LocalFrame};
 use guard_core::plan::solvers::SolverKind;
 use guard_core::plan::{PlanConfig, plan};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
-
-fn paper_farm() -> Farm {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/farms/guard-paper.geojson"
-    ))
-    .expect("paper farm fixture");
-    parse_farm(&text).expect("valid fixture")
-}
 
 /// A 1,900 m x 1,520 m field: a 50 x 40 grid of 38 m spacing (2,000
 /// points) with twelve obstacles that drop some and force detours.

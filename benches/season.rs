@@ -5,23 +5,16 @@
 //! Target: the season in at most 1 s on one core. Run with
 //! `cargo bench --bench season`.
 
+mod common;
+
+use common::paper_farm;
 use criterion::{Criterion, criterion_group};
 use guard_core::farm::Farm;
-use guard_core::farm::geojson::parse_farm;
 use guard_core::plan::{Plan, plan};
 use guard_core::time::Date;
 use guard_twin::{RunConfig, Scenario, World};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
-
-fn paper_farm() -> Farm {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/farms/guard-paper.geojson"
-    ))
-    .expect("paper farm fixture");
-    parse_farm(&text).expect("valid fixture")
-}
 
 fn cfg(with_drones: bool) -> RunConfig {
     RunConfig {

@@ -236,6 +236,22 @@ pub fn plan_svg(farm: &Farm, plan: &Plan) -> String {
     s
 }
 
+/// The opening of a chart: the svg element, a white page and the title.
+fn chart_open(width: f64, height: f64, left: f64, title: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
+    let _ = writeln!(
+        s,
+        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
+        esc(title)
+    );
+    s
+}
+
 /// A grouped bar chart: one group per label, one bar per series, with
 /// value labels.
 pub fn bar_chart(
@@ -254,17 +270,7 @@ pub fn bar_chart(
         .max(1e-9);
     let plot_w = width - left - right;
     let plot_h = height - top - bottom;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    let _ = writeln!(
-        s,
-        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
-        esc(title)
-    );
+    let mut s = chart_open(width, height, left, title);
     for k in 0..=5 {
         let val = max * k as f64 / 5.0;
         let y = top + plot_h - plot_h * k as f64 / 5.0;
@@ -362,17 +368,7 @@ pub fn line_chart(
     let ph = height - top - bottom;
     let px = |x: f64| left + (x - x0) / (x1 - x0) * pw;
     let py = |y: f64| top + ph - (y - y0) / (y1 - y0).max(1e-12) * ph;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(s, r##"<rect width="100%" height="100%" fill="#ffffff"/>"##);
-    let _ = writeln!(
-        s,
-        r#"<text x="{left}" y="24" font-size="15">{}</text>"#,
-        esc(title)
-    );
+    let mut s = chart_open(width, height, left, title);
     for k in 0..=5 {
         let val = y0 + (y1 - y0) * k as f64 / 5.0;
         let y = py(val);

@@ -154,47 +154,29 @@ fn bad_input_gets_a_clear_error() {
     );
 
     let bad = dir.join("bad.toml");
-    std::fs::write(&bad, "[deer]\nflee_mps = 8\nherd_size = 3\n").expect("write");
-    let e = run(&[
-        "season",
-        "--farm",
-        &paper(),
-        "--scenario",
-        &bad.to_string_lossy(),
-        "--out",
-        &out,
-    ]);
-    let err = String::from_utf8_lossy(&e.stderr);
-    assert!(!e.status.success());
+    // A season with this scenario text must fail; its error message.
+    let fails_with = |text: &str| -> String {
+        std::fs::write(&bad, text).expect("write");
+        let e = run(&[
+            "season",
+            "--farm",
+            &paper(),
+            "--scenario",
+            &bad.to_string_lossy(),
+            "--out",
+            &out,
+        ]);
+        assert!(!e.status.success(), "{text}");
+        String::from_utf8_lossy(&e.stderr).into_owned()
+    };
+    let err = fails_with("[deer]\nflee_mps = 8\nherd_size = 3\n");
     assert!(
         err.contains("bad.toml") && err.contains("herd_size") && err.contains("line 3"),
         "{err}"
     );
-
-    std::fs::write(&bad, "[weather]\ncsv = \"missing.csv\"\n").expect("write");
-    let e = run(&[
-        "season",
-        "--farm",
-        &paper(),
-        "--scenario",
-        &bad.to_string_lossy(),
-        "--out",
-        &out,
-    ]);
-    let err = String::from_utf8_lossy(&e.stderr);
+    let err = fails_with("[weather]\ncsv = \"missing.csv\"\n");
     assert!(err.contains("missing.csv"), "{err}");
-
-    std::fs::write(&bad, "[vehicle]\nhover_kw = -1\n").expect("write");
-    let e = run(&[
-        "season",
-        "--farm",
-        &paper(),
-        "--scenario",
-        &bad.to_string_lossy(),
-        "--out",
-        &out,
-    ]);
-    let err = String::from_utf8_lossy(&e.stderr);
+    let err = fails_with("[vehicle]\nhover_kw = -1\n");
     assert!(err.contains("[vehicle] hover_kw = -1"), "{err}");
 
     let e = run(&[

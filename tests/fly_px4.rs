@@ -78,6 +78,15 @@ fn sim(py: &std::path::Path, port: u16, extra: &[&str]) -> Sim {
         .expect("test vehicle starts"))
 }
 
+/// Runs `guard fly` on the paper farm against the vehicle on `port`.
+fn fly(port: u16, extra: &[&str]) -> std::process::Output {
+    let link = format!("udpin:127.0.0.1:{port}");
+    let farm = paper();
+    let mut args = vec!["fly", "--link", &link, "--farm", &farm];
+    args.extend_from_slice(extra);
+    common::run(&args)
+}
+
 fn paper() -> String {
     common::fixture("farms/guard-paper.geojson")
         .to_string_lossy()
@@ -111,25 +120,23 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     std::thread::sleep(std::time::Duration::from_millis(700));
     let dir = common::tempdir("fly-lap");
     let log = dir.join("events.jsonl");
-    let out = common::run(&[
-        "fly",
-        "--link",
-        &format!("udpin:127.0.0.1:{port}"),
-        "--farm",
-        &paper(),
-        "--laps",
-        "1",
-        "--upload-mission",
-        "--dock",
-        &format!("tcp:127.0.0.1:{dock_port}"),
-        "--no-signing",
-        "--window-h",
-        "2",
-        "--time-scale",
-        "8",
-        "--log",
-        &log.to_string_lossy(),
-    ]);
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--upload-mission",
+            "--dock",
+            &format!("tcp:127.0.0.1:{dock_port}"),
+            "--no-signing",
+            "--window-h",
+            "2",
+            "--time-scale",
+            "8",
+            "--log",
+            &log.to_string_lossy(),
+        ],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "guard fly failed:\n{err}");
     for needle in [
@@ -164,17 +171,7 @@ fn dry_run_checks_and_never_arms() {
     let Some(py) = python() else { return };
     let port = free_port();
     let _sim = sim(&py, port, &["--speed", "1"]);
-    let out = common::run(&[
-        "fly",
-        "--link",
-        &format!("udpin:127.0.0.1:{port}"),
-        "--farm",
-        &paper(),
-        "--no-signing",
-        "--dry-run",
-        "--laps",
-        "2",
-    ]);
+    let out = fly(port, &["--no-signing", "--dry-run", "--laps", "2"]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         out.status.success(),
@@ -200,18 +197,16 @@ fn signing_refuses_an_unsigned_vehicle_and_garbage_never_crashes() {
     .expect("key");
     let port = free_port();
     let _sim = sim(&py, port, &["--speed", "1"]);
-    let out = common::run(&[
-        "fly",
-        "--link",
-        &format!("udpin:127.0.0.1:{port}"),
-        "--farm",
-        &paper(),
-        "--signing-key",
-        &key.to_string_lossy(),
-        "--dry-run",
-        "--connect-timeout-s",
-        "3",
-    ]);
+    let out = fly(
+        port,
+        &[
+            "--signing-key",
+            &key.to_string_lossy(),
+            "--dry-run",
+            "--connect-timeout-s",
+            "3",
+        ],
+    );
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
@@ -235,17 +230,10 @@ fn signing_refuses_an_unsigned_vehicle_and_garbage_never_crashes() {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
     });
-    let out = common::run(&[
-        "fly",
-        "--link",
-        &format!("udpin:127.0.0.1:{port}"),
-        "--farm",
-        &paper(),
-        "--no-signing",
-        "--dry-run",
-        "--connect-timeout-s",
-        "3",
-    ]);
+    let out = fly(
+        port,
+        &["--no-signing", "--dry-run", "--connect-timeout-s", "3"],
+    );
     let _ = spray.join();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
@@ -271,15 +259,7 @@ fn refuses_a_vehicle_whose_home_is_not_the_dock() {
         port,
         &["--speed", "1", "--home", "44.85620,-92.81667,250"],
     );
-    let out = common::run(&[
-        "fly",
-        "--link",
-        &format!("udpin:127.0.0.1:{port}"),
-        "--farm",
-        &paper(),
-        "--no-signing",
-        "--dry-run",
-    ]);
+    let out = fly(port, &["--no-signing", "--dry-run"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("from the station: refusing to fly"), "{err}");
