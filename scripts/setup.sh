@@ -1,11 +1,22 @@
 #!/usr/bin/env bash
 # Installs what GUARD's commands and tests need beyond the Rust toolchain:
-# a local Python environment (.venv) with shapely, used to check plans,
-# and pymavlink, for the PX4 test vehicle.
+# Mesa's software Vulkan (lavapipe) for the offscreen renderer where there
+# is no GPU, and a local Python environment (.venv) with shapely, used to
+# check plans, pymavlink, for the PX4 test vehicle, and OpenCV, to decode
+# the rendered dock marker.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v cargo >/dev/null || { echo "setup: cargo is missing: install Rust (rustup) first" >&2; exit 1; }
+# A Vulkan driver for wgpu: lavapipe renders on the CPU.
+if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ! ldconfig -p | grep -q 'libvulkan.so.1'; then
+  as_root=""
+  [ "$(id -u)" -eq 0 ] || as_root="sudo"
+  echo "setup: installing Mesa's Vulkan drivers (mesa-vulkan-drivers, libvulkan1)" >&2
+  $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null 2>&1 \
+    || { $as_root apt-get update -qq && $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null; } \
+    || { echo "setup: could not install mesa-vulkan-drivers; the renderer needs a Vulkan or GL driver" >&2; exit 1; }
+fi
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
@@ -15,4 +26,8 @@ fi
 # pymavlink: an independent MAVLink implementation, for the PX4 test vehicle.
 if ! .venv/bin/python -c "import pymavlink" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "pymavlink>=2.4,<3"
+fi
+# OpenCV: an independent ArUco decoder for the rendered dock marker.
+if ! .venv/bin/python -c "import cv2" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "opencv-python-headless>=4.8,<6"
 fi

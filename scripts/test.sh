@@ -4,7 +4,11 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
-GUARD_REQUIRE_PYMAVLINK=1 cargo test --workspace --release
+# Mesa's Vulkan (lavapipe) asks for a runtime folder; give it a private one.
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+  export XDG_RUNTIME_DIR="$(mktemp -d)"
+fi
+GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 cargo test --workspace --release
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fails=0

@@ -28,6 +28,11 @@ enum Command {
     Night(Box<NightCmd>),
     /// Fly a real drone: the mission core against PX4 over MAVLink 2.
     Fly(Box<FlyCmd>),
+    /// Synthetic camera images of the farm with deer: datasets and views.
+    Render {
+        #[command(subcommand)]
+        command: Box<crate::render_cmd::RenderCmd>,
+    },
     /// Farm maps: check one and print what GUARD reads from it.
     Farm {
         #[command(subcommand)]
@@ -400,6 +405,7 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Render { command } => crate::render_cmd::run(*command),
         Command::Plan(p) => match p.sub {
             Some(PlanSub::Compare {
                 farm,

@@ -8,6 +8,7 @@ mod cli;
 mod compare;
 mod fly_cmd;
 mod plan_cmd;
+mod render_cmd;
 mod season_cmd;
 mod svg;
 

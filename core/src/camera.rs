@@ -86,6 +86,11 @@ impl Camera {
         self.centre
     }
 
+    /// The camera's axes in the world: (right, down, forward), unit vectors.
+    pub fn axes(&self) -> (DVec3, DVec3, DVec3) {
+        (self.right, self.down, self.forward)
+    }
+
     /// Intrinsics.
     pub fn intrinsics(&self) -> Intrinsics {
         self.intr

@@ -1,6 +1,124 @@
 //! GUARD's offscreen renderer: synthetic farm scenes with deer drawn with
 //! `wgpu` (RGB, depth, instance ids, box labels) for training and evaluating
-//! the detector, and camera replays of twin runs.
+//! the detector, the dock's ArUco marker for precision landing, and camera
+//! frames of twin runs.
 //!
-//! Not built yet (issue "Offscreen wgpu renderer"). It reads the world; it
-//! must never drive the mission or change the twin's state.
+//! The camera is the core's [`guard_core::camera::Camera`]: a world point
+//! lands on the pixel that `Camera::project` gives, so the renderer, the
+//! twin's sensing and the vision post-processing agree. It reads the world;
+//! it must never drive the mission or change the twin's state.
+
+pub mod aruco;
+mod aruco_dicts;
+pub mod dataset;
+pub mod deer;
+pub mod frame;
+mod gpu;
+pub mod light;
+pub mod mesh;
+mod rng;
+pub mod scene;
+
+pub use aruco::{Dictionary, Marker};
+pub use deer::{Deer, DeerPose};
+pub use frame::{DeerLabel, Frame};
+pub use gpu::RenderError;
+pub use light::{Light, LightKind};
+pub use scene::{FarmScene, Style};
+
+use guard_core::camera::{Camera, CameraPose, Intrinsics};
+use guard_core::farm::Farm;
+
+/// A farm uploaded for drawing.
+pub struct FarmModel {
+    scene: FarmScene,
+    mesh: gpu::StaticMesh,
+}
+
+impl FarmModel {
+    /// The scene it was built from.
+    pub fn scene(&self) -> &FarmScene {
+        &self.scene
+    }
+}
+
+/// Renders frames of one size.
+pub struct Renderer {
+    gpu: gpu::Gpu,
+    intr: Intrinsics,
+}
+
+impl Renderer {
+    /// A renderer for frames with these intrinsics, on the first graphics
+    /// adapter found (a clear error says how to install one if none is).
+    pub fn new(intr: Intrinsics) -> Result<Renderer, RenderError> {
+        if !(intr.hfov_deg.is_finite() && intr.hfov_deg > 1.0 && intr.hfov_deg < 170.0) {
+            return Err(RenderError::Size(intr.width_px, intr.height_px));
+        }
+        Ok(Renderer {
+            gpu: gpu::Gpu::new(intr.width_px, intr.height_px)?,
+            intr,
+        })
+    }
+
+    /// The adapter's name, e.g. llvmpipe on Mesa's software Vulkan.
+    pub fn adapter(&self) -> &str {
+        self.gpu.adapter()
+    }
+
+    /// The intrinsics frames are rendered with.
+    pub fn intrinsics(&self) -> Intrinsics {
+        self.intr
+    }
+
+    /// Builds and uploads a farm in a style.
+    pub fn load_farm(&self, farm: &Farm, style: &Style) -> FarmModel {
+        let scene = FarmScene::build(farm, style);
+        let mesh = self.gpu.upload(&scene.mesh);
+        FarmModel { scene, mesh }
+    }
+
+    /// An empty scene (nothing but the background), for baselines.
+    pub fn empty_farm(&self) -> FarmModel {
+        let scene = FarmScene::empty();
+        let mesh = self.gpu.upload(&scene.mesh);
+        FarmModel { scene, mesh }
+    }
+
+    /// Renders `deer` on `farm` from `pose` in `light`, with labels.
+    pub fn render(
+        &self,
+        farm: &FarmModel,
+        deer: &[Deer],
+        pose: &CameraPose,
+        light: &Light,
+    ) -> Result<Frame, RenderError> {
+        let cam = Camera::new(self.intr, pose);
+        let mut deer_mesh = mesh::Mesh::new();
+        for (i, d) in deer.iter().enumerate() {
+            deer_mesh.append(&d.mesh(i as u32));
+        }
+        let c = cam.centre().as_vec3().to_array();
+        let f = cam.axes().2.as_vec3().to_array();
+        let raw = self.gpu.render(
+            &[&farm.mesh],
+            &deer_mesh,
+            &cam,
+            light.globals(c, f),
+            light.sky(),
+        )?;
+        let labels = frame::labels(&raw.ids, &raw.ids_alone, raw.width, deer.len(), |i| {
+            let d = &deer[i];
+            let mid = glam::DVec3::new(d.position_m[0], d.position_m[1], d.height_m() * 0.5);
+            mid.distance(cam.centre())
+        });
+        Ok(Frame {
+            width: raw.width,
+            height: raw.height,
+            rgb: raw.rgb,
+            ids: raw.ids,
+            depth: raw.depth,
+            labels,
+        })
+    }
+}

@@ -12,7 +12,8 @@ use guard_core::mission::Detection;
 use guard_core::time::{Duration, Timestamp};
 
 /// The light a frame is taken in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Light {
     /// Daylight.
     Day,

@@ -191,9 +191,40 @@ impl World<'_> {
             }
             let (cam, pose) = self.camera(d);
             let mut dets = Vec::new();
+            let mut moment = self.camera_tap.is_some().then(|| CameraMoment {
+                time: now,
+                drone: d,
+                pose: CameraPose {
+                    position_m: cam.centre().to_array(),
+                    ..pose
+                },
+                light: l,
+                deer: Vec::new(),
+            });
             for h in 0..self.herds.len() {
                 let mut buf = std::mem::take(&mut self.deer_buf);
                 self.herds[h].deer(now, &mut buf);
+                if let Some(m) = &mut moment {
+                    let herd = &self.herds[h];
+                    let (moving, dir) = match herd.motion {
+                        Motion::Moving { from, to, .. } => (true, Some(to - from)),
+                        _ => (false, None),
+                    };
+                    for (k, p) in buf.iter().enumerate() {
+                        // Grazing deer face every way; a fixed spread per
+                        // deer keeps replays deterministic.
+                        let heading = dir.map_or(h as f64 * 2.39 + k as f64 * 1.7, |v| {
+                            v.y.atan2(v.x) + (k as f64 * 0.37).sin() * 0.3
+                        });
+                        m.deer.push(MomentDeer {
+                            position_m: p.to_array(),
+                            heading_rad: heading,
+                            moving,
+                            fleeing: herd.fleeing,
+                            herd: h,
+                        });
+                    }
+                }
                 sensing::frame_detections(
                     &self.sc.sensing,
                     &cam,
@@ -206,6 +237,9 @@ impl World<'_> {
             }
             if self.drones[d].sensing.chance(fp_rate) {
                 dets.push(sensing::false_positive(&cam, &mut self.drones[d].sensing));
+            }
+            if let (Some(m), Some(tap)) = (&moment, &mut self.camera_tap) {
+                tap(m);
             }
             self.drones[d].frames += 1;
             self.deliver(

@@ -153,6 +153,41 @@ pub struct Outcome {
     pub stalled: Option<String>,
 }
 
+/// What one drone's camera sees at one sensing frame of a run: its true
+/// pose, the light, and every deer in the field, so the frame can be
+/// rendered (`guard-render`) for camera replays. Plain data.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CameraMoment {
+    /// When.
+    pub time: Timestamp,
+    /// Which drone (0-based).
+    pub drone: usize,
+    /// The camera's true pose (not the GPS-noisy one the mission gets).
+    pub pose: CameraPose,
+    /// Day, dusk or night.
+    pub light: sensing::Light,
+    /// Every deer in the field.
+    pub deer: Vec<MomentDeer>,
+}
+
+/// One deer at a [`CameraMoment`].
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct MomentDeer {
+    /// Where, local metres.
+    pub position_m: [f64; 2],
+    /// Heading, radians counter-clockwise from east.
+    pub heading_rad: f64,
+    /// Walking or running (false: grazing).
+    pub moving: bool,
+    /// Running from a drone.
+    pub fleeing: bool,
+    /// Its herd.
+    pub herd: usize,
+}
+
+/// A callback given every camera frame of a run.
+pub type CameraTap<'a> = Box<dyn FnMut(&CameraMoment) + 'a>;
+
 /// The world.
 pub struct World<'a> {
     farm: &'a Farm,
@@ -182,6 +217,7 @@ pub struct World<'a> {
     stalled: Option<String>,
     season: ((u32, u32), (u32, u32)),
     deer_buf: Vec<DVec2>,
+    camera_tap: Option<CameraTap<'a>>,
 }
 
 fn key(a: DVec2, b: DVec2) -> [u64; 4] {
@@ -214,6 +250,13 @@ impl<'a> World<'a> {
             },
         };
         World::build(farm, plan, sc, cfg, weather)
+    }
+
+    /// Calls `tap` with every camera frame the sensing model takes (what
+    /// the camera sees, for rendering). Observing never changes the run.
+    pub fn on_camera_frame(mut self, tap: impl FnMut(&CameraMoment) + 'a) -> Self {
+        self.camera_tap = Some(Box::new(tap));
+        self
     }
 
     /// A world whose weather comes from a table.
@@ -335,6 +378,7 @@ impl<'a> World<'a> {
             stalled: None,
             season: (planting, harvest),
             deer_buf: Vec::new(),
+            camera_tap: None,
             cfg,
         };
         // Local solar noon, near enough: 12:00 minus the longitude's hours.

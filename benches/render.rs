@@ -1,0 +1,109 @@
+//! Renderer benchmark: 640 x 640 frames rendered and read back (colour, ids,
+//! depth, and the deer-only pass for visibility), the paper's farm with a
+//! herd of six against the baseline of an empty scene in the same run;
+//! prints frames per second for both and their ratio. Target: at least 30
+//! frames per second on the farm. Run with `cargo bench --bench render`.
+
+mod common;
+
+use common::paper_farm;
+use criterion::{Criterion, criterion_group};
+use guard_core::camera::{CameraPose, Intrinsics};
+use guard_render::{Deer, DeerPose, FarmModel, Light, LightKind, Renderer, Style};
+use std::hint::black_box;
+use std::time::{Duration, Instant};
+
+fn herd() -> Vec<Deer> {
+    (0..6)
+        .map(|k| Deer {
+            position_m: [95.0 + 2.5 * k as f64, 110.0 + (k % 3) as f64 * 2.0],
+            heading_rad: 0.4 * k as f64,
+            pose: DeerPose::ALL[k % 5],
+            scale: 0.9 + 0.05 * k as f64,
+            coat: 0.3,
+            shade: 1.0,
+            stride: 0.1 * k as f64,
+        })
+        .collect()
+}
+
+fn pose() -> CameraPose {
+    CameraPose {
+        position_m: [100.0, 95.0, 15.0],
+        yaw_rad: std::f64::consts::FRAC_PI_2,
+        pitch_rad: (-60.0f64).to_radians(),
+    }
+}
+
+fn setup() -> Option<(Renderer, FarmModel, FarmModel)> {
+    let r = match Renderer::new(Intrinsics::default()) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("render bench skipped: {e}");
+            return None;
+        }
+    };
+    let farm = r.load_farm(&paper_farm(), &Style::default());
+    let empty = r.empty_farm();
+    Some((r, farm, empty))
+}
+
+fn bench(c: &mut Criterion) {
+    let Some((r, farm, empty)) = setup() else {
+        return;
+    };
+    let light = Light::nominal(LightKind::Day);
+    let deer = herd();
+    let mut g = c.benchmark_group("render_640");
+    g.sample_size(20).measurement_time(Duration::from_secs(8));
+    g.bench_function("empty_scene_baseline", |b| {
+        b.iter(|| black_box(r.render(&empty, &[], &pose(), &light).expect("frame")))
+    });
+    g.bench_function("paper_farm_herd_of_6", |b| {
+        b.iter(|| black_box(r.render(&farm, &deer, &pose(), &light).expect("frame")))
+    });
+    g.finish();
+}
+
+fn ratios() {
+    let Some((r, farm, empty)) = setup() else {
+        return;
+    };
+    let deer = herd();
+    let time = |m: &FarmModel, d: &[Deer], light: &Light| {
+        let n = 60;
+        let s = Instant::now();
+        for _ in 0..n {
+            black_box(r.render(m, d, &pose(), light).expect("frame"));
+        }
+        s.elapsed().as_secs_f64() / f64::from(n)
+    };
+    println!(
+        "\n== render 640 x 640 on {} (mean of 60 frames, same run) ==",
+        r.adapter()
+    );
+    let base = time(&empty, &[], &Light::nominal(LightKind::Day));
+    println!(
+        "empty scene (baseline): {:.2} ms a frame, {:.0} fps",
+        base * 1e3,
+        1.0 / base
+    );
+    for kind in LightKind::ALL {
+        let t = time(&farm, &deer, &Light::nominal(kind));
+        println!(
+            "paper farm, herd of 6, {}: {:.2} ms a frame, {:.0} fps, {:.2}x the baseline's frame time",
+            kind.name(),
+            t * 1e3,
+            1.0 / t,
+            t / base
+        );
+    }
+}
+
+criterion_group!(benches, bench);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    ratios();
+}

@@ -1,0 +1,146 @@
+// GUARD's one render pipeline: colour (sRGB target, linear output), the id
+// mask and view depth in metres, from the same triangles. Deterministic: no
+// time, no derivatives, noise from integer hashes of world position and
+// pixel coordinates only.
+
+struct Globals {
+    view_proj: mat4x4<f32>,
+    cam_pos: vec4<f32>,     // xyz camera centre
+    cam_fwd: vec4<f32>,     // xyz optical axis
+    sun_dir: vec4<f32>,     // xyz towards the sun
+    sun_color: vec4<f32>,   // rgb irradiance
+    ambient: vec4<f32>,     // rgb sky light
+    fog: vec4<f32>,         // rgb haze colour, w extinction per metre
+    params: vec4<f32>,      // x ir on (0/1), y ir power, z noise sigma, w noise seed
+};
+
+@group(0) @binding(0) var<uniform> g: Globals;
+
+struct VsIn {
+    @location(0) pos: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec3<f32>,
+    @location(3) id: u32,
+    @location(4) material: u32,
+};
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) world: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) color: vec3<f32>,
+    @location(3) @interpolate(flat) id: u32,
+    @location(4) @interpolate(flat) material: u32,
+};
+
+struct FsOut {
+    @location(0) color: vec4<f32>,
+    @location(1) id: u32,
+    @location(2) depth: f32,
+};
+
+@vertex
+fn vs_main(v: VsIn) -> VsOut {
+    var o: VsOut;
+    o.clip = g.view_proj * vec4<f32>(v.pos, 1.0);
+    o.world = v.pos;
+    o.normal = v.normal;
+    o.color = v.color;
+    o.id = v.id;
+    o.material = v.material;
+    return o;
+}
+
+fn hash2(p: vec2<i32>) -> f32 {
+    var h: u32 = bitcast<u32>(p.x) * 374761393u + bitcast<u32>(p.y) * 668265263u;
+    h = (h ^ (h >> 13u)) * 1274126177u;
+    h = h ^ (h >> 16u);
+    return f32(h & 0xffffu) / 65535.0;
+}
+
+fn vnoise(p: vec2<f32>) -> f32 {
+    let i = vec2<i32>(floor(p));
+    let f = fract(p);
+    let u = f * f * (3.0 - 2.0 * f);
+    let a = hash2(i);
+    let b = hash2(i + vec2<i32>(1, 0));
+    let c = hash2(i + vec2<i32>(0, 1));
+    let d = hash2(i + vec2<i32>(1, 1));
+    return mix(mix(a, b, u.x), mix(c, d, u.x), u.y);
+}
+
+fn fbm(p: vec2<f32>) -> f32 {
+    return 0.6 * vnoise(p) + 0.4 * vnoise(p * 2.53 + vec2<f32>(17.0, 5.0));
+}
+
+// Albedo after the material's procedural detail.
+fn albedo(m: u32, base: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
+    if m == 1u {
+        // Ground: patches of drier and greener grass, soil showing through.
+        let coarse = fbm(w.xy * 0.15);
+        let fine = vnoise(w.xy * 3.0);
+        let dry = vec3<f32>(0.32, 0.27, 0.16);
+        let c = mix(base, dry, smoothstep(0.45, 0.8, coarse) * 0.6);
+        return c * (0.75 + 0.5 * fine);
+    }
+    if m == 2u {
+        let n = vnoise(w.xy * 4.0 + w.z * 3.0);
+        return base * (0.65 + 0.7 * n);
+    }
+    if m == 3u {
+        let n = vnoise(w.xy * 40.0 + w.z * 25.0);
+        return base * (0.85 + 0.3 * n);
+    }
+    return base;
+}
+
+// Near-infrared reflectance guessed from visible albedo and material:
+// vegetation is bright in NIR, soil and fur middling, paint as its luminance.
+fn nir(m: u32, a: vec3<f32>) -> f32 {
+    let lum = dot(a, vec3<f32>(0.3, 0.5, 0.2));
+    let green = max(a.g - max(a.r, a.b), 0.0);
+    var r = lum + 2.5 * green;
+    if m == 3u {
+        r = 0.35 + lum;
+    }
+    return clamp(r, 0.02, 0.9);
+}
+
+@fragment
+fn fs_main(v: VsOut) -> FsOut {
+    var o: FsOut;
+    let n = normalize(v.normal);
+    let a = albedo(v.material, v.color, v.world);
+    let to_cam = g.cam_pos.xyz - v.world;
+    let dist = length(to_cam);
+    var c: vec3<f32>;
+    if g.params.x > 0.5 {
+        // Night: infrared illuminator beside the lens, inverse-square, grey.
+        let lambert = max(dot(n, to_cam / dist), 0.0);
+        let e = g.params.y / (dist * dist) * (0.25 + 0.75 * lambert);
+        let grey = nir(v.material, a) * e + g.ambient.r * nir(v.material, a);
+        c = vec3<f32>(grey);
+    } else {
+        let lambert = max(dot(n, g.sun_dir.xyz), 0.0);
+        let sky = 0.6 + 0.4 * n.z;
+        c = a * (g.ambient.rgb * sky + g.sun_color.rgb * lambert);
+        if v.material == 4u {
+            c = c + vec3<f32>(0.08) * g.sun_color.rgb;
+        }
+    }
+    let fog = 1.0 - exp(-g.fog.w * dist);
+    c = mix(c, g.fog.rgb, fog);
+    if g.params.z > 0.0 {
+        let p = vec2<i32>(v.clip.xy);
+        let s = i32(g.params.w);
+        let n1 = hash2(p + vec2<i32>(s * 7919, s * 104729));
+        let n2 = hash2(p.yx + vec2<i32>(s * 15485863, 31));
+        // Sum of two uniforms: a triangular, roughly Gaussian grain.
+        let grain = (n1 + n2 - 1.0) * g.params.z * 1.7;
+        c = c + vec3<f32>(grain);
+    }
+    o.color = vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
+    o.id = v.id;
+    o.depth = dot(-to_cam, g.cam_fwd.xyz);
+    return o;
+}

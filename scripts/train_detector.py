@@ -1,0 +1,109 @@
+"""Trains GUARD's deer detector from scratch on a dataset rendered by
+`guard render dataset`, and exports it to ONNX.
+
+Runs fully offline: no pretrained weights, no font or asset downloads, no
+pip auto-installs. Needs a Python environment with ultralytics (and torch);
+`scripts/setup_train.sh` makes one in .venv-train. The test command never
+needs this.
+
+    .venv-train/bin/python scripts/train_detector.py \
+        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 60 \
+        --out fixtures/models/deer-yolov8n-320
+
+Writes OUT.onnx and OUT.train.json (the settings and Ultralytics' own
+validation metrics) next to it.
+"""
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+from pathlib import Path
+
+
+def offline_env(config_dir: Path) -> None:
+    """Keeps Ultralytics from reaching the network."""
+    (config_dir / "Ultralytics").mkdir(parents=True, exist_ok=True)
+    font = config_dir / "Ultralytics" / "Arial.ttf"
+    if not font.exists():
+        for cand in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/dejavu/DejaVuSansMono.ttf",
+        ]:
+            if os.path.exists(cand):
+                shutil.copy(cand, font)
+                break
+    os.environ["YOLO_CONFIG_DIR"] = str(config_dir)
+    os.environ["YOLO_OFFLINE"] = "1"
+    os.environ["YOLO_AUTOINSTALL"] = "false"
+    os.environ.setdefault("WANDB_DISABLED", "true")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, help="data.yaml written by guard render dataset")
+    ap.add_argument("--model", default="yolov8n.yaml", help="architecture (a .yaml: trained from scratch)")
+    ap.add_argument("--imgsz", type=int, default=320)
+    ap.add_argument("--epochs", type=int, default=60)
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--out", required=True, help="output path without extension")
+    ap.add_argument("--run-dir", default="out/train-runs")
+    a = ap.parse_args()
+    if not a.model.endswith(".yaml"):
+        print("--model must be an architecture .yaml: no pretrained weights here", file=sys.stderr)
+        return 2
+    offline_env(Path(a.run_dir).resolve() / "config")
+    from ultralytics import YOLO, settings  # noqa: E402  (after the environment is set)
+
+    settings.update({"sync": False})
+    started = time.time()
+    model = YOLO(a.model)
+    results = model.train(
+        data=str(Path(a.data).resolve()),
+        imgsz=a.imgsz,
+        epochs=a.epochs,
+        batch=a.batch,
+        seed=a.seed,
+        deterministic=True,
+        workers=a.workers,
+        device=a.device,
+        pretrained=False,
+        amp=False,
+        plots=True,
+        project=str(Path(a.run_dir).resolve()),
+        name=Path(a.out).name,
+        exist_ok=True,
+        single_cls=True,
+        verbose=False,
+    )
+    trained_s = time.time() - started
+    best = Path(results.save_dir) / "weights" / "best.pt"
+    onnx_path = YOLO(str(best)).export(format="onnx", imgsz=a.imgsz, opset=17, simplify=True, dynamic=False)
+    out = Path(a.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(onnx_path, out.with_suffix(".onnx"))
+    metrics = {k: float(v) for k, v in results.results_dict.items()}
+    card = {
+        "architecture": a.model,
+        "pretrained": False,
+        "data": str(a.data),
+        "imgsz": a.imgsz,
+        "epochs": a.epochs,
+        "batch": a.batch,
+        "seed": a.seed,
+        "device": a.device,
+        "train_seconds": round(trained_s, 1),
+        "ultralytics_val_metrics": metrics,
+    }
+    out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
+    print(json.dumps(card, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
