@@ -70,30 +70,37 @@ fn ratios() {
         return;
     };
     let deer = herd();
+    // Median of 60 frames, robust to the other tenants of a shared machine;
+    // the fastest frame is printed too.
     let time = |m: &FarmModel, d: &[Deer], light: &Light| {
-        let n = 60;
-        let s = Instant::now();
-        for _ in 0..n {
-            black_box(r.render(m, d, &pose(), light).expect("frame"));
-        }
-        s.elapsed().as_secs_f64() / f64::from(n)
+        let mut t: Vec<f64> = (0..60)
+            .map(|_| {
+                let s = Instant::now();
+                black_box(r.render(m, d, &pose(), light).expect("frame"));
+                s.elapsed().as_secs_f64()
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        (t[30], t[0])
     };
     println!(
-        "\n== render 640 x 640 on {} (mean of 60 frames, same run) ==",
+        "\n== render 640 x 640 on {} (median of 60 frames, same run) ==",
         r.adapter()
     );
-    let base = time(&empty, &[], &Light::nominal(LightKind::Day));
+    let (base, base_min) = time(&empty, &[], &Light::nominal(LightKind::Day));
     println!(
-        "empty scene (baseline): {:.2} ms a frame, {:.0} fps",
+        "empty scene (baseline): {:.2} ms a frame (fastest {:.2}), {:.0} fps",
         base * 1e3,
+        base_min * 1e3,
         1.0 / base
     );
     for kind in LightKind::ALL {
-        let t = time(&farm, &deer, &Light::nominal(kind));
+        let (t, t_min) = time(&farm, &deer, &Light::nominal(kind));
         println!(
-            "paper farm, herd of 6, {}: {:.2} ms a frame, {:.0} fps, {:.2}x the baseline's frame time",
+            "paper farm, herd of 6, {}: {:.2} ms a frame (fastest {:.2}), {:.0} fps, {:.2}x the baseline's frame time",
             kind.name(),
             t * 1e3,
+            t_min * 1e3,
             1.0 / t,
             t / base
         );

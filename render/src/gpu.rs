@@ -97,7 +97,7 @@ pub(crate) fn view_proj(cam: &Camera) -> [[f32; 4]; 4] {
 }
 
 /// Tile side for culling static meshes, metres.
-const TILE_M: f32 = 24.0;
+const TILE_M: f32 = 8.0;
 
 /// A mesh uploaded once and drawn in many frames (the farm), in tiles that
 /// are skipped when outside the view.

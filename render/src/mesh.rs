@@ -75,8 +75,7 @@ pub struct Vertex {
     pub color: [f32; 3],
     /// [`Id`] bits.
     pub id: u32,
-    /// Material: 0 plain, 1 ground (procedural soil and grass), 2 foliage
-    /// (procedural leaf noise), 3 fur (fine noise), 4 glass.
+    /// Material: see [`material`].
     pub material: u32,
 }
 
@@ -92,6 +91,9 @@ pub mod material {
     pub const FUR: u32 = 3;
     /// Greenhouse film: pale and bright.
     pub const GLASS: u32 = 4;
+    /// Field ground whose large-scale patches are already in the vertex
+    /// colours: only the fine tufts are added.
+    pub const FIELD: u32 = 5;
 }
 
 /// A growing triangle list.
@@ -208,6 +210,28 @@ impl Mesh {
     pub fn quad(&mut self, p: &Paint, a: Vec3, b: Vec3, c: Vec3, d: Vec3) {
         self.tri(p, a, b, c);
         self.tri(p, a, c, d);
+    }
+
+    /// A flat upward-facing rectangle at height `z` with a colour at each
+    /// corner (min, (max.x, min.y), max, (min.x, max.y)), blended across.
+    pub fn rect_colors(&mut self, p: &Paint, min: Vec2, max: Vec2, z: f32, colors: [Vec3; 4]) {
+        let c = [
+            Vec3::new(min.x, min.y, z),
+            Vec3::new(max.x, min.y, z),
+            Vec3::new(max.x, max.y, z),
+            Vec3::new(min.x, max.y, z),
+        ];
+        for [i, j, k] in [[0, 1, 2], [0, 2, 3]] {
+            for q in [i, j, k] {
+                self.vertices.push(Vertex {
+                    pos: c[q].to_array(),
+                    normal: Vec3::Z.to_array(),
+                    color: colors[q].to_array(),
+                    id: p.id.0,
+                    material: p.material,
+                });
+            }
+        }
     }
 
     /// A flat horizontal rectangle at height `z`, facing up.

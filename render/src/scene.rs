@@ -226,10 +226,44 @@ impl FarmScene {
                         }
                     }
                 }
-                mesh.rect(p, v2(a), v2(b), 0.0);
+                let corners = [a, DVec2::new(b.x, a.y), b, DVec2::new(a.x, b.y)];
+                let colors = corners.map(|q| field_tint(p.color, q, self.style.seed));
+                let field = Paint {
+                    material: material::FIELD,
+                    ..*p
+                };
+                mesh.rect_colors(&field, v2(a), v2(b), 0.0, colors);
             }
         }
     }
+}
+
+/// Value noise in 0..1 with features about `1 / freq` metres across.
+fn value_noise(p: DVec2, freq: f64, seed: u64) -> f64 {
+    let q = p * freq;
+    let (i, f) = (q.floor(), q - q.floor());
+    let h = |x: f64, y: f64| {
+        let mut v = (x as i64 as u64).wrapping_mul(0x9e37_79b9_7f4a_7c15)
+            ^ (y as i64 as u64).wrapping_mul(0xc2b2_ae3d_27d4_eb4f)
+            ^ seed.wrapping_mul(0x1656_67b1_9e37_79f9);
+        v ^= v >> 29;
+        v = v.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        v ^= v >> 32;
+        (v >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let s = f * f * (DVec2::splat(3.0) - 2.0 * f);
+    let a = h(i.x, i.y) + (h(i.x + 1.0, i.y) - h(i.x, i.y)) * s.x;
+    let b = h(i.x, i.y + 1.0) + (h(i.x + 1.0, i.y + 1.0) - h(i.x, i.y + 1.0)) * s.x;
+    a + (b - a) * s.y
+}
+
+/// Ground colour at `q`: drier, paler patches some metres across.
+fn field_tint(base: Vec3, q: DVec2, seed: u64) -> Vec3 {
+    let coarse = value_noise(q, 0.12, seed);
+    let detail = value_noise(q, 0.5, seed ^ 0x55);
+    let dry = Vec3::new(0.32, 0.27, 0.16);
+    let t = ((coarse - 0.45) / 0.35).clamp(0.0, 1.0) as f32;
+    base.lerp(dry, t * t * (3.0 - 2.0 * t) * 0.6) * (0.85 + 0.3 * detail as f32)
 }
 
 /// The parameter range where the line `o + t d` is inside the box `a..b`.
@@ -249,24 +283,21 @@ fn clip_line(o: DVec2, d: DVec2, a: DVec2, b: DVec2) -> Option<(f64, f64)> {
     (t1 - t0 > 0.05).then_some((t0, t1))
 }
 
-/// One stretch of a crop row: a leafy ridge, wider at the top, its height
-/// varied along the row.
+/// One stretch of a crop row: a leafy ridge, as wide as the canopy at the
+/// ground and peaked at the plants' height, varied along the row (two
+/// quads: the renderer is triangle-bound on a CPU).
 fn crop_row(mesh: &mut Mesh, p: &Paint, a: DVec2, b: DVec2, height_m: f64, k: i64) {
     let d = (b - a).normalize_or_zero();
     let n = d.perp();
     let wobble = ((k as f64 * 12.9898 + a.x * 0.37 + a.y * 0.11).sin() * 0.15 + 1.0) as f32;
     let h = height_m as f32 * wobble;
-    let w0 = 0.08f32;
-    let w1 = (0.18 + 0.12 * height_m.min(1.5)) as f32;
+    let w = (0.18 + 0.12 * height_m.min(1.5)) as f32;
     let (a, b, n) = (v2(a), v2(b), v2(n));
-    let base = |q: Vec2, s: f32| (q + n * (w0 * s)).extend(0.0);
-    let top = |q: Vec2, s: f32| (q + n * (w1 * s)).extend(h);
-    let crown = |q: Vec2| q.extend(h * 1.08);
-    // Two sides and two slopes of the canopy, wound to face outwards.
-    mesh.quad(p, base(b, 1.0), base(a, 1.0), top(a, 1.0), top(b, 1.0));
-    mesh.quad(p, base(a, -1.0), base(b, -1.0), top(b, -1.0), top(a, -1.0));
-    mesh.quad(p, top(b, 1.0), top(a, 1.0), crown(a), crown(b));
-    mesh.quad(p, top(a, -1.0), top(b, -1.0), crown(b), crown(a));
+    let foot = |q: Vec2, s: f32| (q + n * (w * s)).extend(0.0);
+    let ridge = |q: Vec2| q.extend(h);
+    // Two slopes, wound to face outwards.
+    mesh.quad(p, foot(b, 1.0), foot(a, 1.0), ridge(a), ridge(b));
+    mesh.quad(p, foot(a, -1.0), foot(b, -1.0), ridge(b), ridge(a));
 }
 
 /// A deciduous tree: trunk and two overlapping crown ellipsoids.

@@ -69,26 +69,30 @@ fn vnoise(p: vec2<f32>) -> f32 {
     return mix(mix(a, b, u.x), mix(c, d, u.x), u.y);
 }
 
-fn fbm(p: vec2<f32>) -> f32 {
-    return 0.6 * vnoise(p) + 0.4 * vnoise(p * 2.53 + vec2<f32>(17.0, 5.0));
+// Albedo after the material's procedural detail.
+fn cell_noise(p: vec2<f32>) -> f32 {
+    return hash2(vec2<i32>(floor(p)));
 }
 
-// Albedo after the material's procedural detail.
 fn albedo(m: u32, base: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
     if m == 1u {
-        // Ground: patches of drier and greener grass, soil showing through.
-        let coarse = fbm(w.xy * 0.15);
-        let fine = vnoise(w.xy * 3.0);
+        // Ground: patches of drier and greener grass, soil showing through,
+        // and tufts a few centimetres across.
+        let coarse = vnoise(w.xy * 0.15);
+        let fine = cell_noise(w.xy * 6.0);
         let dry = vec3<f32>(0.32, 0.27, 0.16);
         let c = mix(base, dry, smoothstep(0.45, 0.8, coarse) * 0.6);
-        return c * (0.75 + 0.5 * fine);
+        return c * (0.8 + 0.4 * fine);
+    }
+    if m == 5u {
+        return base * (0.8 + 0.4 * cell_noise(w.xy * 6.0));
     }
     if m == 2u {
-        let n = vnoise(w.xy * 4.0 + w.z * 3.0);
+        let n = cell_noise(w.xy * 5.0 + w.z * 4.0);
         return base * (0.65 + 0.7 * n);
     }
     if m == 3u {
-        let n = vnoise(w.xy * 40.0 + w.z * 25.0);
+        let n = cell_noise(w.xy * 40.0 + w.z * 25.0);
         return base * (0.85 + 0.3 * n);
     }
     return base;
@@ -112,32 +116,30 @@ fn fs_main(v: VsOut) -> FsOut {
     let n = normalize(v.normal);
     let a = albedo(v.material, v.color, v.world);
     let to_cam = g.cam_pos.xyz - v.world;
-    let dist = length(to_cam);
     var c: vec3<f32>;
     if g.params.x > 0.5 {
         // Night: infrared illuminator beside the lens, inverse-square, grey.
-        let lambert = max(dot(n, to_cam / dist), 0.0);
-        let e = g.params.y / (dist * dist) * (0.25 + 0.75 * lambert);
-        let grey = nir(v.material, a) * e + g.ambient.r * nir(v.material, a);
-        c = vec3<f32>(grey);
+        let d2 = dot(to_cam, to_cam);
+        let lambert = max(dot(n, to_cam) * inverseSqrt(d2), 0.0);
+        let r = nir(v.material, a);
+        c = vec3<f32>(r * (g.params.y / d2 * (0.25 + 0.75 * lambert) + g.ambient.r));
     } else {
         let lambert = max(dot(n, g.sun_dir.xyz), 0.0);
-        let sky = 0.6 + 0.4 * n.z;
-        c = a * (g.ambient.rgb * sky + g.sun_color.rgb * lambert);
+        c = a * (g.ambient.rgb * (0.6 + 0.4 * n.z) + g.sun_color.rgb * lambert);
         if v.material == 4u {
             c = c + vec3<f32>(0.08) * g.sun_color.rgb;
         }
     }
-    let fog = 1.0 - exp(-g.fog.w * dist);
-    c = mix(c, g.fog.rgb, fog);
+    if g.fog.w > 0.0 {
+        c = mix(c, g.fog.rgb, 1.0 - exp(-g.fog.w * length(to_cam)));
+    }
     if g.params.z > 0.0 {
         let p = vec2<i32>(v.clip.xy);
         let s = i32(g.params.w);
         let n1 = hash2(p + vec2<i32>(s * 7919, s * 104729));
         let n2 = hash2(p.yx + vec2<i32>(s * 15485863, 31));
         // Sum of two uniforms: a triangular, roughly Gaussian grain.
-        let grain = (n1 + n2 - 1.0) * g.params.z * 1.7;
-        c = c + vec3<f32>(grain);
+        c = c + vec3<f32>((n1 + n2 - 1.0) * g.params.z * 1.7);
     }
     o.color = vec4<f32>(clamp(c, vec3<f32>(0.0), vec3<f32>(1.0)), 1.0);
     o.id = v.id;
