@@ -7,7 +7,7 @@ pip auto-installs. Needs a Python environment with ultralytics (and torch);
 needs this.
 
     .venv-train/bin/python scripts/train_detector.py \
-        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 60 \
+        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 15 \
         --out fixtures/models/deer-yolov8n-320
 
 Writes OUT.onnx and OUT.train.json (the settings and Ultralytics' own
@@ -51,6 +51,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
     a = ap.parse_args()
@@ -79,6 +80,8 @@ def main() -> int:
         name=Path(a.out).name,
         exist_ok=True,
         single_cls=True,
+        close_mosaic=a.close_mosaic,
+        cache="ram",
         verbose=False,
     )
     trained_s = time.time() - started
@@ -97,6 +100,7 @@ def main() -> int:
         "batch": a.batch,
         "seed": a.seed,
         "device": a.device,
+        "close_mosaic": a.close_mosaic,
         "train_seconds": round(trained_s, 1),
         "ultralytics_val_metrics": metrics,
     }
