@@ -2,14 +2,15 @@
 # Installs what GUARD's commands and tests need beyond the Rust toolchain:
 # Mesa's software Vulkan (lavapipe) for the offscreen renderer where there
 # is no GPU, and a local Python environment (.venv) with shapely, used to
-# check plans, pymavlink, for the PX4 test vehicle, and OpenCV, to decode
-# the rendered dock marker.
+# check plans, pymavlink, for the PX4 test vehicle, OpenCV, to decode the
+# rendered dock marker, and onnxruntime==1.31.1, whose libonnxruntime.so the
+# detector loads.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v cargo >/dev/null || { echo "setup: cargo is missing: install Rust (rustup) first" >&2; exit 1; }
 # A Vulkan driver for wgpu: lavapipe renders on the CPU.
-if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ! ldconfig -p | grep -q 'libvulkan.so.1'; then
+if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ! ldconfig -p 2>/dev/null | grep 'libvulkan.so.1' >/dev/null; then
   as_root=""
   [ "$(id -u)" -eq 0 ] || as_root="sudo"
   echo "setup: installing Mesa's Vulkan drivers (mesa-vulkan-drivers, libvulkan1)" >&2
@@ -30,4 +31,9 @@ fi
 # OpenCV: an independent ArUco decoder for the rendered dock marker.
 if ! .venv/bin/python -c "import cv2" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "opencv-python-headless>=4.8,<6"
+fi
+# ONNX Runtime: the detector loads libonnxruntime.so from this wheel (and
+# the tests compare with its Python API).
+if ! .venv/bin/python -c "import onnxruntime" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "onnxruntime==1.31.1"
 fi

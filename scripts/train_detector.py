@@ -7,7 +7,7 @@ pip auto-installs. Needs a Python environment with ultralytics (and torch);
 needs this.
 
     .venv-train/bin/python scripts/train_detector.py \
-        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 15 \
+        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 14 \
         --out fixtures/models/deer-yolov8n-320
 
 Writes OUT.onnx and OUT.train.json (the settings and Ultralytics' own
@@ -52,6 +52,9 @@ def main() -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
+    ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
+    ap.add_argument("--nbs", type=int, default=16, help="nominal batch: = --batch means a step every batch")
+    ap.add_argument("--warmup-epochs", type=float, default=1.0)
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
     a = ap.parse_args()
@@ -81,6 +84,9 @@ def main() -> int:
         exist_ok=True,
         single_cls=True,
         close_mosaic=a.close_mosaic,
+        mosaic=a.mosaic,
+        nbs=a.nbs,
+        warmup_epochs=a.warmup_epochs,
         cache="ram",
         verbose=False,
     )
@@ -101,6 +107,9 @@ def main() -> int:
         "seed": a.seed,
         "device": a.device,
         "close_mosaic": a.close_mosaic,
+        "mosaic": a.mosaic,
+        "nbs": a.nbs,
+        "warmup_epochs": a.warmup_epochs,
         "train_seconds": round(trained_s, 1),
         "ultralytics_val_metrics": metrics,
     }

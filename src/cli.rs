@@ -28,6 +28,11 @@ enum Command {
     Night(Box<NightCmd>),
     /// Fly a real drone: the mission core against PX4 over MAVLink 2.
     Fly(Box<FlyCmd>),
+    /// Find deer in images with the ONNX detector (JSON, annotated PNGs).
+    Detect(Box<crate::detect_cmd::DetectArgs>),
+    /// Score the detector on a labelled dataset (mAP, PR, F1, recall), and
+    /// calibrate the twin's sensing table from it.
+    Eval(Box<crate::eval_cmd::EvalArgs>),
     /// Synthetic camera images of the farm with deer: datasets and views.
     Render {
         #[command(subcommand)]
@@ -405,6 +410,8 @@ pub fn write_file(path: &Path, text: &str) -> Result<()> {
 /// Runs a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Detect(a) => crate::detect_cmd::run(*a),
+        Command::Eval(a) => crate::eval_cmd::run(*a),
         Command::Render { command } => crate::render_cmd::run(*command),
         Command::Plan(p) => match p.sub {
             Some(PlanSub::Compare {

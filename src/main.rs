@@ -6,6 +6,8 @@
 
 mod cli;
 mod compare;
+mod detect_cmd;
+mod eval_cmd;
 mod fly_cmd;
 mod plan_cmd;
 mod render_cmd;

@@ -6,5 +6,7 @@
 //! live here: they belong to `guard-core`.
 
 pub mod dock;
+#[cfg(feature = "onnx")]
+pub mod onnx;
 #[cfg(feature = "px4")]
 pub mod px4;

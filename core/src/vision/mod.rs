@@ -7,6 +7,8 @@
 //! deterrence flight. Pure: the detector itself runs in an adapter.
 
 pub mod ground;
+pub mod metrics;
+pub mod nms;
 pub mod track;
 
 pub use ground::{GroundFilter, Rejection, Sighting};

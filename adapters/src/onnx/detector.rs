@@ -1,0 +1,425 @@
+//! The deer detector: a YOLO model in ONNX Runtime. Letterbox to the
+//! model's input size (read from the model), run, decode the output (the
+//! YOLOv8/11 layout `[1, 4 + classes, N]` without objectness, or YOLOv5's
+//! `[1, N, 5 + classes]`), map boxes back to the image, non-maximum
+//! suppression (the core's).
+//!
+//! It only turns pixels into detections; what they mean on the map is the
+//! core's business (`guard_core::vision`).
+
+use super::image::{ImageError, Letterbox, RgbImage, letterbox_into};
+use super::runtime;
+use guard_core::vision::Detection;
+use guard_core::vision::nms::nms;
+use ort::session::Session;
+use ort::value::{TensorRef, ValueType};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+/// How the detector runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DetectorConfig {
+    /// ONNX Runtime intra-op threads.
+    pub threads: usize,
+    /// Detections below this confidence are dropped before NMS.
+    pub min_confidence: f64,
+    /// NMS overlap, IoU (Ultralytics' default: 0.7).
+    pub nms_iou: f64,
+    /// Most detections kept per image.
+    pub max_detections: usize,
+}
+
+impl Default for DetectorConfig {
+    fn default() -> Self {
+        DetectorConfig {
+            threads: 2,
+            min_confidence: 0.25,
+            nms_iou: 0.7,
+            max_detections: 300,
+        }
+    }
+}
+
+/// The output layout of a YOLO export.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// YOLOv8/11: `[1, 4 + classes, anchors]`, class scores only.
+    V8 {
+        /// Classes.
+        classes: usize,
+    },
+    /// YOLOv5: `[1, anchors, 5 + classes]`, objectness times class score.
+    V5 {
+        /// Classes.
+        classes: usize,
+    },
+}
+
+/// Why detection failed.
+#[derive(Debug, thiserror::Error)]
+pub enum DetectorError {
+    /// ONNX Runtime could not be loaded.
+    #[error("{0}")]
+    Runtime(String),
+    /// The model is unreadable or not a YOLO detector GUARD understands.
+    #[error("model {path}: {reason}")]
+    Model {
+        /// Model file.
+        path: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An image could not be read.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// Inference failed.
+    #[error("inference failed: {0}")]
+    Run(String),
+}
+
+/// Where the time of one detection went.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    /// Letterbox and normalisation.
+    pub preprocess: Duration,
+    /// ONNX Runtime's `Session::run`.
+    pub inference: Duration,
+    /// Decoding and NMS.
+    pub postprocess: Duration,
+}
+
+/// A loaded detector.
+pub struct Detector {
+    session: Session,
+    side: usize,
+    layout: Option<Layout>,
+    cfg: DetectorConfig,
+    input: Vec<f32>,
+    path: PathBuf,
+}
+
+fn model_err(path: &Path, reason: impl Into<String>) -> DetectorError {
+    DetectorError::Model {
+        path: path.display().to_string(),
+        reason: reason.into(),
+    }
+}
+
+impl Detector {
+    /// Loads a model, checking that it has one image input `[1, 3, S, S]`
+    /// (float) and a rank-3 float output.
+    pub fn load(path: &Path, cfg: DetectorConfig) -> Result<Detector, DetectorError> {
+        if !(cfg.threads >= 1 && cfg.threads <= 256) {
+            return Err(model_err(
+                path,
+                format!("thread count {} out of range 1..=256", cfg.threads),
+            ));
+        }
+        if !path.is_file() {
+            return Err(model_err(path, "no such file"));
+        }
+        let env = runtime::environment().map_err(DetectorError::Runtime)?;
+        let builder = Session::builder(env).map_err(|e| model_err(path, e.to_string()))?;
+        let builder = builder
+            .with_intra_threads(cfg.threads)
+            .map_err(|e| model_err(path, e.to_string()))?;
+        let mut builder = builder
+            .with_inter_threads(1)
+            .map_err(|e| model_err(path, e.to_string()))?;
+        let session = builder
+            .commit_from_file(path)
+            .map_err(|e| model_err(path, format!("ONNX Runtime cannot load it: {e}")))?;
+        let inputs = session.inputs();
+        if inputs.len() != 1 {
+            return Err(model_err(
+                path,
+                format!("expected one image input, found {}", inputs.len()),
+            ));
+        }
+        let side = match inputs[0].dtype() {
+            ValueType::Tensor { ty, shape, .. } => {
+                if !matches!(ty, ort::value::TensorElementType::Float32) {
+                    return Err(model_err(
+                        path,
+                        format!("input '{}' is {ty:?}, expected float32", inputs[0].name()),
+                    ));
+                }
+                let dims: &[i64] = shape;
+                if dims.len() != 4 || dims[1] != 3 || !(dims[0] == 1 || dims[0] == -1) {
+                    return Err(model_err(
+                        path,
+                        format!(
+                            "input '{}' has shape {dims:?}, expected [1, 3, S, S]",
+                            inputs[0].name()
+                        ),
+                    ));
+                }
+                match (dims[2], dims[3]) {
+                    (h, w) if h == w && (32..=4096).contains(&h) => h as usize,
+                    (-1, -1) => 640,
+                    (h, w) => {
+                        return Err(model_err(
+                            path,
+                            format!("input is {h} x {w}: only square inputs are supported"),
+                        ));
+                    }
+                }
+            }
+            other => {
+                return Err(model_err(
+                    path,
+                    format!("input is {other:?}, expected an image tensor"),
+                ));
+            }
+        };
+        let outputs = session.outputs();
+        let layout = match outputs.first().map(|o| o.dtype()) {
+            Some(ValueType::Tensor {
+                ty: ort::value::TensorElementType::Float32,
+                shape,
+                ..
+            }) => {
+                let dims: &[i64] = shape;
+                if dims.len() != 3 {
+                    return Err(model_err(
+                        path,
+                        format!("output has shape {dims:?}, expected rank 3 (a YOLO head)"),
+                    ));
+                }
+                layout_of(dims[1], dims[2])
+            }
+            Some(other) => {
+                return Err(model_err(
+                    path,
+                    format!("output is {other:?}, expected a float tensor"),
+                ));
+            }
+            None => return Err(model_err(path, "the model has no output")),
+        };
+        Ok(Detector {
+            session,
+            side,
+            layout,
+            cfg,
+            input: vec![0.0; 3 * side * side],
+            path: path.to_path_buf(),
+        })
+    }
+
+    /// Side of the model's square input, pixels.
+    pub fn input_side(&self) -> usize {
+        self.side
+    }
+
+    /// The model file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> DetectorConfig {
+        self.cfg
+    }
+
+    /// Changes the confidence floor.
+    pub fn set_min_confidence(&mut self, c: f64) {
+        self.cfg.min_confidence = c;
+    }
+
+    /// Detections in an image, boxes in its pixels, most confident first.
+    pub fn detect(&mut self, img: &RgbImage) -> Result<Vec<Detection>, DetectorError> {
+        self.detect_timed(img).map(|(d, _)| d)
+    }
+
+    /// Detections and where the time went.
+    pub fn detect_timed(
+        &mut self,
+        img: &RgbImage,
+    ) -> Result<(Vec<Detection>, Timings), DetectorError> {
+        let t0 = Instant::now();
+        let lb = letterbox_into(img, self.side, &mut self.input);
+        let t1 = Instant::now();
+        let (dets, t2) = self.infer_and_decode(&lb, img.width, img.height)?;
+        let t3 = Instant::now();
+        Ok((
+            dets,
+            Timings {
+                preprocess: t1 - t0,
+                inference: t2 - t1,
+                postprocess: t3 - t2,
+            },
+        ))
+    }
+
+    /// Runs the session alone on whatever input was last prepared (the
+    /// benchmark's baseline: ONNX Runtime's own time).
+    pub fn run_session_only(&mut self) -> Result<(), DetectorError> {
+        let s = self.side;
+        let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..]))
+            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        let out = self
+            .session
+            .run(ort::inputs![t])
+            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        drop(out);
+        Ok(())
+    }
+
+    fn infer_and_decode(
+        &mut self,
+        lb: &Letterbox,
+        w: u32,
+        h: u32,
+    ) -> Result<(Vec<Detection>, Instant), DetectorError> {
+        let s = self.side;
+        let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..]))
+            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs![t])
+            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        let done = Instant::now();
+        let (shape, data) = outputs[0]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        let dims: &[i64] = shape;
+        if dims.len() != 3 || dims[0] != 1 {
+            return Err(model_err(
+                &self.path,
+                format!("output came back as {dims:?}"),
+            ));
+        }
+        let layout = self
+            .layout
+            .or_else(|| layout_of(dims[1], dims[2]))
+            .ok_or_else(|| {
+                model_err(
+                    &self.path,
+                    format!("output {dims:?} is neither a YOLOv8 nor a YOLOv5 head"),
+                )
+            })?;
+        let raw = decode(
+            layout,
+            dims[1] as usize,
+            dims[2] as usize,
+            data,
+            self.cfg.min_confidence,
+        );
+        let mut dets = nms(raw, self.cfg.nms_iou);
+        dets.truncate(self.cfg.max_detections);
+        for d in &mut dets {
+            d.bbox_px = lb.unmap(d.bbox_px, w, h);
+        }
+        Ok((dets, done))
+    }
+}
+
+/// The layout a `[1, a, b]` output has: YOLOv8 when the channel axis (4 +
+/// classes) is the short one, YOLOv5 when the anchors come first.
+pub fn layout_of(a: i64, b: i64) -> Option<Layout> {
+    if a <= 0 || b <= 0 {
+        return None;
+    }
+    if a < b && a > 4 {
+        Some(Layout::V8 {
+            classes: (a - 4) as usize,
+        })
+    } else if b > 5 {
+        Some(Layout::V5 {
+            classes: (b - 5) as usize,
+        })
+    } else {
+        None
+    }
+}
+
+/// Candidate boxes (input pixels, x1 y1 x2 y2) at or above `min_conf`.
+pub fn decode(layout: Layout, a: usize, b: usize, data: &[f32], min_conf: f64) -> Vec<Detection> {
+    let mut out = Vec::new();
+    let push =
+        |out: &mut Vec<Detection>, cx: f32, cy: f32, w: f32, h: f32, conf: f32, class: usize| {
+            if f64::from(conf) >= min_conf {
+                let (cx, cy, w, h) = (f64::from(cx), f64::from(cy), f64::from(w), f64::from(h));
+                out.push(Detection {
+                    bbox_px: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0],
+                    confidence: f64::from(conf),
+                    class: class as u32,
+                });
+            }
+        };
+    match layout {
+        Layout::V8 { classes } => {
+            let n = b;
+            if data.len() < a * n || a != 4 + classes {
+                return out;
+            }
+            for i in 0..n {
+                let (mut best, mut cls) = (f32::NEG_INFINITY, 0);
+                for c in 0..classes {
+                    let v = data[(4 + c) * n + i];
+                    if v > best {
+                        best = v;
+                        cls = c;
+                    }
+                }
+                push(
+                    &mut out,
+                    data[i],
+                    data[n + i],
+                    data[2 * n + i],
+                    data[3 * n + i],
+                    best,
+                    cls,
+                );
+            }
+        }
+        Layout::V5 { classes } => {
+            let n = a;
+            if data.len() < n * b || b != 5 + classes {
+                return out;
+            }
+            for row in data.chunks_exact(b).take(n) {
+                let (mut best, mut cls) = (f32::NEG_INFINITY, 0);
+                for c in 0..classes {
+                    if row[5 + c] > best {
+                        best = row[5 + c];
+                        cls = c;
+                    }
+                }
+                push(&mut out, row[0], row[1], row[2], row[3], row[4] * best, cls);
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_are_told_apart_by_shape() {
+        assert_eq!(layout_of(5, 2100), Some(Layout::V8 { classes: 1 }));
+        assert_eq!(layout_of(84, 8400), Some(Layout::V8 { classes: 80 }));
+        assert_eq!(layout_of(25200, 85), Some(Layout::V5 { classes: 80 }));
+        assert_eq!(layout_of(6300, 6), Some(Layout::V5 { classes: 1 }));
+        assert_eq!(layout_of(3, 3), None);
+    }
+
+    #[test]
+    fn both_layouts_decode_the_same_box() {
+        // Anchor 1 of 3 holds a box at (100, 50), 20 x 10, score 0.8.
+        let mut v8 = vec![0.0f32; 5 * 3];
+        for (k, v) in [100.0, 50.0, 20.0, 10.0, 0.8].into_iter().enumerate() {
+            v8[k * 3 + 1] = v;
+        }
+        let d8 = decode(Layout::V8 { classes: 1 }, 5, 3, &v8, 0.5);
+        let mut v5 = vec![0.0f32; 3 * 6];
+        v5[6..12].copy_from_slice(&[100.0, 50.0, 20.0, 10.0, 0.8, 1.0]);
+        let d5 = decode(Layout::V5 { classes: 1 }, 3, 6, &v5, 0.5);
+        assert_eq!(d8.len(), 1);
+        assert_eq!(d8, d5);
+        assert_eq!(d8[0].bbox_px, [90.0, 45.0, 110.0, 55.0]);
+        assert!((d8[0].confidence - 0.8).abs() < 1e-6);
+    }
+}

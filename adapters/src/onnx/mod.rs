@@ -1,0 +1,12 @@
+//! The ONNX Runtime deer detector (feature `onnx`): the runtime library
+//! found and loaded at run time ([`runtime`]), camera images read and
+//! letterboxed ([`image`]), and a YOLO model run and decoded
+//! ([`detector`]). Never downloads anything; never decides what a
+//! detection means (the core does).
+
+pub mod detector;
+pub mod image;
+pub mod runtime;
+
+pub use detector::{Detector, DetectorConfig, DetectorError, Layout, Timings};
+pub use image::{ImageError, RgbImage};

@@ -1,0 +1,213 @@
+//! `guard detect`: the ONNX detector on image files, detections as JSON,
+//! optionally annotated PNGs.
+//!
+//! Also home of the model card (`MODEL.json` beside `MODEL.onnx`), which
+//! stores the F1-optimal threshold with the model.
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage};
+use guard_core::vision::Detection;
+use serde::{Deserialize, Serialize};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct DetectArgs {
+    /// The model (ONNX, a YOLOv8/11 or YOLOv5 export).
+    #[arg(long)]
+    model: PathBuf,
+    /// Images (PNG or JPEG) or folders of them.
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+    /// Confidence threshold; the model card's F1-optimal one when not given.
+    #[arg(long)]
+    threshold: Option<f64>,
+    /// ONNX Runtime threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Write annotated PNGs into this folder.
+    #[arg(long)]
+    draw: Option<PathBuf>,
+}
+
+/// What is stored beside a model: where it came from, how it scored, and
+/// the threshold to use.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModelCard {
+    /// The F1-optimal confidence threshold.
+    pub threshold: f64,
+    /// Anything else (training data, metrics), kept as written.
+    #[serde(flatten)]
+    pub rest: serde_json::Map<String, serde_json::Value>,
+}
+
+/// The card of `model` (`MODEL.json`), if there is one.
+pub fn read_card(model: &Path) -> Result<Option<ModelCard>> {
+    let p = model.with_extension("json");
+    if !p.is_file() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let card: ModelCard = serde_json::from_str(&text)
+        .with_context(|| format!("model card {} is not valid", p.display()))?;
+    if !(card.threshold.is_finite() && (0.0..=1.0).contains(&card.threshold)) {
+        bail!(
+            "model card {}: threshold {} is not in 0..=1",
+            p.display(),
+            card.threshold
+        );
+    }
+    Ok(Some(card))
+}
+
+/// Loads a detector with a confidence floor.
+pub fn load(model: &Path, threads: usize, min_confidence: f64) -> Result<Detector> {
+    if !(1..=256).contains(&threads) {
+        bail!("--threads {threads}: expected 1..=256");
+    }
+    Ok(Detector::load(
+        model,
+        DetectorConfig {
+            threads,
+            min_confidence,
+            ..DetectorConfig::default()
+        },
+    )?)
+}
+
+/// Image files named or inside named folders, sorted, PNG and JPEG only.
+pub fn image_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut v = Vec::new();
+            walk(p, &mut v)?;
+            v.sort();
+            out.extend(v);
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            bail!("{}: no such file or folder", p.display());
+        }
+    }
+    if out.is_empty() {
+        bail!(
+            "no PNG or JPEG images found in {}",
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    Ok(out)
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+}
+
+/// Every image under `dir`, recursively.
+pub fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
+    let rd =
+        std::fs::read_dir(dir).with_context(|| format!("cannot read folder {}", dir.display()))?;
+    for e in rd {
+        let p = e
+            .with_context(|| format!("cannot read folder {}", dir.display()))?
+            .path();
+        if p.is_dir() {
+            walk(&p, out)?;
+        } else if is_image(&p) {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct ImageDetections {
+    image: String,
+    width: u32,
+    height: u32,
+    detections: Vec<Detection>,
+}
+
+/// Draws detection boxes (green, 2 px) onto an RGB image.
+pub fn draw(img: &mut RgbImage, dets: &[Detection]) {
+    let (w, h) = (img.width as i64, img.height as i64);
+    for d in dets {
+        let b = d.bbox_px.map(|v| v.round() as i64);
+        for t in 0..2 {
+            let mut put = |x: i64, y: i64| {
+                if (0..w).contains(&x) && (0..h).contains(&y) {
+                    let k = ((y * w + x) * 3) as usize;
+                    img.data[k..k + 3].copy_from_slice(&[40, 255, 40]);
+                }
+            };
+            for x in b[0] - t..=b[2] + t {
+                put(x, b[1] - t);
+                put(x, b[3] + t);
+            }
+            for y in b[1] - t..=b[3] + t {
+                put(b[0] - t, y);
+                put(b[2] + t, y);
+            }
+        }
+    }
+}
+
+/// Runs `guard detect`.
+pub fn run(a: DetectArgs) -> Result<()> {
+    let card = read_card(&a.model)?;
+    let threshold = match (a.threshold, &card) {
+        (Some(t), _) if !(t.is_finite() && (0.0..=1.0).contains(&t)) => {
+            bail!("--threshold {t}: expected 0..=1")
+        }
+        (Some(t), _) => t,
+        (None, Some(c)) => c.threshold,
+        (None, None) => 0.25,
+    };
+    let files = image_files(&a.images)?;
+    let mut det = load(&a.model, a.threads, threshold)?;
+    if let Some(d) = &a.draw {
+        std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
+    }
+    let mut out = Vec::with_capacity(files.len());
+    for f in &files {
+        let mut img = RgbImage::read(f)?;
+        let dets = det.detect(&img)?;
+        if let Some(dir) = &a.draw {
+            draw(&mut img, &dets);
+            let name = f
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            let png = dir.join(format!("{name}.png"));
+            guard_render::frame::write_png(&png, img.width, img.height, 3, &img.data)?;
+        }
+        out.push(ImageDetections {
+            image: f.display().to_string(),
+            width: img.width,
+            height: img.height,
+            detections: dets,
+        });
+    }
+    let text = serde_json::to_string_pretty(&out)?;
+    // A closed pipe (`| head`) is not an error worth a panic.
+    let mut stdout = std::io::stdout().lock();
+    match writeln!(stdout, "{text}") {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => return Err(e.into()),
+        _ => {}
+    }
+    eprintln!(
+        "{} image(s), {} detection(s) at confidence >= {threshold:.3} (model {})",
+        out.len(),
+        out.iter().map(|o| o.detections.len()).sum::<usize>(),
+        a.model.display()
+    );
+    Ok(())
+}

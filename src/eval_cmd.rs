@@ -1,0 +1,552 @@
+//! `guard eval`: the detector on a labelled dataset (GUARD's renders or any
+//! YOLO-format set, e.g. a Roboflow export), scored with the paper's
+//! metrics; with `--calibrate`, the twin's sensing table rewritten from the
+//! result.
+//!
+//! The arithmetic is the core's (`guard_core::vision::metrics`); this file
+//! reads the dataset, runs the detector and writes JSON, SVG and TOML.
+
+use crate::detect_cmd::{load, read_card, walk};
+use crate::svg::line_chart;
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use guard_adapters::onnx::RgbImage;
+use guard_core::vision::metrics::{Scored, Truth, evaluate, found};
+use guard_twin::scenario::{LightRow, SensingTable};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// The model (ONNX).
+    #[arg(long)]
+    model: PathBuf,
+    /// The dataset folder (YOLO layout: images/... and labels/...; a COCO
+    /// annotations.json beside them adds ignore flags, light and range).
+    #[arg(long)]
+    data: PathBuf,
+    /// Only images under a folder of this name (e.g. val, valid, test).
+    #[arg(long)]
+    split: Option<String>,
+    /// Label class that is deer.
+    #[arg(long, default_value_t = 0)]
+    class: u32,
+    /// ONNX Runtime threads.
+    #[arg(long, default_value_t = 2)]
+    threads: usize,
+    /// Where to write eval.json and the curves.
+    #[arg(long, default_value = "out/eval")]
+    out: PathBuf,
+    /// Also rewrite the twin's sensing table from this evaluation.
+    #[arg(long)]
+    calibrate: bool,
+    /// The sensing table to write with --calibrate.
+    #[arg(long, default_value = "fixtures/sensing/detection.toml")]
+    sensing: PathBuf,
+    /// Threshold for --calibrate and the by-size and by-light recall; the
+    /// evaluation's F1-optimal one when not given.
+    #[arg(long)]
+    threshold: Option<f64>,
+}
+
+/// One labelled image.
+struct Item {
+    path: PathBuf,
+    truths: Vec<Truth>,
+    /// Distance to each truth, metres, when the dataset says.
+    distance_m: Vec<Option<f64>>,
+    light: Option<String>,
+}
+
+fn label_path(img: &Path) -> Option<PathBuf> {
+    let comps: Vec<_> = img.components().collect();
+    let k = comps.iter().rposition(|c| c.as_os_str() == "images")?;
+    let mut p = PathBuf::new();
+    for (i, c) in comps.iter().enumerate() {
+        p.push(if i == k {
+            std::ffi::OsStr::new("labels")
+        } else {
+            c.as_os_str()
+        });
+    }
+    Some(p.with_extension("txt"))
+}
+
+fn read_yolo(label: &Path, w: f64, h: f64, class: u32) -> Result<Vec<Truth>> {
+    if !label.is_file() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(label)
+        .with_context(|| format!("cannot read {}", label.display()))?;
+    let mut out = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let v: Vec<&str> = line.split_whitespace().collect();
+        if v.is_empty() {
+            continue;
+        }
+        let nums: Vec<f64> = v
+            .iter()
+            .map(|x| x.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("{}:{}: not numbers: '{line}'", label.display(), n + 1))?;
+        if nums.len() < 5 || nums.len().is_multiple_of(2) {
+            bail!(
+                "{}:{}: expected 'class cx cy w h' or a polygon, got '{line}'",
+                label.display(),
+                n + 1
+            );
+        }
+        if nums[0] as u32 != class || nums[0].fract() != 0.0 {
+            continue;
+        }
+        let b = if nums.len() == 5 {
+            let (cx, cy, bw, bh) = (nums[1] * w, nums[2] * h, nums[3] * w, nums[4] * h);
+            [cx - bw / 2.0, cy - bh / 2.0, cx + bw / 2.0, cy + bh / 2.0]
+        } else {
+            // A segmentation polygon: its bounding box.
+            let xs = nums[1..].iter().step_by(2).map(|x| x * w);
+            let ys = nums[2..].iter().step_by(2).map(|y| y * h);
+            let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                (a.min(x), b.max(x))
+            });
+            let (y0, y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                (a.min(y), b.max(y))
+            });
+            [x0, y0, x1, y1]
+        };
+        if b.iter().any(|v| !v.is_finite()) || nums[1..].iter().any(|v| !(-0.01..=1.01).contains(v))
+        {
+            bail!(
+                "{}:{}: coordinates must be normalised to 0..1: '{line}'",
+                label.display(),
+                n + 1
+            );
+        }
+        out.push(Truth {
+            bbox_px: b,
+            ignore: false,
+        });
+    }
+    Ok(out)
+}
+
+/// Reads the COCO file GUARD's renderer writes (or any COCO with
+/// `file_name`s relative to the dataset folder).
+fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> {
+    let p = dir.join("annotations.json");
+    if !p.is_file() {
+        return Ok(None);
+    }
+    let text =
+        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))?;
+    let mut by_id = BTreeMap::new();
+    for img in v["images"].as_array().map(Vec::as_slice).unwrap_or(&[]) {
+        let (Some(id), Some(name)) = (img["id"].as_u64(), img["file_name"].as_str()) else {
+            bail!("{}: an image without id or file_name", p.display());
+        };
+        by_id.insert(
+            id,
+            Item {
+                path: dir.join(name),
+                truths: Vec::new(),
+                distance_m: Vec::new(),
+                light: img["light"].as_str().map(str::to_string),
+            },
+        );
+    }
+    // COCO category ids are 1-based in GUARD's files: class 0 is id 1.
+    for a in v["annotations"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or(&[])
+    {
+        if a["category_id"].as_u64() != Some(u64::from(class) + 1) {
+            continue;
+        }
+        let Some(item) = a["image_id"].as_u64().and_then(|i| by_id.get_mut(&i)) else {
+            bail!("{}: an annotation of an unknown image", p.display());
+        };
+        let b: Vec<f64> = a["bbox"]
+            .as_array()
+            .map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect())
+            .unwrap_or_default();
+        if b.len() != 4 {
+            bail!("{}: an annotation without a 4-number bbox", p.display());
+        }
+        let ignore = a["ignore"].as_bool().unwrap_or(false) || a["iscrowd"].as_u64() == Some(1);
+        item.truths.push(Truth {
+            bbox_px: [b[0], b[1], b[0] + b[2], b[1] + b[3]],
+            ignore,
+        });
+        item.distance_m.push(a["distance_m"].as_f64());
+    }
+    Ok(Some(
+        by_id.into_values().map(|i| (i.path.clone(), i)).collect(),
+    ))
+}
+
+fn in_split(p: &Path, split: &Option<String>) -> bool {
+    match split {
+        None => true,
+        Some(s) => p.components().any(|c| c.as_os_str() == s.as_str()),
+    }
+}
+
+fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
+    if !a.data.is_dir() {
+        bail!("--data {}: no such folder", a.data.display());
+    }
+    let coco = read_coco(&a.data, a.class)?;
+    let mut files = Vec::new();
+    walk(&a.data, &mut files)?;
+    files.retain(|f| f.components().any(|c| c.as_os_str() == "images") && in_split(f, &a.split));
+    files.sort();
+    if files.is_empty() {
+        bail!(
+            "--data {}: no images under an images/ folder{}",
+            a.data.display(),
+            a.split
+                .as_ref()
+                .map(|s| format!(" in split '{s}'"))
+                .unwrap_or_default()
+        );
+    }
+    let mut out = Vec::with_capacity(files.len());
+    for f in files {
+        if let Some(item) = coco.as_ref().and_then(|c| c.get(&f)) {
+            out.push(Item {
+                path: f,
+                truths: item.truths.clone(),
+                distance_m: item.distance_m.clone(),
+                light: item.light.clone(),
+            });
+            continue;
+        }
+        let (w, h) = png_or_jpeg_size(&f)?;
+        let truths = match label_path(&f) {
+            Some(l) => read_yolo(&l, f64::from(w), f64::from(h), a.class)?,
+            None => Vec::new(),
+        };
+        out.push(Item {
+            distance_m: vec![None; truths.len()],
+            path: f,
+            truths,
+            light: None,
+        });
+    }
+    Ok(out)
+}
+
+fn png_or_jpeg_size(p: &Path) -> Result<(u32, u32)> {
+    let img = RgbImage::read(p)?;
+    Ok((img.width, img.height))
+}
+
+#[derive(Serialize)]
+struct Group {
+    name: String,
+    deer: usize,
+    recall: f64,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    model: String,
+    data: String,
+    split: Option<String>,
+    #[serde(flatten)]
+    eval: &'a guard_core::vision::metrics::Evaluation,
+    threshold_used: f64,
+    recall_by_size: Vec<Group>,
+    recall_by_light: Vec<Group>,
+    mean_ms_per_image: f64,
+    mean_inference_ms: f64,
+}
+
+fn groups(
+    items: &[Item],
+    hits: &[Vec<Option<bool>>],
+    key: impl Fn(&Item, usize) -> Option<String>,
+) -> Vec<Group> {
+    let mut m: BTreeMap<String, (usize, usize)> = BTreeMap::new();
+    for (item, h) in items.iter().zip(hits) {
+        for (k, hit) in h.iter().enumerate() {
+            let (Some(hit), Some(name)) = (hit, key(item, k)) else {
+                continue;
+            };
+            let e = m.entry(name).or_default();
+            e.0 += 1;
+            e.1 += usize::from(*hit);
+        }
+    }
+    m.into_iter()
+        .map(|(name, (n, h))| Group {
+            name,
+            deer: n,
+            recall: h as f64 / n.max(1) as f64,
+        })
+        .collect()
+}
+
+fn size_bin(t: &Truth) -> String {
+    let s = ((t.bbox_px[2] - t.bbox_px[0]) * (t.bbox_px[3] - t.bbox_px[1]))
+        .max(0.0)
+        .sqrt();
+    match s {
+        s if s < 16.0 => "a: under 16 px".into(),
+        s if s < 32.0 => "b: 16-32 px".into(),
+        s if s < 64.0 => "c: 32-64 px".into(),
+        _ => "d: 64 px and over".into(),
+    }
+}
+
+/// Runs `guard eval`.
+pub fn run(a: EvalArgs) -> Result<()> {
+    if let Some(t) = a.threshold
+        && !(t.is_finite() && (0.0..=1.0).contains(&t))
+    {
+        bail!("--threshold {t}: expected 0..=1");
+    }
+    let items = load_items(&a)?;
+    // Score everything down to 0.001, as Ultralytics' own validation does.
+    let mut det = load(&a.model, a.threads, 0.001)?;
+    let started = std::time::Instant::now();
+    let mut inference = 0.0;
+    let mut scored = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let img = RgbImage::read(&item.path)?;
+        let (dets, t) = det.detect_timed(&img)?;
+        inference += t.inference.as_secs_f64();
+        scored.push(Scored {
+            truths: item.truths.clone(),
+            detections: dets.into_iter().filter(|d| d.class == 0).collect(),
+        });
+        if (i + 1) % 20 == 0 || i + 1 == items.len() {
+            eprint!("\r{}/{} images", i + 1, items.len());
+        }
+    }
+    eprintln!();
+    let wall = started.elapsed().as_secs_f64();
+    let e = evaluate(&scored);
+    let thr = a.threshold.unwrap_or(e.best_threshold);
+    let hits = found(&scored, thr);
+    let by_size = groups(&items, &hits, |it, k| Some(size_bin(&it.truths[k])));
+    let by_light = groups(&items, &hits, |it, _| it.light.clone());
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create {}", a.out.display()))?;
+    let report = Report {
+        model: a.model.display().to_string(),
+        data: a.data.display().to_string(),
+        split: a.split.clone(),
+        eval: &e,
+        threshold_used: thr,
+        recall_by_size: by_size,
+        recall_by_light: by_light,
+        mean_ms_per_image: wall * 1e3 / items.len() as f64,
+        mean_inference_ms: inference * 1e3 / items.len() as f64,
+    };
+    crate::cli::write_file(
+        &a.out.join("eval.json"),
+        &serde_json::to_string_pretty(&report)?,
+    )?;
+    write_curves(&a.out, &e)?;
+    println!(
+        "{} images, {} deer: mAP@0.5 {:.3}, mAP@0.5:0.95 {:.3}, best F1 {:.3} at confidence {:.3} (precision {:.3}, recall {:.3}), max recall {:.3}, {:.3} false positives per image; written to {}",
+        e.images,
+        e.positives,
+        e.map50,
+        e.map50_95,
+        e.best_f1,
+        e.best_threshold,
+        e.precision_at_best,
+        e.recall_at_best,
+        e.max_recall,
+        e.false_positives_per_image,
+        a.out.display()
+    );
+    if read_card(&a.model)?.is_none() {
+        eprintln!(
+            "note: {} has no model card; `guard detect` uses 0.25 unless given --threshold {:.3}",
+            a.model.display(),
+            e.best_threshold
+        );
+    }
+    if a.calibrate {
+        calibrate(&a, &items, &scored, thr)?;
+    }
+    Ok(())
+}
+
+fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Result<()> {
+    let c = &e.curve50;
+    let ticks: Vec<(f64, String)> = (0..=10)
+        .map(|k| (k as f64 / 10.0, format!("{:.1}", k as f64 / 10.0)))
+        .collect();
+    let pr: Vec<(f64, f64)> = c
+        .recall
+        .iter()
+        .zip(&c.precision)
+        .map(|(r, p)| (*r, *p))
+        .collect();
+    let pr_svg = line_chart(
+        &format!("Precision against recall, IoU 0.5 (AP {:.3})", e.map50),
+        "precision (x: recall)",
+        &ticks,
+        &[("deer".to_string(), pr)],
+        Some((0.0, 1.0)),
+    );
+    crate::cli::write_file(&out.join("pr.svg"), &pr_svg)?;
+    let f1: Vec<(f64, f64)> = c
+        .confidence
+        .iter()
+        .zip(&c.f1)
+        .map(|(x, y)| (*x, *y))
+        .collect();
+    let f1_svg = line_chart(
+        &format!(
+            "F1 against confidence (best {:.3} at {:.3})",
+            e.best_f1, e.best_threshold
+        ),
+        "F1 (x: confidence)",
+        &ticks,
+        &[("deer".to_string(), f1)],
+        Some((0.0, 1.0)),
+    );
+    crate::cli::write_file(&out.join("f1.svg"), &f1_svg)?;
+    let rc: Vec<(f64, f64)> = c
+        .confidence
+        .iter()
+        .zip(&c.recall)
+        .map(|(x, y)| (*x, *y))
+        .collect();
+    let rc_svg = line_chart(
+        &format!("Recall against confidence (max {:.3})", e.max_recall),
+        "recall (x: confidence)",
+        &ticks,
+        &[("deer".to_string(), rc)],
+        Some((0.0, 1.0)),
+    );
+    crate::cli::write_file(&out.join("recall.svg"), &rc_svg)
+}
+
+/// Rewrites the twin's sensing table: per light, the share of deer in view
+/// (ignored ones included: the twin's deer are all the deer in the image)
+/// found at the threshold, by range bin; false positives per frame.
+fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Result<()> {
+    if items.iter().all(|i| i.light.is_none())
+        || items
+            .iter()
+            .all(|i| i.distance_m.iter().all(Option::is_none))
+    {
+        bail!(
+            "--calibrate needs a dataset rendered by `guard render dataset` (its annotations.json gives each image's light and each deer's range); {} has none",
+            a.data.display()
+        );
+    }
+    let old = SensingTable::parse(
+        &std::fs::read_to_string(&a.sensing)
+            .with_context(|| format!("cannot read {}", a.sensing.display()))?,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {e}", a.sensing.display()))?;
+    // Every deer counts here, so match with none ignored.
+    let all: Vec<Scored> = scored
+        .iter()
+        .map(|s| Scored {
+            truths: s
+                .truths
+                .iter()
+                .map(|t| Truth {
+                    ignore: false,
+                    ..*t
+                })
+                .collect(),
+            detections: s.detections.clone(),
+        })
+        .collect();
+    let hits = found(&all, thr);
+    let mut rows = Vec::new();
+    let mut lines = Vec::new();
+    for (light, old_row) in [
+        ("day", &old.day),
+        ("dusk", &old.dusk),
+        ("night", &old.night),
+    ] {
+        let bins = &old_row.range_m;
+        let mut n = vec![0usize; bins.len()];
+        let mut h = vec![0usize; bins.len()];
+        let (mut frames, mut fps) = (0usize, 0usize);
+        for ((item, s), hit) in items.iter().zip(&all).zip(&hits) {
+            if item.light.as_deref() != Some(light) {
+                continue;
+            }
+            frames += 1;
+            for (k, hit) in hit.iter().enumerate() {
+                let (Some(hit), Some(d)) = (hit, item.distance_m[k]) else {
+                    continue;
+                };
+                if let Some(b) = bins.iter().position(|r| d <= *r) {
+                    n[b] += 1;
+                    h[b] += usize::from(*hit);
+                }
+            }
+            let kept = Scored {
+                truths: s.truths.clone(),
+                detections: s
+                    .detections
+                    .iter()
+                    .copied()
+                    .filter(|d| d.confidence >= thr)
+                    .collect(),
+            };
+            fps += guard_core::vision::metrics::match_image(&kept, 0.5)
+                .iter()
+                .filter(|o| **o == guard_core::vision::metrics::Outcome::False)
+                .count();
+        }
+        if frames == 0 {
+            bail!("--calibrate: no {light} images in {}", a.data.display());
+        }
+        // A bin with fewer than 5 deer takes the previous bin's value.
+        let mut p = Vec::with_capacity(bins.len());
+        for b in 0..bins.len() {
+            let v = if n[b] >= 5 {
+                h[b] as f64 / n[b] as f64
+            } else {
+                p.last().copied().unwrap_or(0.0)
+            };
+            p.push((v * 1000.0).round() / 1000.0);
+        }
+        lines.push(format!("# {light}: {frames} frames; deer per bin {:?}", n));
+        rows.push(LightRow {
+            range_m: bins.clone(),
+            p_detect: p,
+            false_positives_per_frame: ((fps as f64 / frames as f64) * 10_000.0).round() / 10_000.0,
+        });
+    }
+    let mut it = rows.into_iter();
+    let (Some(day), Some(dusk), Some(night)) = (it.next(), it.next(), it.next()) else {
+        bail!("internal: three lights expected");
+    };
+    let table = SensingTable { day, dusk, night };
+    let body = toml::to_string(&table).context("cannot write the table as TOML")?;
+    let text = format!(
+        "# GUARD twin sensing table: per camera frame, the probability that a deer\n\
+         # inside the image is detected with confidence >= {thr:.3}, by range from\n\
+         # the camera, and the false positives per frame, by light.\n\
+         # CALIBRATED by `guard eval --calibrate` with model {} on {}\n\
+         # ({} images; every deer in view counts, however small or hidden).\n\
+         # `range_m[i]` is the upper end of bin i; beyond the last bin p = 0.\n{}\n\n{body}",
+        a.model.display(),
+        a.data.display(),
+        items.len(),
+        lines.join("\n")
+    );
+    SensingTable::parse(&text)
+        .map_err(|e| anyhow::anyhow!("the calibrated table does not parse: {e}"))?;
+    crate::cli::write_file(&a.sensing, &text)?;
+    println!("sensing table written to {}", a.sensing.display());
+    Ok(())
+}

@@ -1,0 +1,363 @@
+//! `guard detect` and `guard eval` end to end with ONNX Runtime: the test
+//! heads in both YOLO layouts give their known boxes; the trained model's
+//! boxes match an independent pipeline on onnxruntime's Python API
+//! (`scripts/ort_reference.py`) to 0.5 px; bad models, images and a missing
+//! runtime get clear errors; `guard eval` writes its metrics and curves and
+//! `--calibrate` a sensing table the twin reads.
+//!
+//! Needs onnxruntime and OpenCV in .venv (scripts/setup.sh); without them
+//! these tests say why and pass, unless GUARD_REQUIRE_ONNX=1 (the test
+//! command sets it).
+
+mod common;
+
+use common::{fixture, run, run_ok, tempdir};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn python() -> Option<PathBuf> {
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", "import onnxruntime, cv2"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        return Some(py);
+    }
+    assert!(
+        std::env::var("GUARD_REQUIRE_ONNX").is_err(),
+        "onnxruntime or OpenCV missing from .venv: run scripts/setup.sh"
+    );
+    eprintln!("skipped: onnxruntime is not in .venv (scripts/setup.sh installs it)");
+    None
+}
+
+fn detect(model: &Path, image: &Path, extra: &[&str]) -> Vec<Value> {
+    let mut args = vec![
+        "detect",
+        "--model",
+        model.to_str().expect("p"),
+        image.to_str().expect("p"),
+    ];
+    args.extend_from_slice(extra);
+    let out = run_ok(&args);
+    let v: Value = serde_json::from_slice(&out.stdout).expect("json");
+    v[0]["detections"].as_array().expect("detections").clone()
+}
+
+fn boxes(v: &[Value]) -> Vec<[f64; 4]> {
+    v.iter()
+        .map(|d| {
+            let b: Vec<f64> = d["bbox_px"]
+                .as_array()
+                .expect("box")
+                .iter()
+                .map(|x| x.as_f64().expect("n"))
+                .collect();
+            [b[0], b[1], b[2], b[3]]
+        })
+        .collect()
+}
+
+/// A 640 x 360 crop of a fixture render, so the letterbox pads.
+fn wide_image(py: &Path, dir: &Path) -> PathBuf {
+    let out = dir.join("wide.png");
+    let src = fixture("render/day.png");
+    let script = format!(
+        "import cv2\nimg = cv2.imread({:?})\nimg = cv2.resize(img, (640, 640))[100:460, :]\ncv2.imwrite({:?}, img)\n",
+        src.display().to_string(),
+        out.display().to_string()
+    );
+    let st = std::process::Command::new(py)
+        .args(["-c", &script])
+        .status()
+        .expect("python");
+    assert!(st.success());
+    out
+}
+
+#[test]
+fn both_yolo_layouts_give_the_known_boxes() {
+    let Some(py) = python() else { return };
+    let d = tempdir("detect-layouts");
+    let img = fixture("render/day.png");
+    let wide = wide_image(&py, &d);
+    for model in ["models/test/v8.onnx", "models/test/v5.onnx"] {
+        let m = fixture(model);
+        // 480 x 480 into 320: scale 2/3, no padding. Box (100,120,40,20)
+        // in input pixels is x 80..120, y 110..130 -> 120..180, 165..195.
+        let got = boxes(&detect(&m, &img, &[]));
+        assert_eq!(
+            got,
+            vec![[120.0, 165.0, 180.0, 195.0], [363.0, 67.5, 387.0, 112.5]],
+            "{model}"
+        );
+        // The low-confidence box comes back with a low threshold.
+        assert_eq!(
+            detect(&m, &img, &["--threshold", "0.01"]).len(),
+            3,
+            "{model}"
+        );
+        // 640 x 360: scale 0.5, 70 px of padding above: y 110..130 in the
+        // input is (110 - 70) / 0.5 = 80 .. 120 in the image.
+        let got = boxes(&detect(&m, &wide, &[]));
+        assert_eq!(got[0], [160.0, 80.0, 240.0, 120.0], "{model}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_trained_model_matches_onnxruntime_python_to_half_a_pixel() {
+    let Some(py) = python() else { return };
+    let model = fixture("models/deer-yolov8n-320.onnx");
+    assert!(
+        model.is_file(),
+        "the trained model is missing: {}",
+        model.display()
+    );
+    let d = tempdir("detect-reference");
+    let wide = wide_image(&py, &d);
+    let mut compared = 0;
+    for img in [
+        fixture("render/day.png"),
+        fixture("render/dusk.png"),
+        fixture("render/night.png"),
+        wide,
+    ] {
+        let ours = detect(&model, &img, &["--threshold", "0.1"]);
+        let out = std::process::Command::new(&py)
+            .args([
+                Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join("scripts/ort_reference.py")
+                    .to_str()
+                    .expect("p"),
+                model.to_str().expect("p"),
+                img.to_str().expect("p"),
+                "--conf",
+                "0.1",
+            ])
+            .output()
+            .expect("python");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let theirs: Vec<Value> = serde_json::from_slice(&out.stdout).expect("json");
+        // Compare the detections both sides agree are clear of the
+        // threshold (a score within 0.01 of it may fall either side).
+        let clear = |v: &[Value]| -> Vec<[f64; 4]> {
+            boxes(
+                &v.iter()
+                    .filter(|d| d["confidence"].as_f64().expect("c") > 0.11)
+                    .cloned()
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let (a, b) = (clear(&ours), clear(&theirs));
+        assert_eq!(a.len(), b.len(), "{}: {a:?} vs {b:?}", img.display());
+        for (x, y) in a.iter().zip(&b) {
+            for k in 0..4 {
+                assert!(
+                    (x[k] - y[k]).abs() <= 0.5,
+                    "{}: {x:?} vs {y:?}",
+                    img.display()
+                );
+            }
+            compared += 1;
+        }
+    }
+    assert!(compared >= 3, "only {compared} boxes compared");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bad_models_images_and_a_missing_runtime_are_named() {
+    if python().is_none() {
+        return;
+    }
+    let d = tempdir("detect-bad");
+    let img = fixture("render/day.png");
+    let i = img.to_str().expect("p");
+    let junk = d.join("junk.onnx");
+    std::fs::write(&junk, b"not a model").expect("write");
+    let text = d.join("image.png");
+    std::fs::write(&text, b"not an image").expect("write");
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                fixture("models/test/bad_rank.onnx").display().to_string(),
+                i.into(),
+            ],
+            "expected rank 3",
+        ),
+        (
+            vec![
+                fixture("models/test/two_inputs.onnx").display().to_string(),
+                i.into(),
+            ],
+            "expected one image input, found 2",
+        ),
+        (
+            vec![junk.display().to_string(), i.into()],
+            "ONNX Runtime cannot load it",
+        ),
+        (
+            vec![d.join("none.onnx").display().to_string(), i.into()],
+            "no such file",
+        ),
+        (
+            vec![
+                fixture("models/test/v8.onnx").display().to_string(),
+                text.display().to_string(),
+            ],
+            "neither PNG nor JPEG",
+        ),
+        (
+            vec![
+                fixture("models/test/v8.onnx").display().to_string(),
+                d.join("nope.png").display().to_string(),
+            ],
+            "no such file or folder",
+        ),
+    ];
+    for (args, needle) in cases {
+        let out = run(&["detect", "--model", &args[0], &args[1]]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(needle),
+            "{args:?}: '{err}' lacks '{needle}'"
+        );
+    }
+    let out = std::process::Command::new(common::guard_bin())
+        .args([
+            "detect",
+            "--model",
+            fixture("models/test/v8.onnx").to_str().expect("p"),
+            i,
+        ])
+        .env("ORT_DYLIB_PATH", d.join("missing/libonnxruntime.so"))
+        .output()
+        .expect("guard");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("ONNX Runtime not found at ORT_DYLIB_PATH")
+            && err.contains("scripts/setup.sh"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
+    if python().is_none() {
+        return;
+    }
+    let out = run(&[
+        "render",
+        "frame",
+        "--farm",
+        fixture("farms/guard-paper.geojson").to_str().expect("p"),
+        "--x",
+        "1",
+        "--y",
+        "1",
+        "--alt",
+        "10",
+        "--size",
+        "32",
+        "--out",
+        tempdir("eval-probe").join("p.png").to_str().expect("p"),
+    ]);
+    if !out.status.success() {
+        assert!(
+            std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+            "no renderer"
+        );
+        return;
+    }
+    let d = tempdir("eval");
+    let data = d.join("data");
+    run_ok(&[
+        "render",
+        "dataset",
+        "--farm",
+        fixture("farms/creek-bend.geojson").to_str().expect("p"),
+        "--n",
+        "24",
+        "--seed",
+        "77",
+        "--size",
+        "320",
+        "--out",
+        data.to_str().expect("p"),
+    ]);
+    let model = fixture("models/deer-yolov8n-320.onnx");
+    let sensing = d.join("sensing.toml");
+    std::fs::copy(fixture("sensing/detection.toml"), &sensing).expect("copy");
+    let ev = d.join("eval");
+    run_ok(&[
+        "eval",
+        "--model",
+        model.to_str().expect("p"),
+        "--data",
+        data.to_str().expect("p"),
+        "--out",
+        ev.to_str().expect("p"),
+        "--calibrate",
+        "--sensing",
+        sensing.to_str().expect("p"),
+    ]);
+    let v: Value =
+        serde_json::from_str(&std::fs::read_to_string(ev.join("eval.json")).expect("eval.json"))
+            .expect("json");
+    for k in [
+        "map50",
+        "map50_95",
+        "best_f1",
+        "best_threshold",
+        "max_recall",
+        "recall_at_best",
+        "false_positives_per_image",
+    ] {
+        let x = v[k].as_f64().unwrap_or(-1.0);
+        assert!(
+            (0.0..=1.0).contains(&x) || k == "false_positives_per_image",
+            "{k} = {x}"
+        );
+    }
+    assert_eq!(v["images"].as_u64(), Some(24));
+    assert!(
+        v["recall_by_light"]
+            .as_array()
+            .is_some_and(|a| !a.is_empty())
+    );
+    for f in ["pr.svg", "f1.svg", "recall.svg"] {
+        let s = std::fs::read_to_string(ev.join(f)).expect("svg");
+        assert!(s.starts_with("<svg") || s.contains("<svg"), "{f}");
+    }
+    let table = std::fs::read_to_string(&sensing).expect("table");
+    assert!(table.contains("CALIBRATED by `guard eval --calibrate`"));
+    guard_twin::scenario::SensingTable::parse(&table).expect("the twin reads the calibrated table");
+    // A dataset without light and range cannot calibrate.
+    let plain = d.join("plain");
+    std::fs::create_dir_all(plain.join("images")).expect("dir");
+    std::fs::copy(fixture("render/day.png"), plain.join("images/a.png")).expect("copy");
+    let out = run(&[
+        "eval",
+        "--model",
+        model.to_str().expect("p"),
+        "--data",
+        plain.to_str().expect("p"),
+        "--out",
+        ev.to_str().expect("p"),
+        "--calibrate",
+        "--sensing",
+        sensing.to_str().expect("p"),
+    ]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--calibrate needs a dataset rendered by")
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
