@@ -3,7 +3,7 @@ fixtures/models/test/{v8,v5,bad_rank,two_inputs}.onnx. Needs the `onnx`
 package (e.g. .venv-train/bin/python scripts/make_test_models.py).
 
 The v8 and v5 models ignore their image (times zero) and always return the
-same head output: two deer boxes and a weak one, in the YOLOv8
+same head output: two deer boxes, a duplicate and a weak one, in the YOLOv8
 `[1, 4 + 1, N]` and YOLOv5 `[1, N, 5 + 1]` layouts, on a 320 x 320 input.
 """
 import numpy as np
@@ -14,13 +14,15 @@ SIDE = 320
 # cx, cy, w, h, score (input pixels)
 BOXES = np.array(
     [
-        [100.0, 120.0, 40.0, 20.0, 0.9],
-        [102.0, 121.0, 40.0, 20.0, 0.6],  # overlaps the first: NMS drops it
-        [250.0, 60.0, 16.0, 30.0, 0.75],
+        [160.0, 200.0, 16.0, 10.0, 0.9],
+        [161.0, 200.5, 16.0, 10.0, 0.6],  # overlaps the first: NMS drops it
+        [220.0, 230.0, 14.0, 12.0, 0.75],
         [30.0, 300.0, 10.0, 10.0, 0.05],  # below any sensible threshold
     ],
     dtype=np.float32,
 )
+# On a 640 x 640 frame from 15 m with the gimbal 60 degrees down, the two
+# strong boxes are deer-sized (about 1.5 m) on the ground ahead.
 
 
 def const_model(out: np.ndarray, path: str, extra_input: bool = False) -> None:

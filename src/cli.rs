@@ -187,6 +187,22 @@ struct FlyCmd {
     /// a fall-back for flight without offboard.
     #[arg(long)]
     upload_mission: bool,
+    /// Camera frames from a folder of PNG/JPEG images (bench tests and
+    /// recorded flights), run through the detector.
+    #[arg(long)]
+    frames: Option<PathBuf>,
+    /// Start the frame folder again after its last image.
+    #[arg(long)]
+    frames_loop: bool,
+    /// A V4L2 camera device (e.g. /dev/video0). Not in this build: use --frames.
+    #[arg(long)]
+    camera: Option<PathBuf>,
+    /// Camera frames a second given to the detector.
+    #[arg(long, default_value_t = 4.0)]
+    fps: f64,
+    /// The detector model (ONNX); its card beside it gives the threshold.
+    #[arg(long, default_value = "fixtures/models/deer-yolov8n-320.onnx")]
+    model: PathBuf,
 }
 
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
@@ -495,6 +511,11 @@ pub fn run(cli: Cli) -> Result<()> {
                     max_home_offset_m: c.max_home_offset_m,
                     connect_timeout_s: c.connect_timeout_s,
                     upload_mission: c.upload_mission,
+                    frames: c.frames,
+                    frames_loop: c.frames_loop,
+                    camera: c.camera,
+                    fps: c.fps,
+                    model: c.model,
                 },
             )
         }

@@ -29,6 +29,11 @@ pub struct DetectArgs {
     /// Write annotated PNGs into this folder.
     #[arg(long)]
     draw: Option<PathBuf>,
+    /// Treat the images as consecutive frames of a still camera and track
+    /// deer across them (IoU tracker: confirmed after 3 hits, dropped after
+    /// 5 misses).
+    #[arg(long)]
+    track: bool,
 }
 
 /// What is stored beside a model: where it came from, how it scored, and
@@ -134,6 +139,8 @@ struct ImageDetections {
     width: u32,
     height: u32,
     detections: Vec<Detection>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tracks: Option<Vec<guard_core::vision::BoxTrack>>,
 }
 
 /// Draws detection boxes (green, 2 px) onto an RGB image.
@@ -177,6 +184,10 @@ pub fn run(a: DetectArgs) -> Result<()> {
         std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
     }
     let mut out = Vec::with_capacity(files.len());
+    let mut tracker = guard_core::vision::IouTracker::new(guard_core::vision::IouTrackerConfig {
+        min_confidence: threshold,
+        ..Default::default()
+    });
     for f in &files {
         let mut img = RgbImage::read(f)?;
         let dets = det.detect(&img)?;
@@ -189,11 +200,16 @@ pub fn run(a: DetectArgs) -> Result<()> {
             let png = dir.join(format!("{name}.png"));
             guard_render::frame::write_png(&png, img.width, img.height, 3, &img.data)?;
         }
+        let tracks = a.track.then(|| {
+            tracker.update(&dets);
+            tracker.tracks().to_vec()
+        });
         out.push(ImageDetections {
             image: f.display().to_string(),
             width: img.width,
             height: img.height,
             detections: dets,
+            tracks,
         });
     }
     let text = serde_json::to_string_pretty(&out)?;

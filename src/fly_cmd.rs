@@ -6,6 +6,7 @@
 use crate::season_cmd::read_scenario;
 use anyhow::{Context, Result, bail};
 use glam::DVec2;
+use guard_adapters::camera::{CameraThread, Polled, Source};
 use guard_adapters::dock::DockCodec;
 use guard_adapters::px4::codec::Codec;
 use guard_adapters::px4::link::Link;
@@ -51,6 +52,16 @@ pub struct FlyArgs {
     /// Also upload the tour as a PX4 mission (a fall-back for flight
     /// without offboard).
     pub upload_mission: bool,
+    /// Camera frames from this folder.
+    pub frames: Option<PathBuf>,
+    /// Loop the frame folder.
+    pub frames_loop: bool,
+    /// A V4L2 device (refused: not in this build).
+    pub camera: Option<PathBuf>,
+    /// Frames a second.
+    pub fps: f64,
+    /// Detector model.
+    pub model: PathBuf,
 }
 
 struct Clock {
@@ -65,6 +76,81 @@ impl Clock {
     }
     fn wall(&self, d: Duration) -> std::time::Duration {
         std::time::Duration::from_secs_f64((d.as_secs_f64() / self.scale).clamp(0.0, 0.05))
+    }
+}
+
+/// Starts the camera and detector when a source is given; without one the
+/// mission flies with its detector watchdog off and sees no deer.
+fn start_camera(
+    a: &FlyArgs,
+    cfg: &mut guard_core::mission::MissionConfig,
+) -> Result<Option<CameraThread>> {
+    if let Some(dev) = &a.camera {
+        bail!(
+            "--camera {}: live V4L2 capture is not in this build of guard fly; record frames to a folder and use --frames DIR",
+            dev.display()
+        );
+    }
+    let Some(dir) = &a.frames else {
+        cfg.require_detector = false;
+        eprintln!("no camera: flying without the detector; no deer will be seen");
+        return Ok(None);
+    };
+    if !(a.fps.is_finite() && (0.1..=120.0).contains(&a.fps)) {
+        bail!("--fps {}: expected 0.1..=120", a.fps);
+    }
+    let source =
+        Source::folder(dir, a.frames_loop).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+    let threshold =
+        crate::detect_cmd::read_card(&a.model)?.map_or(cfg.confidence_threshold, |c| c.threshold);
+    cfg.confidence_threshold = threshold;
+    let det = crate::detect_cmd::load(&a.model, 2, threshold)
+        .with_context(|| format!("--model {}", a.model.display()))?;
+    eprintln!(
+        "camera: frames from {} at {} fps, detector {} (input {} px, threshold {threshold:.3})",
+        dir.display(),
+        a.fps,
+        a.model.display(),
+        det.input_side()
+    );
+    // Frames a second of mission time (faster than the wall at --time-scale).
+    Ok(Some(CameraThread::spawn(source, det, a.fps * a.time_scale)))
+}
+
+/// Recent positions from telemetry, for the camera pose at a frame's time:
+/// the position then, the heading of the motion, the gimbal's pitch.
+#[derive(Default)]
+struct PoseHistory {
+    points: std::collections::VecDeque<(Timestamp, [f64; 3])>,
+    heading_rad: f64,
+}
+
+impl PoseHistory {
+    fn push(&mut self, t: Timestamp, p: [f64; 3]) {
+        if let Some((_, q)) = self.points.back() {
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            if dx.hypot(dy) > 0.05 {
+                self.heading_rad = dy.atan2(dx);
+            }
+        }
+        self.points.push_back((t, p));
+        while self.points.len() > 200 {
+            self.points.pop_front();
+        }
+    }
+
+    fn camera_at(&self, t: Timestamp, pitch_deg: f64) -> Option<guard_core::camera::CameraPose> {
+        let (_, p) = self
+            .points
+            .iter()
+            .rev()
+            .find(|(s, _)| *s <= t)
+            .or(self.points.front())?;
+        Some(guard_core::camera::CameraPose {
+            position_m: *p,
+            yaw_rad: self.heading_rad,
+            pitch_rad: pitch_deg.to_radians(),
+        })
     }
 }
 
@@ -248,11 +334,13 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         a.link,
         if key.is_some() { "on" } else { "OFF" }
     );
-    // No camera source in this build of `guard fly` yet (the vision issue
-    // brings the detector): the patrol flies, and sees no deer.
     let mut mission_cfg = sc.mission.clone();
-    mission_cfg.require_detector = false;
-    eprintln!("no camera: flying without the detector; no deer will be seen");
+    let camera = start_camera(a, &mut mission_cfg)?;
+    let mut poses = PoseHistory::default();
+    let camera_pitch_deg = mission_cfg.camera_pitch_deg;
+    let intrinsics = mission_cfg.camera;
+    let mut frames_seen = 0u64;
+    let mut last_alive: Option<Timestamp> = None;
     let mut mission =
         Mission::new(farm, assignment, mission_cfg).context("setting up the mission")?;
     let mut dock = match &a.dock {
@@ -307,7 +395,85 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                 if a.dry_run {
                     continue;
                 }
+                if let Input::Telemetry(t) = &i {
+                    poses.push(now, t.position_m);
+                }
                 mission.handle_input(now, i);
+            }
+            // Camera: detections with the pose at the moment of the frame.
+            while let Some(cam) = &camera {
+                let r = match cam.poll() {
+                    Polled::Frame(r) => r,
+                    Polled::Empty => break,
+                    Polled::Ended => {
+                        eprintln!(
+                            "{} camera: the frame folder is exhausted",
+                            stamp(&clock, now)
+                        );
+                        break;
+                    }
+                };
+                busy = true;
+                match r {
+                    Ok(f) if !a.dry_run => {
+                        frames_seen += 1;
+                        let taken_at =
+                            now - Duration::from_secs_f64(f.latency.as_secs_f64() * a.time_scale);
+                        let Some(pose) = poses.camera_at(taken_at, camera_pitch_deg) else {
+                            continue;
+                        };
+                        if !f.detections.is_empty() {
+                            eprintln!(
+                                "{} camera: {} deer detection(s) in {} ({:.0} ms)",
+                                stamp(&clock, now),
+                                f.detections.len(),
+                                f.name,
+                                f.latency.as_secs_f64() * 1e3
+                            );
+                        }
+                        // Boxes in the pixels of the camera model the core
+                        // projects with, whatever the frame's resolution.
+                        let (sx, sy) = (
+                            f64::from(intrinsics.width_px) / f64::from(f.size_px.0),
+                            f64::from(intrinsics.height_px) / f64::from(f.size_px.1),
+                        );
+                        let detections = f
+                            .detections
+                            .into_iter()
+                            .map(|mut d| {
+                                d.bbox_px = [
+                                    d.bbox_px[0] * sx,
+                                    d.bbox_px[1] * sy,
+                                    d.bbox_px[2] * sx,
+                                    d.bbox_px[3] * sy,
+                                ];
+                                d
+                            })
+                            .collect();
+                        mission.handle_input(
+                            now,
+                            Input::Frame(guard_core::mission::Frame {
+                                taken_at,
+                                camera: pose,
+                                detections,
+                            }),
+                        );
+                    }
+                    Ok(_) => {}
+                    Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
+                }
+            }
+            if camera.is_some()
+                && !a.dry_run
+                && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
+            {
+                last_alive = Some(now);
+                mission.handle_input(
+                    now,
+                    Input::DetectorAlive {
+                        frames: frames_seen,
+                    },
+                );
             }
             while let Some(c) = mission.poll_command() {
                 busy = true;

@@ -98,10 +98,10 @@ fn both_yolo_layouts_give_the_known_boxes() {
             3,
             "{model}"
         );
-        // 640 x 360: scale 0.5, 70 px of padding above: y 110..130 in the
-        // input is (110 - 70) / 0.5 = 80 .. 120 in the image.
+        // 640 x 360: scale 0.5, 70 px of padding above: y 195..205 in the
+        // input is (195 - 70) / 0.5 = 250 .. 270 in the image.
         let got = boxes(&detect(&m, &wide, &[]));
-        assert_eq!(got[0], [160.0, 80.0, 240.0, 120.0], "{model}");
+        assert_eq!(got[0], [304.0, 250.0, 336.0, 270.0], "{model}");
     }
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -264,3 +264,103 @@ fn refuses_a_vehicle_whose_home_is_not_the_dock() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("from the station: refusing to fly"), "{err}");
 }
+
+#[test]
+fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
+    let Some(py) = python() else { return };
+    let ort = std::process::Command::new(&py)
+        .args(["-c", "import onnxruntime"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ort {
+        assert!(
+            std::env::var("GUARD_REQUIRE_ONNX").is_err(),
+            "onnxruntime missing from .venv"
+        );
+        eprintln!("skipped: onnxruntime is not in .venv");
+        return;
+    }
+    // 640 x 640 frames (the camera model's size), rendered for the test.
+    let frames = common::tempdir("fly-frames");
+    let farm = paper();
+    for (k, light) in ["day", "dusk", "night"].into_iter().enumerate() {
+        let png = frames.join(format!("frame{k}.png"));
+        let out = common::run(&[
+            "render",
+            "frame",
+            "--farm",
+            &farm,
+            "--x",
+            "60",
+            "--y",
+            "60",
+            "--alt",
+            "15",
+            "--light",
+            light,
+            "--out",
+            &png.to_string_lossy(),
+        ]);
+        if !out.status.success() {
+            assert!(
+                std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+                "no renderer"
+            );
+            eprintln!("skipped: no renderer");
+            return;
+        }
+    }
+    // Short deterrences: the phantom herd of the test head follows the
+    // camera, so each one runs to its time limit.
+    let scenario = frames.join("short-deterrence.toml");
+    std::fs::write(&scenario, "[mission]\ndeter_max_s = 20.0\n").expect("scenario");
+    let port = free_port();
+    let _sim = sim(&py, port, &["--speed", "8"]);
+    // The test head always sees two deer-sized boxes in the same pixels:
+    // on the ground they land in the field ahead of the drone.
+    let model = common::fixture("models/test/v8.onnx");
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--no-signing",
+            "--window-h",
+            "2",
+            "--time-scale",
+            "8",
+            "--frames",
+            &frames.to_string_lossy(),
+            "--frames-loop",
+            "--model",
+            &model.to_string_lossy(),
+            "--scenario",
+            &scenario.to_string_lossy(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "guard fly failed:\n{err}");
+    for needle in [
+        "camera: frames from",
+        "deer detection(s) in",
+        "\"event\":\"deer_confirmed\"",
+        "\"command\":\"deterrent\"",
+        "done: 1 lap(s), on the pad",
+    ] {
+        assert!(
+            err.contains(needle),
+            "no '{needle}' in the decision log:\n{err}"
+        );
+    }
+    assert!(
+        !err.contains("detector_silent"),
+        "the detector watchdog tripped:\n{err}"
+    );
+    let out = fly(
+        port,
+        &["--camera", "/dev/video0", "--no-signing", "--dry-run"],
+    );
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("live V4L2 capture is not in this build")
+    );
+}

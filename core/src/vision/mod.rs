@@ -7,11 +7,13 @@
 //! deterrence flight. Pure: the detector itself runs in an adapter.
 
 pub mod ground;
+pub mod iou_track;
 pub mod metrics;
 pub mod nms;
 pub mod track;
 
 pub use ground::{GroundFilter, Rejection, Sighting};
+pub use iou_track::{BoxTrack, IouTracker, IouTrackerConfig};
 pub use track::{Track, TrackId, Tracker, TrackerConfig};
 
 use serde::{Deserialize, Serialize};
