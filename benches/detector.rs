@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 fn model() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n-320.onnx")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n.onnx")
 }
 
 /// A 640 x 640 frame of the paper's farm with a herd, rendered.

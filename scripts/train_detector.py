@@ -6,9 +6,10 @@ pip auto-installs. Needs a Python environment with ultralytics (and torch);
 `scripts/setup_train.sh` makes one in .venv-train. The test command never
 needs this.
 
+    .venv-train/bin/python scripts/crop_dataset.py out/datasets/train-paper-s1 out/datasets/train-paper-s1-crops320
     .venv-train/bin/python scripts/train_detector.py \
-        --data out/datasets/train-paper-s1/data.yaml --imgsz 320 --epochs 14 \
-        --out fixtures/models/deer-yolov8n-320
+        --data out/datasets/train-paper-s1-crops320/data.yaml --imgsz 320 --epochs 9 \
+        --export-imgsz 640 --out fixtures/models/deer-yolov8n
 
 Writes OUT.onnx and OUT.train.json (the settings and Ultralytics' own
 validation metrics) next to it.
@@ -55,6 +56,9 @@ def main() -> int:
     ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
     ap.add_argument("--nbs", type=int, default=16, help="nominal batch: = --batch means a step every batch")
     ap.add_argument("--warmup-epochs", type=float, default=1.0)
+    ap.add_argument("--scale", type=float, default=0.3, help="random scale augmentation, +-")
+    ap.add_argument("--export-imgsz", type=int, default=None,
+                    help="export at this input size (default --imgsz); larger when trained on crops")
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
     a = ap.parse_args()
@@ -87,12 +91,14 @@ def main() -> int:
         mosaic=a.mosaic,
         nbs=a.nbs,
         warmup_epochs=a.warmup_epochs,
+        scale=a.scale,
         cache="ram",
         verbose=False,
     )
     trained_s = time.time() - started
     best = Path(results.save_dir) / "weights" / "best.pt"
-    onnx_path = YOLO(str(best)).export(format="onnx", imgsz=a.imgsz, opset=17, simplify=True, dynamic=False)
+    export_imgsz = a.export_imgsz or a.imgsz
+    onnx_path = YOLO(str(best)).export(format="onnx", imgsz=export_imgsz, opset=17, simplify=True, dynamic=False)
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     shutil.copy(onnx_path, out.with_suffix(".onnx"))
@@ -102,6 +108,8 @@ def main() -> int:
         "pretrained": False,
         "data": str(a.data),
         "imgsz": a.imgsz,
+        "export_imgsz": export_imgsz,
+        "scale": a.scale,
         "epochs": a.epochs,
         "batch": a.batch,
         "seed": a.seed,

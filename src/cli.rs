@@ -201,7 +201,7 @@ struct FlyCmd {
     #[arg(long, default_value_t = 4.0)]
     fps: f64,
     /// The detector model (ONNX); its card beside it gives the threshold.
-    #[arg(long, default_value = "fixtures/models/deer-yolov8n-320.onnx")]
+    #[arg(long, default_value = "fixtures/models/deer-yolov8n.onnx")]
     model: PathBuf,
 }
 

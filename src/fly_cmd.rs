@@ -118,7 +118,8 @@ fn start_camera(
 }
 
 /// Recent positions from telemetry, for the camera pose at a frame's time:
-/// the position then, the heading of the motion, the gimbal's pitch.
+/// the position then, PX4's heading (ATTITUDE; the direction of motion
+/// until one arrives), the gimbal's pitch.
 #[derive(Default)]
 struct PoseHistory {
     points: std::collections::VecDeque<(Timestamp, [f64; 3])>,
@@ -126,8 +127,10 @@ struct PoseHistory {
 }
 
 impl PoseHistory {
-    fn push(&mut self, t: Timestamp, p: [f64; 3]) {
-        if let Some((_, q)) = self.points.back() {
+    fn push(&mut self, t: Timestamp, p: [f64; 3], yaw_rad: Option<f64>) {
+        if let Some(y) = yaw_rad {
+            self.heading_rad = y;
+        } else if let Some((_, q)) = self.points.back() {
             let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
             if dx.hypot(dy) > 0.05 {
                 self.heading_rad = dy.atan2(dx);
@@ -396,7 +399,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                     continue;
                 }
                 if let Input::Telemetry(t) = &i {
-                    poses.push(now, t.position_m);
+                    poses.push(now, t.position_m, vehicle.yaw_rad());
                 }
                 mission.handle_input(now, i);
             }

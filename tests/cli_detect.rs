@@ -109,7 +109,7 @@ fn both_yolo_layouts_give_the_known_boxes() {
 #[test]
 fn the_trained_model_matches_onnxruntime_python_to_half_a_pixel() {
     let Some(py) = python() else { return };
-    let model = fixture("models/deer-yolov8n-320.onnx");
+    let model = fixture("models/deer-yolov8n.onnx");
     assert!(
         model.is_file(),
         "the trained model is missing: {}",
@@ -293,7 +293,7 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
         "--out",
         data.to_str().expect("p"),
     ]);
-    let model = fixture("models/deer-yolov8n-320.onnx");
+    let model = fixture("models/deer-yolov8n.onnx");
     let sensing = d.join("sensing.toml");
     std::fs::copy(fixture("sensing/detection.toml"), &sensing).expect("copy");
     let ev = d.join("eval");

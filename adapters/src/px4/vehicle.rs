@@ -159,6 +159,8 @@ pub struct Px4Vehicle {
     fence: Upload,
     mission: Upload,
     intervals_requested: bool,
+    yaw_rad: Option<f64>,
+    battery_status_seen: bool,
 }
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
@@ -202,6 +204,8 @@ impl Px4Vehicle {
             fence: Upload::NotSent,
             mission: Upload::NotSent,
             intervals_requested: false,
+            yaw_rad: None,
+            battery_status_seen: false,
         }
     }
 
@@ -296,6 +300,7 @@ impl Px4Vehicle {
         for (id, us) in [
             (33u32, 100_000.0f32),
             (32, 100_000.0),
+            (30, 100_000.0),
             (245, 500_000.0),
             (147, 1_000_000.0),
             (24, 1_000_000.0),
@@ -551,6 +556,12 @@ impl Px4Vehicle {
         }
     }
 
+    /// The vehicle's heading from ATTITUDE, radians counter-clockwise from
+    /// east (the farm's frame), once PX4 has sent one.
+    pub fn yaw_rad(&self) -> Option<f64> {
+        self.yaw_rad
+    }
+
     /// A message from PX4.
     pub fn handle_message(&mut self, now: Timestamp, sys: u32, m: &MavMessage) {
         if sys != u32::from(self.cfg.target_system) {
@@ -618,7 +629,24 @@ impl Px4Vehicle {
                 };
                 self.check_land_done();
             }
+            MavMessage::ATTITUDE(a) if a.yaw.is_finite() => {
+                // PX4's yaw is clockwise from north (NED); the farm's is
+                // counter-clockwise from east (ENU).
+                self.yaw_rad = Some(std::f64::consts::FRAC_PI_2 - f64::from(a.yaw));
+            }
+            MavMessage::SYS_STATUS(st)
+                if !self.battery_status_seen && st.battery_remaining >= 0 =>
+            {
+                // Only when PX4 sends no BATTERY_STATUS: the coarser summary.
+                self.inputs.push_back(Input::Battery(BatteryStatus {
+                    soc: f64::from(st.battery_remaining) / 100.0,
+                    voltage_v: f64::from(st.voltage_battery) / 1000.0,
+                    current_a: f64::from(st.current_battery) / 100.0,
+                    temperature_c: 20.0,
+                }));
+            }
             MavMessage::BATTERY_STATUS(b) => {
+                self.battery_status_seen = true;
                 let cells: Vec<f64> = b
                     .voltages
                     .iter()
@@ -1122,5 +1150,50 @@ mod tests {
         }
         assert_eq!(sent, 3, "the first send and two retries");
         assert!(rejected);
+    }
+    #[test]
+    fn attitude_gives_the_heading_and_sys_status_the_battery_without_battery_status() {
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(t(0.0), 1, &heartbeat(0, false));
+        assert_eq!(v.yaw_rad(), None);
+        // PX4 yaw 0 is north: pi/2 counter-clockwise from east.
+        v.handle_message(
+            t(0.1),
+            1,
+            &MavMessage::ATTITUDE(ATTITUDE_DATA {
+                yaw: 0.0,
+                ..Default::default()
+            }),
+        );
+        assert!((v.yaw_rad().expect("yaw") - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+        let _ = drain(&mut v);
+        let sys = MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+            battery_remaining: 64,
+            voltage_battery: 22_800,
+            current_battery: 1_250,
+            ..Default::default()
+        });
+        v.handle_message(t(0.2), 1, &sys);
+        let (_, inputs) = drain(&mut v);
+        assert!(
+            inputs.iter().any(|i| matches!(i, Input::Battery(b) if (b.soc - 0.64).abs() < 1e-9 && (b.voltage_v - 22.8).abs() < 1e-9)),
+            "{inputs:?}"
+        );
+        // Once BATTERY_STATUS is heard, SYS_STATUS no longer speaks for the pack.
+        v.handle_message(
+            t(0.3),
+            1,
+            &MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+                battery_remaining: 63,
+                ..Default::default()
+            }),
+        );
+        let _ = drain(&mut v);
+        v.handle_message(t(0.4), 1, &sys);
+        let (_, inputs) = drain(&mut v);
+        assert!(
+            !inputs.iter().any(|i| matches!(i, Input::Battery(_))),
+            "{inputs:?}"
+        );
     }
 }
