@@ -61,8 +61,10 @@ def main() -> int:
                     help="export at this input size (default --imgsz); larger when trained on crops")
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
+    ap.add_argument("--continue-from", default=None,
+                    help="a checkpoint (.pt) of an earlier run of this script to train further")
     a = ap.parse_args()
-    if not a.model.endswith(".yaml"):
+    if not a.model.endswith(".yaml") and not a.continue_from:
         print("--model must be an architecture .yaml: no pretrained weights here", file=sys.stderr)
         return 2
     offline_env(Path(a.run_dir).resolve() / "config")
@@ -70,7 +72,7 @@ def main() -> int:
 
     settings.update({"sync": False})
     started = time.time()
-    model = YOLO(a.model)
+    model = YOLO(a.continue_from or a.model)
     results = model.train(
         data=str(Path(a.data).resolve()),
         imgsz=a.imgsz,
@@ -105,6 +107,7 @@ def main() -> int:
     metrics = {k: float(v) for k, v in results.results_dict.items()}
     card = {
         "architecture": a.model,
+        "continued_from": a.continue_from,
         "pretrained": False,
         "data": str(a.data),
         "imgsz": a.imgsz,

@@ -45,7 +45,7 @@ pub struct EvalArgs {
     #[arg(long, default_value = "fixtures/sensing/detection.toml")]
     sensing: PathBuf,
     /// Threshold for --calibrate and the by-size and by-light recall; the
-    /// evaluation's F1-optimal one when not given.
+    /// model card's when not given, else the evaluation's F1-optimal one.
     #[arg(long)]
     threshold: Option<f64>,
 }
@@ -331,7 +331,13 @@ pub fn run(a: EvalArgs) -> Result<()> {
     eprintln!();
     let wall = started.elapsed().as_secs_f64();
     let e = evaluate(&scored);
-    let thr = a.threshold.unwrap_or(e.best_threshold);
+    // The deployed threshold: given, else the model card's, else this
+    // evaluation's F1-optimal one.
+    let card = read_card(&a.model)?;
+    let thr = a
+        .threshold
+        .or(card.as_ref().map(|c| c.threshold))
+        .unwrap_or(e.best_threshold);
     let hits = found(&scored, thr);
     let by_size = groups(&items, &hits, |it, k| Some(size_bin(&it.truths[k])));
     let by_light = groups(&items, &hits, |it, _| it.light.clone());
@@ -367,7 +373,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         e.false_positives_per_image,
         a.out.display()
     );
-    if read_card(&a.model)?.is_none() {
+    if card.is_none() {
         eprintln!(
             "note: {} has no model card; `guard detect` uses 0.25 unless given --threshold {:.3}",
             a.model.display(),
@@ -434,7 +440,8 @@ fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Resu
 
 /// Rewrites the twin's sensing table: per light, the share of deer in view
 /// (ignored ones included: the twin's deer are all the deer in the image)
-/// found at the threshold, by range bin; false positives per frame.
+/// found at the threshold, by range bin; and the share of frames with a
+/// false positive (the twin draws at most one a frame).
 fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Result<()> {
     if items.iter().all(|i| i.light.is_none())
         || items
@@ -446,11 +453,16 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
             a.data.display()
         );
     }
-    let old = SensingTable::parse(
-        &std::fs::read_to_string(&a.sensing)
-            .with_context(|| format!("cannot read {}", a.sensing.display()))?,
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {e}", a.sensing.display()))?;
+    // The range bins of the table being replaced (the built-in's for a new file).
+    let old = if a.sensing.exists() {
+        SensingTable::parse(
+            &std::fs::read_to_string(&a.sensing)
+                .with_context(|| format!("cannot read {}", a.sensing.display()))?,
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.sensing.display()))?
+    } else {
+        SensingTable::default()
+    };
     // Every deer counts here, so match with none ignored.
     let all: Vec<Scored> = scored
         .iter()
@@ -501,24 +513,30 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
                     .filter(|d| d.confidence >= thr)
                     .collect(),
             };
-            fps += guard_core::vision::metrics::match_image(&kept, 0.5)
-                .iter()
-                .filter(|o| **o == guard_core::vision::metrics::Outcome::False)
-                .count();
+            // The twin draws at most one false positive a frame: its rate is
+            // the share of frames with any.
+            fps += usize::from(
+                guard_core::vision::metrics::match_image(&kept, 0.5)
+                    .iter()
+                    .any(|o| *o == guard_core::vision::metrics::Outcome::False),
+            );
         }
         if frames == 0 {
             bail!("--calibrate: no {light} images in {}", a.data.display());
         }
-        // A bin with fewer than 5 deer takes the previous bin's value.
-        let mut p = Vec::with_capacity(bins.len());
-        for b in 0..bins.len() {
-            let v = if n[b] >= 5 {
-                h[b] as f64 / n[b] as f64
-            } else {
-                p.last().copied().unwrap_or(0.0)
-            };
-            p.push((v * 1000.0).round() / 1000.0);
-        }
+        // A bin with fewer than 5 deer takes the value of the nearest bin
+        // that has enough (the nearer-range one on a tie).
+        let filled: Vec<usize> = (0..bins.len()).filter(|&b| n[b] >= 5).collect();
+        let p: Vec<f64> = (0..bins.len())
+            .map(|b| {
+                let src = filled
+                    .iter()
+                    .copied()
+                    .min_by_key(|&f| (f.abs_diff(b), f > b));
+                let v = src.map_or(0.0, |f| h[f] as f64 / n[f] as f64);
+                (v * 1000.0).round() / 1000.0
+            })
+            .collect();
         lines.push(format!("# {light}: {frames} frames; deer per bin {:?}", n));
         rows.push(LightRow {
             range_m: bins.clone(),
@@ -535,7 +553,7 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
     let text = format!(
         "# GUARD twin sensing table: per camera frame, the probability that a deer\n\
          # inside the image is detected with confidence >= {thr:.3}, by range from\n\
-         # the camera, and the false positives per frame, by light.\n\
+         # the camera, and the share of frames with a false positive, by light.\n\
          # CALIBRATED by `guard eval --calibrate` with model {} on {}\n\
          # ({} images; every deer in view counts, however small or hidden).\n\
          # `range_m[i]` is the upper end of bin i; beyond the last bin p = 0.\n{}\n\n{body}",

@@ -84,12 +84,12 @@ fn both_yolo_layouts_give_the_known_boxes() {
     let wide = wide_image(&py, &d);
     for model in ["models/test/v8.onnx", "models/test/v5.onnx"] {
         let m = fixture(model);
-        // 480 x 480 into 320: scale 2/3, no padding. Box (100,120,40,20)
-        // in input pixels is x 80..120, y 110..130 -> 120..180, 165..195.
+        // 480 x 480 into 320: scale 2/3, no padding. Box (160, 200, 16, 10)
+        // in input pixels is x 152..168, y 195..205 -> 228..252, 292.5..307.5.
         let got = boxes(&detect(&m, &img, &[]));
         assert_eq!(
             got,
-            vec![[120.0, 165.0, 180.0, 195.0], [363.0, 67.5, 387.0, 112.5]],
+            vec![[228.0, 292.5, 252.0, 307.5], [319.5, 336.0, 340.5, 354.0]],
             "{model}"
         );
         // The low-confidence box comes back with a low threshold.

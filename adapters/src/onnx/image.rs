@@ -179,6 +179,20 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
     let (nw, nh) = lb.inner;
     let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
     let (w, h) = (img.width as usize, img.height as usize);
+    let inv = 1.0 / 255.0;
+    if (nw, nh) == (w, h) {
+        // Already the input's scale: copy into the planes.
+        for y in 0..h.min(side - py) {
+            let src = &img.data[y * w * 3..(y + 1) * w * 3];
+            let row = (py + y) * side + px;
+            for (x, p) in src.chunks_exact(3).enumerate().take(side - px) {
+                out[row + x] = f32::from(p[0]) * inv;
+                out[plane + row + x] = f32::from(p[1]) * inv;
+                out[2 * plane + row + x] = f32::from(p[2]) * inv;
+            }
+        }
+        return lb;
+    }
     let (sx, sy) = (w as f64 / nw as f64, h as f64 / nh as f64);
     // Column weights once per row pass.
     let cols: Vec<(usize, usize, f32)> = (0..nw)
@@ -189,7 +203,6 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
             (x0, x1, (fx - x0 as f64) as f32)
         })
         .collect();
-    let inv = 1.0 / 255.0;
     for y in 0..nh.min(side - py) {
         let fy = ((y as f64 + 0.5) * sy - 0.5).max(0.0);
         let y0 = (fy.floor() as usize).min(h - 1);
@@ -235,6 +248,21 @@ mod tests {
         // Red of the top-left output pixel: mean of pixels (0,0),(1,0),(0,1),(1,1).
         let want = (0.0 + 15.0 + 60.0 + 75.0) / 4.0 / 255.0;
         assert!((out[0] - want).abs() < 1e-6, "{} vs {want}", out[0]);
+    }
+
+    #[test]
+    fn an_image_of_the_input_size_is_copied_exactly() {
+        let img = RgbImage {
+            width: 2,
+            height: 2,
+            data: vec![0, 51, 102, 153, 204, 255, 10, 20, 30, 40, 50, 60],
+        };
+        let mut out = vec![0.0; 12];
+        let lb = letterbox_into(&img, 2, &mut out);
+        assert_eq!(lb.scale, 1.0);
+        assert!((out[1] - 153.0 / 255.0).abs() < 1e-7);
+        assert!((out[4 + 1] - 204.0 / 255.0).abs() < 1e-7);
+        assert!((out[8 + 3] - 60.0 / 255.0).abs() < 1e-7);
     }
 
     #[test]

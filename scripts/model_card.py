@@ -1,0 +1,41 @@
+"""Writes a model card (MODEL.json beside MODEL.onnx) from the training
+record and `guard eval` reports: the threshold is the F1-optimal one on the
+validation report; the test reports are quoted as measured.
+
+    python scripts/model_card.py fixtures/models/deer-yolov8n \
+        --val out/eval/val/eval.json --test out/eval/heldout/eval.json [--test ...]
+"""
+import argparse
+import json
+from pathlib import Path
+
+KEEP = ["images", "positives", "map50", "map50_95", "best_f1", "best_threshold", "precision_at_best",
+        "recall_at_best", "max_recall", "false_positives_per_image", "background_false_positive_rate",
+        "threshold_used", "recall_by_size", "recall_by_light", "mean_inference_ms", "data", "split"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("model", help="path without extension")
+    ap.add_argument("--val", required=True)
+    ap.add_argument("--test", action="append", default=[])
+    a = ap.parse_args()
+    m = Path(a.model)
+    train = json.loads(m.with_suffix(".train.json").read_text())
+    val = json.loads(Path(a.val).read_text())
+    card = {
+        "threshold": round(val["best_threshold"], 4),
+        "threshold_from": "best F1 on the validation report below",
+        "model": m.with_suffix(".onnx").name,
+        "task": "deer detection, one class (0: deer)",
+        "input": "RGB, letterboxed to the model's square input, 0..1",
+        "training": train,
+        "validation": {k: val[k] for k in KEEP if k in val},
+        "tests": [{k: t[k] for k in KEEP if k in t} for t in (json.loads(Path(p).read_text()) for p in a.test)],
+    }
+    m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+    print(f"wrote {m.with_suffix('.json')} (threshold {card['threshold']})")
+
+
+if __name__ == "__main__":
+    main()
