@@ -21,4 +21,5 @@ $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s2 --out out/eva
 $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s4-night --out out/eval/heldout-creek-s4-night
 python3 scripts/model_card.py "$model" --val out/eval/val/eval.json \
   --test out/eval/heldout-creek-s2/eval.json --test out/eval/heldout-creek-s4-night/eval.json
-$g eval --model "$model.onnx" --data out/datasets/calib-paper-s3 --out out/eval/calib --calibrate
+$g eval --model "$model.onnx" --data out/datasets/calib-paper-s3 --out out/eval/calib --calibrate \
+  --sensing "fixtures/sensing/detection-$(basename "$model").toml"

@@ -61,6 +61,8 @@ def main() -> int:
                     help="export at this input size (default --imgsz); larger when trained on crops")
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
+    ap.add_argument("--optimizer", default="auto", help="auto, SGD, AdamW, ...")
+    ap.add_argument("--lr0", type=float, default=0.01, help="initial learning rate (ignored by optimizer auto)")
     ap.add_argument("--continue-from", default=None,
                     help="a checkpoint (.pt) of an earlier run of this script to train further")
     a = ap.parse_args()
@@ -94,6 +96,8 @@ def main() -> int:
         nbs=a.nbs,
         warmup_epochs=a.warmup_epochs,
         scale=a.scale,
+        optimizer=a.optimizer,
+        lr0=a.lr0,
         cache="ram",
         verbose=False,
     )
@@ -108,6 +112,8 @@ def main() -> int:
     card = {
         "architecture": a.model,
         "continued_from": a.continue_from,
+        "optimizer": a.optimizer,
+        "lr0": a.lr0,
         "pretrained": False,
         "data": str(a.data),
         "imgsz": a.imgsz,
