@@ -145,25 +145,10 @@ struct ImageDetections {
 
 /// Draws detection boxes (green, 2 px) onto an RGB image.
 pub fn draw(img: &mut RgbImage, dets: &[Detection]) {
-    let (w, h) = (img.width as i64, img.height as i64);
     for d in dets {
-        let b = d.bbox_px.map(|v| v.round() as i64);
-        for t in 0..2 {
-            let mut put = |x: i64, y: i64| {
-                if (0..w).contains(&x) && (0..h).contains(&y) {
-                    let k = ((y * w + x) * 3) as usize;
-                    img.data[k..k + 3].copy_from_slice(&[40, 255, 40]);
-                }
-            };
-            for x in b[0] - t..=b[2] + t {
-                put(x, b[1] - t);
-                put(x, b[3] + t);
-            }
-            for y in b[1] - t..=b[3] + t {
-                put(b[0] - t, y);
-                put(b[2] + t, y);
-            }
-        }
+        let b = d.bbox_px.map(|v| v.round().max(0.0) as u32);
+        let b = [b[0], b[1], b[2].max(b[0]) + 1, b[3].max(b[1]) + 1];
+        guard_render::frame::draw_box(&mut img.data, img.width, img.height, b, [40, 255, 40], 2);
     }
 }
 

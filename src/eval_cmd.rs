@@ -11,7 +11,7 @@ use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use guard_adapters::onnx::RgbImage;
-use guard_core::vision::metrics::{Scored, Truth, evaluate, found};
+use guard_core::vision::metrics::{Outcome, Scored, Truth, evaluate, found, match_image};
 use guard_twin::scenario::{LightRow, SensingTable};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -515,11 +515,7 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
             };
             // The twin draws at most one false positive a frame: its rate is
             // the share of frames with any.
-            fps += usize::from(
-                guard_core::vision::metrics::match_image(&kept, 0.5)
-                    .iter()
-                    .any(|o| *o == guard_core::vision::metrics::Outcome::False),
-            );
+            fps += usize::from(match_image(&kept, 0.5).contains(&Outcome::False));
         }
         if frames == 0 {
             bail!("--calibrate: no {light} images in {}", a.data.display());

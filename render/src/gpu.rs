@@ -36,6 +36,9 @@ pub enum RenderError {
     /// A size the renderer cannot make.
     #[error("image size {0} x {1} is out of range (16..=4096 pixels a side)")]
     Size(u32, u32),
+    /// A field of view the renderer cannot make.
+    #[error("horizontal field of view {0} degrees is out of range (1..170)")]
+    FieldOfView(f64),
     /// Writing an output file failed.
     #[error("{path}: {reason}")]
     Io {

@@ -53,7 +53,7 @@ impl Renderer {
     /// adapter found (a clear error says how to install one if none is).
     pub fn new(intr: Intrinsics) -> Result<Renderer, RenderError> {
         if !(intr.hfov_deg.is_finite() && intr.hfov_deg > 1.0 && intr.hfov_deg < 170.0) {
-            return Err(RenderError::Size(intr.width_px, intr.height_px));
+            return Err(RenderError::FieldOfView(intr.hfov_deg));
         }
         Ok(Renderer {
             gpu: gpu::Gpu::new(intr.width_px, intr.height_px)?,

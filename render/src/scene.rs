@@ -492,11 +492,6 @@ fn dock(at: Vec2, marker: &Marker, mesh: &mut Mesh) {
     mesh.append(&marker.mesh(at, Vec2::Y, PAD_HEIGHT_M + 0.002));
 }
 
-/// Height of the dock pad's top, metres (where the marker lies).
-pub fn pad_top_m() -> f64 {
-    f64::from(PAD_HEIGHT_M) + 0.002
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
