@@ -84,7 +84,9 @@ def main() -> int:
         deterministic=True,
         workers=a.workers,
         device=a.device,
-        pretrained=False,
+        # Never downloaded weights; an earlier checkpoint of this script's
+        # own training when continuing.
+        pretrained=a.continue_from or False,
         amp=False,
         plots=True,
         project=str(Path(a.run_dir).resolve()),
