@@ -110,12 +110,6 @@ pub fn image_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn is_image(p: &Path) -> bool {
-    p.extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
-}
-
 /// Every image under `dir`, recursively.
 pub fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     let rd =
@@ -126,7 +120,7 @@ pub fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
             .path();
         if p.is_dir() {
             walk(&p, out)?;
-        } else if is_image(&p) {
+        } else if guard_adapters::onnx::image::is_image_path(&p) {
             out.push(p);
         }
     }

@@ -53,6 +53,9 @@ pub struct EvalArgs {
 /// One labelled image.
 struct Item {
     path: PathBuf,
+    /// A YOLO label file still to read (it needs the image's size, known
+    /// once the image is decoded for detection).
+    yolo_label: Option<PathBuf>,
     truths: Vec<Truth>,
     /// Distance to each truth, metres, when the dataset says.
     distance_m: Vec<Option<f64>>,
@@ -151,6 +154,7 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
             id,
             Item {
                 path: dir.join(name),
+                yolo_label: None,
                 truths: Vec::new(),
                 distance_m: Vec::new(),
                 light: img["light"].as_str().map(str::to_string),
@@ -219,30 +223,22 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
         if let Some(item) = coco.as_ref().and_then(|c| c.get(&f)) {
             out.push(Item {
                 path: f,
+                yolo_label: None,
                 truths: item.truths.clone(),
                 distance_m: item.distance_m.clone(),
                 light: item.light.clone(),
             });
             continue;
         }
-        let (w, h) = png_or_jpeg_size(&f)?;
-        let truths = match label_path(&f) {
-            Some(l) => read_yolo(&l, f64::from(w), f64::from(h), a.class)?,
-            None => Vec::new(),
-        };
         out.push(Item {
-            distance_m: vec![None; truths.len()],
+            yolo_label: label_path(&f),
             path: f,
-            truths,
+            truths: Vec::new(),
+            distance_m: Vec::new(),
             light: None,
         });
     }
     Ok(out)
-}
-
-fn png_or_jpeg_size(p: &Path) -> Result<(u32, u32)> {
-    let img = RgbImage::read(p)?;
-    Ok((img.width, img.height))
 }
 
 #[derive(Serialize)]
@@ -310,22 +306,27 @@ pub fn run(a: EvalArgs) -> Result<()> {
     {
         bail!("--threshold {t}: expected 0..=1");
     }
-    let items = load_items(&a)?;
+    let mut items = load_items(&a)?;
     // Score everything down to 0.001, as Ultralytics' own validation does.
     let mut det = load(&a.model, a.threads, 0.001)?;
     let started = std::time::Instant::now();
     let mut inference = 0.0;
     let mut scored = Vec::with_capacity(items.len());
-    for (i, item) in items.iter().enumerate() {
+    let n = items.len();
+    for (i, item) in items.iter_mut().enumerate() {
         let img = RgbImage::read(&item.path)?;
+        if let Some(l) = item.yolo_label.take() {
+            item.truths = read_yolo(&l, f64::from(img.width), f64::from(img.height), a.class)?;
+            item.distance_m = vec![None; item.truths.len()];
+        }
         let (dets, t) = det.detect_timed(&img)?;
         inference += t.inference.as_secs_f64();
         scored.push(Scored {
             truths: item.truths.clone(),
             detections: dets.into_iter().filter(|d| d.class == 0).collect(),
         });
-        if (i + 1) % 20 == 0 || i + 1 == items.len() {
-            eprint!("\r{}/{} images", i + 1, items.len());
+        if (i + 1) % 20 == 0 || i + 1 == n {
+            eprint!("\r{}/{n} images", i + 1);
         }
     }
     eprintln!();

@@ -50,6 +50,16 @@ impl MarkerArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct CameraArgs {
+    /// Image side, pixels.
+    #[arg(long, default_value_t = 640)]
+    size: u32,
+    /// Horizontal field of view, degrees.
+    #[arg(long, default_value_t = 90.0)]
+    hfov_deg: f64,
+}
+
+#[derive(Args, Debug)]
 pub struct DatasetArgs {
     /// The farm map (GeoJSON).
     #[arg(long)]
@@ -63,12 +73,8 @@ pub struct DatasetArgs {
     /// Output folder.
     #[arg(long)]
     out: PathBuf,
-    /// Image side, pixels.
-    #[arg(long, default_value_t = 640)]
-    size: u32,
-    /// Horizontal field of view, degrees.
-    #[arg(long, default_value_t = 90.0)]
-    hfov_deg: f64,
+    #[command(flatten)]
+    camera: CameraArgs,
     /// Lights to draw from, comma-separated.
     #[arg(long, default_value = "day,dusk,night")]
     light: String,
@@ -103,12 +109,8 @@ pub struct FrameArgs {
     /// Output PNG.
     #[arg(long)]
     out: PathBuf,
-    /// Image side, pixels.
-    #[arg(long, default_value_t = 640)]
-    size: u32,
-    /// Horizontal field of view, degrees.
-    #[arg(long, default_value_t = 90.0)]
-    hfov_deg: f64,
+    #[command(flatten)]
+    camera: CameraArgs,
     /// day, dusk or night.
     #[arg(long, default_value = "day")]
     light: String,
@@ -139,18 +141,21 @@ pub struct FrameArgs {
     marker: MarkerArgs,
 }
 
-fn intrinsics(size: u32, hfov_deg: f64) -> Result<Intrinsics> {
-    if !(16..=4096).contains(&size) {
-        bail!("--size {size}: expected 16..=4096 pixels");
+impl CameraArgs {
+    fn intrinsics(&self) -> Result<Intrinsics> {
+        let (size, hfov_deg) = (self.size, self.hfov_deg);
+        if !(16..=4096).contains(&size) {
+            bail!("--size {size}: expected 16..=4096 pixels");
+        }
+        if !(hfov_deg.is_finite() && (10.0..=160.0).contains(&hfov_deg)) {
+            bail!("--hfov-deg {hfov_deg}: expected 10..=160 degrees");
+        }
+        Ok(Intrinsics {
+            width_px: size,
+            height_px: size,
+            hfov_deg,
+        })
     }
-    if !(hfov_deg.is_finite() && (10.0..=160.0).contains(&hfov_deg)) {
-        bail!("--hfov-deg {hfov_deg}: expected 10..=160 degrees");
-    }
-    Ok(Intrinsics {
-        width_px: size,
-        height_px: size,
-        hfov_deg,
-    })
 }
 
 fn renderer(intr: Intrinsics) -> Result<Renderer> {
@@ -219,7 +224,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         bail!("--n 0: nothing to render");
     }
     let marker = a.marker.marker()?;
-    let r = renderer(intrinsics(a.size, a.hfov_deg)?)?;
+    let r = renderer(a.camera.intrinsics()?)?;
     let mut spec = Spec::new(a.n, a.seed, lights);
     spec.val_every = a.val_every;
     spec.marker = marker;
@@ -289,7 +294,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         marker: a.marker.marker()?,
         ..Style::default()
     };
-    let r = renderer(intrinsics(a.size, a.hfov_deg)?)?;
+    let r = renderer(a.camera.intrinsics()?)?;
     let model = r.load_farm(&farm, &style);
     let pose = CameraPose {
         position_m: [a.x, a.y, a.alt],

@@ -9,6 +9,7 @@
 //! caller can attach the camera pose from telemetry at that moment. The
 //! thread only detects; what a detection means is the core's business.
 
+use crate::onnx::image::is_image_path;
 use crate::onnx::{Detector, RgbImage};
 use guard_core::vision::Detection;
 use std::path::{Path, PathBuf};
@@ -36,11 +37,7 @@ impl Source {
             std::fs::read_dir(dir).map_err(|e| format!("camera folder {}: {e}", dir.display()))?;
         let mut files: Vec<PathBuf> = rd
             .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension().and_then(|e| e.to_str()).is_some_and(|e| {
-                    matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg")
-                })
-            })
+            .filter(|p| is_image_path(p))
             .collect();
         files.sort();
         if files.is_empty() {

@@ -15,6 +15,7 @@ pub mod geo;
 pub mod geometry;
 pub mod mission;
 pub mod plan;
+pub mod rng;
 pub mod sun;
 pub mod time;
 pub mod vision;

@@ -16,12 +16,12 @@ use crate::aruco::Marker;
 use crate::deer::{Deer, DeerPose};
 use crate::frame::{Frame, write_png};
 use crate::light::{Light, LightKind};
-use crate::rng::Rand;
 use crate::scene::Style;
 use crate::{RenderError, Renderer};
 use glam::DVec2;
 use guard_core::camera::{Camera, CameraPose};
 use guard_core::farm::{Farm, ObstacleKind};
+use guard_core::rng::Rand;
 use serde::Serialize;
 use std::path::Path;
 
@@ -134,13 +134,13 @@ fn draw_light(kind: LightKind, r: &mut Rand, index: usize) -> Light {
 
 /// Herd sizes as the twin draws them (1 to 7, mostly small).
 fn herd_size(r: &mut Rand) -> usize {
-    let u = r.f64();
+    let u = r.uniform();
     let cdf = [0.25, 0.5, 0.7, 0.82, 0.9, 0.96, 1.0];
     cdf.iter().position(|c| u < *c).unwrap_or(6) + 1
 }
 
 fn draw_pose(r: &mut Rand) -> DeerPose {
-    let u = r.f64();
+    let u = r.uniform();
     match u {
         u if u < 0.25 => DeerPose::Standing,
         u if u < 0.6 => DeerPose::Grazing,
@@ -174,7 +174,7 @@ fn draw_herd(farm: &Farm, cam: &Camera, r: &mut Rand, out: &mut Vec<Deer>) {
     let size = herd_size(r);
     let heading = r.range(0.0, std::f64::consts::TAU);
     let fleeing = r.chance(0.1);
-    let coat = r.f64();
+    let coat = r.uniform();
     for _ in 0..size {
         for _ in 0..20 {
             let a = r.range(0.0, std::f64::consts::TAU);
@@ -202,7 +202,7 @@ fn draw_herd(farm: &Farm, cam: &Camera, r: &mut Rand, out: &mut Vec<Deer>) {
                 },
                 coat: (coat + r.normal() * 0.1).clamp(0.0, 1.0),
                 shade: r.range(0.8, 1.2),
-                stride: r.f64(),
+                stride: r.uniform(),
             });
             break;
         }

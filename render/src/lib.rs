@@ -16,7 +16,6 @@ pub mod frame;
 mod gpu;
 pub mod light;
 pub mod mesh;
-mod rng;
 pub mod scene;
 
 pub use aruco::{Dictionary, Marker};

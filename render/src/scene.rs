@@ -8,10 +8,10 @@
 
 use crate::aruco::Marker;
 use crate::mesh::{Class, Id, Mesh, Paint, material};
-use crate::rng::Rand;
 use glam::{DVec2, Mat3, Vec2, Vec3};
 use guard_core::farm::{Farm, Footprint, ObstacleKind};
 use guard_core::geometry::{point_outline_distance, triangulate};
+use guard_core::rng::Rand;
 use serde::{Deserialize, Serialize};
 
 /// Side of a ground cell, metres.
@@ -101,14 +101,14 @@ impl FarmScene {
             ((hi.x - lo.x) / PATCH_M).ceil().max(1.0) as usize,
             ((hi.y - lo.y) / PATCH_M).ceil().max(1.0) as usize,
         );
-        let crop_row_angle = rng.f64() * std::f64::consts::PI;
+        let crop_row_angle = rng.uniform() * std::f64::consts::PI;
         let mut covers = Vec::with_capacity(patches.0 * patches.1);
         for _ in 0..patches.0 * patches.1 {
-            let r = rng.f64();
+            let r = rng.uniform();
             covers.push(if r < style.crop_share {
                 let [a, b] = style.crop_height_m;
                 Cover::Crop {
-                    height_m: a + (b - a) * rng.f64(),
+                    height_m: a + (b - a) * rng.uniform(),
                 }
             } else if r < style.crop_share + (1.0 - style.crop_share) * 0.6 {
                 Cover::Grass
@@ -303,7 +303,7 @@ fn crop_row(mesh: &mut Mesh, p: &Paint, a: DVec2, b: DVec2, height_m: f64, k: i6
 /// A deciduous tree: trunk and two overlapping crown ellipsoids.
 fn tree(mesh: &mut Mesh, rng: &mut Rand, at: Vec2, height: f32, crown_r: f32) {
     let trunk = paint(Class::Tree, Vec3::new(0.08, 0.05, 0.03), material::PLAIN);
-    let g = 0.8 + 0.4 * rng.f32();
+    let g = 0.8 + 0.4 * rng.uniform() as f32;
     let leaves = paint(
         Class::Tree,
         Vec3::new(0.04 * g, 0.11 * g, 0.025 * g),
@@ -324,10 +324,10 @@ fn tree(mesh: &mut Mesh, rng: &mut Rand, at: Vec2, height: f32, crown_r: f32) {
         &leaves,
         c,
         Vec3::new(crown_r, crown_r, rz),
-        Mat3::from_rotation_z(rng.f32() * 3.0),
+        Mat3::from_rotation_z(rng.uniform() as f32 * 3.0),
         10,
     );
-    let off = Vec2::new(rng.f32() - 0.5, rng.f32() - 0.5) * crown_r;
+    let off = Vec2::new(rng.uniform() as f32 - 0.5, rng.uniform() as f32 - 0.5) * crown_r;
     mesh.ellipsoid(
         &leaves,
         (at + off).extend(trunk_h + rz * 1.2),
@@ -346,23 +346,23 @@ fn tree_line(farm: &Farm, rng: &mut Rand, mesh: &mut Mesh) {
         let d = (b - a) / len.max(1e-9);
         // Outward normal of a counter-clockwise ring.
         let out = DVec2::new(d.y, -d.x);
-        let mut s = rng.f64() * 4.0;
+        let mut s = rng.uniform() * 4.0;
         while s < len {
             for row in 0..2 {
-                if rng.f64() < 0.25 {
+                if rng.uniform() < 0.25 {
                     continue;
                 }
-                let depth = 3.0 + row as f64 * 7.0 + rng.f64() * 3.0;
+                let depth = 3.0 + row as f64 * 7.0 + rng.uniform() * 3.0;
                 let p = a + d * s + out * depth;
                 // Keep clear of the field where the boundary turns inward.
                 if point_outline_distance(p, ring) < 2.5 || farm.boundary.contains(p) {
                     continue;
                 }
-                let h = 8.0 + rng.f32() * 8.0;
-                let r = 2.0 + rng.f32() * 2.0;
+                let h = 8.0 + rng.uniform() as f32 * 8.0;
+                let r = 2.0 + rng.uniform() as f32 * 2.0;
                 tree(mesh, rng, v2(p), h, r);
             }
-            s += 5.0 + rng.f64() * 4.0;
+            s += 5.0 + rng.uniform() * 4.0;
         }
     }
 }
@@ -390,7 +390,7 @@ fn obstacles(farm: &Farm, rng: &mut Rand, mesh: &mut Mesh) {
                     while x <= hi.x - r * 0.5 {
                         let p = DVec2::new(x, y);
                         if o.footprint.contains(p) {
-                            let hh = h * (0.85 + 0.15 * rng.f32());
+                            let hh = h * (0.85 + 0.15 * rng.uniform() as f32);
                             tree(mesh, rng, v2(p), hh, r as f32);
                             planted += 1;
                         }

@@ -165,7 +165,7 @@ mod tests {
     #[test]
     fn a_lap_drains_and_warms_the_pack() {
         let m = BatteryModel::default();
-        let mut p = Pack::new(&m, &mut Rand::new(1, Stream::Battery, 0));
+        let mut p = Pack::new(&m, &mut Rand::new(1, Stream::Battery.id(0)));
         assert!(p.soc_min() > 0.99);
         // 150 kJ over 270 s (a lap of the paper's farm).
         p.draw(150.0, 270.0);

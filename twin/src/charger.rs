@@ -132,7 +132,7 @@ mod tests {
     #[test]
     fn cc_then_cv_fills_a_pack_in_about_an_hour() {
         let m = BatteryModel::default();
-        let mut p = Pack::new(&m, &mut Rand::new(3, Stream::Battery, 0));
+        let mut p = Pack::new(&m, &mut Rand::new(3, Stream::Battery.id(0)));
         for c in &mut p.cells {
             c.soc = 0.2;
         }
@@ -159,7 +159,7 @@ mod tests {
     #[test]
     fn a_hot_pack_pauses_the_charge_and_no_contacts_no_charge() {
         let m = BatteryModel::default();
-        let mut p = Pack::new(&m, &mut Rand::new(3, Stream::Battery, 0));
+        let mut p = Pack::new(&m, &mut Rand::new(3, Stream::Battery.id(0)));
         let mut ch = Charger::default();
         ch.start(&p, false);
         assert_eq!(ch.state, ChargerState::Idle);

@@ -36,6 +36,13 @@ pub enum ImageError {
     },
 }
 
+/// Whether a path names a PNG or JPEG file by its extension.
+pub fn is_image_path(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+}
+
 /// Largest side accepted, pixels.
 pub const MAX_SIDE: u32 = 16_384;
 

@@ -244,7 +244,7 @@ impl<'a> World<'a> {
             }
             None => WeatherSource::Seeded {
                 m: sc.weather.clone(),
-                rng: Rand::new(cfg.seed, Stream::Weather, 0),
+                rng: Rand::new(cfg.seed, Stream::Weather.id(0)),
                 wind: sc.weather.wind_mean_mps,
                 raining: false,
             },
@@ -293,7 +293,7 @@ impl<'a> World<'a> {
                     vec![a.station_m],
                 );
                 let k = i as u64;
-                let mut batt = Rand::new(cfg.seed, Stream::Battery, k);
+                let mut batt = Rand::new(cfg.seed, Stream::Battery.id(k));
                 drones.push(Drone {
                     mission,
                     station: a.station_m,
@@ -327,13 +327,13 @@ impl<'a> World<'a> {
                     reserve_hit: false,
                     depleted_hit: false,
                     frames: 0,
-                    gps: Rand::new(cfg.seed, Stream::Gps, k),
-                    sensing: Rand::new(cfg.seed, Stream::Sensing, k),
-                    dock_rng: Rand::new(cfg.seed, Stream::Dock, k),
+                    gps: Rand::new(cfg.seed, Stream::Gps.id(k)),
+                    sensing: Rand::new(cfg.seed, Stream::Sensing.id(k)),
+                    dock_rng: Rand::new(cfg.seed, Stream::Dock.id(k)),
                 });
             }
         }
-        let mut visits_rng = Rand::new(cfg.seed, Stream::DeerVisits, 0);
+        let mut visits_rng = Rand::new(cfg.seed, Stream::DeerVisits.id(0));
         let sizes = deer::draw_herd_sizes(&sc.deer, &mut visits_rng);
         let herds = sizes
             .into_iter()
@@ -363,7 +363,7 @@ impl<'a> World<'a> {
             herds,
             visits: Vec::new(),
             visits_rng,
-            behaviour_rng: Rand::new(cfg.seed, Stream::DeerBehaviour, 0),
+            behaviour_rng: Rand::new(cfg.seed, Stream::DeerBehaviour.id(0)),
             weather,
             log: EventLog::new(cfg.keep_log),
             nights: Vec::new(),
