@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what GUARD's commands and tests need beyond the Rust toolchain:
 # Mesa's software Vulkan (lavapipe) for the offscreen renderer where there
-# is no GPU, and a local Python environment (.venv) with shapely, used to
+# is no GPU, libclang for the V4L2 bindings (generated at build time), and a local Python environment (.venv) with shapely, used to
 # check plans, pymavlink, for the PX4 test vehicle, OpenCV, to decode the
 # rendered dock marker, and onnxruntime==1.31.1, whose libonnxruntime.so the
 # detector loads.
@@ -17,6 +17,15 @@ if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ! ldconfig -p 2>/dev/n
   $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null 2>&1 \
     || { $as_root apt-get update -qq && $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null; } \
     || { echo "setup: could not install mesa-vulkan-drivers; the renderer needs a Vulkan or GL driver" >&2; exit 1; }
+fi
+# libclang: the v4l crate generates its V4L2 bindings with bindgen at build time.
+if ! ldconfig -p 2>/dev/null | grep -q 'libclang[-.0-9]*\.so'; then
+  as_root=""
+  [ "$(id -u)" -eq 0 ] || as_root="sudo"
+  echo "setup: installing libclang-dev (bindgen, for the V4L2 camera bindings)" >&2
+  $as_root apt-get install -y -qq libclang-dev >/dev/null 2>&1 \
+    || { $as_root apt-get update -qq && $as_root apt-get install -y -qq libclang-dev >/dev/null; } \
+    || { echo "setup: could not install libclang-dev; building the V4L2 camera adapter needs it" >&2; exit 1; }
 fi
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv

@@ -63,6 +63,7 @@ def main() -> int:
     ap.add_argument("--run-dir", default="out/train-runs")
     ap.add_argument("--optimizer", default="auto", help="auto, SGD, AdamW, ...")
     ap.add_argument("--lr0", type=float, default=0.01, help="initial learning rate (ignored by optimizer auto)")
+    ap.add_argument("--lrf", type=float, default=0.01, help="final learning rate as a fraction of lr0")
     ap.add_argument("--continue-from", default=None,
                     help="a checkpoint (.pt) of an earlier run of this script to train further")
     a = ap.parse_args()
@@ -100,6 +101,7 @@ def main() -> int:
         scale=a.scale,
         optimizer=a.optimizer,
         lr0=a.lr0,
+        lrf=a.lrf,
         cache="ram",
         verbose=False,
     )
@@ -116,6 +118,7 @@ def main() -> int:
         "continued_from": a.continue_from,
         "optimizer": a.optimizer,
         "lr0": a.lr0,
+        "lrf": a.lrf,
         "pretrained": False,
         "data": str(a.data),
         "imgsz": a.imgsz,

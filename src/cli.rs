@@ -187,16 +187,20 @@ struct FlyCmd {
     /// a fall-back for flight without offboard.
     #[arg(long)]
     upload_mission: bool,
-    /// Camera frames from a folder of PNG/JPEG images (bench tests and
-    /// recorded flights), run through the detector.
-    #[arg(long)]
+    /// Camera frames from a folder of PNG/JPEG images or a video file
+    /// (.mjpeg, .y4m), for bench tests and recorded flights, run through
+    /// the detector.
+    #[arg(long, conflicts_with = "camera")]
     frames: Option<PathBuf>,
-    /// Start the frame folder again after its last image.
+    /// Start the frames again after the last one.
     #[arg(long)]
     frames_loop: bool,
-    /// A V4L2 camera device (e.g. /dev/video0). Not in this build: use --frames.
+    /// A live V4L2 camera (e.g. /dev/video0), run through the detector.
     #[arg(long)]
     camera: Option<PathBuf>,
+    /// The size to ask the camera for, WIDTHxHEIGHT (default: its current one).
+    #[arg(long, requires = "camera")]
+    camera_size: Option<String>,
     /// Camera frames a second given to the detector.
     #[arg(long, default_value_t = 4.0)]
     fps: f64,
@@ -514,6 +518,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     frames: c.frames,
                     frames_loop: c.frames_loop,
                     camera: c.camera,
+                    camera_size: c.camera_size,
                     fps: c.fps,
                     model: c.model,
                 },

@@ -52,12 +52,14 @@ pub struct FlyArgs {
     /// Also upload the tour as a PX4 mission (a fall-back for flight
     /// without offboard).
     pub upload_mission: bool,
-    /// Camera frames from this folder.
+    /// Camera frames from this folder or video file.
     pub frames: Option<PathBuf>,
-    /// Loop the frame folder.
+    /// Loop the recorded frames.
     pub frames_loop: bool,
-    /// A V4L2 device (refused: not in this build).
+    /// A live V4L2 camera device.
     pub camera: Option<PathBuf>,
+    /// WIDTHxHEIGHT to ask the camera for.
+    pub camera_size: Option<String>,
     /// Frames a second.
     pub fps: f64,
     /// Detector model.
@@ -85,30 +87,41 @@ fn start_camera(
     a: &FlyArgs,
     cfg: &mut guard_core::mission::MissionConfig,
 ) -> Result<Option<CameraThread>> {
-    if let Some(dev) = &a.camera {
-        bail!(
-            "--camera {}: live V4L2 capture is not in this build of guard fly; record frames to a folder and use --frames DIR",
-            dev.display()
-        );
+    if !(a.fps.is_finite() && (0.1..=120.0).contains(&a.fps)) {
+        bail!("--fps {}: expected 0.1..=120", a.fps);
     }
-    let Some(dir) = &a.frames else {
+    let (source, from) = if let Some(dev) = &a.camera {
+        let size = a
+            .camera_size
+            .as_deref()
+            .map(guard_adapters::camera::v4l2::parse_size)
+            .transpose()
+            .map_err(|e| anyhow::anyhow!("--camera-size: {e}"))?;
+        let spec = guard_adapters::camera::v4l2::DeviceSpec {
+            path: dev.clone(),
+            size,
+        };
+        // Opened before flight, so that a bad device is refused on the ground.
+        let cap = guard_adapters::camera::v4l2::Capturer::open(&spec)
+            .map_err(|e| anyhow::anyhow!("--camera: {e}"))?;
+        let from = cap.description.clone();
+        (Source::Device(cap), from)
+    } else if let Some(path) = &a.frames {
+        let source =
+            Source::recorded(path, a.frames_loop).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
+        (source, path.display().to_string())
+    } else {
         cfg.require_detector = false;
         eprintln!("no camera: flying without the detector; no deer will be seen");
         return Ok(None);
     };
-    if !(a.fps.is_finite() && (0.1..=120.0).contains(&a.fps)) {
-        bail!("--fps {}: expected 0.1..=120", a.fps);
-    }
-    let source =
-        Source::folder(dir, a.frames_loop).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
     let threshold =
         crate::detect_cmd::read_card(&a.model)?.map_or(cfg.confidence_threshold, |c| c.threshold);
     cfg.confidence_threshold = threshold;
     let det = crate::detect_cmd::load(&a.model, 2, threshold)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "camera: frames from {} at {} fps, detector {} (input {} px, threshold {threshold:.3})",
-        dir.display(),
+        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold:.3})",
         a.fps,
         a.model.display(),
         det.input_side()

@@ -310,6 +310,19 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
             return;
         }
     }
+    // The frames as a Motion JPEG clip, the way a recorded flight comes
+    // (written by OpenCV, as ffmpeg -f mjpeg would).
+    let clip = frames.join("flight.mjpeg");
+    let made = std::process::Command::new(&py)
+        .args([
+            "-c",
+            "import sys, cv2\nwith open(sys.argv[1], 'wb') as f:\n    for p in sys.argv[2:]:\n        f.write(cv2.imencode('.jpg', cv2.imread(p))[1].tobytes())",
+        ])
+        .arg(&clip)
+        .args((0..3).map(|k| frames.join(format!("frame{k}.png"))))
+        .status()
+        .is_ok_and(|s| s.success());
+    assert!(made, "OpenCV wrote no clip");
     // Short deterrences: the phantom herd of the test head follows the
     // camera, so each one runs to its time limit.
     let scenario = frames.join("short-deterrence.toml");
@@ -330,7 +343,7 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
             "--time-scale",
             "8",
             "--frames",
-            &frames.to_string_lossy(),
+            &clip.to_string_lossy(),
             "--frames-loop",
             "--model",
             &model.to_string_lossy(),
@@ -342,6 +355,7 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
     assert!(out.status.success(), "guard fly failed:\n{err}");
     for needle in [
         "camera: frames from",
+        "flight.mjpeg#",
         "deer detection(s) in",
         "\"event\":\"deer_confirmed\"",
         "\"command\":\"deterrent\"",
@@ -355,12 +369,5 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
     assert!(
         !err.contains("detector_silent"),
         "the detector watchdog tripped:\n{err}"
-    );
-    let out = fly(
-        port,
-        &["--camera", "/dev/video0", "--no-signing", "--dry-run"],
-    );
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("live V4L2 capture is not in this build")
     );
 }

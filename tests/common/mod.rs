@@ -218,3 +218,23 @@ pub fn tempdir(name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).expect("temp dir");
     d
 }
+
+/// The project's Python (`.venv`, made by scripts/setup.sh) when it can
+/// import `module`; `None` (the test skips) when it cannot, unless the
+/// environment variable `require` is set, when the test fails instead.
+pub fn venv_python(module: &str, require: &str) -> Option<std::path::PathBuf> {
+    let py = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
+    let ok = std::process::Command::new(&py)
+        .args(["-c", &format!("import {module}")])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        return Some(py);
+    }
+    assert!(
+        std::env::var(require).is_err(),
+        "{module} is missing from .venv: run scripts/setup.sh"
+    );
+    eprintln!("skipped: {module} is not in .venv (scripts/setup.sh installs it)");
+    None
+}
