@@ -8,7 +8,7 @@ scripts/setup.sh
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="$(mktemp -d)"
 fi
-GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 GUARD_REQUIRE_ONNX=1 cargo test --workspace --release
+GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 GUARD_REQUIRE_ONNX=1 cargo test --workspace --release --features guard/v4l2
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fails=0

@@ -16,7 +16,7 @@ use guard_core::mission::{Assignment, ChargerState, Command, DockStatus, Event, 
 use guard_core::plan::airspace::Clearance;
 use guard_core::plan::energy::LinearEnergyModel;
 use guard_core::time::{Duration, Timestamp};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// What `guard fly` was asked.
@@ -81,6 +81,33 @@ impl Clock {
     }
 }
 
+/// Opens a V4L2 camera before flight, so that a bad device is refused on
+/// the ground; gives the source and its description for the log.
+#[cfg(feature = "v4l2")]
+fn open_device(dev: &Path, size: Option<&str>) -> Result<(Source, String)> {
+    use guard_adapters::camera::v4l2;
+    let size = size
+        .map(v4l2::parse_size)
+        .transpose()
+        .map_err(|e| anyhow::anyhow!("--camera-size: {e}"))?;
+    let spec = v4l2::DeviceSpec {
+        path: dev.to_path_buf(),
+        size,
+    };
+    let cap = v4l2::Capturer::open(&spec).map_err(|e| anyhow::anyhow!("--camera: {e}"))?;
+    let from = cap.description.clone();
+    Ok((Source::Device(cap), from))
+}
+
+/// Without the `v4l2` feature there is no live capture: says how to get it.
+#[cfg(not(feature = "v4l2"))]
+fn open_device(dev: &Path, _size: Option<&str>) -> Result<(Source, String)> {
+    bail!(
+        "--camera {}: this guard is built without V4L2 capture; build it with `cargo build --release --features v4l2` (needs libclang: scripts/setup.sh installs it)",
+        dev.display()
+    )
+}
+
 /// Starts the camera and detector when a source is given; without one the
 /// mission flies with its detector watchdog off and sees no deer.
 fn start_camera(
@@ -91,21 +118,7 @@ fn start_camera(
         bail!("--fps {}: expected 0.1..=120", a.fps);
     }
     let (source, from) = if let Some(dev) = &a.camera {
-        let size = a
-            .camera_size
-            .as_deref()
-            .map(guard_adapters::camera::v4l2::parse_size)
-            .transpose()
-            .map_err(|e| anyhow::anyhow!("--camera-size: {e}"))?;
-        let spec = guard_adapters::camera::v4l2::DeviceSpec {
-            path: dev.clone(),
-            size,
-        };
-        // Opened before flight, so that a bad device is refused on the ground.
-        let cap = guard_adapters::camera::v4l2::Capturer::open(&spec)
-            .map_err(|e| anyhow::anyhow!("--camera: {e}"))?;
-        let from = cap.description.clone();
-        (Source::Device(cap), from)
+        open_device(dev, a.camera_size.as_deref())?
     } else if let Some(path) = &a.frames {
         let source =
             Source::recorded(path, a.frames_loop).map_err(|e| anyhow::anyhow!("--frames: {e}"))?;
