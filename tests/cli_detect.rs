@@ -15,21 +15,9 @@ use common::{fixture, run, run_ok, tempdir};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+/// The project's Python with onnxruntime and OpenCV.
 fn python() -> Option<PathBuf> {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    let ok = std::process::Command::new(&py)
-        .args(["-c", "import onnxruntime, cv2"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        return Some(py);
-    }
-    assert!(
-        std::env::var("GUARD_REQUIRE_ONNX").is_err(),
-        "onnxruntime or OpenCV missing from .venv: run scripts/setup.sh"
-    );
-    eprintln!("skipped: onnxruntime is not in .venv (scripts/setup.sh installs it)");
-    None
+    common::venv_python("onnxruntime, cv2", "GUARD_REQUIRE_ONNX")
 }
 
 fn detect(model: &Path, image: &Path, extra: &[&str]) -> Vec<Value> {

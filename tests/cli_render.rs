@@ -42,20 +42,7 @@ fn have_renderer() -> bool {
 }
 
 fn python_with_cv2() -> Option<std::path::PathBuf> {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    let ok = std::process::Command::new(&py)
-        .args(["-c", "import cv2"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        return Some(py);
-    }
-    assert!(
-        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-        "OpenCV is missing from .venv: run scripts/setup.sh"
-    );
-    eprintln!("skipped: OpenCV is not in .venv (scripts/setup.sh installs it)");
-    None
+    common::venv_python("cv2", "GUARD_REQUIRE_RENDER")
 }
 
 fn files(dir: &Path) -> Vec<String> {

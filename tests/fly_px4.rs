@@ -14,22 +14,9 @@ mod common;
 
 use std::process::{Child, Command, Stdio};
 
+/// The project's Python with pymavlink (and OpenCV, which setup installs with it).
 fn python() -> Option<std::path::PathBuf> {
-    let py = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    let ok = Command::new(&py)
-        .args(["-c", "import pymavlink"])
-        .status()
-        .map(|s| s.success())
-        .unwrap_or(false);
-    if ok {
-        return Some(py);
-    }
-    assert!(
-        std::env::var("GUARD_REQUIRE_PYMAVLINK").is_err(),
-        "pymavlink is missing from .venv: run scripts/setup.sh"
-    );
-    eprintln!("skipped: pymavlink is not installed in .venv (scripts/setup.sh installs it)");
-    None
+    common::venv_python("pymavlink", "GUARD_REQUIRE_PYMAVLINK")
 }
 
 fn free_tcp_port() -> u16 {
