@@ -364,7 +364,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         if key.is_some() { "on" } else { "OFF" }
     );
     let mut mission_cfg = sc.mission.clone();
-    let camera = start_camera(a, &mut mission_cfg)?;
+    let mut camera = start_camera(a, &mut mission_cfg)?;
     let mut poses = PoseHistory::default();
     let camera_pitch_deg = mission_cfg.camera_pitch_deg;
     let intrinsics = mission_cfg.camera;
@@ -430,15 +430,19 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                 mission.handle_input(now, i);
             }
             // Camera: detections with the pose at the moment of the frame.
+            let mut ended = false;
             while let Some(cam) = &camera {
                 let r = match cam.poll() {
                     Polled::Frame(r) => r,
                     Polled::Empty => break,
                     Polled::Ended => {
+                        // No more frames: DetectorAlive stops with them,
+                        // and the core's detector watchdog decides.
                         eprintln!(
-                            "{} camera: the frame folder is exhausted",
+                            "{} camera: no more frames (the recording ended or the camera failed)",
                             stamp(&clock, now)
                         );
+                        ended = true;
                         break;
                     }
                 };
@@ -491,6 +495,9 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                     Ok(_) => {}
                     Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
                 }
+            }
+            if ended {
+                camera = None;
             }
             if camera.is_some()
                 && !a.dry_run

@@ -89,6 +89,9 @@ impl Source {
     }
 }
 
+/// Frames in a row that may fail before the camera thread gives up.
+const MAX_FAILURES: u32 = 20;
+
 /// One frame ready for the detector.
 struct Frame {
     image: RgbImage,
@@ -254,8 +257,9 @@ pub struct CameraThread {
 impl CameraThread {
     /// Starts taking frames from `source` at most `fps` a second and
     /// detecting deer in them. A frame that cannot be read is reported and
-    /// skipped; a source that cannot be opened is reported and ends the
-    /// thread, as does the end of a non-looping recording.
+    /// skipped, and 20 failures in a row end the thread; a source that
+    /// cannot be opened is reported and ends it, as does the end of a
+    /// non-looping recording.
     pub fn spawn(source: Source, mut detector: Detector, fps: f64) -> CameraThread {
         let (tx, rx) = sync_channel(4);
         let stop = Arc::new(AtomicBool::new(false));
@@ -270,6 +274,7 @@ impl CameraThread {
                 }
             };
             let mut k: u64 = 0;
+            let mut failures = 0u32;
             let mut due = Instant::now();
             loop {
                 if flag.load(Ordering::Relaxed) {
@@ -292,6 +297,20 @@ impl CameraThread {
                     })
                 });
                 k += 1;
+                if msg.is_ok() {
+                    failures = 0;
+                } else {
+                    failures += 1;
+                    if failures >= MAX_FAILURES {
+                        let _ = tx.try_send(msg);
+                        let _ = tx.try_send(Err(format!(
+                            "{MAX_FAILURES} frames in a row failed: the camera thread stops"
+                        )));
+                        return;
+                    }
+                    // A failing device answers at once: do not spin.
+                    sleep_until(due);
+                }
                 // A full queue drops the frame: the mission wants fresh ones.
                 match tx.try_send(msg) {
                     Ok(()) | Err(std::sync::mpsc::TrySendError::Full(_)) => {}
