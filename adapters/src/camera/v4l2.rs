@@ -237,6 +237,52 @@ mod tests {
     }
 
     #[test]
+    fn each_negotiated_format_converts() {
+        let layout = |fourcc: &[u8; 4], stride: usize| Layout {
+            name: "/dev/video9".into(),
+            width: 2,
+            height: 1,
+            stride,
+            fourcc: *fourcc,
+        };
+        let white = vec![255u8; 6];
+        assert_eq!(
+            layout(b"YUYV", 4)
+                .convert(&[235, 128, 235, 128])
+                .expect("YUYV")
+                .data,
+            white
+        );
+        assert_eq!(
+            layout(b"RGB3", 6)
+                .convert(&[1, 2, 3, 4, 5, 6])
+                .expect("RGB3")
+                .data,
+            [1, 2, 3, 4, 5, 6]
+        );
+        assert_eq!(
+            layout(b"BGR3", 6)
+                .convert(&[1, 2, 3, 4, 5, 6])
+                .expect("BGR3")
+                .data,
+            [3, 2, 1, 6, 5, 4]
+        );
+        assert_eq!(
+            layout(b"GREY", 2).convert(&[255, 255]).expect("GREY").data,
+            white
+        );
+        let e = layout(b"MJPG", 0)
+            .convert(&[0xff, 0xd8, 0, 0])
+            .expect_err("a broken JPEG");
+        assert!(e.starts_with("camera /dev/video9: "), "{e}");
+        let e = layout(b"YUYV", 4).convert(&[235, 128]).expect_err("short");
+        assert!(
+            e.contains("/dev/video9") && e.contains("needs 4 bytes"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn sizes() {
         assert_eq!(parse_size("1280x720"), Ok((1280, 720)));
         assert!(parse_size("1280").is_err());
