@@ -42,6 +42,32 @@ def offline_env(config_dir: Path) -> None:
     os.environ.setdefault("WANDB_DISABLED", "true")
 
 
+def checkpoint_record(path):
+    """What an Ultralytics checkpoint says of the run that wrote it, and of
+    the run that run continued (a chain of continued runs)."""
+    import torch
+
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    args = ck.get("train_args") or {}
+    rec = {
+        "checkpoint": str(path),
+        "run": args.get("name"),
+        "planned_epochs": args.get("epochs"),
+        "epoch_saved": ck.get("epoch"),
+        "optimizer": args.get("optimizer"),
+        "lr0": args.get("lr0"),
+        "lrf": args.get("lrf"),
+        "data": args.get("data"),
+        "imgsz": args.get("imgsz"),
+        "best_fitness": ck.get("best_fitness"),
+        "metrics": {k: float(v) for k, v in (ck.get("train_metrics") or {}).items()},
+    }
+    prior = args.get("pretrained")
+    if isinstance(prior, str) and prior.endswith(".pt") and Path(prior).exists():
+        rec["continued_from_run"] = checkpoint_record(prior)
+    return rec
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True, help="data.yaml written by guard render dataset")
@@ -92,7 +118,8 @@ def main() -> int:
         plots=True,
         project=str(Path(a.run_dir).resolve()),
         name=Path(a.out).name,
-        exist_ok=True,
+        # Never over an earlier run: its weights may be all that is left of it.
+        exist_ok=False,
         single_cls=True,
         close_mosaic=a.close_mosaic,
         mosaic=a.mosaic,
@@ -135,6 +162,10 @@ def main() -> int:
         "train_seconds": round(trained_s, 1),
         "ultralytics_val_metrics": metrics,
     }
+    if a.continue_from:
+        card["continued_from_run"] = checkpoint_record(a.continue_from)
+    if a.continue_from:
+        card["continued_from_run"] = checkpoint_record(a.continue_from)
     out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
     print(json.dumps(card, indent=2))
     return 0
