@@ -94,6 +94,13 @@ fn both_yolo_layouts_give_the_known_boxes() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = w * h;
+    inter / ((a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter)
+}
+
 #[test]
 fn the_trained_model_matches_onnxruntime_python_to_half_a_pixel() {
     let Some(py) = python() else { return };
@@ -143,19 +150,27 @@ fn the_trained_model_matches_onnxruntime_python_to_half_a_pixel() {
             )
         };
         let (a, b) = (clear(&ours), clear(&theirs));
-        assert_eq!(a.len(), b.len(), "{}: {a:?} vs {b:?}", img.display());
-        for (x, y) in a.iter().zip(&b) {
-            for k in 0..4 {
-                assert!(
-                    (x[k] - y[k]).abs() <= 0.5,
-                    "{}: {x:?} vs {y:?}",
-                    img.display()
-                );
+        // Every box on one side is on the other to half a pixel, except
+        // where the two NMS implementations decide a pair whose IoU is
+        // within 0.01 of the 0.7 threshold (IoU arithmetic in f32 and f64).
+        let same = |x: &[f64; 4], y: &[f64; 4]| (0..4).all(|k| (x[k] - y[k]).abs() <= 0.5);
+        let borderline =
+            |x: &[f64; 4], side: &[[f64; 4]]| side.iter().any(|k| (iou(x, k) - 0.7).abs() < 0.01);
+        for (one, other) in [(&a, &b), (&b, &a)] {
+            for x in one.iter() {
+                if other.iter().any(|y| same(x, y)) {
+                    compared += 1;
+                } else {
+                    assert!(
+                        borderline(x, other),
+                        "{}: {x:?} has no match in {other:?}",
+                        img.display()
+                    );
+                }
             }
-            compared += 1;
         }
     }
-    assert!(compared >= 3, "only {compared} boxes compared");
+    assert!(compared >= 6, "only {compared} boxes compared");
     let _ = std::fs::remove_dir_all(&d);
 }
 
