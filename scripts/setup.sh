@@ -2,9 +2,10 @@
 # Installs what GUARD's commands and tests need beyond the Rust toolchain:
 # Mesa's software Vulkan (lavapipe) for the offscreen renderer where there
 # is no GPU, libclang for the V4L2 bindings (generated at build time), and
-# a local Python environment (.venv) with shapely, used to check plans, pymavlink, for the PX4 test vehicle, OpenCV, to decode the
-# rendered dock marker, and onnxruntime==1.31.1, whose libonnxruntime.so the
-# detector loads.
+# a local Python environment (.venv) with shapely, used to check plans,
+# pymavlink, for the PX4 test vehicle, OpenCV, to decode the rendered dock
+# marker and check camera frames, and onnxruntime==1.31.1, whose
+# libonnxruntime.so the detector loads.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
