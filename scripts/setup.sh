@@ -10,23 +10,24 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v cargo >/dev/null || { echo "setup: cargo is missing: install Rust (rustup) first" >&2; exit 1; }
+# apt_install WHY PACKAGE...: installs Debian packages (as root, or with
+# sudo), refreshing the package lists once if the first try fails.
+apt_install() {
+  local why=$1 as_root=""
+  shift
+  [ "$(id -u)" -eq 0 ] || as_root="sudo"
+  echo "setup: installing $* ($why)" >&2
+  $as_root apt-get install -y -qq "$@" >/dev/null 2>&1 \
+    || { $as_root apt-get update -qq && $as_root apt-get install -y -qq "$@" >/dev/null; } \
+    || { echo "setup: could not install $*; $why needs it" >&2; exit 1; }
+}
 # A Vulkan driver for wgpu: lavapipe renders on the CPU.
 if ! ls /usr/share/vulkan/icd.d/*.json >/dev/null 2>&1 || ! ldconfig -p 2>/dev/null | grep 'libvulkan.so.1' >/dev/null; then
-  as_root=""
-  [ "$(id -u)" -eq 0 ] || as_root="sudo"
-  echo "setup: installing Mesa's Vulkan drivers (mesa-vulkan-drivers, libvulkan1)" >&2
-  $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null 2>&1 \
-    || { $as_root apt-get update -qq && $as_root apt-get install -y -qq mesa-vulkan-drivers libvulkan1 >/dev/null; } \
-    || { echo "setup: could not install mesa-vulkan-drivers; the renderer needs a Vulkan or GL driver" >&2; exit 1; }
+  apt_install "the offscreen renderer" mesa-vulkan-drivers libvulkan1
 fi
 # libclang: the v4l crate generates its V4L2 bindings with bindgen at build time.
 if ! ldconfig -p 2>/dev/null | grep -q 'libclang[-.0-9]*\.so'; then
-  as_root=""
-  [ "$(id -u)" -eq 0 ] || as_root="sudo"
-  echo "setup: installing libclang-dev (bindgen, for the V4L2 camera bindings)" >&2
-  $as_root apt-get install -y -qq libclang-dev >/dev/null 2>&1 \
-    || { $as_root apt-get update -qq && $as_root apt-get install -y -qq libclang-dev >/dev/null; } \
-    || { echo "setup: could not install libclang-dev; building the V4L2 camera adapter needs it" >&2; exit 1; }
+  apt_install "building the V4L2 camera adapter" libclang-dev
 fi
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv

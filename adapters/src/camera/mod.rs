@@ -35,10 +35,10 @@ pub enum Source {
         /// Start again after the last one.
         looping: bool,
     },
-    /// A Motion JPEG or Y4M file, frame after frame.
+    /// A Motion JPEG or Y4M file, opened, frame after frame.
     Video {
-        /// The file.
-        path: PathBuf,
+        /// The file, its header read.
+        file: VideoFile,
         /// Start again after the last frame.
         looping: bool,
     },
@@ -62,10 +62,9 @@ impl Source {
                 path.display()
             ));
         }
-        // Read the header now, so a bad file is refused before flight.
-        VideoFile::open(path)?;
+        // Opened now, so that a bad file is refused before flight.
         Ok(Source::Video {
-            path: path.to_path_buf(),
+            file: VideoFile::open(path)?,
             looping,
         })
     }
@@ -123,13 +122,10 @@ impl Reader {
                 looping,
                 next: 0,
             },
-            Source::Video { path, looping } => Reader::Video {
-                file: VideoFile::open(&path)?,
+            Source::Video { file, looping } => Reader::Video {
+                name: file.name(),
+                file,
                 looping,
-                name: path
-                    .file_name()
-                    .map(|n| n.to_string_lossy().to_string())
-                    .unwrap_or_default(),
             },
             #[cfg(feature = "v4l2")]
             Source::Device(cap) => Reader::Device(cap),
@@ -204,17 +200,12 @@ impl Reader {
                 if stop.load(Ordering::Relaxed) {
                     return None;
                 }
-                let layout = cap.layout.clone();
                 match cap.capture() {
                     Ok(None) => continue,
                     Ok(Some(raw)) if raw.taken < due => continue,
                     Ok(Some(raw)) => {
                         let (taken, name) = (raw.taken, format!("frame {}", raw.sequence));
-                        return Some(layout.convert(raw.data).map(|image| Frame {
-                            image,
-                            taken,
-                            name,
-                        }));
+                        return Some(raw.to_rgb().map(|image| Frame { image, taken, name }));
                     }
                     Err(e) => return Some(Err(e)),
                 }

@@ -40,6 +40,33 @@ fn short(what: &str, need: usize, got: usize) -> String {
     format!("{what}: the frame needs {need} bytes, the buffer has {got}")
 }
 
+/// A packed frame, row by row: the first `row_bytes` of each
+/// `stride`-byte row go to `px` with the row's `width` RGB pixels to fill.
+fn packed(
+    data: &[u8],
+    (width, height): (u32, u32),
+    stride: usize,
+    row_bytes: usize,
+    what: &str,
+    mut px: impl FnMut(&[u8], &mut [u8]),
+) -> Result<RgbImage, String> {
+    let (w, h) = (width as usize, height as usize);
+    let stride = stride.max(row_bytes);
+    let need = stride * h.saturating_sub(1) + row_bytes;
+    if w == 0 || h == 0 || data.len() < need {
+        return Err(short(what, need, data.len()));
+    }
+    let mut out = vec![0u8; w * h * 3];
+    for (r, dst) in out.chunks_exact_mut(w * 3).enumerate() {
+        px(&data[r * stride..r * stride + row_bytes], dst);
+    }
+    Ok(RgbImage {
+        width,
+        height,
+        data: out,
+    })
+}
+
 /// Packed YUYV (Y0 U Y1 V per two pixels), `stride` bytes a row.
 pub fn yuyv(
     data: &[u8],
@@ -48,26 +75,13 @@ pub fn yuyv(
     stride: usize,
     range: Range,
 ) -> Result<RgbImage, String> {
-    let (w, h) = (width as usize, height as usize);
-    let row = w.div_ceil(2) * 4;
-    let stride = stride.max(row);
-    let need = stride * h.saturating_sub(1) + row;
-    if w == 0 || h == 0 || data.len() < need {
-        return Err(short("YUYV", need, data.len()));
-    }
-    let mut out = vec![0u8; w * h * 3];
-    for (r, dst) in out.chunks_exact_mut(w * 3).enumerate() {
-        let src = &data[r * stride..r * stride + row];
+    let row = (width as usize).div_ceil(2) * 4;
+    packed(data, (width, height), stride, row, "YUYV", |src, dst| {
         for (x, px) in dst.chunks_exact_mut(3).enumerate() {
             let q = &src[(x / 2) * 4..(x / 2) * 4 + 4];
             let y = if x % 2 == 0 { q[0] } else { q[2] };
             px.copy_from_slice(&yuv_to_rgb(y, q[1], q[3], range));
         }
-    }
-    Ok(RgbImage {
-        width,
-        height,
-        data: out,
     })
 }
 
@@ -146,24 +160,18 @@ pub fn grey(
     stride: usize,
     range: Range,
 ) -> Result<RgbImage, String> {
-    let (w, h) = (width as usize, height as usize);
-    let stride = stride.max(w);
-    let need = stride * h.saturating_sub(1) + w;
-    if w == 0 || h == 0 || data.len() < need {
-        return Err(short("grey", need, data.len()));
-    }
-    let mut out = Vec::with_capacity(w * h * 3);
-    for r in 0..h {
-        for &y in &data[r * stride..r * stride + w] {
-            let g = yuv_to_rgb(y, 128, 128, range)[1];
-            out.extend_from_slice(&[g, g, g]);
-        }
-    }
-    Ok(RgbImage {
-        width,
-        height,
-        data: out,
-    })
+    packed(
+        data,
+        (width, height),
+        stride,
+        width as usize,
+        "grey",
+        |src, dst| {
+            for (px, &y) in dst.chunks_exact_mut(3).zip(src) {
+                px.fill(yuv_to_rgb(y, 128, 128, range)[1]);
+            }
+        },
+    )
 }
 
 /// Packed RGB24, `stride` bytes a row; `bgr` swaps red and blue.
@@ -174,27 +182,15 @@ pub fn rgb24(
     stride: usize,
     bgr: bool,
 ) -> Result<RgbImage, String> {
-    let (w, h) = (width as usize, height as usize);
-    let stride = stride.max(w * 3);
-    let need = stride * h.saturating_sub(1) + w * 3;
-    if w == 0 || h == 0 || data.len() < need {
-        return Err(short("RGB24", need, data.len()));
-    }
-    let mut out = Vec::with_capacity(w * h * 3);
-    for r in 0..h {
-        let row = &data[r * stride..r * stride + w * 3];
+    let row = width as usize * 3;
+    packed(data, (width, height), stride, row, "RGB24", |src, dst| {
         if bgr {
-            for p in row.chunks_exact(3) {
-                out.extend_from_slice(&[p[2], p[1], p[0]]);
+            for (px, p) in dst.chunks_exact_mut(3).zip(src.chunks_exact(3)) {
+                px.copy_from_slice(&[p[2], p[1], p[0]]);
             }
         } else {
-            out.extend_from_slice(row);
+            dst.copy_from_slice(src);
         }
-    }
-    Ok(RgbImage {
-        width,
-        height,
-        data: out,
     })
 }
 

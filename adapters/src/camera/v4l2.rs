@@ -58,10 +58,19 @@ pub struct Layout {
 pub struct Raw<'a> {
     /// The bytes the driver filled.
     pub data: &'a [u8],
+    /// How they are laid out.
+    pub layout: &'a Layout,
     /// When the driver stamped it.
     pub taken: Instant,
     /// The driver's frame counter.
     pub sequence: u32,
+}
+
+impl Raw<'_> {
+    /// The frame in RGB.
+    pub fn to_rgb(&self) -> Result<RgbImage, String> {
+        self.layout.convert(self.data)
+    }
 }
 
 fn fourcc_text(f: &[u8; 4]) -> String {
@@ -167,6 +176,7 @@ impl Capturer {
             + Duration::from_micros(meta.timestamp.usec.max(0) as u64);
         Ok(Some(Raw {
             data: &data[..used],
+            layout: &self.layout,
             taken: taken_at(stamp),
             sequence: meta.sequence,
         }))

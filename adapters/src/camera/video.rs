@@ -80,6 +80,14 @@ impl VideoFile {
         })
     }
 
+    /// The file's name, for the log.
+    pub fn name(&self) -> String {
+        self.path
+            .file_name()
+            .map(|n| n.to_string_lossy().to_string())
+            .unwrap_or_default()
+    }
+
     /// The next frame, `Ok(None)` at the end of the file.
     pub fn next_frame(&mut self) -> Result<Option<RgbImage>, String> {
         let k = self.frames_read;
@@ -211,27 +219,30 @@ fn next_jpeg(r: &mut impl BufRead) -> Result<Option<Vec<u8>>, String> {
         }
     }
     let mut out = vec![0xff, 0xd8];
-    let cut = || "the file ends inside a JPEG image".to_string();
+    // A marker code the entropy-coded data ended on, still to be walked.
+    let mut pending = None;
     loop {
-        // A marker: 0xff (fill bytes allowed), then its code.
-        let mut b = byte(r)?.ok_or_else(cut)?;
-        if b != 0xff {
-            return Err(format!(
-                "expected a JPEG marker at byte {}, found 0x{b:02x}",
-                out.len()
-            ));
-        }
-        while b == 0xff {
-            b = byte(r)?.ok_or_else(cut)?;
-        }
-        out.extend([0xff, b]);
-        match b {
+        let code = match pending.take() {
+            Some(c) => c,
+            None => {
+                let b = need(r)?;
+                if b != 0xff {
+                    return Err(format!(
+                        "expected a JPEG marker at byte {}, found 0x{b:02x}",
+                        out.len()
+                    ));
+                }
+                marker_code(r)?
+            }
+        };
+        out.extend([0xff, code]);
+        match code {
             0xd9 => return Ok(Some(out)),
             0x01 | 0xd0..=0xd7 => continue,
             _ => {}
         }
-        let hi = byte(r)?.ok_or_else(cut)?;
-        let lo = byte(r)?.ok_or_else(cut)?;
+        // The segment: a big-endian length that counts itself, then data.
+        let (hi, lo) = (need(r)?, need(r)?);
         let len = usize::from(hi) << 8 | usize::from(lo);
         if len < 2 {
             return Err(format!("a JPEG segment length of {len}"));
@@ -240,47 +251,48 @@ fn next_jpeg(r: &mut impl BufRead) -> Result<Option<Vec<u8>>, String> {
         let start = out.len();
         out.resize(start + len - 2, 0);
         r.read_exact(&mut out[start..]).map_err(|_| cut())?;
-        if b == 0xda {
-            // Entropy-coded data up to the next marker that is not a
-            // stuffed 0xff00 or a restart marker.
-            loop {
-                let c = byte(r)?.ok_or_else(cut)?;
-                if c != 0xff {
-                    out.push(c);
-                    continue;
-                }
-                let mut d = byte(r)?.ok_or_else(cut)?;
-                while d == 0xff {
-                    d = byte(r)?.ok_or_else(cut)?;
-                }
-                if d == 0x00 || (0xd0..=0xd7).contains(&d) {
-                    out.extend([0xff, d]);
-                    continue;
-                }
-                // A real marker: hand it back to the segment walk.
-                if d == 0xd9 {
-                    out.extend([0xff, 0xd9]);
-                    return Ok(Some(out));
-                }
-                out.extend([0xff, d]);
-                let hi = byte(r)?.ok_or_else(cut)?;
-                let lo = byte(r)?.ok_or_else(cut)?;
-                let len = usize::from(hi) << 8 | usize::from(lo);
-                if len < 2 {
-                    return Err(format!("a JPEG segment length of {len}"));
-                }
-                out.extend([hi, lo]);
-                let start = out.len();
-                out.resize(start + len - 2, 0);
-                r.read_exact(&mut out[start..]).map_err(|_| cut())?;
-                if d != 0xda {
-                    break;
-                }
-            }
+        if code == 0xda {
+            pending = Some(entropy_coded(r, &mut out)?);
         }
         if out.len() > MAX_JPEG {
             return Err(format!("a JPEG frame over {} MiB", MAX_JPEG >> 20));
         }
+    }
+}
+
+fn cut() -> String {
+    "the file ends inside a JPEG image".to_string()
+}
+
+/// One byte that must be there.
+fn need(r: &mut impl BufRead) -> Result<u8, String> {
+    byte(r)?.ok_or_else(cut)
+}
+
+/// After a 0xff: the marker's code, past any 0xff fill bytes.
+fn marker_code(r: &mut impl BufRead) -> Result<u8, String> {
+    let mut b = need(r)?;
+    while b == 0xff {
+        b = need(r)?;
+    }
+    Ok(b)
+}
+
+/// Copies a scan's entropy-coded data (stuffed 0xff00 and restart markers
+/// included) into `out`; gives the code of the marker that ends it.
+fn entropy_coded(r: &mut impl BufRead, out: &mut Vec<u8>) -> Result<u8, String> {
+    loop {
+        let c = need(r)?;
+        if c != 0xff {
+            out.push(c);
+            continue;
+        }
+        let d = marker_code(r)?;
+        if d == 0x00 || (0xd0..=0xd7).contains(&d) {
+            out.extend([0xff, d]);
+            continue;
+        }
+        return Ok(d);
     }
 }
 
