@@ -164,8 +164,6 @@ def main() -> int:
     }
     if a.continue_from:
         card["continued_from_run"] = checkpoint_record(a.continue_from)
-    if a.continue_from:
-        card["continued_from_run"] = checkpoint_record(a.continue_from)
     out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
     print(json.dumps(card, indent=2))
     return 0
