@@ -1,10 +1,12 @@
 """Writes tiny ONNX models with known outputs for GUARD's detector tests:
-fixtures/models/test/{v8,v5,bad_rank,two_inputs}.onnx. Needs the `onnx`
+fixtures/models/test/{v8,v5,e2e,bad_rank,two_inputs}.onnx. Needs the `onnx`
 package (e.g. .venv-train/bin/python scripts/make_test_models.py).
 
-The v8 and v5 models ignore their image (times zero) and always return the
-same head output: two deer boxes, a duplicate and a weak one, in the YOLOv8
-`[1, 4 + 1, N]` and YOLOv5 `[1, N, 5 + 1]` layouts, on a 320 x 320 input.
+The v8, v5 and e2e models ignore their image (times zero) and always return
+the same head output: two deer boxes, a duplicate and a weak one, in the
+YOLOv8 `[1, 4 + 1, N]`, YOLOv5 `[1, N, 5 + 1]` and end-to-end `[1, 300, 6]`
+(x1 y1 x2 y2 score class, as YOLOv10/YOLO26 export) layouts, on a 320 x 320
+input.
 """
 import numpy as np
 import onnx
@@ -54,13 +56,19 @@ def const_model(out: np.ndarray, path: str, extra_input: bool = False) -> None:
 
 n = 50
 v8 = np.zeros((1, 5, n), dtype=np.float32)
-v5 = np.zeros((1, n, 6), dtype=np.float32)
+# YOLOv5's anchor count at 320 px: 3 x (40^2 + 20^2 + 10^2). A [1, N, 6]
+# head with few rows is an end-to-end one.
+v5 = np.zeros((1, 6300, 6), dtype=np.float32)
 for i, b in enumerate(BOXES):
     k = 7 + i * 9
     v8[0, :, k] = b
     v5[0, k, :5] = b
     v5[0, k, 5] = 1.0  # class score; objectness is b[4]
+e2e = np.zeros((1, 300, 6), dtype=np.float32)
+for i, (cx, cy, w, h, score) in enumerate(BOXES):
+    e2e[0, i] = [cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2, score, 0.0]
 const_model(v8, "fixtures/models/test/v8.onnx")
+const_model(e2e, "fixtures/models/test/e2e.onnx")
 const_model(v5, "fixtures/models/test/v5.onnx")
 const_model(np.zeros((1, 5), dtype=np.float32), "fixtures/models/test/bad_rank.onnx")
 const_model(v8, "fixtures/models/test/two_inputs.onnx", extra_input=True)

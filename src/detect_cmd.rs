@@ -9,6 +9,7 @@ use clap::Args;
 use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage};
 use guard_core::vision::Detection;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -146,6 +147,46 @@ pub fn draw(img: &mut RgbImage, dets: &[Detection]) {
     }
 }
 
+/// Where `--draw DIR` writes each image: `DIR/STEM.png`. Two inputs with
+/// one stem, or an output that is an input, are refused before anything is
+/// written.
+fn draw_paths(files: &[PathBuf], dir: &Path) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let real_dir =
+        std::fs::canonicalize(dir).with_context(|| format!("cannot resolve {}", dir.display()))?;
+    let inputs: Vec<PathBuf> = files
+        .iter()
+        .map(|f| std::fs::canonicalize(f).unwrap_or_else(|_| f.clone()))
+        .collect();
+    let mut seen: BTreeMap<PathBuf, &Path> = BTreeMap::new();
+    let mut out = Vec::with_capacity(files.len());
+    for f in files {
+        let name = format!(
+            "{}.png",
+            f.file_stem().unwrap_or_default().to_string_lossy()
+        );
+        let target = real_dir.join(&name);
+        if inputs.contains(&target) {
+            bail!(
+                "--draw {}: {} would be drawn over the input image {}; draw into another folder",
+                dir.display(),
+                f.display(),
+                target.display()
+            );
+        }
+        if let Some(other) = seen.insert(target.clone(), f) {
+            bail!(
+                "--draw {}: {} and {} would both be drawn to {name}; rename one or draw them in separate runs",
+                dir.display(),
+                other.display(),
+                f.display()
+            );
+        }
+        out.push(dir.join(name));
+    }
+    Ok(out)
+}
+
 /// Runs `guard detect`.
 pub fn run(a: DetectArgs) -> Result<()> {
     let card = read_card(&a.model)?;
@@ -158,26 +199,24 @@ pub fn run(a: DetectArgs) -> Result<()> {
         (None, None) => 0.25,
     };
     let files = image_files(&a.images)?;
+    let drawn = match &a.draw {
+        Some(d) => Some(draw_paths(&files, d)?),
+        None => None,
+    };
     let mut det = load(&a.model, a.threads, threshold)?;
-    if let Some(d) = &a.draw {
-        std::fs::create_dir_all(d).with_context(|| format!("cannot create {}", d.display()))?;
-    }
     let mut out = Vec::with_capacity(files.len());
     let mut tracker = guard_core::vision::IouTracker::new(guard_core::vision::IouTrackerConfig {
         min_confidence: threshold,
         ..Default::default()
     });
-    for f in &files {
+    for (i, f) in files.iter().enumerate() {
         let mut img = RgbImage::read(f)?;
-        let dets = det.detect(&img)?;
-        if let Some(dir) = &a.draw {
+        let dets = det
+            .detect(&img)
+            .with_context(|| format!("detecting in {}", f.display()))?;
+        if let Some(png) = drawn.as_ref().map(|d| &d[i]) {
             draw(&mut img, &dets);
-            let name = f
-                .file_stem()
-                .map(|s| s.to_string_lossy().to_string())
-                .unwrap_or_default();
-            let png = dir.join(format!("{name}.png"));
-            guard_render::frame::write_png(&png, img.width, img.height, 3, &img.data)?;
+            guard_render::frame::write_png(png, img.width, img.height, 3, &img.data)?;
         }
         let tracks = a.track.then(|| {
             tracker.update(&dets);

@@ -11,7 +11,9 @@ use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use guard_adapters::onnx::RgbImage;
-use guard_core::vision::metrics::{Outcome, Scored, Truth, evaluate, found, match_image};
+use guard_core::vision::DEER_CLASS;
+use guard_core::vision::metrics::{Scored, Truth, at_threshold, evaluate, found};
+use guard_core::vision::nms::area;
 use guard_twin::scenario::{LightRow, SensingTable};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -29,9 +31,12 @@ pub struct EvalArgs {
     /// Only images under a folder of this name (e.g. val, valid, test).
     #[arg(long)]
     split: Option<String>,
-    /// Label class that is deer.
+    /// Label class that is deer in the dataset.
     #[arg(long, default_value_t = 0)]
     class: u32,
+    /// The model's output class that is deer (GUARD's models: 0).
+    #[arg(long, default_value_t = DEER_CLASS)]
+    model_class: u32,
     /// ONNX Runtime threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
@@ -76,9 +81,10 @@ fn label_path(img: &Path) -> Option<PathBuf> {
     Some(p.with_extension("txt"))
 }
 
-fn read_yolo(label: &Path, w: f64, h: f64, class: u32) -> Result<Vec<Truth>> {
+/// The label file's boxes of `class`; `None` when there is no label file.
+fn read_yolo(label: &Path, w: f64, h: f64, class: u32) -> Result<Option<Vec<Truth>>> {
     if !label.is_file() {
-        return Ok(Vec::new());
+        return Ok(None);
     }
     let text = std::fs::read_to_string(label)
         .with_context(|| format!("cannot read {}", label.display()))?;
@@ -100,7 +106,7 @@ fn read_yolo(label: &Path, w: f64, h: f64, class: u32) -> Result<Vec<Truth>> {
                 n + 1
             );
         }
-        if nums[0] as u32 != class || nums[0].fract() != 0.0 {
+        if nums[0] != f64::from(class) {
             continue;
         }
         let b = if nums.len() == 5 {
@@ -131,7 +137,7 @@ fn read_yolo(label: &Path, w: f64, h: f64, class: u32) -> Result<Vec<Truth>> {
             ignore: false,
         });
     }
-    Ok(out)
+    Ok(Some(out))
 }
 
 /// Reads the COCO file GUARD's renderer writes (or any COCO with
@@ -192,11 +198,13 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
     ))
 }
 
-fn in_split(p: &Path, split: &Option<String>) -> bool {
-    match split {
-        None => true,
-        Some(s) => p.components().any(|c| c.as_os_str() == s.as_str()),
-    }
+/// Whether a folder named `name` is on the path of `p` below the dataset
+/// folder `data` (the folders above it do not count).
+fn under_folder(data: &Path, p: &Path, name: &str) -> bool {
+    p.strip_prefix(data)
+        .unwrap_or(p)
+        .components()
+        .any(|c| c.as_os_str() == name)
 }
 
 fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
@@ -206,7 +214,10 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
     let coco = read_coco(&a.data, a.class)?;
     let mut files = Vec::new();
     walk(&a.data, &mut files)?;
-    files.retain(|f| f.components().any(|c| c.as_os_str() == "images") && in_split(f, &a.split));
+    files.retain(|f| {
+        under_folder(&a.data, f, "images")
+            && a.split.as_ref().is_none_or(|s| under_folder(&a.data, f, s))
+    });
     files.sort();
     if files.is_empty() {
         bail!(
@@ -219,6 +230,7 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
         );
     }
     let mut out = Vec::with_capacity(files.len());
+    let mut not_in_coco = 0usize;
     for f in files {
         if let Some(item) = coco.as_ref().and_then(|c| c.get(&f)) {
             out.push(Item {
@@ -230,6 +242,7 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
             });
             continue;
         }
+        not_in_coco += usize::from(coco.is_some());
         out.push(Item {
             yolo_label: label_path(&f),
             path: f,
@@ -237,6 +250,13 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
             distance_m: Vec::new(),
             light: None,
         });
+    }
+    if not_in_coco > 0 {
+        eprintln!(
+            "warning: {not_in_coco} of {} images are not in {}; their YOLO label files are used",
+            out.len(),
+            a.data.join("annotations.json").display()
+        );
     }
     Ok(out)
 }
@@ -288,9 +308,7 @@ fn groups(
 }
 
 fn size_bin(t: &Truth) -> String {
-    let s = ((t.bbox_px[2] - t.bbox_px[0]) * (t.bbox_px[3] - t.bbox_px[1]))
-        .max(0.0)
-        .sqrt();
+    let s = area(&t.bbox_px).sqrt();
     match s {
         s if s < 16.0 => "a: under 16 px".into(),
         s if s < 32.0 => "b: 16-32 px".into(),
@@ -313,25 +331,46 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let mut inference = 0.0;
     let mut scored = Vec::with_capacity(items.len());
     let n = items.len();
+    let mut unlabelled = 0usize;
     for (i, item) in items.iter_mut().enumerate() {
         let img = RgbImage::read(&item.path)?;
         if let Some(l) = item.yolo_label.take() {
-            item.truths = read_yolo(&l, f64::from(img.width), f64::from(img.height), a.class)?;
+            let truths = read_yolo(&l, f64::from(img.width), f64::from(img.height), a.class)?;
+            unlabelled += usize::from(truths.is_none());
+            item.truths = truths.unwrap_or_default();
             item.distance_m = vec![None; item.truths.len()];
         }
-        let (dets, t) = det.detect_timed(&img)?;
+        let (dets, t) = det
+            .detect_timed(&img)
+            .with_context(|| format!("detecting in {}", item.path.display()))?;
         inference += t.inference.as_secs_f64();
         scored.push(Scored {
             truths: item.truths.clone(),
-            detections: dets.into_iter().filter(|d| d.class == 0).collect(),
+            detections: dets
+                .into_iter()
+                .filter(|d| d.class == a.model_class)
+                .collect(),
         });
         if (i + 1) % 20 == 0 || i + 1 == n {
             eprint!("\r{}/{n} images", i + 1);
         }
     }
     eprintln!();
+    if unlabelled > 0 {
+        eprintln!(
+            "note: {unlabelled} of {n} images have no label file; they count as images without deer"
+        );
+    }
     let wall = started.elapsed().as_secs_f64();
     let e = evaluate(&scored);
+    if e.positives == 0 {
+        bail!(
+            "--data {}: no deer labelled with class {} in {n} images (labels/ beside images/, or annotations.json with category_id {}); nothing to score",
+            a.data.display(),
+            a.class,
+            a.class + 1
+        );
+    }
     // The deployed threshold: given, else the model card's, else this
     // evaluation's F1-optimal one.
     let card = read_card(&a.model)?;
@@ -479,7 +518,7 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
             detections: s.detections.clone(),
         })
         .collect();
-    let hits = found(&all, thr);
+    let at: Vec<_> = all.iter().map(|s| at_threshold(s, thr)).collect();
     let mut rows = Vec::new();
     let mut lines = Vec::new();
     for (light, old_row) in [
@@ -491,12 +530,12 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
         let mut n = vec![0usize; bins.len()];
         let mut h = vec![0usize; bins.len()];
         let (mut frames, mut fps) = (0usize, 0usize);
-        for ((item, s), hit) in items.iter().zip(&all).zip(&hits) {
+        for (item, at) in items.iter().zip(&at) {
             if item.light.as_deref() != Some(light) {
                 continue;
             }
             frames += 1;
-            for (k, hit) in hit.iter().enumerate() {
+            for (k, hit) in at.found.iter().enumerate() {
                 let (Some(hit), Some(d)) = (hit, item.distance_m[k]) else {
                     continue;
                 };
@@ -505,18 +544,9 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
                     h[b] += usize::from(*hit);
                 }
             }
-            let kept = Scored {
-                truths: s.truths.clone(),
-                detections: s
-                    .detections
-                    .iter()
-                    .copied()
-                    .filter(|d| d.confidence >= thr)
-                    .collect(),
-            };
             // The twin draws at most one false positive a frame: its rate is
             // the share of frames with any.
-            fps += usize::from(match_image(&kept, 0.5).contains(&Outcome::False));
+            fps += usize::from(at.false_positives > 0);
         }
         if frames == 0 {
             bail!("--calibrate: no {light} images in {}", a.data.display());
@@ -524,6 +554,12 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
         // A bin with fewer than 5 deer takes the value of the nearest bin
         // that has enough (the nearer-range one on a tie).
         let filled: Vec<usize> = (0..bins.len()).filter(|&b| n[b] >= 5).collect();
+        if filled.is_empty() {
+            bail!(
+                "--calibrate: {light} images in {} have fewer than 5 deer in every range bin ({n:?}); render more",
+                a.data.display()
+            );
+        }
         let p: Vec<f64> = (0..bins.len())
             .map(|b| {
                 let src = filled

@@ -1,5 +1,6 @@
 //! `guard detect` and `guard eval` end to end with ONNX Runtime: the test
-//! heads in both YOLO layouts give their known boxes; the trained model's
+//! heads in the YOLOv8, YOLOv5 and end-to-end layouts give their known
+//! boxes; the trained model's
 //! boxes match an independent pipeline on onnxruntime's Python API
 //! (`scripts/ort_reference.py`) to 0.5 px; bad models, images and a missing
 //! runtime get clear errors; `guard eval` writes its metrics and curves and
@@ -65,12 +66,16 @@ fn wide_image(py: &Path, dir: &Path) -> PathBuf {
 }
 
 #[test]
-fn both_yolo_layouts_give_the_known_boxes() {
+fn every_yolo_layout_gives_the_known_boxes() {
     let Some(py) = python() else { return };
     let d = tempdir("detect-layouts");
     let img = fixture("render/day.png");
     let wide = wide_image(&py, &d);
-    for model in ["models/test/v8.onnx", "models/test/v5.onnx"] {
+    for model in [
+        "models/test/v8.onnx",
+        "models/test/v5.onnx",
+        "models/test/e2e.onnx",
+    ] {
         let m = fixture(model);
         // 480 x 480 into 320: scale 2/3, no padding. Box (160, 200, 16, 10)
         // in input pixels is x 152..168, y 195..205 -> 228..252, 292.5..307.5.
@@ -224,14 +229,50 @@ fn bad_models_images_and_a_missing_runtime_are_named() {
             "no such file or folder",
         ),
     ];
-    for (args, needle) in cases {
-        let out = run(&["detect", "--model", &args[0], &args[1]]);
+    let v8 = fixture("models/test/v8.onnx").display().to_string();
+    // --draw never writes over an input, nor two inputs to one file.
+    let twins = [d.join("a"), d.join("b")];
+    for t in &twins {
+        std::fs::create_dir_all(t).expect("dir");
+        std::fs::copy(&img, t.join("x.png")).expect("copy");
+    }
+    let draw_cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                v8.clone(),
+                twins[0].display().to_string(),
+                "--draw".into(),
+                twins[0].display().to_string(),
+            ],
+            "would be drawn over the input image",
+        ),
+        (
+            vec![
+                v8.clone(),
+                twins[0].display().to_string(),
+                twins[1].display().to_string(),
+                "--draw".into(),
+                d.join("drawn").display().to_string(),
+            ],
+            "would both be drawn to x.png",
+        ),
+    ];
+    for (args, needle) in cases.into_iter().chain(draw_cases) {
+        let mut argv = vec!["detect", "--model"];
+        argv.extend(args.iter().map(String::as_str));
+        let out = run(&argv);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(
             !out.status.success() && err.contains(needle),
             "{args:?}: '{err}' lacks '{needle}'"
         );
     }
+    let before = std::fs::read(twins[0].join("x.png")).expect("input");
+    assert_eq!(
+        before,
+        std::fs::read(&img).expect("fixture"),
+        "input untouched"
+    );
     let out = std::process::Command::new(common::guard_bin())
         .args([
             "detect",
@@ -343,10 +384,40 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     let table = std::fs::read_to_string(&sensing).expect("table");
     assert!(table.contains("CALIBRATED by `guard eval --calibrate`"));
     guard_twin::scenario::SensingTable::parse(&table).expect("the twin reads the calibrated table");
+    // A dataset without labels has nothing to score.
+    let plain = d.join("val/plain");
+    std::fs::create_dir_all(plain.join("images/train")).expect("dir");
+    std::fs::copy(fixture("render/day.png"), plain.join("images/train/a.png")).expect("copy");
+    let eval_plain = |extra: &[&str]| {
+        let mut argv = vec![
+            "eval",
+            "--model",
+            model.to_str().expect("p"),
+            "--data",
+            plain.to_str().expect("p"),
+            "--out",
+            ev.to_str().expect("p"),
+        ];
+        argv.extend_from_slice(extra);
+        let out = run(&argv);
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let err = eval_plain(&[]);
+    assert!(
+        err.contains("1 of 1 images have no label file")
+            && err.contains("no deer labelled with class 0 in 1 images"),
+        "{err}"
+    );
+    // A split is looked for below --data only (here --data is under val/).
+    let err = eval_plain(&["--split", "val"]);
+    assert!(
+        err.contains("no images under an images/ folder in split 'val'"),
+        "{err}"
+    );
     // A dataset without light and range cannot calibrate.
-    let plain = d.join("plain");
-    std::fs::create_dir_all(plain.join("images")).expect("dir");
-    std::fs::copy(fixture("render/day.png"), plain.join("images/a.png")).expect("copy");
+    std::fs::create_dir_all(plain.join("labels/train")).expect("dir");
+    std::fs::write(plain.join("labels/train/a.txt"), "0 0.5 0.5 0.1 0.1\n").expect("label");
     let out = run(&[
         "eval",
         "--model",

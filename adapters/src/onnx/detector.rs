@@ -53,7 +53,16 @@ pub enum Layout {
         /// Classes.
         classes: usize,
     },
+    /// An end-to-end export with its own NMS (YOLOv10, YOLO26, or
+    /// Ultralytics' `nms=True`): `[1, kept, 6]`, each row x1 y1 x2 y2
+    /// score class, at most [`END_TO_END_MAX_ROWS`] rows.
+    EndToEnd,
 }
+
+/// Most rows an end-to-end head is taken to have (Ultralytics keeps 300 by
+/// default); a `[1, N, 6]` head with more rows is a one-class YOLOv5 head,
+/// which has thousands of anchors at any input of 128 px or more.
+pub const END_TO_END_MAX_ROWS: i64 = 1000;
 
 /// Why detection failed.
 #[derive(Debug, thiserror::Error)]
@@ -157,6 +166,20 @@ impl Detector {
                 match (dims[2], dims[3]) {
                     (h, w) if h == w && (32..=4096).contains(&h) => h as usize,
                     (-1, -1) => 640,
+                    (h, w) if h == w && h > 0 => {
+                        return Err(model_err(
+                            path,
+                            format!("input is {h} x {w}: the side must be 32 to 4096 pixels"),
+                        ));
+                    }
+                    (h, w) if h < 0 || w < 0 => {
+                        return Err(model_err(
+                            path,
+                            format!(
+                                "input is {h} x {w}: one side is dynamic and the other fixed; export both fixed or both dynamic"
+                            ),
+                        ));
+                    }
                     (h, w) => {
                         return Err(model_err(
                             path,
@@ -304,7 +327,8 @@ impl Detector {
             dims[2] as usize,
             data,
             self.cfg.min_confidence,
-        );
+        )
+        .map_err(|e| model_err(&self.path, e))?;
         let mut dets = nms(raw, self.cfg.nms_iou);
         dets.truncate(self.cfg.max_detections);
         for d in &mut dets {
@@ -315,12 +339,15 @@ impl Detector {
 }
 
 /// The layout a `[1, a, b]` output has: YOLOv8 when the channel axis (4 +
-/// classes) is the short one, YOLOv5 when the anchors come first.
+/// classes) is the short one, end-to-end when there are six columns and
+/// few rows, YOLOv5 when the anchors come first.
 pub fn layout_of(a: i64, b: i64) -> Option<Layout> {
     if a <= 0 || b <= 0 {
         return None;
     }
-    if a < b && a > 4 {
+    if b == 6 && a <= END_TO_END_MAX_ROWS {
+        Some(Layout::EndToEnd)
+    } else if a < b && a > 4 {
         Some(Layout::V8 {
             classes: (a - 4) as usize,
         })
@@ -333,8 +360,27 @@ pub fn layout_of(a: i64, b: i64) -> Option<Layout> {
     }
 }
 
-/// Candidate boxes (input pixels, x1 y1 x2 y2) at or above `min_conf`.
-pub fn decode(layout: Layout, a: usize, b: usize, data: &[f32], min_conf: f64) -> Vec<Detection> {
+/// Candidate boxes (input pixels, x1 y1 x2 y2) at or above `min_conf`
+/// from a `[1, a, b]` output; an error names a shape that does not fit the
+/// layout.
+pub fn decode(
+    layout: Layout,
+    a: usize,
+    b: usize,
+    data: &[f32],
+    min_conf: f64,
+) -> Result<Vec<Detection>, String> {
+    let fits = match layout {
+        Layout::V8 { classes } => a == 4 + classes,
+        Layout::V5 { classes } => b == 5 + classes,
+        Layout::EndToEnd => b == 6,
+    };
+    if !fits || data.len() < a * b {
+        return Err(format!(
+            "output [1, {a}, {b}] ({} values) does not fit the {layout:?} layout the model declared",
+            data.len()
+        ));
+    }
     let mut out = Vec::new();
     let push =
         |out: &mut Vec<Detection>, cx: f32, cy: f32, w: f32, h: f32, conf: f32, class: usize| {
@@ -350,9 +396,6 @@ pub fn decode(layout: Layout, a: usize, b: usize, data: &[f32], min_conf: f64) -
     match layout {
         Layout::V8 { classes } => {
             let n = b;
-            if data.len() < a * n || a != 4 + classes {
-                return out;
-            }
             for i in 0..n {
                 let (mut best, mut cls) = (f32::NEG_INFINITY, 0);
                 for c in 0..classes {
@@ -374,11 +417,7 @@ pub fn decode(layout: Layout, a: usize, b: usize, data: &[f32], min_conf: f64) -
             }
         }
         Layout::V5 { classes } => {
-            let n = a;
-            if data.len() < n * b || b != 5 + classes {
-                return out;
-            }
-            for row in data.chunks_exact(b).take(n) {
+            for row in data.chunks_exact(b).take(a) {
                 let (mut best, mut cls) = (f32::NEG_INFINITY, 0);
                 for c in 0..classes {
                     if row[5 + c] > best {
@@ -389,8 +428,26 @@ pub fn decode(layout: Layout, a: usize, b: usize, data: &[f32], min_conf: f64) -
                 push(&mut out, row[0], row[1], row[2], row[3], row[4] * best, cls);
             }
         }
+        Layout::EndToEnd => {
+            for row in data.chunks_exact(6).take(a) {
+                let class = row[5];
+                if !(class >= 0.0 && class.fract() == 0.0 && class < 65_536.0) {
+                    continue;
+                }
+                let (w, h) = (row[2] - row[0], row[3] - row[1]);
+                push(
+                    &mut out,
+                    row[0] + w / 2.0,
+                    row[1] + h / 2.0,
+                    w,
+                    h,
+                    row[4],
+                    class as usize,
+                );
+            }
+        }
     }
-    out
+    Ok(out)
 }
 
 #[cfg(test)]
@@ -403,6 +460,7 @@ mod tests {
         assert_eq!(layout_of(84, 8400), Some(Layout::V8 { classes: 80 }));
         assert_eq!(layout_of(25200, 85), Some(Layout::V5 { classes: 80 }));
         assert_eq!(layout_of(6300, 6), Some(Layout::V5 { classes: 1 }));
+        assert_eq!(layout_of(300, 6), Some(Layout::EndToEnd));
         assert_eq!(layout_of(3, 3), None);
     }
 
@@ -413,13 +471,25 @@ mod tests {
         for (k, v) in [100.0, 50.0, 20.0, 10.0, 0.8].into_iter().enumerate() {
             v8[k * 3 + 1] = v;
         }
-        let d8 = decode(Layout::V8 { classes: 1 }, 5, 3, &v8, 0.5);
+        let d8 = decode(Layout::V8 { classes: 1 }, 5, 3, &v8, 0.5).expect("v8");
         let mut v5 = vec![0.0f32; 3 * 6];
         v5[6..12].copy_from_slice(&[100.0, 50.0, 20.0, 10.0, 0.8, 1.0]);
-        let d5 = decode(Layout::V5 { classes: 1 }, 3, 6, &v5, 0.5);
+        let d5 = decode(Layout::V5 { classes: 1 }, 3, 6, &v5, 0.5).expect("v5");
+        let mut e2e = vec![0.0f32; 2 * 6];
+        e2e[..6].copy_from_slice(&[90.0, 45.0, 110.0, 55.0, 0.8, 0.0]);
+        e2e[6..].copy_from_slice(&[0.0, 0.0, 10.0, 10.0, 0.1, 0.0]);
+        let de = decode(Layout::EndToEnd, 2, 6, &e2e, 0.5).expect("end-to-end");
         assert_eq!(d8.len(), 1);
         assert_eq!(d8, d5);
+        assert_eq!(d8, de);
         assert_eq!(d8[0].bbox_px, [90.0, 45.0, 110.0, 55.0]);
         assert!((d8[0].confidence - 0.8).abs() < 1e-6);
+    }
+
+    #[test]
+    fn a_shape_that_does_not_fit_its_layout_is_an_error() {
+        let e = decode(Layout::V8 { classes: 1 }, 6, 3, &[0.0; 18], 0.5).expect_err("6 rows");
+        assert!(e.contains("[1, 6, 3]"), "{e}");
+        assert!(decode(Layout::V5 { classes: 1 }, 3, 6, &[0.0; 5], 0.5).is_err());
     }
 }

@@ -114,15 +114,21 @@ fn decode_jpeg(bytes: &[u8]) -> Result<RgbImage, String> {
     dec.read_info().map_err(|e| e.to_string())?;
     let info = dec.info().ok_or("no JPEG header")?;
     let (w, h) = (u32::from(info.width), u32::from(info.height));
+    // Before decoding: a header may claim up to 65535 x 65535.
+    if w == 0 || h == 0 || w > MAX_SIDE || h > MAX_SIDE {
+        return Err(format!("size {w} x {h} is out of range"));
+    }
+    match info.pixel_format {
+        jpeg_decoder::PixelFormat::RGB24 | jpeg_decoder::PixelFormat::L8 => {}
+        jpeg_decoder::PixelFormat::L16 => {
+            return Err("lossless JPEG of more than 8 bits is not supported".into());
+        }
+        jpeg_decoder::PixelFormat::CMYK32 => return Err("CMYK JPEG is not supported".into()),
+    }
     let px = dec.decode().map_err(|e| e.to_string())?;
     let data = match info.pixel_format {
-        jpeg_decoder::PixelFormat::RGB24 => px,
         jpeg_decoder::PixelFormat::L8 => px.iter().flat_map(|&g| [g, g, g]).collect(),
-        jpeg_decoder::PixelFormat::L16 => px
-            .chunks_exact(2)
-            .flat_map(|p| [p[0], p[0], p[0]])
-            .collect(),
-        jpeg_decoder::PixelFormat::CMYK32 => return Err("CMYK JPEG is not supported".into()),
+        _ => px,
     };
     Ok(RgbImage {
         width: w,

@@ -96,7 +96,7 @@ fn load() -> Result<&'static (PathBuf, ort::environment::Environment), String> {
                     tried.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
                 ));
             };
-            let env = ort::init_from(&path).map_err(|e| format!("cannot load ONNX Runtime: {e}"))?;
+            let env = ort::init_from(&path).map_err(|e| format!("cannot load ONNX Runtime from {}: {e}", path.display()))?;
             let env = env
                 .with_name("guard")
                 .build()

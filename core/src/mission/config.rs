@@ -192,6 +192,25 @@ impl MissionConfig {
                 });
             }
         }
+        if self.camera.hfov_deg >= 170.0 {
+            return Err(MissionError::Config {
+                field: "camera.hfov_deg",
+                value: self.camera.hfov_deg,
+                problem: "must be under 170 (a pinhole camera)",
+            });
+        }
+        for (field, px) in [
+            ("camera.width_px", self.camera.width_px),
+            ("camera.height_px", self.camera.height_px),
+        ] {
+            if !(1..=65_535).contains(&px) {
+                return Err(MissionError::Config {
+                    field,
+                    value: f64::from(px),
+                    problem: "must be 1 to 65535 pixels",
+                });
+            }
+        }
         if !(-90.0..=0.0).contains(&self.camera_pitch_deg) {
             return Err(MissionError::Config {
                 field: "camera_pitch_deg",

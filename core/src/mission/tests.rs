@@ -296,3 +296,17 @@ fn bad_config_names_the_field() {
         .expect("error");
     assert!(e.to_string().contains("cruise_speed_mps"), "{e}");
 }
+
+#[test]
+fn a_camera_no_pinhole_can_be_is_refused() {
+    let mut wide = MissionConfig::default();
+    wide.camera.hfov_deg = 180.0;
+    let mut empty = MissionConfig::default();
+    empty.camera.width_px = 0;
+    for (cfg, field) in [(wide, "camera.hfov_deg"), (empty, "camera.width_px")] {
+        let e = Mission::new(&farm(), assignment(), cfg)
+            .err()
+            .expect("error");
+        assert!(e.to_string().contains(field), "{e}");
+    }
+}

@@ -5,8 +5,7 @@
 
 use super::Detection;
 use crate::camera::Camera;
-use crate::farm::{Boundary, Footprint, Zone};
-use crate::geometry::point_in_ring;
+use crate::farm::{Boundary, Zone};
 use glam::DVec2;
 use serde::{Deserialize, Serialize};
 
@@ -67,7 +66,7 @@ impl GroundFilter {
 
     /// Place a detection on the map or say why not.
     pub fn locate(&self, camera: &Camera, d: &Detection) -> Result<Sighting, Rejection> {
-        if d.class != 0 {
+        if d.class != super::DEER_CLASS {
             return Err(Rejection::OtherClass);
         }
         if d.confidence.is_nan() || d.confidence < self.threshold {
@@ -80,14 +79,12 @@ impl GroundFilter {
         if !self.boundary.contains(ground) {
             return Err(Rejection::OutsideBoundary);
         }
-        for z in &self.non_observable {
-            let inside = match &z.footprint {
-                Footprint::Polygon(r) => point_in_ring(ground, r),
-                Footprint::Circle { center, radius_m } => ground.distance(*center) <= *radius_m,
-            };
-            if inside {
-                return Err(Rejection::NonObservable(z.name.clone()));
-            }
+        if let Some(z) = self
+            .non_observable
+            .iter()
+            .find(|z| z.footprint.contains(ground))
+        {
+            return Err(Rejection::NonObservable(z.name.clone()));
         }
         let range = g.distance(camera.centre());
         let extent_px = (x2 - x1).max(y2 - y1).max(0.0);
@@ -107,6 +104,7 @@ impl GroundFilter {
 mod tests {
     use super::*;
     use crate::camera::{CameraPose, Intrinsics};
+    use crate::farm::Footprint;
     use glam::DVec3;
 
     fn square() -> Boundary {

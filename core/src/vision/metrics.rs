@@ -209,13 +209,7 @@ pub fn evaluate(images: &[Scored]) -> Evaluation {
     let mut fps = 0usize;
     let (mut background, mut background_hit) = (0usize, 0usize);
     for img in images {
-        let outcomes = match_image(img, 0.5);
-        let n = img
-            .detections
-            .iter()
-            .zip(&outcomes)
-            .filter(|(d, o)| d.confidence >= thr && **o == Outcome::False)
-            .count();
+        let n = at_threshold(img, thr).false_positives;
         fps += n;
         if img.truths.iter().all(|t| t.ignore) {
             background += 1;
@@ -242,33 +236,49 @@ pub fn evaluate(images: &[Scored]) -> Evaluation {
     }
 }
 
+/// One image at a confidence threshold, matched at IoU 0.5.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AtThreshold {
+    /// For each truth, whether a detection at or above the threshold
+    /// matches it (ignored truths: `None`).
+    pub found: Vec<Option<bool>>,
+    /// Detections at or above the threshold that match nothing.
+    pub false_positives: usize,
+}
+
+/// Keeps the detections at or above `threshold` and matches them. The same
+/// as matching everything and reading off the kept ones: matching takes
+/// detections in falling confidence, so weaker ones never change it.
+pub fn at_threshold(img: &Scored, threshold: f64) -> AtThreshold {
+    let mut hit = vec![false; img.truths.len()];
+    let mut false_positives = 0;
+    for (d, o) in img.detections.iter().zip(match_image(img, 0.5)) {
+        if d.confidence.is_nan() || d.confidence < threshold {
+            continue;
+        }
+        match o {
+            Outcome::True(k) => hit[k] = true,
+            Outcome::False => false_positives += 1,
+            Outcome::Ignored => {}
+        }
+    }
+    AtThreshold {
+        found: img
+            .truths
+            .iter()
+            .zip(hit)
+            .map(|(t, h)| (!t.ignore).then_some(h))
+            .collect(),
+        false_positives,
+    }
+}
+
 /// For each image, for each truth: whether a detection at or above
 /// `threshold` matches it at IoU 0.5 (ignored truths: `None`).
 pub fn found(images: &[Scored], threshold: f64) -> Vec<Vec<Option<bool>>> {
     images
         .iter()
-        .map(|img| {
-            let kept = Scored {
-                truths: img.truths.clone(),
-                detections: img
-                    .detections
-                    .iter()
-                    .copied()
-                    .filter(|d| d.confidence >= threshold)
-                    .collect(),
-            };
-            let mut hit = vec![false; kept.truths.len()];
-            for o in match_image(&kept, 0.5) {
-                if let Outcome::True(k) = o {
-                    hit[k] = true;
-                }
-            }
-            kept.truths
-                .iter()
-                .zip(hit)
-                .map(|(t, h)| (!t.ignore).then_some(h))
-                .collect()
-        })
+        .map(|img| at_threshold(img, threshold).found)
         .collect()
 }
 

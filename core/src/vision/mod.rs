@@ -18,6 +18,9 @@ pub use track::{Track, TrackId, Tracker, TrackerConfig};
 
 use serde::{Deserialize, Serialize};
 
+/// The detector's class index for deer (GUARD's models have one class).
+pub const DEER_CLASS: u32 = 0;
+
 /// One object the detector found in a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Detection {

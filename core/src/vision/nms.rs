@@ -10,8 +10,12 @@ pub fn area(b: &[f64; 4]) -> f64 {
     (b[2] - b[0]).max(0.0) * (b[3] - b[1]).max(0.0)
 }
 
-/// Intersection over union of two boxes, 0..1.
+/// Intersection over union of two boxes, 0..1; 0 when either has a
+/// coordinate that is not finite.
 pub fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
+    if !a.iter().chain(b).all(|v| v.is_finite()) {
+        return 0.0;
+    }
     let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
     let inter = w * h;
@@ -56,6 +60,14 @@ mod tests {
         assert_eq!(iou(&[0.0, 0.0, 1.0, 1.0], &[2.0, 2.0, 3.0, 3.0]), 0.0);
         assert!((iou(&[0.0, 0.0, 2.0, 2.0], &[1.0, 0.0, 3.0, 2.0]) - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(iou(&[0.0, 0.0, 0.0, 0.0], &[0.0, 0.0, 0.0, 0.0]), 0.0);
+        assert_eq!(
+            iou(&[f64::NAN, 0.0, 5.0, 10.0], &[0.0, 0.0, 10.0, 10.0]),
+            0.0
+        );
+        assert_eq!(
+            iou(&[0.0, 0.0, 10.0, 10.0], &[0.0, 0.0, f64::INFINITY, 10.0]),
+            0.0
+        );
     }
 
     #[test]

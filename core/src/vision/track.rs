@@ -3,8 +3,9 @@
 //! Each frame's sightings are associated greedily, nearest first, with the
 //! live tracks within a gate; a track is confirmed once it has N hits in its
 //! last M frames, and dropped when unseen for longer than its maximum age.
-//! Track ids are never reused. (The vision issue replaces the association
-//! with a SORT-like IoU tracker behind these same types.)
+//! Track ids are never reused. The mission confirms deer with it while the
+//! drone flies; [`super::iou_track`] tracks boxes in the image while the
+//! camera holds still.
 
 use super::Sighting;
 use crate::time::{Duration, Timestamp};
