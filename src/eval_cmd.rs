@@ -152,9 +152,15 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))?;
     let mut by_id = BTreeMap::new();
-    for img in v["images"].as_array().map(Vec::as_slice).unwrap_or(&[]) {
+    for (k, img) in v["images"]
+        .as_array()
+        .map(Vec::as_slice)
+        .unwrap_or(&[])
+        .iter()
+        .enumerate()
+    {
         let (Some(id), Some(name)) = (img["id"].as_u64(), img["file_name"].as_str()) else {
-            bail!("{}: an image without id or file_name", p.display());
+            bail!("{}: images[{k}] has no id or file_name", p.display());
         };
         by_id.insert(
             id,
@@ -168,23 +174,33 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
         );
     }
     // COCO category ids are 1-based in GUARD's files: class 0 is id 1.
-    for a in v["annotations"]
+    for (k, a) in v["annotations"]
         .as_array()
         .map(Vec::as_slice)
         .unwrap_or(&[])
+        .iter()
+        .enumerate()
     {
         if a["category_id"].as_u64() != Some(u64::from(class) + 1) {
             continue;
         }
         let Some(item) = a["image_id"].as_u64().and_then(|i| by_id.get_mut(&i)) else {
-            bail!("{}: an annotation of an unknown image", p.display());
+            bail!(
+                "{}: annotations[{k}] is of image_id {}, which is not in images",
+                p.display(),
+                a["image_id"]
+            );
         };
         let b: Vec<f64> = a["bbox"]
             .as_array()
             .map(|x| x.iter().filter_map(serde_json::Value::as_f64).collect())
             .unwrap_or_default();
         if b.len() != 4 {
-            bail!("{}: an annotation without a 4-number bbox", p.display());
+            bail!(
+                "{}: annotations[{k}] has no 4-number bbox: {}",
+                p.display(),
+                a["bbox"]
+            );
         }
         let ignore = a["ignore"].as_bool().unwrap_or(false) || a["iscrowd"].as_u64() == Some(1);
         item.truths.push(Truth {
