@@ -16,7 +16,11 @@ render train-paper-s1 guard-paper 1200 1 day,dusk,night
 render heldout-creek-s2 creek-bend 300 2 day,dusk,night
 render heldout-creek-s4-night creek-bend 150 4 night
 render calib-paper-s3 guard-paper 400 3 day,dusk,night
+# The card is rebuilt: its threshold comes from the validation run, and the
+# held-out runs then use it (a stale card's threshold must not).
+rm -f "$model.json"
 $g eval --model "$model.onnx" --data out/datasets/train-paper-s1 --split val --out out/eval/val
+python3 scripts/model_card.py "$model" --val out/eval/val/eval.json
 $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s2 --out out/eval/heldout-creek-s2
 $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s4-night --out out/eval/heldout-creek-s4-night
 python3 scripts/model_card.py "$model" --val out/eval/val/eval.json \
