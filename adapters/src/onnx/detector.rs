@@ -377,7 +377,7 @@ pub fn decode(
     };
     if !fits || data.len() < a * b {
         return Err(format!(
-            "output [1, {a}, {b}] ({} values) does not fit the {layout:?} layout the model declared",
+            "output [1, {a}, {b}] ({} values) does not fit the {layout:?} layout",
             data.len()
         ));
     }
