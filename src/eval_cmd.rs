@@ -152,13 +152,9 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
     let v: serde_json::Value =
         serde_json::from_str(&text).with_context(|| format!("{} is not JSON", p.display()))?;
     let mut by_id = BTreeMap::new();
-    for (k, img) in v["images"]
-        .as_array()
-        .map(Vec::as_slice)
-        .unwrap_or(&[])
-        .iter()
-        .enumerate()
-    {
+    // A missing or non-array list reads as empty.
+    let list = |key: &str| v[key].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    for (k, img) in list("images").iter().enumerate() {
         let (Some(id), Some(name)) = (img["id"].as_u64(), img["file_name"].as_str()) else {
             bail!("{}: images[{k}] has no id or file_name", p.display());
         };
@@ -174,13 +170,7 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
         );
     }
     // COCO category ids are 1-based in GUARD's files: class 0 is id 1.
-    for (k, a) in v["annotations"]
-        .as_array()
-        .map(Vec::as_slice)
-        .unwrap_or(&[])
-        .iter()
-        .enumerate()
-    {
+    for (k, a) in list("annotations").iter().enumerate() {
         if a["category_id"].as_u64() != Some(u64::from(class) + 1) {
             continue;
         }

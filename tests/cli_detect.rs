@@ -341,18 +341,26 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     let sensing = d.join("sensing.toml");
     std::fs::copy(fixture("sensing/detection.toml"), &sensing).expect("copy");
     let ev = d.join("eval");
-    run_ok(&[
-        "eval",
-        "--model",
-        model.to_str().expect("p"),
-        "--data",
-        data.to_str().expect("p"),
-        "--out",
-        ev.to_str().expect("p"),
-        "--calibrate",
-        "--sensing",
-        sensing.to_str().expect("p"),
-    ]);
+    let eval = |data: &Path, extra: &[&str]| {
+        let mut argv = vec![
+            "eval",
+            "--model",
+            model.to_str().expect("p"),
+            "--data",
+            data.to_str().expect("p"),
+            "--out",
+            ev.to_str().expect("p"),
+        ];
+        argv.extend_from_slice(extra);
+        run(&argv)
+    };
+    let calibrate = ["--calibrate", "--sensing", sensing.to_str().expect("p")];
+    let out = eval(&data, &calibrate);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: Value =
         serde_json::from_str(&std::fs::read_to_string(ev.join("eval.json")).expect("eval.json"))
             .expect("json");
@@ -389,17 +397,7 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     std::fs::create_dir_all(plain.join("images/train")).expect("dir");
     std::fs::copy(fixture("render/day.png"), plain.join("images/train/a.png")).expect("copy");
     let eval_plain = |extra: &[&str]| {
-        let mut argv = vec![
-            "eval",
-            "--model",
-            model.to_str().expect("p"),
-            "--data",
-            plain.to_str().expect("p"),
-            "--out",
-            ev.to_str().expect("p"),
-        ];
-        argv.extend_from_slice(extra);
-        let out = run(&argv);
+        let out = eval(&plain, extra);
         assert!(!out.status.success());
         String::from_utf8_lossy(&out.stderr).to_string()
     };
@@ -418,20 +416,10 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     // A dataset without light and range cannot calibrate.
     std::fs::create_dir_all(plain.join("labels/train")).expect("dir");
     std::fs::write(plain.join("labels/train/a.txt"), "0 0.5 0.5 0.1 0.1\n").expect("label");
-    let out = run(&[
-        "eval",
-        "--model",
-        model.to_str().expect("p"),
-        "--data",
-        plain.to_str().expect("p"),
-        "--out",
-        ev.to_str().expect("p"),
-        "--calibrate",
-        "--sensing",
-        sensing.to_str().expect("p"),
-    ]);
+    let err = eval_plain(&calibrate);
     assert!(
-        String::from_utf8_lossy(&out.stderr).contains("--calibrate needs a dataset rendered by")
+        err.contains("--calibrate needs a dataset rendered by"),
+        "{err}"
     );
     let _ = std::fs::remove_dir_all(&d);
 }
