@@ -1,21 +1,18 @@
 #!/usr/bin/env bash
-# Renders the evaluation sets (none of them used in training), scores the
-# model on each with `guard eval`, writes its model card, and calibrates the
-# twin's sensing table. The sets: the training render's own validation split
-# (threshold choice), Creek Bend seed 2 in every light and Creek Bend seed 4
-# at night (held out: another farm, seed and light mix), and the paper's
-# farm seed 3 (calibration).
-#   scripts/evaluate_model.sh fixtures/models/deer-yolov8n
+# Renders the evaluation sets (scripts/eval_datasets.sh), scores the model
+# on each with `guard eval`, writes its model card, and calibrates the
+# twin's sensing table. The threshold comes from the training render's own
+# validation split; Creek Bend seed 2 in every light and Creek Bend seed 4
+# at night are held out (another farm, seed and light mix); the paper's
+# farm seed 3 calibrates. A model chosen by scripts/choose_input_size.sh
+# passes its choice.json as the second argument, and the card quotes it.
+#   scripts/evaluate_model.sh fixtures/models/deer-yolov8n [out/eval/input-size/choice.json]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 model=${1:-fixtures/models/deer-yolov8n}
-g=./target/release/guard
-cargo build --release --quiet
-render() { [ -f "out/datasets/$1/data.yaml" ] || $g render dataset --farm "fixtures/farms/$2.geojson" --n "$3" --seed "$4" --light "$5" --out "out/datasets/$1" >/dev/null; }
-render train-paper-s1 guard-paper 1200 1 day,dusk,night
-render heldout-creek-s2 creek-bend 300 2 day,dusk,night
-render heldout-creek-s4-night creek-bend 150 4 night
-render calib-paper-s3 guard-paper 400 3 day,dusk,night
+choice=${2:-}
+[ -z "$choice" ] || [ -f "$choice" ] || { echo "$0: $choice: no such file" >&2; exit 2; }
+source scripts/eval_datasets.sh
 # The card is rebuilt: its threshold comes from the validation run, and the
 # held-out runs then use it (a stale card's threshold must not).
 rm -f "$model.json"
@@ -24,6 +21,7 @@ python3 scripts/model_card.py "$model" --val out/eval/val/eval.json
 $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s2 --out out/eval/heldout-creek-s2
 $g eval --model "$model.onnx" --data out/datasets/heldout-creek-s4-night --out out/eval/heldout-creek-s4-night
 python3 scripts/model_card.py "$model" --val out/eval/val/eval.json \
-  --test out/eval/heldout-creek-s2/eval.json --test out/eval/heldout-creek-s4-night/eval.json
+  --test out/eval/heldout-creek-s2/eval.json --test out/eval/heldout-creek-s4-night/eval.json \
+  ${choice:+--input-size "$choice"}
 $g eval --model "$model.onnx" --data out/datasets/calib-paper-s3 --out out/eval/calib --calibrate \
   --sensing "fixtures/sensing/detection-$(basename "$model").toml"

@@ -3,7 +3,8 @@ record and `guard eval` reports: the threshold is the F1-optimal one on the
 validation report; the test reports are quoted as measured.
 
     python scripts/model_card.py fixtures/models/deer-yolov8n \
-        --val out/eval/val/eval.json --test out/eval/heldout/eval.json [--test ...]
+        --val out/eval/val/eval.json --test out/eval/heldout/eval.json [--test ...] \
+        [--input-size out/eval/input-size/choice.json]
 """
 import argparse
 import json
@@ -19,6 +20,7 @@ def main():
     ap.add_argument("model", help="path without extension")
     ap.add_argument("--val", required=True)
     ap.add_argument("--test", action="append", default=[])
+    ap.add_argument("--input-size", help="choice.json of scripts/choose_input_size.sh")
     a = ap.parse_args()
     m = Path(a.model)
     train = json.loads(m.with_suffix(".train.json").read_text())
@@ -33,6 +35,8 @@ def main():
         "validation": {k: val[k] for k in KEEP if k in val},
         "tests": [{k: t[k] for k in KEEP if k in t} for t in (json.loads(Path(p).read_text()) for p in a.test)],
     }
+    if a.input_size:
+        card["input_size"] = json.loads(Path(a.input_size).read_text())
     m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
     print(f"wrote {m.with_suffix('.json')} (threshold {card['threshold']})")
 

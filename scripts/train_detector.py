@@ -13,6 +13,11 @@ needs this.
 
 Writes OUT.onnx and OUT.train.json (the settings and Ultralytics' own
 validation metrics) next to it.
+
+`--export-from CHECKPOINT` trains nothing: it exports that checkpoint at
+`--export-imgsz`, and OUT.train.json is the checkpoint's own record, or
+the `--record` given (the .train.json its training wrote) with the new
+size. `scripts/choose_input_size.sh` uses it to try several input sizes.
 """
 
 import argparse
@@ -20,6 +25,7 @@ import json
 import os
 import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -68,9 +74,48 @@ def checkpoint_record(path):
     return rec
 
 
+def export(yolo, checkpoint, imgsz, out):
+    """Exports a checkpoint to OUT.onnx at a square input size; returns OUT.
+    The export runs on a copy, so nothing is written beside the checkpoint."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = Path(tmp) / Path(checkpoint).name
+        shutil.copy(checkpoint, copy)
+        onnx_path = yolo(str(copy)).export(format="onnx", imgsz=imgsz, opset=17, simplify=True, dynamic=False)
+        shutil.move(onnx_path, out.with_suffix(".onnx"))
+    return out
+
+
+def export_only(a) -> int:
+    """--export-from: a checkpoint exported at another input size, with its
+    own training record."""
+    if not a.export_imgsz:
+        print("--export-from needs --export-imgsz", file=sys.stderr)
+        return 2
+    if not Path(a.export_from).is_file():
+        print(f"--export-from {a.export_from}: no such checkpoint", file=sys.stderr)
+        return 2
+    offline_env(Path(a.run_dir).resolve() / "config")
+    from ultralytics import YOLO, settings  # noqa: E402  (after the environment is set)
+
+    settings.update({"sync": False})
+    out = export(YOLO, a.export_from, a.export_imgsz, a.out)
+    if a.record:
+        card = json.loads(Path(a.record).read_text())
+        card["export_imgsz"] = a.export_imgsz
+        card["reexported_from"] = str(a.export_from)
+    else:
+        card = {"exported_from": checkpoint_record(a.export_from), "export_imgsz": a.export_imgsz,
+                "pretrained": False}
+    out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
+    print(f"wrote {out.with_suffix('.onnx')} ({a.export_imgsz} x {a.export_imgsz})")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--data", required=True, help="data.yaml written by guard render dataset")
+    ap.add_argument("--data", help="data.yaml written by guard render dataset (to train)")
     ap.add_argument("--model", default="yolov8n.yaml", help="architecture (a .yaml: trained from scratch)")
     ap.add_argument("--imgsz", type=int, default=320)
     ap.add_argument("--epochs", type=int, default=60)
@@ -92,7 +137,16 @@ def main() -> int:
     ap.add_argument("--lrf", type=float, default=0.01, help="final learning rate as a fraction of lr0")
     ap.add_argument("--continue-from", default=None,
                     help="a checkpoint (.pt) of an earlier run of this script to train further")
+    ap.add_argument("--export-from", default=None,
+                    help="train nothing: export this checkpoint (.pt) at --export-imgsz")
+    ap.add_argument("--record", default=None,
+                    help="with --export-from: the .train.json its training wrote, kept as the record")
     a = ap.parse_args()
+    if a.export_from:
+        return export_only(a)
+    if not a.data:
+        print("--data is needed to train (or --export-from to export a checkpoint)", file=sys.stderr)
+        return 2
     if not a.model.endswith(".yaml") and not a.continue_from:
         print("--model must be an architecture .yaml: no pretrained weights here", file=sys.stderr)
         return 2
@@ -135,10 +189,7 @@ def main() -> int:
     trained_s = time.time() - started
     best = Path(results.save_dir) / "weights" / "best.pt"
     export_imgsz = a.export_imgsz or a.imgsz
-    onnx_path = YOLO(str(best)).export(format="onnx", imgsz=export_imgsz, opset=17, simplify=True, dynamic=False)
-    out = Path(a.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    shutil.copy(onnx_path, out.with_suffix(".onnx"))
+    out = export(YOLO, best, export_imgsz, a.out)
     metrics = {k: float(v) for k, v in results.results_dict.items()}
     card = {
         "architecture": a.model,
