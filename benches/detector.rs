@@ -4,7 +4,8 @@
 //! letterbox, decoding and NMS. Also runs Ultralytics' Python `predict` on
 //! the same ONNX file and image (when `.venv-train` has ultralytics) and
 //! prints both ratios. Targets: the pipeline within 10 % of the session,
-//! and faster than Ultralytics. Run with `cargo bench --bench detector`.
+//! and faster than Ultralytics. Run with `cargo bench --bench detector`;
+//! `GUARD_BENCH_MODEL=M.onnx` benches another model file.
 
 mod common;
 
@@ -17,8 +18,13 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// The committed model, or `GUARD_BENCH_MODEL` (e.g. the same weights
+/// exported at another input size by `scripts/choose_input_size.sh`).
 fn model() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n.onnx")
+    std::env::var_os("GUARD_BENCH_MODEL").map_or_else(
+        || Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n.onnx"),
+        PathBuf::from,
+    )
 }
 
 /// A 640 x 640 frame of the paper's farm with a herd, rendered.
