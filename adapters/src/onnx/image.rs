@@ -264,6 +264,36 @@ mod tests {
     }
 
     #[test]
+    fn enlarging_is_the_plain_bilinear_blend() {
+        // A 640 x 640 frame into an 800 px input, against the per-pixel
+        // blend written out: the row cache must not change a value.
+        let (w, side) = (640usize, 800usize);
+        let data: Vec<u8> = (0..w * w * 3).map(|i| (i * 7919 % 251) as u8).collect();
+        let img = RgbImage {
+            width: w as u32,
+            height: w as u32,
+            data,
+        };
+        let mut out = vec![0.0; 3 * side * side];
+        letterbox_into(&img, side, &mut out);
+        let s = w as f64 / side as f64;
+        let at = |x: usize, y: usize, c: usize| f32::from(img.data[(y * w + x) * 3 + c]);
+        for (y, x) in [(0, 0), (1, 799), (400, 3), (799, 799), (517, 262)] {
+            let fy = ((y as f64 + 0.5) * s - 0.5).max(0.0);
+            let fx = ((x as f64 + 0.5) * s - 0.5).max(0.0);
+            let (y0, x0) = (fy.floor() as usize, fx.floor() as usize);
+            let (y1, x1) = ((y0 + 1).min(w - 1), (x0 + 1).min(w - 1));
+            let (ty, tx) = ((fy - y0 as f64) as f32, (fx - x0 as f64) as f32);
+            for c in 0..3 {
+                let a = at(x0, y0, c) * (1.0 - tx) + at(x1, y0, c) * tx;
+                let b = at(x0, y1, c) * (1.0 - tx) + at(x1, y1, c) * tx;
+                let want = (a * (1.0 - ty) + b * ty) * (1.0 / 255.0);
+                assert_eq!(out[c * side * side + y * side + x], want, "({x}, {y}) channel {c}");
+            }
+        }
+    }
+
+    #[test]
     fn an_image_of_the_input_size_is_copied_exactly() {
         let img = RgbImage {
             width: 2,
