@@ -271,15 +271,17 @@ pub fn bar_chart(
     let plot_w = width - left - right;
     let plot_h = height - top - bottom;
     let mut s = chart_open(width, height, left, title);
+    let step = max / 5.0;
     for k in 0..=5 {
         let val = max * k as f64 / 5.0;
         let y = top + plot_h - plot_h * k as f64 / 5.0;
         let _ = writeln!(
             s,
-            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{val:.0}</text>"##,
+            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
             width - right,
             left - 6.0,
-            y + 4.0
+            y + 4.0,
+            tick_label(val, step)
         );
     }
     let _ = writeln!(
@@ -338,6 +340,17 @@ pub fn bar_chart(
 /// One line of a line chart: name and (x, y) points.
 pub type Series = (String, Vec<(f64, f64)>);
 
+/// A y-axis tick value with as many decimals as ticks `step` apart need
+/// to differ (0.2 apart: one; 20 apart: none).
+fn tick_label(val: f64, step: f64) -> String {
+    let decimals = if step > 0.0 && step < 1.0 {
+        ((-step.log10()).ceil() as usize).min(4)
+    } else {
+        0
+    };
+    format!("{val:.decimals$}")
+}
+
 /// A line chart with labelled x ticks; y from `y_range` or the data.
 pub fn line_chart(
     title: &str,
@@ -369,15 +382,17 @@ pub fn line_chart(
     let px = |x: f64| left + (x - x0) / (x1 - x0) * pw;
     let py = |y: f64| top + ph - (y - y0) / (y1 - y0).max(1e-12) * ph;
     let mut s = chart_open(width, height, left, title);
+    let step = (y1 - y0) / 5.0;
     for k in 0..=5 {
         let val = y0 + (y1 - y0) * k as f64 / 5.0;
         let y = py(val);
         let _ = writeln!(
             s,
-            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{val:.0}</text>"##,
+            r##"<line x1="{left}" x2="{:.1}" y1="{y:.1}" y2="{y:.1}" stroke="#ddd"/><text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"##,
             width - right,
             left - 6.0,
-            y + 4.0
+            y + 4.0,
+            tick_label(val, step)
         );
     }
     for (x, label) in x_ticks {
@@ -477,4 +492,20 @@ pub fn season_map(
     );
     s.push_str("</svg>\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn y_ticks_between_zero_and_one_keep_their_decimals() {
+        let series: Vec<Series> = vec![("deer".into(), vec![(0.0, 1.0), (1.0, 0.0)])];
+        let svg = line_chart("pr", "precision", &[], &series, Some((0.0, 1.0)));
+        for tick in ["0.0", "0.2", "0.4", "0.6", "0.8", "1.0"] {
+            assert!(svg.contains(&format!(">{tick}</text>")), "no tick {tick}");
+        }
+        assert_eq!(tick_label(40.0, 20.0), "40");
+        assert_eq!(tick_label(0.15, 0.05), "0.15");
+    }
 }

@@ -288,7 +288,11 @@ mod tests {
                 let a = at(x0, y0, c) * (1.0 - tx) + at(x1, y0, c) * tx;
                 let b = at(x0, y1, c) * (1.0 - tx) + at(x1, y1, c) * tx;
                 let want = (a * (1.0 - ty) + b * ty) * (1.0 / 255.0);
-                assert_eq!(out[c * side * side + y * side + x], want, "({x}, {y}) channel {c}");
+                assert_eq!(
+                    out[c * side * side + y * side + x],
+                    want,
+                    "({x}, {y}) channel {c}"
+                );
             }
         }
     }
