@@ -21,11 +21,20 @@ ckpt=$1; shift
 [ $# -ge 1 ] || set -- 640 800 960
 sizes=("$@")
 source scripts/eval_datasets.sh
+# One evaluation: its summary line, or all it said when it fails.
+score() {
+  local out=$1; shift
+  mkdir -p "$out"
+  if ! $g eval "$@" --out "$out" > "$out/eval.log" 2>&1; then
+    cat "$out/eval.log" >&2; exit 1
+  fi
+  grep "images, " "$out/eval.log"
+}
 for s in "${sizes[@]}"; do
   m=out/models/input-size/deer-$s
   .venv-train/bin/python scripts/train_detector.py --export-from "$ckpt" --export-imgsz "$s" --out "$m" >/dev/null
-  $g eval --model "$m.onnx" --data out/datasets/train-paper-s1 --split val --out "out/eval/input-size/$s/val" 2>/dev/null | tail -n 1
-  $g eval --model "$m.onnx" --data out/datasets/calib-paper-s3 --out "out/eval/input-size/$s/calib" 2>/dev/null | tail -n 1
+  score "out/eval/input-size/$s/val" --model "$m.onnx" --data out/datasets/train-paper-s1 --split val
+  score "out/eval/input-size/$s/calib" --model "$m.onnx" --data out/datasets/calib-paper-s3
 done
 python3 - "$ckpt" "${sizes[@]}" <<'PY'
 import json, sys

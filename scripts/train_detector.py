@@ -96,6 +96,9 @@ def export_only(a) -> int:
     if not Path(a.export_from).is_file():
         print(f"--export-from {a.export_from}: no such checkpoint", file=sys.stderr)
         return 2
+    if a.record and not Path(a.record).is_file():
+        print(f"--record {a.record}: no such training record", file=sys.stderr)
+        return 2
     offline_env(Path(a.run_dir).resolve() / "config")
     from ultralytics import YOLO, settings  # noqa: E402  (after the environment is set)
 
