@@ -293,6 +293,26 @@ fn bad_models_images_and_a_missing_runtime_are_named() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// `guard eval --model M --data D --out O` and more.
+fn eval_args<'a>(
+    model: &'a Path,
+    data: &'a Path,
+    out: &'a Path,
+    extra: &[&'a str],
+) -> Vec<&'a str> {
+    let mut argv = vec![
+        "eval",
+        "--model",
+        model.to_str().expect("p"),
+        "--data",
+        data.to_str().expect("p"),
+        "--out",
+        out.to_str().expect("p"),
+    ];
+    argv.extend_from_slice(extra);
+    argv
+}
+
 #[test]
 fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     if python().is_none() {
@@ -341,26 +361,8 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     let sensing = d.join("sensing.toml");
     std::fs::copy(fixture("sensing/detection.toml"), &sensing).expect("copy");
     let ev = d.join("eval");
-    let eval = |data: &Path, extra: &[&str]| {
-        let mut argv = vec![
-            "eval",
-            "--model",
-            model.to_str().expect("p"),
-            "--data",
-            data.to_str().expect("p"),
-            "--out",
-            ev.to_str().expect("p"),
-        ];
-        argv.extend_from_slice(extra);
-        run(&argv)
-    };
     let calibrate = ["--calibrate", "--sensing", sensing.to_str().expect("p")];
-    let out = eval(&data, &calibrate);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_ok(&eval_args(&model, &data, &ev, &calibrate));
     let v: Value =
         serde_json::from_str(&std::fs::read_to_string(ev.join("eval.json")).expect("eval.json"))
             .expect("json");
@@ -397,7 +399,7 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     std::fs::create_dir_all(plain.join("images/train")).expect("dir");
     std::fs::copy(fixture("render/day.png"), plain.join("images/train/a.png")).expect("copy");
     let eval_plain = |extra: &[&str]| {
-        let out = eval(&plain, extra);
+        let out = run(&eval_args(&model, &plain, &ev, extra));
         assert!(!out.status.success());
         String::from_utf8_lossy(&out.stderr).to_string()
     };

@@ -266,7 +266,7 @@ mod tests {
     #[test]
     fn enlarging_is_the_plain_bilinear_blend() {
         // A 640 x 640 frame into an 800 px input, against the per-pixel
-        // blend written out: the row cache must not change a value.
+        // blend written out, value for value.
         let (w, side) = (640usize, 800usize);
         let data: Vec<u8> = (0..w * w * 3).map(|i| (i * 7919 % 251) as u8).collect();
         let img = RgbImage {
