@@ -1,7 +1,8 @@
 //! Geofence-aware rejection: a detection's ground contact point (the bottom
 //! centre of its box) is projected through the camera onto the ground and
 //! kept only inside the boundary, outside non-observable zones, and when
-//! the box's size is plausible for a deer at that range.
+//! the box's size is plausible for a deer at that range. A box cut off by
+//! the frame's edge is only a part of the deer, so it is never too small.
 
 use super::Detection;
 use crate::camera::Camera;
@@ -53,6 +54,9 @@ pub struct GroundFilter {
     non_observable: Vec<Zone>,
 }
 
+/// A box side this close to the frame's edge, pixels, is cut off by it.
+pub const EDGE_PX: f64 = 1.0;
+
 impl GroundFilter {
     /// A filter for a field with its non-observable zones.
     pub fn new(threshold: f64, boundary: Boundary, non_observable: Vec<Zone>) -> Self {
@@ -87,9 +91,15 @@ impl GroundFilter {
             return Err(Rejection::NonObservable(z.name.clone()));
         }
         let range = g.distance(camera.centre());
+        let intr = camera.intrinsics();
         let extent_px = (x2 - x1).max(y2 - y1).max(0.0);
-        let size_m = extent_px * range / camera.intrinsics().focal_px();
-        if !(self.size_range_m.0..=self.size_range_m.1).contains(&size_m) {
+        let size_m = extent_px * range / intr.focal_px();
+        let cut = x1 <= EDGE_PX
+            || y1 <= EDGE_PX
+            || x2 >= f64::from(intr.width_px) - EDGE_PX
+            || y2 >= f64::from(intr.height_px) - EDGE_PX;
+        let too_small = size_m < self.size_range_m.0 && !cut;
+        if size_m.is_nan() || too_small || size_m > self.size_range_m.1 {
             return Err(Rejection::ImplausibleSize { size_m });
         }
         Ok(Sighting {
@@ -186,5 +196,37 @@ mod tests {
                 Err(Rejection::NonObservable("shed shade".into()))
             );
         }
+    }
+
+    #[test]
+    fn a_box_cut_off_by_the_frame_is_never_too_small() {
+        let f = GroundFilter::new(0.337, square(), vec![]);
+        let c = cam(40.0);
+        let d = |bbox_px| Detection {
+            bbox_px,
+            confidence: 0.8,
+            class: 0,
+        };
+        // 4 px is about 0.2 m at this range: too small for a whole deer.
+        let inside = d([300.0, 400.0, 304.0, 404.0]);
+        assert!(matches!(
+            f.locate(&c, &inside),
+            Err(Rejection::ImplausibleSize { size_m }) if size_m < 0.4
+        ));
+        // The same sliver at each edge of the 640 x 640 frame is a deer's
+        // part and kept.
+        for b in [
+            [0.0, 400.0, 4.0, 404.0],
+            [636.0, 400.0, 640.0, 404.0],
+            [300.0, 636.0, 304.0, 640.0],
+        ] {
+            assert!(f.locate(&c, &d(b)).is_ok(), "{b:?}");
+        }
+        // A cut-off box still cannot be larger than a deer.
+        let barn = d([0.0, 300.0, 400.0, 500.0]);
+        assert!(matches!(
+            f.locate(&c, &barn),
+            Err(Rejection::ImplausibleSize { .. })
+        ));
     }
 }
