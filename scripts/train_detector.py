@@ -125,6 +125,8 @@ def main() -> int:
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                    help="torch CPU threads (Ultralytics would use one fewer than the cores)")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
     ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
@@ -147,6 +149,9 @@ def main() -> int:
     a = ap.parse_args()
     if a.export_from:
         return export_only(a)
+    if a.threads < 1:
+        print(f"--threads {a.threads}: must be at least 1", file=sys.stderr)
+        return 2
     if not a.data:
         print("--data is needed to train (or --export-from to export a checkpoint)", file=sys.stderr)
         return 2
@@ -157,6 +162,12 @@ def main() -> int:
     from ultralytics import YOLO, settings  # noqa: E402  (after the environment is set)
 
     settings.update({"sync": False})
+    # Ultralytics sets torch to one thread fewer than the cores when it
+    # picks the CPU (so one thread on two cores) and runs the data loading
+    # in the main thread there: on this machine half of it stood idle.
+    import ultralytics.utils.torch_utils as torch_utils  # noqa: E402
+
+    torch_utils.NUM_THREADS = a.threads
     started = time.time()
     model = YOLO(a.continue_from or a.model)
     results = model.train(
@@ -207,6 +218,7 @@ def main() -> int:
         "scale": a.scale,
         "epochs": a.epochs,
         "batch": a.batch,
+        "threads": a.threads,
         "seed": a.seed,
         "device": a.device,
         "close_mosaic": a.close_mosaic,
