@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
 """Does a batch of frames pay? Times ONNX Runtime on one batch of N frames
 against N single frames, on a model exported with a dynamic batch axis
-(`yolo export model=best.pt format=onnx imgsz=800 dynamic=True`; Ultralytics
-then leaves the image size dynamic too, so `--side` gives it), with the
-detector's settings: intra-op threads as given, one inter-op thread.
+(`.venv-train/bin/python scripts/train_detector.py --export-from best.pt
+--export-imgsz 800 --dynamic --out out/models/dynamic`; the image size is
+then dynamic too, and `--side` gives it), with the detector's settings:
+intra-op threads as given, one inter-op thread.
 
 Prints the median of each over several rounds and their ratio. It only
 measures; it never writes anything.

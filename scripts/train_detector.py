@@ -74,15 +74,16 @@ def checkpoint_record(path):
     return rec
 
 
-def export(yolo, checkpoint, imgsz, out):
-    """Exports a checkpoint to OUT.onnx at a square input size; returns OUT.
-    The export runs on a copy, so nothing is written beside the checkpoint."""
+def export(yolo, checkpoint, imgsz, out, dynamic=False):
+    """Exports a checkpoint to OUT.onnx at a square input size (or, dynamic,
+    with the batch and image axes left free); returns OUT. The export runs
+    on a copy, so nothing is written beside the checkpoint."""
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         copy = Path(tmp) / Path(checkpoint).name
         shutil.copy(checkpoint, copy)
-        onnx_path = yolo(str(copy)).export(format="onnx", imgsz=imgsz, opset=17, simplify=True, dynamic=False)
+        onnx_path = yolo(str(copy)).export(format="onnx", imgsz=imgsz, opset=17, simplify=True, dynamic=dynamic)
         shutil.move(onnx_path, out.with_suffix(".onnx"))
     return out
 
@@ -103,7 +104,7 @@ def export_only(a) -> int:
     from ultralytics import YOLO, settings  # noqa: E402  (after the environment is set)
 
     settings.update({"sync": False})
-    out = export(YOLO, a.export_from, a.export_imgsz, a.out)
+    out = export(YOLO, a.export_from, a.export_imgsz, a.out, dynamic=a.dynamic)
     if a.record:
         card = json.loads(Path(a.record).read_text())
         card["export_imgsz"] = a.export_imgsz
@@ -111,8 +112,11 @@ def export_only(a) -> int:
     else:
         card = {"exported_from": checkpoint_record(a.export_from), "export_imgsz": a.export_imgsz,
                 "pretrained": False}
+    if a.dynamic:
+        card["dynamic_axes"] = True
     out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
-    print(f"wrote {out.with_suffix('.onnx')} ({a.export_imgsz} x {a.export_imgsz})")
+    size = "batch and image size dynamic" if a.dynamic else f"{a.export_imgsz} x {a.export_imgsz}"
+    print(f"wrote {out.with_suffix('.onnx')} ({size})")
     return 0
 
 
@@ -144,6 +148,9 @@ def main() -> int:
                     help="a checkpoint (.pt) of an earlier run of this script to train further")
     ap.add_argument("--export-from", default=None,
                     help="train nothing: export this checkpoint (.pt) at --export-imgsz")
+    ap.add_argument("--dynamic", action="store_true",
+                    help="with --export-from: leave the batch and image axes dynamic (for "
+                         "scripts/time_batching.py; guard runs fixed-size exports)")
     ap.add_argument("--record", default=None,
                     help="with --export-from: the .train.json its training wrote, kept as the record")
     a = ap.parse_args()
