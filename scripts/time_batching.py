@@ -43,7 +43,8 @@ def main() -> int:
     shape = inp.shape
     if len(shape) != 4 or isinstance(shape[0], int):
         print(f"{a.model}: input {inp.name} is {shape}; export it with a dynamic batch axis "
-              "(dynamic=True)", file=sys.stderr)
+              "(scripts/train_detector.py --export-from CKPT --export-imgsz S --dynamic)",
+              file=sys.stderr)
         return 2
     side = shape[2] if isinstance(shape[2], int) else a.side
     rng = np.random.default_rng(0)

@@ -156,6 +156,9 @@ def main() -> int:
     a = ap.parse_args()
     if a.export_from:
         return export_only(a)
+    if a.dynamic or a.record:
+        print("--dynamic and --record go with --export-from", file=sys.stderr)
+        return 2
     if a.threads < 1:
         print(f"--threads {a.threads}: must be at least 1", file=sys.stderr)
         return 2

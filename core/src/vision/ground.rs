@@ -55,7 +55,7 @@ pub struct GroundFilter {
 }
 
 /// A box side this close to the frame's edge, pixels, is cut off by it.
-pub const EDGE_PX: f64 = 1.0;
+const EDGE_PX: f64 = 1.0;
 
 impl GroundFilter {
     /// A filter for a field with its non-observable zones.
