@@ -48,6 +48,40 @@ def offline_env(config_dir: Path) -> None:
     os.environ.setdefault("WANDB_DISABLED", "true")
 
 
+def cpu_bfloat16() -> None:
+    """Trains with the forward pass in bfloat16 on the CPU (where it has
+    AMX or AVX-512 BF16 it runs about twice as fast) and the loss in
+    float32. Ultralytics' own `amp="bf16"` is for CUDA only, and its AMP
+    check downloads a model, so `amp` stays False and this patches the
+    trainer's autocast instead. The loss must be float32: in bfloat16 a box
+    coordinate near 384 px has a resolution of 2 px, which would blur the
+    box targets and the label assignment."""
+    import torch
+    import ultralytics.engine.trainer as trainer
+    from ultralytics.utils import loss
+
+    def autocast(enabled, device="cuda"):  # the trainer's call: autocast(self.amp, device=...)
+        return torch.amp.autocast("cpu", dtype=torch.bfloat16)
+
+    def as_float(x):
+        if isinstance(x, torch.Tensor):
+            return x.float()
+        if isinstance(x, dict):
+            return {k: as_float(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return type(x)(as_float(v) for v in x)
+        return x
+
+    detection_loss = loss.v8DetectionLoss.__call__
+
+    def float_loss(self, preds, batch):
+        with torch.amp.autocast("cpu", enabled=False):
+            return detection_loss(self, as_float(preds), batch)
+
+    trainer.autocast = autocast
+    loss.v8DetectionLoss.__call__ = float_loss
+
+
 def checkpoint_record(path):
     """What an Ultralytics checkpoint says of the run that wrote it, and of
     the run that run continued (a chain of continued runs)."""
@@ -132,6 +166,8 @@ def main() -> int:
     ap.add_argument("--threads", type=int, default=os.cpu_count() or 1,
                     help="torch CPU threads (Ultralytics would use one fewer than the cores)")
     ap.add_argument("--device", default="cpu")
+    ap.add_argument("--bf16", action="store_true",
+                    help="on the CPU: forward pass in bfloat16, loss in float32 (about 2x faster with AMX)")
     ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
     ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
     ap.add_argument("--nbs", type=int, default=16, help="nominal batch: = --batch means a step every batch")
@@ -178,8 +214,18 @@ def main() -> int:
     import ultralytics.utils.torch_utils as torch_utils  # noqa: E402
 
     torch_utils.NUM_THREADS = a.threads
+    if a.bf16:
+        if a.device != "cpu":
+            print("--bf16 is for --device cpu", file=sys.stderr)
+            return 2
+        cpu_bfloat16()
     started = time.time()
     model = YOLO(a.continue_from or a.model)
+    if a.bf16:
+        import torch
+
+        # oneDNN's bfloat16 convolutions are faster on channels-last weights.
+        model.add_callback("on_train_start", lambda t: t.model.to(memory_format=torch.channels_last))
     results = model.train(
         data=str(Path(a.data).resolve()),
         imgsz=a.imgsz,
@@ -229,6 +275,7 @@ def main() -> int:
         "epochs": a.epochs,
         "batch": a.batch,
         "threads": a.threads,
+        "bf16": a.bf16,
         "seed": a.seed,
         "device": a.device,
         "close_mosaic": a.close_mosaic,
