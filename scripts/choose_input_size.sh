@@ -46,7 +46,7 @@ for s in sizes:
     rows.append({"input": s, "val_map50": round(v["map50"], 4), "calib_map50": round(c["map50"], 4),
                  "mean_map50": round((v["map50"] + c["map50"]) / 2, 4),
                  "mean_inference_ms": round(c["mean_inference_ms"], 1)})
-best = max(rows, key=lambda r: r["mean_map50"])
+best = max(rows, key=lambda r: (r["mean_map50"], -r["input"]))  # a tie goes to the cheaper, smaller input
 choice = {"checkpoint": ckpt, "chosen_by": "best mean mAP@0.5 of the validation split and the calibration set",
           "chosen": best["input"], "sizes": rows}
 json.dump(choice, open("out/eval/input-size/choice.json", "w"), indent=2)

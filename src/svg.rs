@@ -351,7 +351,9 @@ fn tick_label(val: f64, step: f64) -> String {
     format!("{val:.decimals$}")
 }
 
-/// A line chart with labelled x ticks; y from `y_range` or the data.
+/// A line chart with labelled x ticks; x spans the data and the ticks (a
+/// recall axis ticked 0 to 1 reaches 1 where the curve stops short of it),
+/// y comes from `y_range` or the data.
 pub fn line_chart(
     title: &str,
     y_label: &str,
@@ -361,7 +363,10 @@ pub fn line_chart(
 ) -> String {
     let (width, height) = (900.0, 380.0);
     let (left, right, top, bottom) = (70.0, 20.0, 40.0, 70.0);
-    let xs = series.iter().flat_map(|(_, p)| p.iter().map(|q| q.0));
+    let xs = series
+        .iter()
+        .flat_map(|(_, p)| p.iter().map(|q| q.0))
+        .chain(x_ticks.iter().map(|t| t.0));
     let (x0, x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
         (a.min(x), b.max(x))
     });
@@ -507,5 +512,25 @@ mod tests {
         }
         assert_eq!(tick_label(40.0, 20.0), "40");
         assert_eq!(tick_label(0.15, 0.05), "0.15");
+    }
+
+    #[test]
+    fn x_ticks_past_the_data_stay_inside_the_plot() {
+        // A precision-recall curve whose recall stops at 0.95, ticked 0 to 1.
+        let series: Vec<Series> = vec![("deer".into(), vec![(0.01, 1.0), (0.95, 0.1)])];
+        let ticks: Vec<(f64, String)> = (0..=10)
+            .map(|k| (k as f64 / 10.0, format!("{:.1}", k as f64 / 10.0)))
+            .collect();
+        let svg = line_chart("pr", "precision", &ticks, &series, Some((0.0, 1.0)));
+        let xs: Vec<f64> = svg
+            .lines()
+            .filter(|l| l.contains("stroke=\"#eee\""))
+            .filter_map(|l| l.split("x1=\"").nth(1)?.split('"').next()?.parse().ok())
+            .collect();
+        assert_eq!(xs.len(), 11);
+        assert_eq!(xs[0], 70.0, "0 sits on the left edge");
+        assert_eq!(xs[10], 880.0, "1 sits on the right edge");
+        // The curve's last point, recall 0.95, is 95 % of the way across.
+        assert!(svg.contains("839.5,"), "{svg}");
     }
 }
