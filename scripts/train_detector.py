@@ -48,14 +48,14 @@ def offline_env(config_dir: Path) -> None:
     os.environ.setdefault("WANDB_DISABLED", "true")
 
 
-def cpu_bfloat16() -> None:
-    """Trains with the forward pass in bfloat16 on the CPU (where it has
-    AMX or AVX-512 BF16 it runs about twice as fast) and the loss in
-    float32. Ultralytics' own `amp="bf16"` is for CUDA only, and its AMP
-    check downloads a model, so `amp` stays False and this patches the
-    trainer's autocast instead. The loss must be float32: in bfloat16 a box
-    coordinate near 384 px has a resolution of 2 px, which would blur the
-    box targets and the label assignment."""
+def cpu_bfloat16(model) -> None:
+    """Trains `model` with the forward pass in bfloat16 on the CPU (where it
+    has AMX or AVX-512 BF16 it runs about twice as fast), on channels-last
+    weights, and the loss in float32. Ultralytics' own `amp="bf16"` is for
+    CUDA only, and its AMP check downloads a model, so `amp` stays False
+    and this patches the trainer's autocast instead. The loss must be
+    float32: in bfloat16 a box coordinate near 384 px has a resolution of
+    2 px, which would blur the box targets and the label assignment."""
     import torch
     import ultralytics.engine.trainer as trainer
     from ultralytics.utils import loss
@@ -80,6 +80,8 @@ def cpu_bfloat16() -> None:
 
     trainer.autocast = autocast
     loss.v8DetectionLoss.__call__ = float_loss
+    # oneDNN's bfloat16 convolutions are faster on channels-last weights.
+    model.add_callback("on_train_start", lambda t: t.model.to(memory_format=torch.channels_last))
 
 
 def checkpoint_record(path):
@@ -198,6 +200,9 @@ def main() -> int:
     if a.threads < 1:
         print(f"--threads {a.threads}: must be at least 1", file=sys.stderr)
         return 2
+    if a.bf16 and a.device != "cpu":
+        print("--bf16 is for --device cpu", file=sys.stderr)
+        return 2
     if not a.data:
         print("--data is needed to train (or --export-from to export a checkpoint)", file=sys.stderr)
         return 2
@@ -214,18 +219,10 @@ def main() -> int:
     import ultralytics.utils.torch_utils as torch_utils  # noqa: E402
 
     torch_utils.NUM_THREADS = a.threads
-    if a.bf16:
-        if a.device != "cpu":
-            print("--bf16 is for --device cpu", file=sys.stderr)
-            return 2
-        cpu_bfloat16()
     started = time.time()
     model = YOLO(a.continue_from or a.model)
     if a.bf16:
-        import torch
-
-        # oneDNN's bfloat16 convolutions are faster on channels-last weights.
-        model.add_callback("on_train_start", lambda t: t.model.to(memory_format=torch.channels_last))
+        cpu_bfloat16(model)
     results = model.train(
         data=str(Path(a.data).resolve()),
         imgsz=a.imgsz,
