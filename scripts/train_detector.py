@@ -105,7 +105,10 @@ def checkpoint_record(path):
         "metrics": {k: float(v) for k, v in (ck.get("train_metrics") or {}).items()},
     }
     prior = args.get("pretrained")
-    if isinstance(prior, str) and prior.endswith(".pt") and Path(prior).exists():
+    if ck.get("rebuilt_from"):  # scripts/checkpoint_from_onnx.py: the export's card holds the record
+        rec["rebuilt_from_onnx"] = ck["rebuilt_from"]["onnx"]
+        rec["continued_from_run"] = ck["rebuilt_from"]["training"]
+    elif isinstance(prior, str) and prior.endswith(".pt") and Path(prior).exists():
         rec["continued_from_run"] = checkpoint_record(prior)
     return rec
 
