@@ -188,9 +188,11 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
     let lb = Letterbox::of(img.width, img.height, side);
     let plane = side * side;
     let grey = 114.0 / 255.0;
-    out[..3 * plane].fill(grey);
     let (nw, nh) = lb.inner;
     let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
+    if px > 0 || py > 0 || nw < side || nh < side {
+        out[..3 * plane].fill(grey);
+    }
     let (w, h) = (img.width as usize, img.height as usize);
     let inv = 1.0 / 255.0;
     if (nw, nh) == (w, h) {
@@ -216,19 +218,46 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
             (x0, x1, (fx - x0 as f64) as f32)
         })
         .collect();
+    // Separable: each source row is blended across once, into the planes'
+    // layout, and kept while the next output rows still need it; an
+    // output row is then the blend of two such rows (the same arithmetic
+    // as blending the four pixels, in the same order).
+    let ncols = nw.min(side - px);
+    let across = |r: &[u8], dst: &mut [f32]| {
+        for (x, &(x0, x1, tx)) in cols.iter().enumerate().take(ncols) {
+            for c in 0..3 {
+                dst[c * ncols + x] =
+                    f32::from(r[x0 * 3 + c]) * (1.0 - tx) + f32::from(r[x1 * 3 + c]) * tx;
+            }
+        }
+    };
+    let row_of = |y: usize| &img.data[y * w * 3..(y + 1) * w * 3];
+    let (mut upper, mut lower) = (vec![0f32; 3 * ncols], vec![0f32; 3 * ncols]);
+    let (mut upper_y, mut lower_y) = (usize::MAX, usize::MAX);
     for y in 0..nh.min(side - py) {
         let fy = ((y as f64 + 0.5) * sy - 0.5).max(0.0);
         let y0 = (fy.floor() as usize).min(h - 1);
         let y1 = (y0 + 1).min(h - 1);
         let ty = (fy - y0 as f64) as f32;
-        let r0 = &img.data[y0 * w * 3..(y0 + 1) * w * 3];
-        let r1 = &img.data[y1 * w * 3..(y1 + 1) * w * 3];
+        if upper_y != y0 {
+            if lower_y == y0 {
+                std::mem::swap(&mut upper, &mut lower);
+                lower_y = usize::MAX;
+            } else {
+                across(row_of(y0), &mut upper);
+            }
+            upper_y = y0;
+        }
+        if lower_y != y1 {
+            across(row_of(y1), &mut lower);
+            lower_y = y1;
+        }
         let row = (py + y) * side + px;
-        for (x, &(x0, x1, tx)) in cols.iter().enumerate().take(side - px) {
-            for c in 0..3 {
-                let a = f32::from(r0[x0 * 3 + c]) * (1.0 - tx) + f32::from(r0[x1 * 3 + c]) * tx;
-                let b = f32::from(r1[x0 * 3 + c]) * (1.0 - tx) + f32::from(r1[x1 * 3 + c]) * tx;
-                out[c * plane + row + x] = (a * (1.0 - ty) + b * ty) * inv;
+        for c in 0..3 {
+            let dst = &mut out[c * plane + row..c * plane + row + ncols];
+            let (a, b) = (&upper[c * ncols..(c + 1) * ncols], &lower[c * ncols..(c + 1) * ncols]);
+            for ((o, &a), &b) in dst.iter_mut().zip(a).zip(b) {
+                *o = (a * (1.0 - ty) + b * ty) * inv;
             }
         }
     }
