@@ -255,7 +255,10 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
         let row = (py + y) * side + px;
         for c in 0..3 {
             let dst = &mut out[c * plane + row..c * plane + row + ncols];
-            let (a, b) = (&upper[c * ncols..(c + 1) * ncols], &lower[c * ncols..(c + 1) * ncols]);
+            let (a, b) = (
+                &upper[c * ncols..(c + 1) * ncols],
+                &lower[c * ncols..(c + 1) * ncols],
+            );
             for ((o, &a), &b) in dst.iter_mut().zip(a).zip(b) {
                 *o = (a * (1.0 - ty) + b * ty) * inv;
             }
