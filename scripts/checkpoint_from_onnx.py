@@ -147,7 +147,12 @@ def main() -> int:
                 mod.conv.weight.copy_(w)
                 shift[mod.bn] = torch.from_numpy(weights[f"{name}.conv.bias"].copy())
             elif isinstance(mod, torch.nn.Conv2d) and f"{name}.weight" in weights:
-                mod.weight.copy_(torch.from_numpy(weights[f"{name}.weight"].copy()))
+                w = torch.from_numpy(weights[f"{name}.weight"].copy())
+                if w.shape != mod.weight.shape:
+                    print(f"{onnx_path}: {name}.weight is {tuple(w.shape)}, "
+                          f"{a.architecture} has {tuple(mod.weight.shape)}", file=sys.stderr)
+                    return 1
+                mod.weight.copy_(w)
                 if mod.bias is not None:
                     mod.bias.copy_(torch.from_numpy(weights[f"{name}.bias"].copy()))
 
