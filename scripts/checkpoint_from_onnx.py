@@ -12,7 +12,7 @@ statistics that the convolution's output really has on training images
 them: in eval mode the rebuilt network computes exactly what the export
 does, and in train mode, where a batch norm uses the batch's own
 statistics, about the same. It then checks itself: the rebuilt network
-and onnxruntime, on the same image at the export's input size, must agree
+and onnxruntime, on the same validation image at the export's input size, must agree
 to `--tolerance`, or nothing is written.
 
 The checkpoint's record is the model card's training record, so the next
@@ -62,24 +62,6 @@ def load_images(files, n: int, imgsz: int):
         img = cv2.resize(img, (imgsz, imgsz), interpolation=cv2.INTER_LINEAR)
         batch.append(img[:, :, ::-1].transpose(2, 0, 1) / 255.0)
     return torch.tensor(np.stack(batch), dtype=torch.float32)
-
-
-def letterboxed(image: Path, size: int):
-    """IMAGE letterboxed to SIZE (grey 114 borders, as Ultralytics and
-    guard do), NCHW float 0..1."""
-    import cv2
-
-    img = cv2.imread(str(image), cv2.IMREAD_COLOR)
-    if img is None:
-        raise SystemExit(f"{image}: not an image")
-    h, w = img.shape[:2]
-    r = min(size / h, size / w)
-    nh, nw = round(h * r), round(w * r)
-    img = cv2.resize(img, (nw, nh), interpolation=cv2.INTER_LINEAR)
-    out = np.full((size, size, 3), 114, np.uint8)
-    top, left = (size - nh) // 2, (size - nw) // 2
-    out[top : top + nh, left : left + nw] = img
-    return (out[:, :, ::-1].transpose(2, 0, 1)[None] / 255.0).astype(np.float32)
 
 
 def main() -> int:
@@ -177,8 +159,8 @@ def main() -> int:
     # The check: the rebuilt network against onnxruntime at the export's size.
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     size = sess.get_inputs()[0].shape[-1]
-    probe = val_files[0]
-    x = letterboxed(probe, size)
+    probe = val_files[0]  # both networks get the same input, so a plain resize will do
+    x = load_images([probe], 1, size).numpy()
     want = sess.run(None, {sess.get_inputs()[0].name: x})[0]
     with torch.no_grad():
         got = model(torch.from_numpy(x))[0].numpy()

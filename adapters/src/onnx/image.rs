@@ -190,7 +190,8 @@ pub fn letterbox_into(img: &RgbImage, side: usize, out: &mut [f32]) -> Letterbox
     let grey = 114.0 / 255.0;
     let (nw, nh) = lb.inner;
     let (px, py) = (lb.pad_x as usize, lb.pad_y as usize);
-    if px > 0 || py > 0 || nw < side || nh < side {
+    if (nw, nh) != (side, side) {
+        // Grey where the picture does not reach.
         out[..3 * plane].fill(grey);
     }
     let (w, h) = (img.width as usize, img.height as usize);
