@@ -1,7 +1,8 @@
 """Trains GUARD's deer detector from scratch on a dataset rendered by
 `guard render dataset`, and exports it to ONNX.
 
-Runs fully offline: no pretrained weights, no font or asset downloads, no
+Runs fully offline: no downloaded weights (a starting checkpoint of
+scripts/pretrained_backbone.py at most), no font or asset downloads, no
 pip auto-installs. Needs a Python environment with ultralytics (and torch);
 `scripts/setup_train.sh` makes one in .venv-train. The test command never
 needs this.
@@ -105,12 +106,23 @@ def checkpoint_record(path):
         "metrics": {k: float(v) for k, v in (ck.get("train_metrics") or {}).items()},
     }
     prior = args.get("pretrained")
+    if ck.get("pretrained_from"):  # scripts/pretrained_backbone.py: COCO layers, a new head
+        rec["pretrained_from"] = ck["pretrained_from"]
     if ck.get("rebuilt_from"):  # scripts/checkpoint_from_onnx.py: the export's card holds the record
         rec["rebuilt_from_onnx"] = ck["rebuilt_from"]["onnx"]
         rec["continued_from_run"] = ck["rebuilt_from"]["training"]
     elif isinstance(prior, str) and prior.endswith(".pt") and Path(prior).exists():
         rec["continued_from_run"] = checkpoint_record(prior)
     return rec
+
+
+def pretrained_of(rec):
+    """The pretrained weights at the start of a chain of runs, if any."""
+    while rec:
+        if rec.get("pretrained_from"):
+            return rec["pretrained_from"]
+        rec = rec.get("continued_from_run")
+    return None
 
 
 def export(yolo, checkpoint, imgsz, out, dynamic=False):
@@ -173,6 +185,9 @@ def main() -> int:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--bf16", action="store_true",
                     help="on the CPU: forward pass in bfloat16, loss in float32 (about 2x faster with AMX)")
+    ap.add_argument("--transfer-aug", action="store_true",
+                    help="camera effects on every training image (scripts/transfer_aug.py: grey, blur, "
+                         "noise, white balance, vignetting, JPEG, cut-outs), for renders to carry over to photos")
     ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
     ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
     ap.add_argument("--nbs", type=int, default=16, help="nominal batch: = --batch means a step every batch")
@@ -224,6 +239,11 @@ def main() -> int:
     torch_utils.NUM_THREADS = a.threads
     started = time.time()
     model = YOLO(a.continue_from or a.model)
+    if a.transfer_aug:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        import transfer_aug  # noqa: E402
+
+        transfer_aug.install()
     if a.bf16:
         cpu_bfloat16(model)
     results = model.train(
@@ -276,6 +296,7 @@ def main() -> int:
         "batch": a.batch,
         "threads": a.threads,
         "bf16": a.bf16,
+        "transfer_aug": transfer_aug.P if a.transfer_aug else False,
         "seed": a.seed,
         "device": a.device,
         "close_mosaic": a.close_mosaic,
@@ -287,6 +308,7 @@ def main() -> int:
     }
     if a.continue_from:
         card["continued_from_run"] = checkpoint_record(a.continue_from)
+        card["pretrained"] = pretrained_of(card["continued_from_run"]) or False
     out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")
     print(json.dumps(card, indent=2))
     return 0

@@ -284,8 +284,79 @@ struct Report<'a> {
     threshold_used: f64,
     recall_by_size: Vec<Group>,
     recall_by_light: Vec<Group>,
+    /// False positives per image without deer, at `threshold_used`.
+    false_positives_per_empty_image: Option<f64>,
+    /// Each light scored on its own (the images a dataset marks with it).
+    by_light: Vec<LightScore>,
     mean_ms_per_image: f64,
     mean_inference_ms: f64,
+}
+
+/// One light's images scored on their own.
+#[derive(Serialize)]
+struct LightScore {
+    light: String,
+    images: usize,
+    /// Of them, images with no deer that counts.
+    empty_images: usize,
+    deer: usize,
+    /// `None` when these images hold no deer.
+    map50: Option<f64>,
+    map50_95: Option<f64>,
+    recall_at_threshold: Option<f64>,
+    /// False positives per image without deer, at `threshold_used`.
+    false_positives_per_empty_image: Option<f64>,
+}
+
+/// Images with no deer that counts (ignored ones aside).
+fn is_empty(s: &Scored) -> bool {
+    s.truths.iter().all(|t| t.ignore)
+}
+
+/// False positives per image without deer at `thr`; `None` when every
+/// image has deer.
+fn fp_per_empty(scored: &[&Scored], thr: f64) -> Option<f64> {
+    let empty: Vec<_> = scored.iter().filter(|s| is_empty(s)).collect();
+    (!empty.is_empty()).then(|| {
+        empty
+            .iter()
+            .map(|s| at_threshold(s, thr).false_positives)
+            .sum::<usize>() as f64
+            / empty.len() as f64
+    })
+}
+
+/// Each light of `items` scored on its own.
+fn by_light(items: &[Item], scored: &[Scored], thr: f64) -> Vec<LightScore> {
+    let mut lights: Vec<&str> = items.iter().filter_map(|i| i.light.as_deref()).collect();
+    lights.sort_unstable();
+    lights.dedup();
+    lights
+        .into_iter()
+        .map(|light| {
+            let part: Vec<&Scored> = items
+                .iter()
+                .zip(scored)
+                .filter(|(i, _)| i.light.as_deref() == Some(light))
+                .map(|(_, s)| s)
+                .collect();
+            let owned: Vec<Scored> = part.iter().map(|s| (*s).clone()).collect();
+            let e = evaluate(&owned);
+            let hits: Vec<bool> = found(&owned, thr).into_iter().flatten().flatten().collect();
+            let has_deer = e.positives > 0;
+            LightScore {
+                light: light.to_string(),
+                images: part.len(),
+                empty_images: part.iter().filter(|s| is_empty(s)).count(),
+                deer: e.positives,
+                map50: has_deer.then_some(e.map50),
+                map50_95: has_deer.then_some(e.map50_95),
+                recall_at_threshold: has_deer
+                    .then(|| hits.iter().filter(|h| **h).count() as f64 / hits.len().max(1) as f64),
+                false_positives_per_empty_image: fp_per_empty(&part, thr),
+            }
+        })
+        .collect()
 }
 
 fn groups(
@@ -386,7 +457,10 @@ pub fn run(a: EvalArgs) -> Result<()> {
         .unwrap_or(e.best_threshold);
     let hits = found(&scored, thr);
     let by_size = groups(&items, &hits, |it, k| Some(size_bin(&it.truths[k])));
-    let by_light = groups(&items, &hits, |it, _| it.light.clone());
+    let recall_light = groups(&items, &hits, |it, _| it.light.clone());
+    let all: Vec<&Scored> = scored.iter().collect();
+    let fp_empty = fp_per_empty(&all, thr);
+    let lights = by_light(&items, &scored, thr);
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let report = Report {
@@ -396,7 +470,9 @@ pub fn run(a: EvalArgs) -> Result<()> {
         eval: &e,
         threshold_used: thr,
         recall_by_size: by_size,
-        recall_by_light: by_light,
+        recall_by_light: recall_light,
+        false_positives_per_empty_image: fp_empty,
+        by_light: lights,
         mean_ms_per_image: wall * 1e3 / items.len() as f64,
         mean_inference_ms: inference * 1e3 / items.len() as f64,
     };
@@ -419,6 +495,22 @@ pub fn run(a: EvalArgs) -> Result<()> {
         e.false_positives_per_image,
         a.out.display()
     );
+    if let Some(fp) = report.false_positives_per_empty_image {
+        println!("at confidence {thr:.3}: {fp:.3} false positives per image without deer");
+    }
+    for l in &report.by_light {
+        let num = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
+        println!(
+            "  {}: {} images ({} without deer), {} deer: mAP@0.5 {}, recall {} and {} false positives per image without deer at {thr:.3}",
+            l.light,
+            l.images,
+            l.empty_images,
+            l.deer,
+            num(l.map50),
+            num(l.recall_at_threshold),
+            num(l.false_positives_per_empty_image),
+        );
+    }
     if card.is_none() {
         eprintln!(
             "note: {} has no model card; `guard detect` uses 0.25 unless given --threshold {:.3}",

@@ -7,7 +7,7 @@ use crate::cli::read_farm;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use guard_core::camera::{CameraPose, Intrinsics};
-use guard_render::dataset::{Spec, write_dataset};
+use guard_render::dataset::{Spec, View, write_dataset};
 use guard_render::{Deer, DeerPose, Dictionary, Light, LightKind, Marker, Renderer, Style};
 use std::io::Write;
 use std::path::PathBuf;
@@ -81,6 +81,12 @@ pub struct DatasetArgs {
     /// Every N-th image goes to the validation split (0: none).
     #[arg(long, default_value_t = 10)]
     val_every: usize,
+    /// Viewpoints to draw from, comma-separated: drone (the patrol, 10-30 m
+    /// up), oblique (a low drone, 2.5-10 m), ground (a camera 0.4-2.2 m up,
+    /// like a camera trap). The low views add distractors: turkeys, dogs,
+    /// cattle, people, bales, stumps.
+    #[arg(long, default_value = "drone")]
+    view: String,
     #[command(flatten)]
     marker: MarkerArgs,
 }
@@ -226,6 +232,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
     let marker = a.marker.marker()?;
     let r = renderer(a.camera.intrinsics()?)?;
     let mut spec = Spec::new(a.n, a.seed, lights);
+    spec.views = View::parse_list(&a.view).map_err(|e| anyhow::anyhow!("--view: {e}"))?;
     spec.val_every = a.val_every;
     spec.marker = marker;
     let started = std::time::Instant::now();

@@ -387,6 +387,39 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
             .as_array()
             .is_some_and(|a| !a.is_empty())
     );
+    // Each light scored apart: as many images per light as annotations.json
+    // marks with it, and a score wherever it has deer.
+    let coco: Value = serde_json::from_str(
+        &std::fs::read_to_string(data.join("annotations.json")).expect("coco"),
+    )
+    .expect("json");
+    let lights = v["by_light"].as_array().expect("by_light");
+    assert!(!lights.is_empty());
+    let mut total = 0;
+    for l in lights {
+        let name = l["light"].as_str().expect("light");
+        let marked = coco["images"]
+            .as_array()
+            .expect("images")
+            .iter()
+            .filter(|i| i["light"].as_str() == Some(name))
+            .count();
+        let n = l["images"].as_u64().expect("images") as usize;
+        assert_eq!(n, marked, "{name}");
+        total += n;
+        if l["deer"].as_u64() > Some(0) {
+            let m = l["map50"].as_f64().expect("map50");
+            assert!((0.0..=1.0).contains(&m), "{name}: {m}");
+        } else {
+            assert!(l["map50"].is_null(), "{name}");
+        }
+        assert_eq!(
+            l["false_positives_per_empty_image"].is_null(),
+            l["empty_images"].as_u64() == Some(0),
+            "{name}"
+        );
+    }
+    assert_eq!(total, 24);
     for f in ["pr.svg", "f1.svg", "recall.svg"] {
         let s = std::fs::read_to_string(ev.join(f)).expect("svg");
         assert!(s.starts_with("<svg") || s.contains("<svg"), "{f}");

@@ -12,6 +12,7 @@
 //! Everything is drawn from the seed: image `i` uses its own stream, so the
 //! same seed gives the same dataset.
 
+use crate::animals::{Other, OtherKind};
 use crate::aruco::Marker;
 use crate::deer::{Deer, DeerPose};
 use crate::frame::{Frame, write_png};
@@ -39,27 +40,96 @@ pub struct Spec {
     pub lights: Vec<LightKind>,
     /// Every `val_every`-th image goes to the validation split (0: none).
     pub val_every: usize,
-    /// Patrol altitude range, metres above ground.
-    pub altitude_m: [f64; 2],
-    /// Gimbal pitch range, degrees (negative looks down).
-    pub pitch_deg: [f64; 2],
+    /// Viewpoints to draw from (each image draws one when there are
+    /// several).
+    pub views: Vec<View>,
     /// The dock marker.
     pub marker: Marker,
 }
 
 impl Spec {
-    /// `n` images from `seed` in `lights`, with the patrol's defaults:
-    /// 10-30 m up (the planner flies at 15 m), the gimbal 40-90 degrees
-    /// down (the mission's default is 60), every tenth image for validation.
+    /// `n` images from `seed` in `lights`, from the patrolling drone
+    /// ([`View::Drone`]), every tenth image for validation.
     pub fn new(n: usize, seed: u64, lights: Vec<LightKind>) -> Spec {
         Spec {
             n,
             seed,
             lights,
             val_every: 10,
-            altitude_m: [10.0, 30.0],
-            pitch_deg: [-90.0, -40.0],
+            views: vec![View::Drone],
             marker: Marker::default(),
+        }
+    }
+}
+
+/// Where the camera looks from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum View {
+    /// The patrolling drone: 10-30 m up (the planner flies at 15 m), the
+    /// gimbal 40-90 degrees down (the mission's default is 60).
+    Drone,
+    /// A low drone: 2.5-10 m up, the gimbal 12-40 degrees down, deer
+    /// 4-60 m away.
+    Oblique,
+    /// A camera on a post or held by hand: 0.4-2.2 m up, level to 20
+    /// degrees down, deer 2-25 m away, seen from every side.
+    Ground,
+}
+
+impl View {
+    /// Every view.
+    pub const ALL: [View; 3] = [View::Drone, View::Oblique, View::Ground];
+
+    /// Its name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            View::Drone => "drone",
+            View::Oblique => "oblique",
+            View::Ground => "ground",
+        }
+    }
+
+    /// Parses a comma-separated list of views.
+    pub fn parse_list(s: &str) -> Result<Vec<View>, String> {
+        let mut out = Vec::new();
+        for part in s.split(',').map(str::trim) {
+            let v = View::ALL
+                .into_iter()
+                .find(|v| v.name() == part)
+                .ok_or_else(|| format!("'{part}' is not a view (drone, oblique, ground)"))?;
+            if !out.contains(&v) {
+                out.push(v);
+            }
+        }
+        Ok(out)
+    }
+
+    /// Camera height range, metres above ground.
+    fn altitude_m(self) -> [f64; 2] {
+        match self {
+            View::Drone => [10.0, 30.0],
+            View::Oblique => [2.5, 10.0],
+            View::Ground => [0.4, 2.2],
+        }
+    }
+
+    /// Gimbal pitch range, degrees (negative looks down).
+    fn pitch_deg(self) -> [f64; 2] {
+        match self {
+            View::Drone => [-90.0, -40.0],
+            View::Oblique => [-40.0, -12.0],
+            View::Ground => [-20.0, 0.0],
+        }
+    }
+
+    /// Distance range of a herd's centre from the camera, metres, for the
+    /// low views (the drone's herds are placed by pixel).
+    fn herd_range_m(self) -> [f64; 2] {
+        match self {
+            View::Drone => [0.0, 0.0],
+            View::Oblique => [4.0, 60.0],
+            View::Ground => [2.0, 25.0],
         }
     }
 }
@@ -71,8 +141,12 @@ pub struct Shot {
     pub pose: CameraPose,
     /// Light.
     pub light: Light,
+    /// Where it looks from.
+    pub view: View,
     /// Deer in the scene.
     pub deer: Vec<Deer>,
+    /// Other animals and things that are not deer.
+    pub others: Vec<Other>,
     /// Farm look seed.
     pub style: Style,
 }
@@ -162,13 +236,8 @@ fn standable(farm: &Farm, p: DVec2) -> bool {
 
 /// A herd in view of `cam`, like the twin's: grazing in the field or coming
 /// out of the tree line, sometimes fleeing together.
-fn draw_herd(farm: &Farm, cam: &Camera, r: &mut Rand, out: &mut Vec<Deer>) {
-    let intr = cam.intrinsics();
-    let (w, h) = (f64::from(intr.width_px), f64::from(intr.height_px));
-    let Some(centre) = cam
-        .ground_point([r.range(0.1, 0.9) * w, r.range(0.15, 0.95) * h])
-        .map(|g| g.truncate())
-    else {
+fn draw_herd(farm: &Farm, cam: &Camera, view: View, r: &mut Rand, out: &mut Vec<Deer>) {
+    let Some(centre) = in_view(cam, view, r) else {
         return;
     };
     let size = herd_size(r);
@@ -209,29 +278,109 @@ fn draw_herd(farm: &Farm, cam: &Camera, r: &mut Rand, out: &mut Vec<Deer>) {
     }
 }
 
+/// A ground point in `cam`'s view: under a random pixel from the drone, at a
+/// random distance and bearing inside the field of view from low views.
+fn in_view(cam: &Camera, view: View, r: &mut Rand) -> Option<DVec2> {
+    let intr = cam.intrinsics();
+    if view == View::Drone {
+        let (w, h) = (f64::from(intr.width_px), f64::from(intr.height_px));
+        return cam
+            .ground_point([r.range(0.1, 0.9) * w, r.range(0.15, 0.95) * h])
+            .map(|g| g.truncate());
+    }
+    let [near, far] = view.herd_range_m();
+    // Log-uniform: as many deer near the camera as far from it.
+    let d = (r.range(near.ln(), far.ln())).exp();
+    let fwd = cam.axes().2.truncate().normalize_or_zero();
+    let half = (intr.hfov_deg.to_radians() / 2.0) * 0.85;
+    let a = r.range(-half, half);
+    let (s, c) = a.sin_cos();
+    let dir = DVec2::new(fwd.x * c - fwd.y * s, fwd.x * s + fwd.y * c);
+    Some(cam.centre().truncate() + dir * d)
+}
+
+/// Distractors in view: now and then a few turkeys, a dog or fox, a cow,
+/// a person, hay bales or stumps.
+fn draw_others(farm: &Farm, cam: &Camera, view: View, r: &mut Rand) -> Vec<Other> {
+    let mut out = Vec::new();
+    if !r.chance(0.45) {
+        return out;
+    }
+    let groups = 1 + r.below(2);
+    for _ in 0..groups {
+        let kind = OtherKind::ALL[r.below(OtherKind::ALL.len())];
+        let Some(centre) = in_view(cam, view, r) else {
+            continue;
+        };
+        let count = match kind {
+            OtherKind::Turkey => 1 + r.below(5),
+            OtherKind::Cow | OtherKind::HayBale => 1 + r.below(3),
+            _ => 1,
+        };
+        let tint = r.uniform();
+        for _ in 0..count {
+            let a = r.range(0.0, std::f64::consts::TAU);
+            let p = centre + DVec2::new(a.cos(), a.sin()) * r.range(0.0, 1.0 + count as f64);
+            if !standable(farm, p) {
+                continue;
+            }
+            out.push(Other {
+                kind,
+                position_m: p.to_array(),
+                heading_rad: r.range(0.0, std::f64::consts::TAU),
+                scale: r.range(0.8, 1.2),
+                tint: (tint + r.normal() * 0.1).clamp(0.0, 1.0),
+            });
+        }
+    }
+    out
+}
+
 /// Image `index` of a dataset from `spec`.
 pub fn shot(farm: &Farm, spec: &Spec, intr: guard_core::camera::Intrinsics, index: usize) -> Shot {
     let mut r = Rand::new(spec.seed, 0x4941_0000_0000 + index as u64);
     let kind = spec.lights[r.below(spec.lights.len())];
     let light = draw_light(kind, &mut r, index);
     let p = point_in_farm(farm, &mut r);
+    // A drone-only set draws no view, so it keeps the draws it always had.
+    let view = match spec.views.as_slice() {
+        [] => View::Drone,
+        [v] => *v,
+        vs => vs[r.below(vs.len())],
+    };
+    let (alt, pitch) = (view.altitude_m(), view.pitch_deg());
+    let mut light = light;
+    if light.kind == LightKind::Night && view != View::Drone {
+        // The illuminator's reach is set for the patrol's 10-30 m; a low
+        // camera sees deer a few metres off, as a camera trap does.
+        light.exposure *= r.range(0.01, 0.08);
+    }
     let pose = CameraPose {
-        position_m: [p.x, p.y, r.range(spec.altitude_m[0], spec.altitude_m[1])],
+        position_m: [p.x, p.y, r.range(alt[0], alt[1])],
         yaw_rad: r.range(0.0, std::f64::consts::TAU),
-        pitch_rad: r.range(spec.pitch_deg[0], spec.pitch_deg[1]).to_radians(),
+        pitch_rad: r.range(pitch[0], pitch[1]).to_radians(),
     };
     let cam = Camera::new(intr, &pose);
     let mut deer = Vec::new();
     if r.chance(0.88) {
-        draw_herd(farm, &cam, &mut r, &mut deer);
+        draw_herd(farm, &cam, view, &mut r, &mut deer);
         if r.chance(0.15) {
-            draw_herd(farm, &cam, &mut r, &mut deer);
+            draw_herd(farm, &cam, view, &mut r, &mut deer);
         }
     }
+    // Distractors only where asked for a low view, so drone-only sets keep
+    // their draws.
+    let others = if view == View::Drone {
+        Vec::new()
+    } else {
+        draw_others(farm, &cam, view, &mut r)
+    };
     Shot {
         pose,
         light,
+        view,
         deer,
+        others,
         style: style_for(spec.seed, index / STYLE_EVERY, spec.marker),
     }
 }
@@ -260,6 +409,7 @@ struct CocoImage {
     width: u32,
     height: u32,
     light: LightKind,
+    view: View,
     camera: CameraPose,
     style_seed: u64,
 }
@@ -366,7 +516,7 @@ pub fn write_dataset(
             model = Some(renderer.load_farm(farm, &s.style));
         }
         let Some(m) = &model else { continue };
-        let frame = renderer.render(m, &s.deer, &s.pose, &s.light)?;
+        let frame = renderer.render_with_others(m, &s.deer, &s.others, &s.pose, &s.light)?;
         let split = if spec.val_every > 0 && i % spec.val_every == spec.val_every - 1 {
             "val"
         } else {
@@ -383,6 +533,7 @@ pub fn write_dataset(
             width: frame.width,
             height: frame.height,
             light: s.light.kind,
+            view: s.view,
             camera: s.pose,
             style_seed: s.style.seed,
         });
@@ -462,4 +613,87 @@ pub fn contact_sheet(frames: &[Frame], path: &Path) -> Result<(), RenderError> {
         }
     }
     write_png(path, w as u32, h as u32, 3, &rgb)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use guard_core::camera::Intrinsics;
+    use guard_core::farm::geojson::parse_farm;
+
+    fn paper_farm() -> Farm {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../fixtures/farms/guard-paper.geojson"
+        ))
+        .expect("fixture");
+        parse_farm(&text).expect("farm")
+    }
+
+    #[test]
+    fn views_parse_from_a_list_and_unknown_ones_are_named() {
+        assert_eq!(
+            View::parse_list("ground, drone,ground"),
+            Ok(vec![View::Ground, View::Drone])
+        );
+        let err = View::parse_list("drone,satellite").expect_err("unknown");
+        assert!(err.contains("'satellite'") && err.contains("oblique"), "{err}");
+    }
+
+    #[test]
+    fn low_views_put_the_herd_in_front_of_the_camera_at_its_range() {
+        let farm = paper_farm();
+        let intr = Intrinsics {
+            width_px: 512,
+            height_px: 512,
+            hfov_deg: 60.0,
+        };
+        for view in [View::Ground, View::Oblique] {
+            let mut spec = Spec::new(200, 3, vec![LightKind::Day]);
+            spec.views = vec![view];
+            let (mut with_deer, mut seen) = (0, 0);
+            for i in 0..spec.n {
+                let s = shot(&farm, &spec, intr, i);
+                assert_eq!(s.view, view);
+                let [lo, hi] = view.altitude_m();
+                assert!((lo..=hi).contains(&s.pose.position_m[2]), "{view:?}");
+                if s.deer.is_empty() {
+                    continue;
+                }
+                with_deer += 1;
+                let cam = Camera::new(intr, &s.pose);
+                let in_frame = s.deer.iter().any(|d| {
+                    let p = glam::DVec3::new(d.position_m[0], d.position_m[1], 0.5);
+                    cam.project(p).is_some_and(|(px, _)| {
+                        (0.0..512.0).contains(&px[0]) && (0.0..512.0).contains(&px[1])
+                    })
+                });
+                seen += usize::from(in_frame);
+                let far = view.herd_range_m()[1] + 2.0 + 7.0 * 1.5;
+                for d in &s.deer {
+                    let r = DVec2::from_array(d.position_m).distance(cam.centre().truncate());
+                    assert!(r <= far, "{view:?}: a deer {r} m away");
+                }
+            }
+            assert!(with_deer > 150, "{view:?}: {with_deer} shots with deer");
+            assert!(
+                seen as f64 > 0.9 * with_deer as f64,
+                "{view:?}: {seen} of {with_deer} shots have a deer in frame"
+            );
+        }
+    }
+
+    #[test]
+    fn the_patrol_view_draws_no_distractors_and_low_views_do() {
+        let farm = paper_farm();
+        let intr = Intrinsics::default();
+        let drone = Spec::new(100, 4, vec![LightKind::Day]);
+        assert!((0..100).all(|i| shot(&farm, &drone, intr, i).others.is_empty()));
+        let mut low = drone.clone();
+        low.views = vec![View::Ground];
+        let with = (0..100)
+            .filter(|&i| !shot(&farm, &low, intr, i).others.is_empty())
+            .count();
+        assert!((20..80).contains(&with), "{with} of 100 low shots with distractors");
+    }
 }

@@ -215,6 +215,7 @@ impl Frame {
                 Some(Class::Building) => [120, 120, 130],
                 Some(Class::Dock) => [200, 200, 60],
                 Some(Class::Marker) => [255, 255, 255],
+                Some(Class::Animal) => [60, 160, 220],
                 Some(Class::Deer) => {
                     let i = id.instance();
                     [

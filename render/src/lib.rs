@@ -8,6 +8,7 @@
 //! twin's sensing and the vision post-processing agree. It reads the world;
 //! it must never drive the mission or change the twin's state.
 
+pub mod animals;
 pub mod aruco;
 mod aruco_dicts;
 pub mod dataset;
@@ -92,7 +93,25 @@ impl Renderer {
         pose: &CameraPose,
         light: &Light,
     ) -> Result<Frame, RenderError> {
+        self.render_with_others(farm, deer, &[], pose, light)
+    }
+
+    /// Renders `deer` and the unlabelled `others` (turkeys, dogs, people,
+    /// bales...) on `farm` from `pose` in `light`, with the deer's labels.
+    pub fn render_with_others(
+        &self,
+        farm: &FarmModel,
+        deer: &[Deer],
+        others: &[animals::Other],
+        pose: &CameraPose,
+        light: &Light,
+    ) -> Result<Frame, RenderError> {
         let cam = Camera::new(self.intr, pose);
+        let mut other_mesh = mesh::Mesh::new();
+        for (i, o) in others.iter().enumerate() {
+            other_mesh.append(&o.mesh(i as u32));
+        }
+        let others_static = self.gpu.upload(&other_mesh);
         let mut deer_mesh = mesh::Mesh::new();
         for (i, d) in deer.iter().enumerate() {
             deer_mesh.append(&d.mesh(i as u32));
@@ -100,7 +119,7 @@ impl Renderer {
         let c = cam.centre().as_vec3().to_array();
         let f = cam.axes().2.as_vec3().to_array();
         let raw = self.gpu.render(
-            &[&farm.mesh],
+            &[&farm.mesh, &others_static],
             &deer_mesh,
             &cam,
             light.globals(c, f),

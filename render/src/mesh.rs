@@ -34,6 +34,9 @@ pub enum Class {
     Marker = 6,
     /// A deer.
     Deer = 7,
+    /// Another animal (turkey, dog, fox, cow) or a person: never labelled,
+    /// there so the detector learns what is not a deer.
+    Animal = 8,
 }
 
 impl Id {
@@ -53,6 +56,7 @@ impl Id {
             5 => Class::Dock,
             6 => Class::Marker,
             7 => Class::Deer,
+            8 => Class::Animal,
             _ => return None,
         })
     }
@@ -94,6 +98,9 @@ pub mod material {
     /// Field ground whose large-scale patches are already in the vertex
     /// colours: only the fine tufts are added.
     pub const FIELD: u32 = 5;
+    /// An animal's eye: dark by day, and shining back the infrared
+    /// illuminator at night (the tapetum).
+    pub const EYE: u32 = 6;
 }
 
 /// A growing triangle list.

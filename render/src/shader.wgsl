@@ -74,18 +74,24 @@ fn cell_noise(p: vec2<f32>) -> f32 {
     return hash2(vec2<i32>(floor(p)));
 }
 
+// Grass and soil detail: smooth clumps a few decimetres across, blades a
+// couple of centimetres across (blocky cells read as tiles up close).
+fn tufts(p: vec2<f32>) -> f32 {
+    let clumps = vnoise(p * 2.3) * 0.6 + vnoise(p * 7.1) * 0.4;
+    let blades = vnoise(p * 41.0);
+    return 0.72 + 0.36 * clumps + 0.22 * (blades - 0.5);
+}
+
 fn albedo(m: u32, base: vec3<f32>, w: vec3<f32>) -> vec3<f32> {
     if m == 1u {
         // Ground: patches of drier and greener grass, soil showing through,
         // and tufts a few centimetres across.
         let coarse = vnoise(w.xy * 0.15);
-        let fine = cell_noise(w.xy * 6.0);
-        let dry = vec3<f32>(0.32, 0.27, 0.16);
-        let c = mix(base, dry, smoothstep(0.45, 0.8, coarse) * 0.6);
-        return c * (0.8 + 0.4 * fine);
+        let c = mix(base, vec3<f32>(0.32, 0.27, 0.16), smoothstep(0.45, 0.8, coarse) * 0.6);
+        return c * tufts(w.xy);
     }
     if m == 5u {
-        return base * (0.8 + 0.4 * cell_noise(w.xy * 6.0));
+        return base * tufts(w.xy);
     }
     if m == 2u {
         let n = cell_noise(w.xy * 5.0 + w.z * 4.0);
@@ -123,11 +129,19 @@ fn fs_main(v: VsOut) -> FsOut {
         let lambert = max(dot(n, to_cam) * inverseSqrt(d2), 0.0);
         let r = nir(v.material, a);
         c = vec3<f32>(r * (g.params.y / d2 * (0.25 + 0.75 * lambert) + g.ambient.r));
+        if v.material == 6u {
+            // Eye-shine: the tapetum sends the illuminator straight back.
+            c = vec3<f32>(min(0.7 + g.params.y / d2 * 4.0, 1.0));
+        }
     } else {
         let lambert = max(dot(n, g.sun_dir.xyz), 0.0);
         c = a * (g.ambient.rgb * (0.6 + 0.4 * n.z) + g.sun_color.rgb * lambert);
         if v.material == 4u {
             c = c + vec3<f32>(0.08) * g.sun_color.rgb;
+        }
+        if v.material == 6u {
+            // A wet eye's glint of the sky.
+            c = c + vec3<f32>(0.05) * g.ambient.rgb * max(n.z, 0.0);
         }
     }
     if g.fog.w > 0.0 {

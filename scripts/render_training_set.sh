@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Renders the detector's training set from the paper farm only (Creek Bend
+# stays held out): the patrol's drone views, cut into 320 px crops at full
+# resolution (scripts/crop_dataset.py), and the low views that teach a deer's
+# side, front and back: a camera 0.4-2.2 m up (60 degree lens) and a low
+# drone 2.5-10 m up (75 degrees), with distractors (turkeys, dogs, cattle,
+# people, bales, stumps). Writes out/datasets/train-mixed/data.yaml listing
+# them all. Needs a release build and .venv-train (scripts/setup_train.sh).
+#
+#   scripts/render_training_set.sh [GROUND_N] [OBLIQUE_N]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ground_n=${1:-3000}
+oblique_n=${2:-1500}
+g=./target/release/guard
+[ -x "$g" ] || { echo "render_training_set: build first: cargo build --release" >&2; exit 1; }
+[ -x .venv-train/bin/python ] || { echo "render_training_set: run scripts/setup_train.sh first" >&2; exit 1; }
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then export XDG_RUNTIME_DIR="$(mktemp -d)"; fi
+farm=fixtures/farms/guard-paper.geojson
+d=out/datasets
+render() { # NAME ARGS...: renders out/datasets/NAME unless it is there
+  local name=$1; shift
+  if [ ! -f "$d/$name/data.yaml" ]; then
+    rm -rf "${d:?}/$name"
+    "$g" render dataset --farm "$farm" --out "$d/$name" "$@"
+  fi
+}
+render train-paper-s1 --n 1200 --seed 1 --light day,dusk,night
+render train-paper-s5 --n 600 --seed 5 --light day,dusk,night
+render train-paper-ground-s11 --n "$ground_n" --seed 11 --light day,dusk,night --view ground --hfov-deg 60 --size 512
+render train-paper-oblique-s12 --n "$oblique_n" --seed 12 --light day,dusk,night --view oblique --hfov-deg 75 --size 512
+for s in 1 5; do
+  [ -f "$d/train-paper-s$s-crops320/data.yaml" ] \
+    || .venv-train/bin/python scripts/crop_dataset.py "$d/train-paper-s$s" "$d/train-paper-s$s-crops320"
+done
+mkdir -p "$d/train-mixed"
+root=$(cd "$d" && pwd)
+{
+  echo "# GUARD training set: drone crops and low views of the paper farm (scripts/render_training_set.sh)"
+  echo "path: $root"
+  echo "train:"
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s11 train-paper-oblique-s12; do
+    echo "  - $n/images/train"
+  done
+  echo "val:"
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s11 train-paper-oblique-s12; do
+    echo "  - $n/images/val"
+  done
+  echo "names:"
+  echo "  0: deer"
+} > "$d/train-mixed/data.yaml"
+echo "render_training_set: $d/train-mixed/data.yaml"
