@@ -1,7 +1,9 @@
 //! What else is in a field at night: wild turkeys, dogs, foxes and
-//! coyotes, cattle, people, hay bales and stumps. They are drawn so the
-//! detector learns what is *not* a deer; they carry [`Class::Animal`] ids
-//! and are never labelled.
+//! coyotes, cattle, people, hay bales and stumps, drawn so the detector
+//! learns what is *not* a deer (they carry [`Class::Animal`] ids and are
+//! never labelled); and the woodland clutter a low camera sees at a field's
+//! edge: tree trunks, bushes, fallen logs and tall grass, which hide parts
+//! of deer (they carry [`Class::Tree`] and [`Class::Crop`] ids).
 //!
 //! This module builds meshes; it does not decide where things are (the
 //! dataset does).
@@ -26,6 +28,14 @@ pub enum OtherKind {
     HayBale,
     /// A tree stump.
     Stump,
+    /// A tree trunk rising out of view (woodland).
+    Trunk,
+    /// A bush: a clump of leaves.
+    Bush,
+    /// A fallen log.
+    Log,
+    /// A clump of tall grass or weeds.
+    Grass,
 }
 
 impl OtherKind {
@@ -55,10 +65,29 @@ pub struct Other {
     pub tint: f64,
 }
 
+impl OtherKind {
+    /// Woodland clutter, as against a distractor.
+    pub const CLUTTER: [OtherKind; 4] = [
+        OtherKind::Trunk,
+        OtherKind::Bush,
+        OtherKind::Log,
+        OtherKind::Grass,
+    ];
+
+    /// The id mask's class of this kind.
+    pub fn class(self) -> Class {
+        match self {
+            OtherKind::Trunk | OtherKind::Bush | OtherKind::Log => Class::Tree,
+            OtherKind::Grass => Class::Crop,
+            _ => Class::Animal,
+        }
+    }
+}
+
 impl Other {
     /// The mesh of distractor number `index`.
     pub fn mesh(&self, index: u32) -> Mesh {
-        let id = Id::new(Class::Animal, index + 1);
+        let id = Id::new(self.kind.class(), index + 1);
         let t = self.tint.clamp(0.0, 1.0) as f32;
         let paint = |color: Vec3, material: u32| Paint {
             color,
@@ -157,6 +186,51 @@ impl Other {
                 let wood = paint(Vec3::new(0.2, 0.14, 0.09).lerp(Vec3::new(0.3, 0.27, 0.22), t), material::FUR);
                 m.cone(&wood, w(Vec3::ZERO), 0.3 * s, 0.22 * s, 0.5 * s, 10);
             }
+            OtherKind::Trunk => {
+                // Bark from dark brown to the grey of beech and birch.
+                let bark = paint(
+                    Vec3::new(0.09, 0.07, 0.05).lerp(Vec3::new(0.35, 0.34, 0.3), t * t),
+                    material::FUR,
+                );
+                let r = 0.08 + 0.3 * t;
+                m.cone(&bark, origin, r * s, r * 0.7 * s, 14.0 * s, 10);
+            }
+            OtherKind::Bush => {
+                let leaf = paint(
+                    [
+                        Vec3::new(0.06, 0.16, 0.04),
+                        Vec3::new(0.12, 0.2, 0.05),
+                        Vec3::new(0.3, 0.18, 0.05),
+                        Vec3::new(0.14, 0.1, 0.06),
+                    ][((t * 3.99) as usize).min(3)],
+                    material::FOLIAGE,
+                );
+                for k in 0..5 {
+                    let a = k as f32 * 1.3 + t * 6.0;
+                    let c = Vec3::new(a.cos() * 0.35, a.sin() * 0.35, 0.45 + 0.12 * (k % 3) as f32);
+                    m.ellipsoid(&leaf, w(c), Vec3::new(0.45, 0.4, 0.38) * s, rot, 8);
+                }
+            }
+            OtherKind::Log => {
+                let bark = paint(Vec3::new(0.16, 0.12, 0.08).lerp(Vec3::new(0.3, 0.28, 0.24), t), material::FUR);
+                m.limb(&bark, w(Vec3::new(-1.4, 0.0, 0.16)), w(Vec3::new(1.4, 0.0, 0.16)), 0.16 * s, 10);
+            }
+            OtherKind::Grass => {
+                let blade = paint(
+                    Vec3::new(0.14, 0.22, 0.06).lerp(Vec3::new(0.38, 0.32, 0.16), t),
+                    material::FOLIAGE,
+                );
+                // Blades leaning out of a clump, two triangles each.
+                for k in 0..14 {
+                    let a = k as f32 * 2.4;
+                    let lean = Vec3::new(a.cos(), a.sin(), 0.0) * (0.1 + 0.02 * (k % 4) as f32);
+                    let base = Vec3::new(a.cos(), a.sin(), 0.0) * 0.05;
+                    let top = base + lean + Vec3::new(0.0, 0.0, 0.5 + 0.06 * (k % 5) as f32);
+                    let side = Vec3::new(-a.sin(), a.cos(), 0.0) * 0.02;
+                    m.tri(&blade, w(base - side), w(base + side), w(top));
+                    m.tri(&blade, w(base + side), w(base - side), w(top));
+                }
+            }
         }
         m
     }
@@ -167,8 +241,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn every_kind_is_an_unlabelled_animal_on_the_ground() {
-        for (k, kind) in OtherKind::ALL.into_iter().enumerate() {
+    fn every_kind_stands_on_the_ground_with_its_class() {
+        for (k, kind) in OtherKind::ALL.into_iter().chain(OtherKind::CLUTTER).enumerate() {
             let o = Other {
                 kind,
                 position_m: [5.0, 5.0],
@@ -181,8 +255,10 @@ mod tests {
             let zmin = m.vertices.iter().map(|v| v.pos[2]).fold(f32::INFINITY, f32::min);
             assert!((-0.05..0.1).contains(&zmin), "{kind:?} floor {zmin}");
             for v in &m.vertices {
-                assert_eq!(Id(v.id).class(), Some(Class::Animal), "{kind:?}");
+                assert_eq!(Id(v.id).class(), Some(kind.class()), "{kind:?}");
             }
+            let distractor = OtherKind::ALL.contains(&kind);
+            assert_eq!(kind.class() == Class::Animal, distractor, "{kind:?}");
         }
     }
 }

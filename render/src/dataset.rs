@@ -288,15 +288,52 @@ fn in_view(cam: &Camera, view: View, r: &mut Rand) -> Option<DVec2> {
             .ground_point([r.range(0.1, 0.9) * w, r.range(0.15, 0.95) * h])
             .map(|g| g.truncate());
     }
-    let [near, far] = view.herd_range_m();
-    // Log-uniform: as many deer near the camera as far from it.
+    Some(at_range(cam, view.herd_range_m(), r))
+}
+
+/// A ground point in a low camera's field of view, `range` metres away
+/// (log-uniform: as many near the camera as far from it).
+fn at_range(cam: &Camera, [near, far]: [f64; 2], r: &mut Rand) -> DVec2 {
+    let intr = cam.intrinsics();
     let d = (r.range(near.ln(), far.ln())).exp();
     let fwd = cam.axes().2.truncate().normalize_or_zero();
     let half = (intr.hfov_deg.to_radians() / 2.0) * 0.85;
     let a = r.range(-half, half);
     let (s, c) = a.sin_cos();
     let dir = DVec2::new(fwd.x * c - fwd.y * s, fwd.x * s + fwd.y * c);
-    Some(cam.centre().truncate() + dir * d)
+    cam.centre().truncate() + dir * d
+}
+
+/// Woodland clutter for a low camera: in about half the shots a wood's
+/// edge (trunks, bushes, logs), and tall grass near the lens in some.
+fn draw_clutter(farm: &Farm, cam: &Camera, r: &mut Rand, out: &mut Vec<Other>) {
+    let mut put = |kind: OtherKind, n: usize, range: [f64; 2], r: &mut Rand| {
+        let tint = r.uniform();
+        for _ in 0..n {
+            let p = at_range(cam, range, r);
+            if standable(farm, p) {
+                out.push(Other {
+                    kind,
+                    position_m: p.to_array(),
+                    heading_rad: r.range(0.0, std::f64::consts::TAU),
+                    scale: r.range(0.6, 1.4),
+                    tint: (tint + r.normal() * 0.15).clamp(0.0, 1.0),
+                });
+            }
+        }
+    };
+    if r.chance(0.55) {
+        let n = 6 + r.below(30);
+        put(OtherKind::Trunk, n, [3.0, 60.0], r);
+        let n = 2 + r.below(12);
+        put(OtherKind::Bush, n, [2.5, 45.0], r);
+        let n = r.below(3);
+        put(OtherKind::Log, n, [3.0, 25.0], r);
+    }
+    if r.chance(0.4) {
+        let n = 5 + r.below(40);
+        put(OtherKind::Grass, n, [0.8, 10.0], r);
+    }
 }
 
 /// Distractors in view: now and then a few turkeys, a dog or fox, a cow,
@@ -308,6 +345,7 @@ fn draw_others(farm: &Farm, cam: &Camera, view: View, r: &mut Rand) -> Vec<Other
     }
     let groups = 1 + r.below(2);
     for _ in 0..groups {
+        // Distractors only: clutter is drawn by draw_clutter.
         let kind = OtherKind::ALL[r.below(OtherKind::ALL.len())];
         let Some(centre) = in_view(cam, view, r) else {
             continue;
@@ -373,7 +411,9 @@ pub fn shot(farm: &Farm, spec: &Spec, intr: guard_core::camera::Intrinsics, inde
     let others = if view == View::Drone {
         Vec::new()
     } else {
-        draw_others(farm, &cam, view, &mut r)
+        let mut o = draw_others(farm, &cam, view, &mut r);
+        draw_clutter(farm, &cam, &mut r, &mut o);
+        o
     };
     Shot {
         pose,
@@ -691,9 +731,16 @@ mod tests {
         assert!((0..100).all(|i| shot(&farm, &drone, intr, i).others.is_empty()));
         let mut low = drone.clone();
         low.views = vec![View::Ground];
-        let with = (0..100)
-            .filter(|&i| !shot(&farm, &low, intr, i).others.is_empty())
-            .count();
-        assert!((20..80).contains(&with), "{with} of 100 low shots with distractors");
+        let shots: Vec<Shot> = (0..100).map(|i| shot(&farm, &low, intr, i)).collect();
+        let with = |kinds: &[OtherKind]| {
+            shots
+                .iter()
+                .filter(|s| s.others.iter().any(|o| kinds.contains(&o.kind)))
+                .count()
+        };
+        let animals = with(&OtherKind::ALL);
+        assert!((20..80).contains(&animals), "{animals} of 100 low shots with distractors");
+        let woods = with(&[OtherKind::Trunk]);
+        assert!((30..80).contains(&woods), "{woods} of 100 low shots at a wood's edge");
     }
 }
