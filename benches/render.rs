@@ -2,13 +2,17 @@
 //! depth, and the deer-only pass for visibility), the paper's farm with a
 //! herd of six against the baseline of an empty scene in the same run;
 //! prints frames per second for both and their ratio. Target: at least 30
-//! frames per second on the farm. Run with `cargo bench --bench render`.
+//! frames per second on the farm. Also the low views' frame (a camera
+//! 1.2 m up at a wood's edge: trunks, bushes, tall grass, a turkey) against
+//! the patrol's frame, the ratio the training set's low views cost. Run
+//! with `cargo bench --bench render`.
 
 mod common;
 
 use common::paper_farm;
 use criterion::{Criterion, criterion_group};
 use guard_core::camera::{CameraPose, Intrinsics};
+use guard_render::animals::{Other, OtherKind};
 use guard_render::{Deer, DeerPose, FarmModel, Light, LightKind, Renderer, Style};
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -33,6 +37,42 @@ fn pose() -> CameraPose {
         yaw_rad: std::f64::consts::FRAC_PI_2,
         pitch_rad: (-60.0f64).to_radians(),
     }
+}
+
+/// A camera 1.2 m up, looking level along the herd.
+fn low_pose() -> CameraPose {
+    CameraPose {
+        position_m: [100.0, 95.0, 1.2],
+        yaw_rad: std::f64::consts::FRAC_PI_2,
+        pitch_rad: (-8.0f64).to_radians(),
+    }
+}
+
+/// A wood's edge behind the herd, grass near the lens, a turkey.
+fn woods() -> Vec<Other> {
+    let kinds = [OtherKind::Trunk, OtherKind::Bush, OtherKind::Grass];
+    let mut out: Vec<Other> = (0..60)
+        .map(|k| {
+            let kind = kinds[k % 3];
+            let d = if kind == OtherKind::Grass { 2.0 } else { 14.0 } + (k % 7) as f64 * 1.5;
+            let a = (k as f64 * 0.37).sin() * 0.45;
+            Other {
+                kind,
+                position_m: [100.0 + d * a.sin() * 2.0, 95.0 + d * a.cos()],
+                heading_rad: k as f64,
+                scale: 1.0,
+                tint: (k % 5) as f64 / 5.0,
+            }
+        })
+        .collect();
+    out.push(Other {
+        kind: OtherKind::Turkey,
+        position_m: [101.0, 104.0],
+        heading_rad: 1.0,
+        scale: 1.0,
+        tint: 0.8,
+    });
+    out
 }
 
 fn setup() -> Option<(Renderer, FarmModel, FarmModel)> {
@@ -105,6 +145,27 @@ fn ratios() {
             t / base
         );
     }
+    let light = Light::nominal(LightKind::Day);
+    let (drone, _) = time(&farm, &deer, &light);
+    let clutter = woods();
+    let mut t: Vec<f64> = (0..60)
+        .map(|_| {
+            let s = Instant::now();
+            black_box(
+                r.render_with_others(&farm, &deer, &clutter, &low_pose(), &light)
+                    .expect("frame"),
+            );
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    t.sort_by(f64::total_cmp);
+    println!(
+        "low view at a wood's edge, herd of 6 and {} things, day: {:.2} ms a frame (fastest {:.2}), {:.2}x the patrol frame's time",
+        clutter.len(),
+        t[30] * 1e3,
+        t[0] * 1e3,
+        t[30] / drone
+    );
 }
 
 criterion_group!(benches, bench);

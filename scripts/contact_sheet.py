@@ -60,7 +60,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--model", type=Path, required=True)
     ap.add_argument("--real", type=Path, default=here / "out/datasets/real-cameratrap")
-    ap.add_argument("--renders", type=Path, default=here / "out/datasets/train-paper-ground-s11")
+    ap.add_argument("--renders", type=Path, default=here / "out/datasets/train-paper-ground-s13")
     ap.add_argument("--out", type=Path, default=here / "out/contact")
     ap.add_argument("--docs", type=Path, default=here / "docs/renders.png")
     ap.add_argument("--guard", type=Path, default=here / "target/release/guard")

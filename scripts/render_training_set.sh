@@ -10,7 +10,7 @@
 #   scripts/render_training_set.sh [GROUND_N] [OBLIQUE_N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-ground_n=${1:-3000}
+ground_n=${1:-4000}
 oblique_n=${2:-1500}
 g=./target/release/guard
 [ -x "$g" ] || { echo "render_training_set: build first: cargo build --release" >&2; exit 1; }
@@ -27,8 +27,8 @@ render() { # NAME ARGS...: renders out/datasets/NAME unless it is there
 }
 render train-paper-s1 --n 1200 --seed 1 --light day,dusk,night
 render train-paper-s5 --n 600 --seed 5 --light day,dusk,night
-render train-paper-ground-s11 --n "$ground_n" --seed 11 --light day,dusk,night --view ground --hfov-deg 60 --size 512
-render train-paper-oblique-s12 --n "$oblique_n" --seed 12 --light day,dusk,night --view oblique --hfov-deg 75 --size 512
+render train-paper-ground-s13 --n "$ground_n" --seed 13 --light day,dusk,night --view ground --hfov-deg 60 --size 512
+render train-paper-oblique-s14 --n "$oblique_n" --seed 14 --light day,dusk,night --view oblique --hfov-deg 75 --size 512
 for s in 1 5; do
   [ -f "$d/train-paper-s$s-crops320/data.yaml" ] \
     || .venv-train/bin/python scripts/crop_dataset.py "$d/train-paper-s$s" "$d/train-paper-s$s-crops320"
@@ -39,11 +39,11 @@ root=$(cd "$d" && pwd)
   echo "# GUARD training set: drone crops and low views of the paper farm (scripts/render_training_set.sh)"
   echo "path: $root"
   echo "train:"
-  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s11 train-paper-oblique-s12; do
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-oblique-s14; do
     echo "  - $n/images/train"
   done
   echo "val:"
-  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s11 train-paper-oblique-s12; do
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-oblique-s14; do
     echo "  - $n/images/val"
   done
   echo "names:"

@@ -61,6 +61,41 @@ pub(crate) struct Globals {
     pub ambient: [f32; 4],
     pub fog: [f32; 4],
     pub params: [f32; 4],
+    /// World to the sun's shadow map (clip space).
+    pub shadow_view_proj: [[f32; 4]; 4],
+    /// x: sun shadows on (0/1), y: one shadow-map texel in uv, z: depth bias.
+    pub shadow: [f32; 4],
+}
+
+/// Side of the sun's shadow map, texels.
+const SHADOW_PX: u32 = 2048;
+/// Half side of the ground square the shadow map covers, metres.
+const SHADOW_HALF_M: f32 = 45.0;
+
+/// The sun's orthographic view of the square around where `cam` looks (the
+/// ground point on its axis, at most 20 m ahead), or `None` when the sun is
+/// too low to cast shadows worth drawing.
+fn shadow_view_proj(cam: &Camera, sun: glam::Vec3) -> Option<glam::Mat4> {
+    if sun.z < 0.05 {
+        return None;
+    }
+    let c = cam.centre().as_vec3();
+    let fwd = cam.axes().2.as_vec3();
+    let flat = fwd.truncate().normalize_or_zero();
+    let ahead = if fwd.z < -1e-3 {
+        (c.z / -fwd.z * fwd.truncate().length()).min(20.0)
+    } else {
+        20.0
+    };
+    let centre = (c.truncate() + flat * ahead).extend(0.0);
+    let up = if sun.truncate().length() < 1e-3 {
+        glam::Vec3::Y
+    } else {
+        glam::Vec3::Z
+    };
+    let view = glam::camera::rh::view::look_at_mat4(centre + sun * 400.0, centre, up);
+    let h = SHADOW_HALF_M;
+    Some(glam::camera::rh::proj::directx::orthographic(-h, h, -h, h, 1.0, 800.0) * view)
 }
 
 /// Near and far planes, metres.
@@ -152,6 +187,22 @@ pub(crate) fn box_in_view(cam: &Camera, min: glam::Vec3, max: glam::Vec3) -> boo
         .all(|n| corners.iter().any(|p| p.dot(*n) >= -1e-6))
 }
 
+/// Whether any part of a tile's box falls inside the shadow map's square.
+fn in_shadow_map(m: &glam::Mat4, t: &Tile) -> bool {
+    let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
+    for k in 0..8 {
+        let p = glam::Vec3::new(
+            if k & 1 == 0 { t.min.x } else { t.max.x },
+            if k & 2 == 0 { t.min.y } else { t.max.y },
+            if k & 4 == 0 { t.min.z } else { t.max.z },
+        );
+        let q = m.project_point3(p).truncate();
+        lo = lo.min(q);
+        hi = hi.max(q);
+    }
+    lo.x <= 1.0 && hi.x >= -1.0 && lo.y <= 1.0 && hi.y >= -1.0
+}
+
 /// The pixels of one frame, as read back.
 pub struct RawFrame {
     /// Width, pixels.
@@ -182,8 +233,13 @@ pub struct Gpu {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::RenderPipeline,
+    /// Depth only, from the sun, into `shadow_map`.
+    shadow_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     bind: wgpu::BindGroup,
+    /// The globals alone, for the shadow pass.
+    shadow_bind: wgpu::BindGroup,
+    shadow_map: wgpu::TextureView,
     targets: Targets,
     width: u32,
     height: u32,
@@ -253,18 +309,41 @@ impl Gpu {
             label: Some("guard shader"),
             source: wgpu::ShaderSource::Wgsl(include_str!("shader.wgsl").into()),
         });
+        let uniform = wgpu::BindGroupLayoutEntry {
+            binding: 0,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Buffer {
+                ty: wgpu::BufferBindingType::Uniform,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
         let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("globals"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
+            label: Some("globals and shadow map"),
+            entries: &[
+                uniform,
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
                 },
-                count: None,
-            }],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
+            ],
+        });
+        let shadow_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("globals"),
+            entries: &[uniform],
         });
         let globals = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("globals"),
@@ -272,9 +351,49 @@ impl Gpu {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
+        let shadow_tex = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("shadow map"),
+            size: wgpu::Extent3d {
+                width: SHADOW_PX,
+                height: SHADOW_PX,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: ZBUF_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
+        let shadow_map = shadow_tex.create_view(&Default::default());
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("shadow"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            compare: Some(wgpu::CompareFunction::LessEqual),
+            ..Default::default()
+        });
         let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("globals"),
+            label: Some("globals and shadow map"),
             layout: &bgl,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: globals.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&shadow_map),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
+        });
+        let shadow_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("globals"),
+            layout: &shadow_bgl,
             entries: &[wgpu::BindGroupEntry {
                 binding: 0,
                 resource: globals.as_entire_binding(),
@@ -283,6 +402,11 @@ impl Gpu {
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("guard layout"),
             bind_group_layouts: &[Some(&bgl)],
+            immediate_size: 0,
+        });
+        let shadow_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("shadow layout"),
+            bind_group_layouts: &[Some(&shadow_bgl)],
             immediate_size: 0,
         });
         let attrs = wgpu::vertex_attr_array![
@@ -328,13 +452,50 @@ impl Gpu {
             multiview_mask: None,
             cache: None,
         });
+        let shadow_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("shadow pipeline"),
+            layout: Some(&shadow_layout),
+            vertex: wgpu::VertexState {
+                module: &shader,
+                entry_point: Some("vs_shadow"),
+                compilation_options: Default::default(),
+                buffers: &[Some(wgpu::VertexBufferLayout {
+                    array_stride: std::mem::size_of::<Vertex>() as u64,
+                    step_mode: wgpu::VertexStepMode::Vertex,
+                    attributes: &attrs,
+                })],
+            },
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: ZBUF_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: wgpu::DepthBiasState {
+                    constant: 2,
+                    slope_scale: 2.0,
+                    clamp: 0.0,
+                },
+            }),
+            multisample: Default::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        });
         let targets = Self::targets(&device, width, height);
         Ok(Gpu {
             device,
             queue,
             pipeline,
+            shadow_pipeline,
             globals,
             bind,
+            shadow_bind,
+            shadow_map,
             targets,
             width,
             height,
@@ -418,6 +579,16 @@ impl Gpu {
         clear: [f64; 3],
     ) -> Result<RawFrame, RenderError> {
         globals.view_proj = view_proj(cam);
+        let sun = glam::Vec3::new(globals.sun_dir[0], globals.sun_dir[1], globals.sun_dir[2]);
+        let shadow = if globals.params[0] > 0.5 {
+            None // night: the illuminator sits at the lens, its shadows hidden
+        } else {
+            shadow_view_proj(cam, sun)
+        };
+        if let Some(m) = shadow {
+            globals.shadow_view_proj = m.to_cols_array_2d();
+            globals.shadow = [1.0, 1.0 / SHADOW_PX as f32, 0.0005, 0.0];
+        }
         self.queue
             .write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
         let n = deer.vertices.len() as u32;
@@ -442,6 +613,34 @@ impl Gpu {
                 label: Some("frame"),
             });
         let plane = u64::from(t.row_bytes) * u64::from(self.height);
+        if let Some(m) = shadow {
+            let mut rp = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("sun shadow"),
+                color_attachments: &[],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.shadow_map,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Store,
+                    }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            rp.set_pipeline(&self.shadow_pipeline);
+            rp.set_bind_group(0, &self.shadow_bind, &[]);
+            for mesh in statics.iter().copied().chain([&deer_mesh]) {
+                let Some(b) = &mesh.buffer else { continue };
+                rp.set_vertex_buffer(0, b.slice(..));
+                for t in &mesh.tiles {
+                    if std::ptr::eq(mesh, &deer_mesh) || in_shadow_map(&m, t) {
+                        rp.draw(t.vertices.clone(), 0..1);
+                    }
+                }
+            }
+        }
         for (pass, meshes) in [
             (
                 0u64,

@@ -137,6 +137,9 @@ impl Light {
                 self.noise_sigma as f32,
                 (self.noise_seed % 65_536) as f32,
             ],
+            // Filled in by the renderer, which knows where the camera looks.
+            shadow_view_proj: [[0.0; 4]; 4],
+            shadow: [0.0; 4],
         }
     }
 }

@@ -12,9 +12,13 @@ struct Globals {
     ambient: vec4<f32>,     // rgb sky light
     fog: vec4<f32>,         // rgb haze colour, w extinction per metre
     params: vec4<f32>,      // x ir on (0/1), y ir power, z noise sigma, w noise seed
+    shadow_view_proj: mat4x4<f32>, // world to the sun's shadow map
+    shadow: vec4<f32>,      // x sun shadows on (0/1), y texel in uv, z depth bias
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
 
 struct VsIn {
     @location(0) pos: vec3<f32>,
@@ -49,6 +53,32 @@ fn vs_main(v: VsIn) -> VsOut {
     o.id = v.id;
     o.material = v.material;
     return o;
+}
+
+// Depth only, from the sun: the shadow map.
+@vertex
+fn vs_shadow(v: VsIn) -> @builtin(position) vec4<f32> {
+    return g.shadow_view_proj * vec4<f32>(v.pos, 1.0);
+}
+
+// How much of the sun reaches `w` (0 in shadow, 1 lit), 3 x 3 filtered.
+fn sunlit(w: vec3<f32>, n: vec3<f32>) -> f32 {
+    if g.shadow.x < 0.5 {
+        return 1.0;
+    }
+    let p = g.shadow_view_proj * vec4<f32>(w + n * 0.04, 1.0);
+    let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
+    if uv.x < 0.0 || uv.x > 1.0 || uv.y < 0.0 || uv.y > 1.0 || p.z > 1.0 {
+        return 1.0;
+    }
+    var s = 0.0;
+    for (var i = -1; i <= 1; i = i + 1) {
+        for (var j = -1; j <= 1; j = j + 1) {
+            let o = vec2<f32>(f32(i), f32(j)) * g.shadow.y;
+            s = s + textureSampleCompareLevel(shadow_map, shadow_sampler, uv + o, p.z - g.shadow.z);
+        }
+    }
+    return s / 9.0;
 }
 
 fn hash2(p: vec2<i32>) -> f32 {
@@ -135,7 +165,8 @@ fn fs_main(v: VsOut) -> FsOut {
         }
     } else {
         let lambert = max(dot(n, g.sun_dir.xyz), 0.0);
-        c = a * (g.ambient.rgb * (0.6 + 0.4 * n.z) + g.sun_color.rgb * lambert);
+        let lit = select(1.0, sunlit(v.world, n), lambert > 0.0);
+        c = a * (g.ambient.rgb * (0.6 + 0.4 * n.z) + g.sun_color.rgb * lambert * lit);
         if v.material == 4u {
             c = c + vec3<f32>(0.08) * g.sun_color.rgb;
         }
