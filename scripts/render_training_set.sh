@@ -2,16 +2,17 @@
 # Renders the detector's training set from the paper farm only (Creek Bend
 # stays held out): the patrol's drone views, cut into 320 px crops at full
 # resolution (scripts/crop_dataset.py), and the low views that teach a deer's
-# side, front and back: a camera 0.4-2.2 m up (60 degree lens) and a low
-# drone 2.5-10 m up (75 degrees), with distractors (turkeys, dogs, cattle,
+# side, front and back: a camera 0.4-2.2 m up (60 and 50 degree lenses) and
+# a low drone 2.5-10 m up (75 degrees), with distractors (turkeys, dogs, cattle,
 # people, bales, stumps). Writes out/datasets/train-mixed/data.yaml listing
 # them all. Needs a release build and .venv-train (scripts/setup_train.sh).
 #
-#   scripts/render_training_set.sh [GROUND_N] [OBLIQUE_N]
+#   scripts/render_training_set.sh [GROUND_N] [OBLIQUE_N] [NEAR_GROUND_N]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-ground_n=${1:-4000}
+ground_n=${1:-3000}
 oblique_n=${2:-1500}
+near_n=${3:-2500}
 g=./target/release/guard
 [ -x "$g" ] || { echo "render_training_set: build first: cargo build --release" >&2; exit 1; }
 [ -x .venv-train/bin/python ] || { echo "render_training_set: run scripts/setup_train.sh first" >&2; exit 1; }
@@ -28,6 +29,7 @@ render() { # NAME ARGS...: renders out/datasets/NAME unless it is there
 render train-paper-s1 --n 1200 --seed 1 --light day,dusk,night
 render train-paper-s5 --n 600 --seed 5 --light day,dusk,night
 render train-paper-ground-s13 --n "$ground_n" --seed 13 --light day,dusk,night --view ground --hfov-deg 60 --size 512
+render train-paper-ground-s15 --n "$near_n" --seed 15 --light day,dusk,night --view ground --hfov-deg 50 --size 512
 render train-paper-oblique-s14 --n "$oblique_n" --seed 14 --light day,dusk,night --view oblique --hfov-deg 75 --size 512
 for s in 1 5; do
   [ -f "$d/train-paper-s$s-crops320/data.yaml" ] \
@@ -39,11 +41,11 @@ root=$(cd "$d" && pwd)
   echo "# GUARD training set: drone crops and low views of the paper farm (scripts/render_training_set.sh)"
   echo "path: $root"
   echo "train:"
-  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-oblique-s14; do
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-ground-s15 train-paper-oblique-s14; do
     echo "  - $n/images/train"
   done
   echo "val:"
-  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-oblique-s14; do
+  for n in train-paper-s1-crops320 train-paper-s5-crops320 train-paper-ground-s13 train-paper-ground-s15 train-paper-oblique-s14; do
     echo "  - $n/images/val"
   done
   echo "names:"

@@ -188,6 +188,10 @@ def main() -> int:
     ap.add_argument("--transfer-aug", action="store_true",
                     help="camera effects on every training image (scripts/transfer_aug.py: grey, blur, "
                          "noise, white balance, vignetting, JPEG, cut-outs), for renders to carry over to photos")
+    ap.add_argument("--freeze", type=int, default=0,
+                    help="keep the first N layers as they start (Ultralytics' freeze: weights and batch-norm "
+                         "statistics): with "
+                         "scripts/pretrained_backbone.py's weights, 10 keeps the backbone's real-photo features")
     ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs without mosaic")
     ap.add_argument("--mosaic", type=float, default=0.5, help="probability of mosaic augmentation")
     ap.add_argument("--nbs", type=int, default=16, help="nominal batch: = --batch means a step every batch")
@@ -270,6 +274,7 @@ def main() -> int:
         nbs=a.nbs,
         warmup_epochs=a.warmup_epochs,
         scale=a.scale,
+        freeze=a.freeze or None,
         optimizer=a.optimizer,
         lr0=a.lr0,
         lrf=a.lrf,
@@ -296,6 +301,7 @@ def main() -> int:
         "batch": a.batch,
         "threads": a.threads,
         "bf16": a.bf16,
+        "freeze": a.freeze,
         "transfer_aug": transfer_aug.P if a.transfer_aug else False,
         "seed": a.seed,
         "device": a.device,

@@ -203,6 +203,55 @@ fn opencv_decodes_the_dock_marker() {
 }
 
 #[test]
+fn low_views_render_from_the_ground_and_a_low_drone() {
+    if !have_renderer() {
+        return;
+    }
+    let d = tempdir("dataset-low");
+    let farm = fixture("farms/guard-paper.geojson");
+    run_ok(&[
+        "render",
+        "dataset",
+        "--farm",
+        farm.to_str().expect("path"),
+        "--n",
+        "16",
+        "--seed",
+        "8",
+        "--size",
+        "256",
+        "--hfov-deg",
+        "60",
+        "--view",
+        "ground,oblique",
+        "--out",
+        d.to_str().expect("path"),
+    ]);
+    let coco: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("annotations.json")).expect("coco"))
+            .expect("json");
+    let images = coco["images"].as_array().expect("images");
+    assert_eq!(images.len(), 16);
+    let mut seen = std::collections::BTreeSet::new();
+    for img in images {
+        let view = img["view"].as_str().expect("view");
+        let alt = img["camera"]["position_m"][2].as_f64().expect("altitude");
+        let top = if view == "ground" { 2.2 } else { 10.0 };
+        assert!(alt <= top, "{view} camera {alt} m up");
+        seen.insert(view.to_string());
+    }
+    assert_eq!(seen.len(), 2, "{seen:?}");
+    assert!(
+        !coco["annotations"]
+            .as_array()
+            .expect("annotations")
+            .is_empty(),
+        "no deer in 16 low views"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn bad_arguments_are_named() {
     let d = tempdir("render-bad");
     let farm = fixture("farms/guard-paper.geojson");
@@ -250,5 +299,22 @@ fn bad_arguments_are_named() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("nowhere.geojson"));
     let out = run(&["render", "dataset", "--farm", f, "--n", "0", "--out", o]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("--n 0"));
+    let out = run(&[
+        "render",
+        "dataset",
+        "--farm",
+        f,
+        "--n",
+        "2",
+        "--view",
+        "ground,sky",
+        "--out",
+        o,
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--view: 'sky' is not a view"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -103,20 +103,59 @@ impl Other {
         let eye = paint(Vec3::splat(0.02), material::EYE);
         match self.kind {
             OtherKind::Turkey => {
-                let body = paint(Vec3::new(0.09, 0.07, 0.05).lerp(Vec3::new(0.16, 0.12, 0.07), t), material::FUR);
+                let body = paint(
+                    Vec3::new(0.09, 0.07, 0.05).lerp(Vec3::new(0.16, 0.12, 0.07), t),
+                    material::FUR,
+                );
                 let head = paint(Vec3::new(0.55, 0.12, 0.1), material::PLAIN);
                 let legs = paint(Vec3::new(0.45, 0.3, 0.25), material::PLAIN);
-                m.ellipsoid(&body, w(Vec3::new(0.0, 0.0, 0.48)), Vec3::new(0.28, 0.16, 0.2) * s, rot, 12);
-                m.limb(&head, w(Vec3::new(0.2, 0.0, 0.58)), w(Vec3::new(0.28, 0.0, 0.8)), 0.03 * s, 6);
-                m.ellipsoid(&head, w(Vec3::new(0.3, 0.0, 0.82)), Vec3::splat(0.04) * s, rot, 6);
+                m.ellipsoid(
+                    &body,
+                    w(Vec3::new(0.0, 0.0, 0.48)),
+                    Vec3::new(0.28, 0.16, 0.2) * s,
+                    rot,
+                    12,
+                );
+                m.limb(
+                    &head,
+                    w(Vec3::new(0.2, 0.0, 0.58)),
+                    w(Vec3::new(0.28, 0.0, 0.8)),
+                    0.03 * s,
+                    6,
+                );
+                m.ellipsoid(
+                    &head,
+                    w(Vec3::new(0.3, 0.0, 0.82)),
+                    Vec3::splat(0.04) * s,
+                    rot,
+                    6,
+                );
                 if t > 0.6 {
                     // A displaying tom's fan.
-                    m.ellipsoid(&body, w(Vec3::new(-0.25, 0.0, 0.62)), Vec3::new(0.04, 0.32, 0.3) * s, rot, 12);
+                    m.ellipsoid(
+                        &body,
+                        w(Vec3::new(-0.25, 0.0, 0.62)),
+                        Vec3::new(0.04, 0.32, 0.3) * s,
+                        rot,
+                        12,
+                    );
                 } else {
-                    m.limb(&body, w(Vec3::new(-0.2, 0.0, 0.48)), w(Vec3::new(-0.45, 0.0, 0.38)), 0.07 * s, 8);
+                    m.limb(
+                        &body,
+                        w(Vec3::new(-0.2, 0.0, 0.48)),
+                        w(Vec3::new(-0.45, 0.0, 0.38)),
+                        0.07 * s,
+                        8,
+                    );
                 }
                 for y in [-0.06f32, 0.06] {
-                    m.limb(&legs, w(Vec3::new(0.0, y, 0.32)), w(Vec3::new(0.02, y, 0.0)), 0.015 * s, 5);
+                    m.limb(
+                        &legs,
+                        w(Vec3::new(0.0, y, 0.32)),
+                        w(Vec3::new(0.02, y, 0.0)),
+                        0.015 * s,
+                        5,
+                    );
                 }
             }
             OtherKind::Canid => {
@@ -129,17 +168,70 @@ impl Other {
                 let c = coats[((t * 3.99) as usize).min(3)];
                 let coat = paint(c, material::FUR);
                 let pale = paint(c.lerp(Vec3::splat(0.7), 0.5), material::FUR);
-                m.ellipsoid(&coat, w(Vec3::new(0.0, 0.0, 0.42)), Vec3::new(0.36, 0.12, 0.14) * s, rot, 12);
-                m.limb(&coat, w(Vec3::new(0.3, 0.0, 0.46)), w(Vec3::new(0.42, 0.0, 0.58)), 0.08 * s, 8);
-                m.ellipsoid(&coat, w(Vec3::new(0.48, 0.0, 0.6)), Vec3::new(0.1, 0.07, 0.07) * s, rot, 8);
-                m.ellipsoid(&pale, w(Vec3::new(0.6, 0.0, 0.57)), Vec3::new(0.08, 0.035, 0.035) * s, rot, 6);
+                m.ellipsoid(
+                    &coat,
+                    w(Vec3::new(0.0, 0.0, 0.42)),
+                    Vec3::new(0.36, 0.12, 0.14) * s,
+                    rot,
+                    12,
+                );
+                m.limb(
+                    &coat,
+                    w(Vec3::new(0.3, 0.0, 0.46)),
+                    w(Vec3::new(0.42, 0.0, 0.58)),
+                    0.08 * s,
+                    8,
+                );
+                m.ellipsoid(
+                    &coat,
+                    w(Vec3::new(0.48, 0.0, 0.6)),
+                    Vec3::new(0.1, 0.07, 0.07) * s,
+                    rot,
+                    8,
+                );
+                m.ellipsoid(
+                    &pale,
+                    w(Vec3::new(0.6, 0.0, 0.57)),
+                    Vec3::new(0.08, 0.035, 0.035) * s,
+                    rot,
+                    6,
+                );
                 for y in [-0.04f32, 0.04] {
-                    m.limb(&coat, w(Vec3::new(0.45, y, 0.65)), w(Vec3::new(0.44, y * 1.3, 0.76)), 0.025 * s, 5);
-                    m.ellipsoid(&eye, w(Vec3::new(0.55, y, 0.63)), Vec3::splat(0.012) * s, rot, 5);
+                    m.limb(
+                        &coat,
+                        w(Vec3::new(0.45, y, 0.65)),
+                        w(Vec3::new(0.44, y * 1.3, 0.76)),
+                        0.025 * s,
+                        5,
+                    );
+                    m.ellipsoid(
+                        &eye,
+                        w(Vec3::new(0.55, y, 0.63)),
+                        Vec3::splat(0.012) * s,
+                        rot,
+                        5,
+                    );
                 }
-                m.limb(&coat, w(Vec3::new(-0.34, 0.0, 0.45)), w(Vec3::new(-0.62, 0.0, 0.25)), 0.06 * s, 8);
-                for (x, y) in [(0.25f32, 0.07f32), (0.25, -0.07), (-0.25, 0.07), (-0.25, -0.07)] {
-                    m.limb(&coat, w(Vec3::new(x, y, 0.36)), w(Vec3::new(x, y, 0.0)), 0.03 * s, 6);
+                m.limb(
+                    &coat,
+                    w(Vec3::new(-0.34, 0.0, 0.45)),
+                    w(Vec3::new(-0.62, 0.0, 0.25)),
+                    0.06 * s,
+                    8,
+                );
+                for (x, y) in [
+                    (0.25f32, 0.07f32),
+                    (0.25, -0.07),
+                    (-0.25, 0.07),
+                    (-0.25, -0.07),
+                ] {
+                    m.limb(
+                        &coat,
+                        w(Vec3::new(x, y, 0.36)),
+                        w(Vec3::new(x, y, 0.0)),
+                        0.03 * s,
+                        6,
+                    );
                 }
             }
             OtherKind::Cow => {
@@ -151,11 +243,35 @@ impl Other {
                     Vec3::new(0.7, 0.68, 0.62)
                 };
                 let hide = paint(c, material::FUR);
-                m.ellipsoid(&hide, w(Vec3::new(0.0, 0.0, 1.0)), Vec3::new(0.95, 0.36, 0.42) * s, rot, 16);
-                m.limb(&hide, w(Vec3::new(0.85, 0.0, 1.1)), w(Vec3::new(1.15, 0.0, 1.0)), 0.2 * s, 10);
-                m.ellipsoid(&hide, w(Vec3::new(1.3, 0.0, 0.95)), Vec3::new(0.25, 0.14, 0.16) * s, rot, 10);
+                m.ellipsoid(
+                    &hide,
+                    w(Vec3::new(0.0, 0.0, 1.0)),
+                    Vec3::new(0.95, 0.36, 0.42) * s,
+                    rot,
+                    16,
+                );
+                m.limb(
+                    &hide,
+                    w(Vec3::new(0.85, 0.0, 1.1)),
+                    w(Vec3::new(1.15, 0.0, 1.0)),
+                    0.2 * s,
+                    10,
+                );
+                m.ellipsoid(
+                    &hide,
+                    w(Vec3::new(1.3, 0.0, 0.95)),
+                    Vec3::new(0.25, 0.14, 0.16) * s,
+                    rot,
+                    10,
+                );
                 for (x, y) in [(0.6f32, 0.2f32), (0.6, -0.2), (-0.6, 0.2), (-0.6, -0.2)] {
-                    m.limb(&hide, w(Vec3::new(x, y, 0.75)), w(Vec3::new(x, y, 0.0)), 0.08 * s, 8);
+                    m.limb(
+                        &hide,
+                        w(Vec3::new(x, y, 0.75)),
+                        w(Vec3::new(x, y, 0.0)),
+                        0.08 * s,
+                        8,
+                    );
                 }
             }
             OtherKind::Person => {
@@ -170,20 +286,56 @@ impl Other {
                 );
                 let skin = paint(Vec3::new(0.55, 0.38, 0.28), material::PLAIN);
                 for y in [-0.1f32, 0.1] {
-                    m.limb(&cloth, w(Vec3::new(0.0, y, 0.9)), w(Vec3::new(0.0, y, 0.05)), 0.08 * s, 8);
-                    m.limb(&cloth, w(Vec3::new(0.0, y * 2.3, 1.45)), w(Vec3::new(0.05, y * 2.6, 0.85)), 0.05 * s, 6);
+                    m.limb(
+                        &cloth,
+                        w(Vec3::new(0.0, y, 0.9)),
+                        w(Vec3::new(0.0, y, 0.05)),
+                        0.08 * s,
+                        8,
+                    );
+                    m.limb(
+                        &cloth,
+                        w(Vec3::new(0.0, y * 2.3, 1.45)),
+                        w(Vec3::new(0.05, y * 2.6, 0.85)),
+                        0.05 * s,
+                        6,
+                    );
                 }
-                m.ellipsoid(&cloth, w(Vec3::new(0.0, 0.0, 1.22)), Vec3::new(0.14, 0.22, 0.35) * s, rot, 12);
-                m.ellipsoid(&skin, w(Vec3::new(0.0, 0.0, 1.68)), Vec3::new(0.1, 0.09, 0.12) * s, rot, 10);
+                m.ellipsoid(
+                    &cloth,
+                    w(Vec3::new(0.0, 0.0, 1.22)),
+                    Vec3::new(0.14, 0.22, 0.35) * s,
+                    rot,
+                    12,
+                );
+                m.ellipsoid(
+                    &skin,
+                    w(Vec3::new(0.0, 0.0, 1.68)),
+                    Vec3::new(0.1, 0.09, 0.12) * s,
+                    rot,
+                    10,
+                );
             }
             OtherKind::HayBale => {
-                let straw = paint(Vec3::new(0.45, 0.38, 0.2).lerp(Vec3::new(0.3, 0.28, 0.2), t), material::FUR);
+                let straw = paint(
+                    Vec3::new(0.45, 0.38, 0.2).lerp(Vec3::new(0.3, 0.28, 0.2), t),
+                    material::FUR,
+                );
                 // A round bale lying on its side: an ellipsoid squashed
                 // along its axis reads as a cylinder at a distance.
-                m.ellipsoid(&straw, w(Vec3::new(0.0, 0.0, 0.75)), Vec3::new(0.75, 0.62, 0.75) * s, rot, 16);
+                m.ellipsoid(
+                    &straw,
+                    w(Vec3::new(0.0, 0.0, 0.75)),
+                    Vec3::new(0.75, 0.62, 0.75) * s,
+                    rot,
+                    16,
+                );
             }
             OtherKind::Stump => {
-                let wood = paint(Vec3::new(0.2, 0.14, 0.09).lerp(Vec3::new(0.3, 0.27, 0.22), t), material::FUR);
+                let wood = paint(
+                    Vec3::new(0.2, 0.14, 0.09).lerp(Vec3::new(0.3, 0.27, 0.22), t),
+                    material::FUR,
+                );
                 m.cone(&wood, w(Vec3::ZERO), 0.3 * s, 0.22 * s, 0.5 * s, 10);
             }
             OtherKind::Trunk => {
@@ -212,8 +364,17 @@ impl Other {
                 }
             }
             OtherKind::Log => {
-                let bark = paint(Vec3::new(0.16, 0.12, 0.08).lerp(Vec3::new(0.3, 0.28, 0.24), t), material::FUR);
-                m.limb(&bark, w(Vec3::new(-1.4, 0.0, 0.16)), w(Vec3::new(1.4, 0.0, 0.16)), 0.16 * s, 10);
+                let bark = paint(
+                    Vec3::new(0.16, 0.12, 0.08).lerp(Vec3::new(0.3, 0.28, 0.24), t),
+                    material::FUR,
+                );
+                m.limb(
+                    &bark,
+                    w(Vec3::new(-1.4, 0.0, 0.16)),
+                    w(Vec3::new(1.4, 0.0, 0.16)),
+                    0.16 * s,
+                    10,
+                );
             }
             OtherKind::Grass => {
                 let blade = paint(
@@ -242,7 +403,11 @@ mod tests {
 
     #[test]
     fn every_kind_stands_on_the_ground_with_its_class() {
-        for (k, kind) in OtherKind::ALL.into_iter().chain(OtherKind::CLUTTER).enumerate() {
+        for (k, kind) in OtherKind::ALL
+            .into_iter()
+            .chain(OtherKind::CLUTTER)
+            .enumerate()
+        {
             let o = Other {
                 kind,
                 position_m: [5.0, 5.0],
@@ -252,7 +417,11 @@ mod tests {
             };
             let m = o.mesh(2);
             assert!(m.triangles() >= 20, "{kind:?}");
-            let zmin = m.vertices.iter().map(|v| v.pos[2]).fold(f32::INFINITY, f32::min);
+            let zmin = m
+                .vertices
+                .iter()
+                .map(|v| v.pos[2])
+                .fold(f32::INFINITY, f32::min);
             assert!((-0.05..0.1).contains(&zmin), "{kind:?} floor {zmin}");
             for v in &m.vertices {
                 assert_eq!(Id(v.id).class(), Some(kind.class()), "{kind:?}");

@@ -73,7 +73,8 @@ pub enum View {
     /// 4-60 m away.
     Oblique,
     /// A camera on a post or held by hand: 0.4-2.2 m up, level to 20
-    /// degrees down, deer 2-25 m away, seen from every side.
+    /// degrees down, deer 1.2-20 m away (a camera trap's range: a deer often
+    /// fills a third of the frame), seen from every side.
     Ground,
 }
 
@@ -129,7 +130,7 @@ impl View {
         match self {
             View::Drone => [0.0, 0.0],
             View::Oblique => [4.0, 60.0],
-            View::Ground => [2.0, 25.0],
+            View::Ground => [1.2, 20.0],
         }
     }
 }
@@ -677,7 +678,10 @@ mod tests {
             Ok(vec![View::Ground, View::Drone])
         );
         let err = View::parse_list("drone,satellite").expect_err("unknown");
-        assert!(err.contains("'satellite'") && err.contains("oblique"), "{err}");
+        assert!(
+            err.contains("'satellite'") && err.contains("oblique"),
+            "{err}"
+        );
     }
 
     #[test]
@@ -739,8 +743,14 @@ mod tests {
                 .count()
         };
         let animals = with(&OtherKind::ALL);
-        assert!((20..80).contains(&animals), "{animals} of 100 low shots with distractors");
+        assert!(
+            (20..80).contains(&animals),
+            "{animals} of 100 low shots with distractors"
+        );
         let woods = with(&[OtherKind::Trunk]);
-        assert!((30..80).contains(&woods), "{woods} of 100 low shots at a wood's edge");
+        assert!(
+            (30..80).contains(&woods),
+            "{woods} of 100 low shots at a wood's edge"
+        );
     }
 }

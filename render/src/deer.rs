@@ -153,12 +153,48 @@ impl Deer {
         };
         // Trunk: barrel, deep chest, rounded haunch, the darker saddle and
         // the white belly and rump.
-        blob(&mut m, &body, Vec3::new(0.0, 0.0, body_z), Vec3::new(0.5, 0.17, 0.2), 18);
-        blob(&mut m, &body, Vec3::new(0.27, 0.0, body_z - 0.01), Vec3::new(0.25, 0.175, 0.23), 14);
-        blob(&mut m, &body, Vec3::new(-0.3, 0.0, body_z + 0.01), Vec3::new(0.25, 0.18, 0.21), 14);
-        blob(&mut m, &back, Vec3::new(-0.02, 0.0, body_z + 0.09), Vec3::new(0.48, 0.125, 0.125), 14);
-        blob(&mut m, &white, Vec3::new(0.02, 0.0, body_z - 0.11), Vec3::new(0.4, 0.135, 0.11), 12);
-        blob(&mut m, &white, Vec3::new(-0.47, 0.0, body_z - 0.02), Vec3::new(0.08, 0.12, 0.13), 10);
+        blob(
+            &mut m,
+            &body,
+            Vec3::new(0.0, 0.0, body_z),
+            Vec3::new(0.5, 0.17, 0.2),
+            18,
+        );
+        blob(
+            &mut m,
+            &body,
+            Vec3::new(0.27, 0.0, body_z - 0.01),
+            Vec3::new(0.25, 0.175, 0.23),
+            14,
+        );
+        blob(
+            &mut m,
+            &body,
+            Vec3::new(-0.3, 0.0, body_z + 0.01),
+            Vec3::new(0.25, 0.18, 0.21),
+            14,
+        );
+        blob(
+            &mut m,
+            &back,
+            Vec3::new(-0.02, 0.0, body_z + 0.09),
+            Vec3::new(0.48, 0.125, 0.125),
+            14,
+        );
+        blob(
+            &mut m,
+            &white,
+            Vec3::new(0.02, 0.0, body_z - 0.11),
+            Vec3::new(0.4, 0.135, 0.11),
+            12,
+        );
+        blob(
+            &mut m,
+            &white,
+            Vec3::new(-0.47, 0.0, body_z - 0.02),
+            Vec3::new(0.08, 0.12, 0.13),
+            10,
+        );
         // Neck and head.
         let (neck_a, neck_b, head, head_tilt) = match self.pose {
             DeerPose::Grazing => (
@@ -190,16 +226,35 @@ impl Deer {
         let neck_mid = neck_a.lerp(neck_b, 0.45);
         m.limb(&body, w(neck_a), w(neck_mid), 0.12 * s, 12);
         m.limb(&body, w(neck_mid), w(neck_b), 0.085 * s, 12);
-        let throat = neck_b.lerp(neck_a, 0.25) + (neck_b - neck_a).cross(Vec3::Y).normalize() * 0.05;
+        let throat =
+            neck_b.lerp(neck_a, 0.25) + (neck_b - neck_a).cross(Vec3::Y).normalize() * 0.05;
         blob(&mut m, &white, throat, Vec3::new(0.05, 0.055, 0.05), 8);
         let tilt = rot * pitch(head_tilt);
         m.ellipsoid(&body, w(head), Vec3::new(0.13, 0.072, 0.085) * s, tilt, 12);
         let fwd = pitch(head_tilt) * Vec3::X;
         let down = pitch(head_tilt) * -Vec3::Z;
         let muzzle = head + fwd * 0.12 + down * 0.015;
-        m.ellipsoid(&pale, w(muzzle), Vec3::new(0.085, 0.05, 0.052) * s, tilt, 10);
-        m.ellipsoid(&white, w(muzzle - fwd * 0.035), Vec3::new(0.03, 0.053, 0.05) * s, tilt, 8);
-        m.ellipsoid(&black, w(muzzle + fwd * 0.075), Vec3::new(0.022, 0.032, 0.026) * s, tilt, 6);
+        m.ellipsoid(
+            &pale,
+            w(muzzle),
+            Vec3::new(0.085, 0.05, 0.052) * s,
+            tilt,
+            10,
+        );
+        m.ellipsoid(
+            &white,
+            w(muzzle - fwd * 0.035),
+            Vec3::new(0.03, 0.053, 0.05) * s,
+            tilt,
+            8,
+        );
+        m.ellipsoid(
+            &black,
+            w(muzzle + fwd * 0.075),
+            Vec3::new(0.022, 0.032, 0.026) * s,
+            tilt,
+            6,
+        );
         for side in [-1.0f32, 1.0] {
             let e = head + fwd * 0.04 + Vec3::new(0.0, side * 0.058, 0.0) - down * 0.025;
             blob(&mut m, &eye, e, Vec3::splat(0.016), 6);
@@ -212,8 +267,20 @@ impl Deer {
                 let x = if x == Vec3::ZERO { Vec3::Y } else { x };
                 Mat3::from_cols(x, z.cross(x), z)
             };
-            m.ellipsoid(&dark, w(base + dir * 0.08), Vec3::new(0.055, 0.02, 0.085) * s, rot * ear_rot, 8);
-            m.ellipsoid(&white, w(base + dir * 0.075 + Vec3::new(0.01, 0.0, 0.0)), Vec3::new(0.035, 0.012, 0.06) * s, rot * ear_rot, 6);
+            m.ellipsoid(
+                &dark,
+                w(base + dir * 0.08),
+                Vec3::new(0.055, 0.02, 0.085) * s,
+                rot * ear_rot,
+                8,
+            );
+            m.ellipsoid(
+                &white,
+                w(base + dir * 0.075 + Vec3::new(0.01, 0.0, 0.0)),
+                Vec3::new(0.035, 0.012, 0.06) * s,
+                rot * ear_rot,
+                6,
+            );
             if self.has_antlers() && !lying {
                 // Main beam up, out and forward, with tines off its top.
                 let root = head - fwd * 0.04 + Vec3::new(0.0, side * 0.035, 0.0) - down * 0.08;
@@ -234,11 +301,23 @@ impl Deer {
         if running {
             let tip = tail + Vec3::new(-0.06, 0.0, 0.24);
             m.limb(&white, w(tail), w(tip), 0.07 * s, 10);
-            m.limb(&body, w(tail + Vec3::new(0.02, 0.0, 0.02)), w(tip + Vec3::new(0.02, 0.0, 0.0)), 0.035 * s, 8);
+            m.limb(
+                &body,
+                w(tail + Vec3::new(0.02, 0.0, 0.02)),
+                w(tip + Vec3::new(0.02, 0.0, 0.0)),
+                0.035 * s,
+                8,
+            );
         } else {
             let tip = tail + Vec3::new(-0.07, 0.0, -0.17);
             m.limb(&white, w(tail), w(tip), 0.05 * s, 8);
-            m.limb(&body, w(tail + Vec3::new(-0.02, 0.0, 0.0)), w(tip + Vec3::new(-0.02, 0.0, 0.0)), 0.04 * s, 8);
+            m.limb(
+                &body,
+                w(tail + Vec3::new(-0.02, 0.0, 0.0)),
+                w(tip + Vec3::new(-0.02, 0.0, 0.0)),
+                0.04 * s,
+                8,
+            );
         }
         // Legs: thick upper legs from shoulder and hip, slender cannons,
         // dark hooves; swung by the stride.
@@ -248,14 +327,9 @@ impl Deer {
             _ => 0.0,
         };
         let phase = self.stride as f32 * std::f32::consts::TAU;
-        for (k, (x, y)) in [
-            (0.34f32, 0.1f32),
-            (0.34, -0.1),
-            (-0.36, 0.1),
-            (-0.36, -0.1),
-        ]
-        .into_iter()
-        .enumerate()
+        for (k, (x, y)) in [(0.34f32, 0.1f32), (0.34, -0.1), (-0.36, 0.1), (-0.36, -0.1)]
+            .into_iter()
+            .enumerate()
         {
             let hind = x < 0.0;
             let top = Vec3::new(x, y, body_z - 0.08);
@@ -269,9 +343,21 @@ impl Deer {
             let len = body_z - 0.08;
             let foot = top + Vec3::new(a.sin() * len, 0.0, -a.cos() * len);
             let knee = top.lerp(foot, 0.45) + Vec3::new(if hind { -0.06 } else { 0.03 }, 0.0, 0.0);
-            m.limb(&body, w(top), w(knee), if hind { 0.075 } else { 0.065 } * s, 10);
+            m.limb(
+                &body,
+                w(top),
+                w(knee),
+                if hind { 0.075 } else { 0.065 } * s,
+                10,
+            );
             m.limb(&pale, w(knee), w(foot), 0.028 * s, 8);
-            m.ellipsoid(&black, w(foot + Vec3::new(0.015, 0.0, 0.02)), Vec3::new(0.035, 0.025, 0.025) * s, rot, 6);
+            m.ellipsoid(
+                &black,
+                w(foot + Vec3::new(0.015, 0.0, 0.02)),
+                Vec3::new(0.035, 0.025, 0.025) * s,
+                rot,
+                6,
+            );
         }
         m
     }

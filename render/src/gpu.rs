@@ -189,7 +189,10 @@ pub(crate) fn box_in_view(cam: &Camera, min: glam::Vec3, max: glam::Vec3) -> boo
 
 /// Whether any part of a tile's box falls inside the shadow map's square.
 fn in_shadow_map(m: &glam::Mat4, t: &Tile) -> bool {
-    let (mut lo, mut hi) = (glam::Vec2::splat(f32::INFINITY), glam::Vec2::splat(f32::NEG_INFINITY));
+    let (mut lo, mut hi) = (
+        glam::Vec2::splat(f32::INFINITY),
+        glam::Vec2::splat(f32::NEG_INFINITY),
+    );
     for k in 0..8 {
         let p = glam::Vec3::new(
             if k & 1 == 0 { t.min.x } else { t.max.x },
