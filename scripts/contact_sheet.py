@@ -4,8 +4,9 @@ training set's kind with their labels.
 
     .venv/bin/python scripts/contact_sheet.py --model fixtures/models/deer-yolov8n.onnx
 
-Writes OUT/real.png (red: the model's boxes at the card's threshold, green:
-the labelled deer) and docs/renders.png (green: labelled deer, orange:
+Writes OUT/real.png (green, thick: the model's boxes at the card's
+threshold, as `guard detect --draw` draws them; magenta, thin: the labelled
+deer) and docs/renders.png (green: labelled deer, orange:
 ignored). The real sheet stays under out/: those photos have no licence and
 never go into git. Frames are taken at fixed steps through the sorted file
 names (day with deer, night with deer, empty), never picked by how the
@@ -90,7 +91,7 @@ def main():
             if img is None:
                 fail(f"guard detect wrote no {drawn.name}")
             for x, y, w, h in boxes.get(i["id"], []):
-                cv2.rectangle(img, (int(x), int(y)), (int(x + w), int(y + h)), (0, 200, 0), 1)
+                cv2.rectangle(img, (int(x), int(y)), (int(x + w), int(y + h)), (255, 0, 255), 1)
             tiles.append(fit(img))
     a.out.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(a.out / "real.png"), grid(tiles))

@@ -511,6 +511,36 @@ fn io(path: &Path, e: impl std::fmt::Display) -> RenderError {
     }
 }
 
+/// The share of a night frame's pixels that may be saturated before it is
+/// rendered again darker.
+const SATURATED_MAX: f64 = 0.05;
+
+/// Renders a shot. A night frame from a low camera, where the illuminator
+/// lights grass and trunks a metre or two from the lens, is rendered again
+/// at a third of the exposure until no more than 5 % of its pixels are
+/// saturated, at most three times: a camera trap's auto-exposure.
+pub fn render_exposed(
+    renderer: &Renderer,
+    farm: &crate::FarmModel,
+    s: &Shot,
+) -> Result<Frame, RenderError> {
+    let mut light = s.light;
+    let mut frame = renderer.render_with_others(farm, &s.deer, &s.others, &s.pose, &light)?;
+    if light.kind != LightKind::Night || s.view == View::Drone {
+        return Ok(frame);
+    }
+    for _ in 0..3 {
+        let pixels = frame.rgb.len() / 3;
+        let saturated = frame.rgb.chunks_exact(3).filter(|p| p[0] >= 250).count();
+        if saturated as f64 <= SATURATED_MAX * pixels as f64 {
+            break;
+        }
+        light.exposure /= 3.0;
+        frame = renderer.render_with_others(farm, &s.deer, &s.others, &s.pose, &light)?;
+    }
+    Ok(frame)
+}
+
 /// Renders a dataset into `out`, calling `progress(done, total)` after each
 /// image.
 pub fn write_dataset(
@@ -557,7 +587,7 @@ pub fn write_dataset(
             model = Some(renderer.load_farm(farm, &s.style));
         }
         let Some(m) = &model else { continue };
-        let frame = renderer.render_with_others(m, &s.deer, &s.others, &s.pose, &s.light)?;
+        let frame = render_exposed(renderer, m, &s)?;
         let split = if spec.val_every > 0 && i % spec.val_every == spec.val_every - 1 {
             "val"
         } else {

@@ -1,6 +1,7 @@
 //! Frames on a real adapter (Mesa's software Vulkan where there is no GPU):
 //! same scene twice gives the same bytes, labels are the boxes of the id
-//! mask's pixels, and a deer lands where the core's camera model puts it.
+//! mask's pixels, a deer lands where the core's camera model puts it, and a
+//! night frame from a low camera is exposed as a camera trap would.
 //!
 //! Without any graphics adapter these tests say why and pass, unless
 //! `GUARD_REQUIRE_RENDER=1` (the test command sets it: CI installs the
@@ -158,4 +159,44 @@ fn a_deer_lands_where_the_camera_model_says() {
             "pitch {pitch_deg}: depth {d} vs {depth}"
         );
     }
+}
+
+/// Share of a frame's pixels at or near white.
+fn saturated(rgb: &[u8]) -> f64 {
+    rgb.chunks_exact(3).filter(|p| p[0] >= 250).count() as f64 / (rgb.len() / 3) as f64
+}
+
+#[test]
+fn night_from_a_low_camera_is_exposed_like_a_camera_trap() {
+    let Some(r) = renderer() else { return };
+    let farm = farm();
+    let mut spec = Spec::new(12, 31, vec![LightKind::Night]);
+    spec.views = vec![guard_render::dataset::View::Ground];
+    let (mut darkened, mut over) = (0, 0);
+    for i in 0..spec.n {
+        let s = shot(&farm, &spec, r.intrinsics(), i);
+        let m = r.load_farm(&farm, &s.style);
+        let plain = r
+            .render_with_others(&m, &s.deer, &s.others, &s.pose, &s.light)
+            .expect("frame");
+        let exposed = guard_render::dataset::render_exposed(&r, &m, &s).expect("frame");
+        assert_eq!(plain.labels, exposed.labels, "exposure moved a label");
+        let (p, e) = (saturated(&plain.rgb), saturated(&exposed.rgb));
+        if p <= 0.05 {
+            assert_eq!(
+                plain.rgb, exposed.rgb,
+                "shot {i}: a well-exposed frame changed"
+            );
+        } else {
+            assert!(e < p, "shot {i}: {e} saturated after, {p} before");
+            darkened += 1;
+        }
+        // Only a wall or trunk at the lens stays white after three tries.
+        over += usize::from(e > 0.05);
+    }
+    assert!(
+        darkened >= 2,
+        "only {darkened} of 12 night frames needed it"
+    );
+    assert!(over <= 2, "{over} of 12 frames still over 5 % saturated");
 }
