@@ -21,14 +21,30 @@ def main():
     ap.add_argument("model", help="path without extension")
     ap.add_argument("--val", required=True)
     ap.add_argument("--test", action="append", default=[])
-    ap.add_argument("--input-size", help="choice.json of scripts/choose_input_size.sh")
+    ap.add_argument("--input-size", help="choice.json of scripts/choose_input_size.sh or choose_on_real.sh")
+    ap.add_argument("--max-fp-per-empty", type=float, default=None,
+                    help="raise the threshold above best F1 where needed so that the validation set's "
+                         "false positives per image without deer are at most this")
     a = ap.parse_args()
     m = Path(a.model)
     train = json.loads(m.with_suffix(".train.json").read_text())
     val = json.loads(Path(a.val).read_text())
+    threshold, source = val["best_threshold"], "best F1 on the validation report below"
+    if a.max_fp_per_empty is not None:
+        curve = val.get("false_positives_per_empty_image_curve") or []
+        if not curve:
+            raise SystemExit(f"model_card: --max-fp-per-empty needs empty frames in {a.val}")
+        fp_at_best = min((fp for t, fp in curve if t <= threshold), default=curve[0][1])
+        if fp_at_best > a.max_fp_per_empty:
+            ok = [t for t, fp in curve if fp <= a.max_fp_per_empty and t >= threshold]
+            if not ok:
+                raise SystemExit(f"model_card: no threshold keeps {a.max_fp_per_empty} false positives per empty frame")
+            threshold = ok[0]
+            source = (f"the lowest confidence above best F1 ({val['best_threshold']:.4f}) with at most "
+                      f"{a.max_fp_per_empty} false positives per image without deer on the validation report below")
     card = {
-        "threshold": round(val["best_threshold"], 4),
-        "threshold_from": "best F1 on the validation report below",
+        "threshold": round(threshold, 4),
+        "threshold_from": source,
         "model": m.with_suffix(".onnx").name,
         "task": "deer detection, one class (0: deer)",
         "input": "RGB, letterboxed to the model's square input, 0..1",

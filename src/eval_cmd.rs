@@ -286,6 +286,9 @@ struct Report<'a> {
     recall_by_light: Vec<Group>,
     /// False positives per image without deer, at `threshold_used`.
     false_positives_per_empty_image: Option<f64>,
+    /// The same at confidence 0.01, 0.02 ... 0.99: `[confidence, false
+    /// positives per image without deer]` (empty when every image has deer).
+    false_positives_per_empty_image_curve: Vec<[f64; 2]>,
     /// Each light scored on its own (the images a dataset marks with it).
     by_light: Vec<LightScore>,
     mean_ms_per_image: f64,
@@ -460,6 +463,12 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let recall_light = groups(&items, &hits, |it, _| it.light.clone());
     let all: Vec<&Scored> = scored.iter().collect();
     let fp_empty = fp_per_empty(&all, thr);
+    let fp_curve: Vec<[f64; 2]> = (1..100)
+        .filter_map(|k| {
+            let t = f64::from(k) / 100.0;
+            fp_per_empty(&all, t).map(|fp| [t, fp])
+        })
+        .collect();
     let lights = by_light(&items, &scored, thr);
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
@@ -472,6 +481,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         recall_by_size: by_size,
         recall_by_light: recall_light,
         false_positives_per_empty_image: fp_empty,
+        false_positives_per_empty_image_curve: fp_curve,
         by_light: lights,
         mean_ms_per_image: wall * 1e3 / items.len() as f64,
         mean_inference_ms: inference * 1e3 / items.len() as f64,

@@ -420,6 +420,12 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
         );
     }
     assert_eq!(total, 24);
+    // False positives on empty frames fall as the threshold rises.
+    let curve = v["false_positives_per_empty_image_curve"]
+        .as_array()
+        .expect("curve");
+    let fp: Vec<f64> = curve.iter().map(|p| p[1].as_f64().expect("fp")).collect();
+    assert!(fp.is_empty() || (fp.len() == 99 && fp.windows(2).all(|w| w[1] <= w[0])));
     for f in ["pr.svg", "f1.svg", "recall.svg"] {
         let s = std::fs::read_to_string(ev.join(f)).expect("svg");
         assert!(s.starts_with("<svg") || s.contains("<svg"), "{f}");
