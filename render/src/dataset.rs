@@ -1,6 +1,7 @@
 //! Labelled datasets for training and evaluating the detector: camera poses
-//! drawn like a patrolling drone's, deer placed like the twin's herds, and
-//! the files Ultralytics and COCO tools read.
+//! drawn like a patrolling drone's, or from low cameras (the ground, a low
+//! drone) with woodland clutter and distractor animals; deer placed like the
+//! twin's herds; and the files Ultralytics and COCO tools read.
 //!
 //! Layout of a dataset folder:
 //! `images/{train,val}/NAME.png`, `labels/{train,val}/NAME.txt` (YOLO: class
@@ -736,10 +737,13 @@ mod tests {
                 }
                 with_deer += 1;
                 let cam = Camera::new(intr, &s.pose);
+                // Some part of a deer, hooves to head, in the frame.
                 let in_frame = s.deer.iter().any(|d| {
-                    let p = glam::DVec3::new(d.position_m[0], d.position_m[1], 0.5);
-                    cam.project(p).is_some_and(|(px, _)| {
-                        (0.0..512.0).contains(&px[0]) && (0.0..512.0).contains(&px[1])
+                    [0.2, 0.7, 1.2].into_iter().any(|z| {
+                        let p = glam::DVec3::new(d.position_m[0], d.position_m[1], z);
+                        cam.project(p).is_some_and(|(px, _)| {
+                            (0.0..512.0).contains(&px[0]) && (0.0..512.0).contains(&px[1])
+                        })
                     })
                 });
                 seen += usize::from(in_frame);
@@ -750,8 +754,10 @@ mod tests {
                 }
             }
             assert!(with_deer > 150, "{view:?}: {with_deer} shots with deer");
+            // A herd a metre or two from a ground camera spreads wider
+            // than its view: then every deer may be just out of frame.
             assert!(
-                seen as f64 > 0.9 * with_deer as f64,
+                seen as f64 > 0.8 * with_deer as f64,
                 "{view:?}: {seen} of {with_deer} shots have a deer in frame"
             );
         }
