@@ -76,12 +76,14 @@ impl Deer {
             DeerPose::Grazing => 1.02,
             DeerPose::Lying => 0.98,
         };
-        let antlers = if self.has_antlers() && self.pose != DeerPose::Grazing {
-            ANTLER_RISE_M
-        } else {
-            0.0
+        // Antlers top a buck whose head is up; grazing or lying, the back
+        // or the ears stay the highest point.
+        let h = match (self.has_antlers(), self.pose) {
+            (true, DeerPose::Standing | DeerPose::Walking) => 1.66,
+            (true, DeerPose::Running) => 1.52,
+            _ => h,
         };
-        (h + antlers) * self.scale
+        h * self.scale
     }
 
     /// The mesh of deer number `index` (its instance id is `index + 1`).
@@ -363,9 +365,6 @@ impl Deer {
     }
 }
 
-/// How far antlers reach above a buck's ears, metres for a doe's size.
-const ANTLER_RISE_M: f64 = 0.12;
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -379,6 +378,28 @@ mod tests {
             coat: 0.3,
             shade: 1.0,
             stride: 0.25,
+        }
+    }
+
+    #[test]
+    fn a_buck_wears_antlers_and_its_height_counts_them() {
+        for pose in DeerPose::ALL {
+            let buck = Deer {
+                scale: 1.1,
+                ..deer(pose)
+            };
+            assert!(buck.has_antlers() && !deer(pose).has_antlers());
+            let top = buck
+                .mesh(0)
+                .vertices
+                .iter()
+                .map(|v| f64::from(v.pos[2]))
+                .fold(f64::NEG_INFINITY, f64::max);
+            assert!(
+                top <= buck.height_m() + 1e-6 && top >= buck.height_m() - 0.08,
+                "{pose:?}: top {top}, height {}",
+                buck.height_m()
+            );
         }
     }
 

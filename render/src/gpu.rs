@@ -1,10 +1,11 @@
-//! The wgpu side: adapter, device, the one pipeline, offscreen targets and
-//! read-back.
+//! The wgpu side: adapter, device, the scene pipeline and the sun's
+//! depth-only shadow pipeline, offscreen targets and read-back.
 //!
 //! Headless: no window, no surface. On a machine without a GPU it runs on
-//! Mesa's software Vulkan (lavapipe) or, failing that, GL through EGL. Every
-//! frame is rendered twice in one submission: the whole scene (colour, ids,
-//! depth) and the deer alone (ids), so each deer's visible fraction is known.
+//! Mesa's software Vulkan (lavapipe) or, failing that, GL through EGL. In one
+//! submission a day or dusk frame first draws the sun's shadow map, then
+//! every frame is rendered twice: the whole scene (colour, ids, depth) and
+//! the deer alone (ids), so each deer's visible fraction is known.
 //! This module draws what it is given; it never decides what is in a scene.
 
 use crate::mesh::{Mesh, Tile, Vertex};
