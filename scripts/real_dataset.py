@@ -22,7 +22,8 @@ Writes OUT/images/*.jpg, OUT/labels/*.txt (YOLO, class 0 deer; an empty file
 for an empty frame), OUT/annotations.json (COCO, with each image's `light`,
 `day` or `night`, which `guard eval` reports apart) and OUT/manifest.json
 (counts, sources, the blob of every image). Needs OpenCV and numpy (the
-project's .venv has them). Safe to run again: it rebuilds OUT from scratch.
+project's .venv has them). Safe to run again: it rebuilds OUT from scratch,
+and refuses an OUT that holds anything but a set it made.
 """
 
 import argparse
@@ -169,6 +170,9 @@ def main() -> None:
     empty_names = empty_pool[::step][: a.empty] if a.empty else []
 
     if a.out.exists():
+        # Only ever over a set this script made: never delete anything else.
+        if any(a.out.iterdir()) and not (a.out / "manifest.json").is_file():
+            fail(f"--out {a.out}: not empty and not a set made by this script (no manifest.json); choose another")
         shutil.rmtree(a.out)
     (a.out / "images").mkdir(parents=True)
     (a.out / "labels").mkdir()
