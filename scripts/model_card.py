@@ -4,7 +4,11 @@ validation report; the test reports are quoted as measured.
 
     python scripts/model_card.py fixtures/models/deer-yolov8n \
         --val out/eval/val/eval.json --test out/eval/heldout/eval.json [--test ...] \
-        [--input-size out/eval/input-size/choice.json]
+        [--input-size out/eval/input-size/choice.json] [--real out/eval/real/eval.json]
+    python scripts/model_card.py fixtures/models/deer-yolov8n --update --real out/eval/real/eval.json
+
+`--real` quotes the model on the real validation set (scripts/real_dataset.py)
+beside the rendered figures; `--update` adds it to the card as it stands.
 """
 import argparse
 import json
@@ -16,10 +20,20 @@ KEEP = ["images", "positives", "map50", "map50_95", "best_f1", "best_threshold",
         "mean_inference_ms", "data", "split"]
 
 
+def real_summary(path):
+    """The real validation set's report, as the card quotes it."""
+    r = json.loads(Path(path).read_text())
+    out = {k: r[k] for k in KEEP if k in r}
+    out["source"] = "scripts/real_dataset.py (vhshen/cameratrap, reserved images left out; measure only)"
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("model", help="path without extension")
-    ap.add_argument("--val", required=True)
+    ap.add_argument("--val", help="the validation report (needed unless --update)")
+    ap.add_argument("--real", help="guard eval report on the real validation set")
+    ap.add_argument("--update", action="store_true", help="keep the card as it is; add --real to it")
     ap.add_argument("--test", action="append", default=[])
     ap.add_argument("--input-size", help="choice.json of scripts/choose_input_size.sh or choose_on_real.sh")
     ap.add_argument("--max-fp-per-empty", type=float, default=None,
@@ -27,6 +41,16 @@ def main():
                          "false positives per image without deer are at most this")
     a = ap.parse_args()
     m = Path(a.model)
+    if a.update:
+        if not a.real:
+            raise SystemExit("model_card: --update needs --real")
+        card = json.loads(m.with_suffix(".json").read_text())
+        card["real_validation"] = real_summary(a.real)
+        m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
+        print(f"updated {m.with_suffix('.json')} with the real validation set")
+        return
+    if not a.val:
+        raise SystemExit("model_card: --val is needed")
     train = json.loads(m.with_suffix(".train.json").read_text())
     val = json.loads(Path(a.val).read_text())
     threshold, source = val["best_threshold"], "best F1 on the validation report below"
@@ -52,6 +76,8 @@ def main():
         "validation": {k: val[k] for k in KEEP if k in val},
         "tests": [{k: t[k] for k in KEEP if k in t} for t in (json.loads(Path(p).read_text()) for p in a.test)],
     }
+    if a.real:
+        card["real_validation"] = real_summary(a.real)
     if a.input_size:
         card["input_size"] = json.loads(Path(a.input_size).read_text())
     m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")

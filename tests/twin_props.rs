@@ -37,7 +37,7 @@ fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
                 at_h,
                 // A flight controller that refuses every command for minutes
                 // cannot be flown by anyone: its own failsafes govern then
-                // (see the README). Refusals here are glitches.
+                // (see docs/twin.md). Refusals here are glitches.
                 duration_s: if KINDS[k] == FaultKind::CommandRejected {
                     duration_s.min(30.0)
                 } else {
