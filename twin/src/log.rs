@@ -54,6 +54,16 @@ pub enum WorldEvent {
         /// Drone.
         drone: usize,
     },
+    /// The flight controller acted on its own (its failsafe).
+    Autopilot {
+        /// What it did.
+        action: String,
+        /// The PX4 parameter that chose it.
+        parameter: String,
+    },
+    /// A drone the flight controller put down in the field was carried
+    /// back to its pad.
+    CarriedBack {},
     /// A safety rule was broken.
     Violation {
         /// Which.

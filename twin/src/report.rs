@@ -72,6 +72,11 @@ pub struct NightStats {
     pub max_wind_mps: f64,
     /// Whether weather kept a drone on the ground at some point.
     pub weather_no_go: bool,
+    /// Times the flight controller took a drone from GUARD.
+    pub takeovers: u32,
+    /// Drones the flight controller put down away from their pads (not
+    /// on the pad at dawn, but no violation of GUARD's: see docs/twin.md).
+    pub landed_away: u32,
     /// Violations.
     pub violations: Violations,
     /// Whether its dawn was reached.
@@ -97,6 +102,8 @@ impl NightStats {
             min_soc: 1.0,
             max_wind_mps: 0.0,
             weather_no_go: false,
+            takeovers: 0,
+            landed_away: 0,
             violations: Violations::default(),
             closed: false,
         }

@@ -61,10 +61,6 @@ pub struct VehicleModel {
     pub gps_eph_m: f64,
     /// ... and with a degraded one, metres (assumed).
     pub gps_degraded_eph_m: f64,
-    /// After this long without the companion's link the flight controller
-    /// flies home along the safe path and lands (PX4 offboard-loss failsafe
-    /// `COM_OF_LOSS_T` then RTL; assumed delay).
-    pub link_failsafe_s: f64,
     /// Telemetry period while airborne, seconds.
     pub telemetry_period_s: f64,
 }
@@ -80,7 +76,6 @@ impl Default for VehicleModel {
             gps_noise_m: 0.02,
             gps_eph_m: 0.05,
             gps_degraded_eph_m: 4.0,
-            link_failsafe_s: 60.0,
             telemetry_period_s: 10.0,
         }
     }
@@ -436,14 +431,117 @@ impl Default for WeatherModel {
     }
 }
 
+/// The flight controller's failsafes, by PX4's parameter names and in
+/// PX4's units. The defaults are PX4's, except the two that GUARD's PX4
+/// set-up requires (docs/flying.md): `COM_OBL_RC_ACT` 3 (PX4: 0) and
+/// `COM_LOW_BAT_ACT` 3 (PX4: 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Px4Params {
+    /// Offboard loss timeout, s.
+    #[serde(rename = "COM_OF_LOSS_T")]
+    pub com_of_loss_t: f64,
+    /// Offboard loss action: 0 position, 1 altitude, 2 stabilized (each
+    /// falls back to hold without a pilot's sticks), 3 return, 4 land, 5
+    /// hold.
+    #[serde(rename = "COM_OBL_RC_ACT")]
+    pub com_obl_rc_act: i32,
+    /// Hold this long before a return or land failsafe, s.
+    #[serde(rename = "COM_FAIL_ACT_T")]
+    pub com_fail_act_t: f64,
+    /// Battery failsafe: 0 warning, 2 land at critical, 3 return at
+    /// critical and land at emergency.
+    #[serde(rename = "COM_LOW_BAT_ACT")]
+    pub com_low_bat_act: i32,
+    /// Critical state of charge.
+    #[serde(rename = "BAT_CRIT_THR")]
+    pub bat_crit_thr: f64,
+    /// Emergency state of charge.
+    #[serde(rename = "BAT_EMERGEN_THR")]
+    pub bat_emergen_thr: f64,
+    /// Without GPS the position is invalid after this long, microseconds;
+    /// then the failsafe descends blind where it is.
+    #[serde(rename = "EKF2_NOAID_TOUT")]
+    pub ekf2_noaid_tout: i64,
+    /// Return altitude above home, m.
+    #[serde(rename = "RTL_RETURN_ALT")]
+    pub rtl_return_alt: f64,
+    /// Return speed, m/s.
+    #[serde(rename = "MPC_XY_CRUISE")]
+    pub mpc_xy_cruise: f64,
+    /// Landing speed, m/s.
+    #[serde(rename = "MPC_LAND_SPEED")]
+    pub mpc_land_speed: f64,
+}
+
+impl Default for Px4Params {
+    fn default() -> Self {
+        Px4Params {
+            com_of_loss_t: 1.0,
+            com_obl_rc_act: 3,
+            com_fail_act_t: 5.0,
+            com_low_bat_act: 3,
+            bat_crit_thr: 0.07,
+            bat_emergen_thr: 0.05,
+            ekf2_noaid_tout: 5_000_000,
+            rtl_return_alt: 60.0,
+            mpc_xy_cruise: 5.0,
+            mpc_land_speed: 0.7,
+        }
+    }
+}
+
+impl Px4Params {
+    fn validate(&self) -> Result<(), ScenarioError> {
+        for (f, x) in [
+            ("COM_OF_LOSS_T", self.com_of_loss_t),
+            ("RTL_RETURN_ALT", self.rtl_return_alt),
+            ("MPC_XY_CRUISE", self.mpc_xy_cruise),
+            ("MPC_LAND_SPEED", self.mpc_land_speed),
+            ("EKF2_NOAID_TOUT", self.ekf2_noaid_tout as f64),
+        ] {
+            check_positive("px4", f, x)?;
+        }
+        check_non_negative("px4", "COM_FAIL_ACT_T", self.com_fail_act_t)?;
+        if !(0..=5).contains(&self.com_obl_rc_act) {
+            return Err(invalid(
+                "px4",
+                "COM_OBL_RC_ACT",
+                self.com_obl_rc_act,
+                "the twin models 0 to 5 (termination and disarm are not flown)",
+            ));
+        }
+        if ![0, 2, 3].contains(&self.com_low_bat_act) {
+            return Err(invalid(
+                "px4",
+                "COM_LOW_BAT_ACT",
+                self.com_low_bat_act,
+                "must be 0 (warning), 2 (land) or 3 (return, then land)",
+            ));
+        }
+        if !(0.0 < self.bat_emergen_thr && self.bat_emergen_thr < self.bat_crit_thr && self.bat_crit_thr < 1.0) {
+            return Err(invalid(
+                "px4",
+                "BAT_CRIT_THR",
+                self.bat_crit_thr,
+                "must be above BAT_EMERGEN_THR, both between 0 and 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// A kind of injected fault.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FaultKind {
     /// The companion loses its link to the flight controller.
     LinkLoss,
-    /// GPS degraded.
+    /// GPS degraded (the flight controller still has a position).
     GpsDegraded,
+    /// GPS lost: no fix; the flight controller's position runs out after
+    /// `EKF2_NOAID_TOUT` and its failsafe descends blind.
+    GpsLoss,
     /// The detector produces nothing.
     DetectorSilent,
     /// The dock's contacts fail on every landing while it lasts.
@@ -500,6 +598,8 @@ pub struct Scenario {
     pub sensing: SensingModel,
     /// Weather.
     pub weather: WeatherModel,
+    /// The flight controller's failsafes.
+    pub px4: Px4Params,
     /// Injected faults.
     pub faults: Vec<FaultSpec>,
 }
@@ -532,7 +632,6 @@ impl Scenario {
             ("kj_per_m", v.kj_per_m),
             ("climb_mps", v.climb_mps),
             ("descent_mps", v.descent_mps),
-            ("link_failsafe_s", v.link_failsafe_s),
             ("telemetry_period_s", v.telemetry_period_s),
         ] {
             check_positive("vehicle", f, x)?;
@@ -546,6 +645,7 @@ impl Scenario {
         ] {
             check_non_negative("vehicle", f, x)?;
         }
+        self.px4.validate()?;
         let b = &self.battery;
         if b.cells == 0 || b.cells > 14 {
             return Err(invalid("battery", "cells", b.cells, "must be 1 to 14"));

@@ -8,10 +8,22 @@
 //! OFFBOARD, as PX4 requires), and reports a vehicle command as `Reached`
 //! when PX4's telemetry shows it done, or `Rejected` with PX4's reason.
 //! Decisions stay in the core: this module only carries them out.
+//!
+//! PX4 has the last word. Every change of PX4's mode or failsafe flag
+//! (HEARTBEAT custom_mode and system_status CRITICAL) goes to the core as
+//! `Input::Autopilot`, with the cause PX4's recent STATUSTEXT names. The
+//! adapter asks for OFFBOARD only with a grant, and a grant is used up by
+//! the switch: one after each take-off and one for each `Engage`. So when
+//! PX4 leaves OFFBOARD on its own, no later command of the core's can
+//! switch it back; only the core's `Engage` can, once. `Release` stops the
+//! setpoints and drops whatever was under way.
 
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
-use guard_core::mission::{BatteryStatus, Command, GpsStatus, Input, LandedState, Telemetry};
+use guard_core::mission::{
+    AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
+    TakeoverCause, Telemetry,
+};
 use guard_core::time::{Duration, Timestamp};
 use mavlink::dialects::common::*;
 use std::collections::VecDeque;
@@ -52,7 +64,43 @@ pub fn mode_name(custom_mode: u32) -> String {
         (5, _) => "ACRO".into(),
         (6, _) => "OFFBOARD".into(),
         (7, _) => "STABILIZED".into(),
+        (9, _) => "TERMINATION".into(),
         (m, s) => format!("UNKNOWN({m}.{s})"),
+    }
+}
+
+/// A PX4 mode in the core's terms.
+pub fn autopilot_mode(custom_mode: u32) -> AutopilotMode {
+    let main = ((custom_mode >> 16) & 0xFF) as u8;
+    let sub = ((custom_mode >> 24) & 0xFF) as u8;
+    match (main, sub) {
+        (6, _) => AutopilotMode::Guided,
+        (4, 2 | 10) => AutopilotMode::TakeOff,
+        (4, 3 | 8) => AutopilotMode::Hold,
+        (4, 5) => AutopilotMode::Return,
+        (4, 6 | 9) => AutopilotMode::Land,
+        (4, 4) => AutopilotMode::Mission,
+        (1 | 2 | 3 | 5 | 7 | 8 | 10, _) => AutopilotMode::Manual,
+        _ => AutopilotMode::Other,
+    }
+}
+
+/// The takeover cause a PX4 STATUSTEXT names, if any.
+pub fn cause_in_text(text: &str) -> Option<TakeoverCause> {
+    let t = text.to_ascii_lowercase();
+    let has = |w: &[&str]| w.iter().any(|k| t.contains(k));
+    if has(&["geofence", "fence"]) {
+        Some(TakeoverCause::Geofence)
+    } else if has(&["battery"]) {
+        Some(TakeoverCause::LowBattery)
+    } else if has(&["pilot", "stick", "manual control", "rc override"]) {
+        Some(TakeoverCause::Pilot)
+    } else if has(&["offboard", "connection", "data link", "telemetry lost"]) {
+        Some(TakeoverCause::LinkLoss)
+    } else if has(&["gps", "position", "navigation", "estimat"]) {
+        Some(TakeoverCause::PositionLoss)
+    } else {
+        None
     }
 }
 
@@ -117,6 +165,14 @@ enum Task {
     Land {
         seq: u32,
     },
+    /// Taking control back: setpoints at the hold point, then OFFBOARD.
+    Engage {
+        seq: u32,
+    },
+    /// PX4's own return to launch.
+    ReturnHome {
+        seq: u32,
+    },
 }
 
 #[derive(Debug, Clone)]
@@ -161,6 +217,14 @@ pub struct Px4Vehicle {
     intervals_requested: bool,
     yaw_rad: Option<f64>,
     battery_status_seen: bool,
+    /// May ask PX4 for OFFBOARD (used up by the switch).
+    offboard_grant: bool,
+    /// PX4's failsafe flag (HEARTBEAT system_status CRITICAL or worse).
+    failsafe: bool,
+    /// The mode and failsafe flag last reported to the core.
+    reported: Option<(u32, bool)>,
+    /// Recent STATUSTEXT from PX4.
+    texts: VecDeque<(Timestamp, String)>,
 }
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
@@ -206,7 +270,47 @@ impl Px4Vehicle {
             intervals_requested: false,
             yaw_rad: None,
             battery_status_seen: false,
+            offboard_grant: false,
+            failsafe: false,
+            reported: None,
+            texts: VecDeque::new(),
         }
+    }
+
+    /// Whether PX4's failsafe is active.
+    pub fn failsafe(&self) -> bool {
+        self.failsafe
+    }
+
+    /// Tells the core of PX4's mode and failsafe flag when they change.
+    fn report_autopilot(&mut self, now: Timestamp) {
+        let now_state = (self.custom_mode, self.failsafe);
+        if self.reported == Some(now_state) {
+            return;
+        }
+        self.reported = Some(now_state);
+        while self
+            .texts
+            .front()
+            .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(10))
+        {
+            self.texts.pop_front();
+        }
+        let cause = self.texts.iter().rev().find_map(|(_, t)| cause_in_text(t));
+        let mut detail = mode_name(self.custom_mode);
+        if self.failsafe {
+            detail.push_str(", failsafe");
+        }
+        for (_, t) in &self.texts {
+            detail.push_str("; ");
+            detail.push_str(t);
+        }
+        self.inputs.push_back(Input::Autopilot(AutopilotStatus {
+            mode: autopilot_mode(self.custom_mode),
+            failsafe: self.failsafe,
+            cause,
+            detail,
+        }));
     }
 
     /// Next message to send to PX4.
@@ -500,6 +604,7 @@ impl Px4Vehicle {
                     );
                 }
                 self.task = Task::TakeOff { seq, altitude_m };
+                self.offboard_grant = true;
                 self.say(format!("take off to {altitude_m:.1} m: arming"));
                 self.command(
                     now,
@@ -509,6 +614,15 @@ impl Px4Vehicle {
                 );
             }
             Command::GoTo { seq, target_m, .. } => {
+                if !self.in_offboard() && !self.offboard_grant {
+                    return self.reject(
+                        Some(seq),
+                        format!(
+                            "PX4 is in {} and GUARD takes it back only when the core engages",
+                            self.mode()
+                        ),
+                    );
+                }
                 let target = DVec3::from_array(target_m);
                 self.task = Task::GoTo { seq, target };
                 self.start_setpoints(target);
@@ -552,6 +666,38 @@ impl Px4Vehicle {
                 };
                 self.out.push_back(MavMessage::COMMAND_LONG(cmd));
             }
+            Command::Release => {
+                self.task = Task::Idle;
+                self.setpoint = None;
+                self.pending = None;
+                self.offboard_grant = false;
+                self.say(format!("released: PX4 has the vehicle ({})", self.mode()));
+            }
+            Command::Engage { seq } => {
+                let Some(p) = self.position else {
+                    return self.reject(Some(seq), "no position from PX4".into());
+                };
+                self.task = Task::Engage { seq };
+                self.offboard_grant = true;
+                self.start_setpoints(p);
+                self.setpoints_sent = 0;
+                self.say(format!(
+                    "taking control back at ({:.1}, {:.1}, {:.1})",
+                    p.x, p.y, p.z
+                ));
+            }
+            Command::ReturnHome { seq } => {
+                self.task = Task::ReturnHome { seq };
+                self.setpoint = None;
+                self.offboard_grant = false;
+                self.say("asking PX4 to return home by itself".into());
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                    [0.0; 7],
+                    Some(seq),
+                );
+            }
             Command::StartCharge | Command::StopCharge | Command::Detector { .. } => {}
         }
     }
@@ -573,10 +719,10 @@ impl Px4Vehicle {
                     return;
                 }
                 self.last_heartbeat = Some(now);
+                let restored = !self.link_up;
                 if !self.link_up {
                     self.link_up = true;
                     self.say(format!("PX4 heard, mode {}", mode_name(h.custom_mode)));
-                    self.inputs.push_back(Input::LinkRestored);
                     if !self.intervals_requested {
                         self.request_intervals(now);
                     }
@@ -590,7 +736,33 @@ impl Px4Vehicle {
                 if h.custom_mode != self.custom_mode {
                     self.say(format!("mode {}", mode_name(h.custom_mode)));
                 }
+                let failsafe = matches!(
+                    h.system_status,
+                    MavState::MAV_STATE_CRITICAL
+                        | MavState::MAV_STATE_EMERGENCY
+                        | MavState::MAV_STATE_FLIGHT_TERMINATION
+                );
+                if failsafe != self.failsafe {
+                    self.say(if failsafe {
+                        "PX4 failsafe active".into()
+                    } else {
+                        "PX4 failsafe cleared".into()
+                    });
+                }
+                self.failsafe = failsafe;
                 self.custom_mode = h.custom_mode;
+                if self.in_offboard() {
+                    if let Task::Engage { seq } = self.task {
+                        self.task = Task::Idle;
+                        self.say("control is back (OFFBOARD)".into());
+                        self.inputs.push_back(Input::Reached { seq });
+                    }
+                }
+                // What PX4 did while GUARD could not hear it comes first.
+                self.report_autopilot(now);
+                if restored {
+                    self.inputs.push_back(Input::LinkRestored);
+                }
                 if armed != self.armed {
                     self.armed = armed;
                     self.say(if armed {
@@ -602,6 +774,17 @@ impl Px4Vehicle {
                 self.check_land_done();
             }
             MavMessage::COMMAND_ACK(a) => self.on_ack(now, a),
+            MavMessage::STATUSTEXT(t) => {
+                let n = t.text.iter().position(|b| *b == 0).unwrap_or(t.text.len());
+                let text = String::from_utf8_lossy(&t.text[..n]).trim().to_string();
+                if !text.is_empty() {
+                    self.say(format!("PX4 says: {text}"));
+                    self.texts.push_back((now, text));
+                    while self.texts.len() > 8 {
+                        self.texts.pop_front();
+                    }
+                }
+            }
             MavMessage::LOCAL_POSITION_NED(p) => {
                 let pos = ned_to_farm(self.cfg.station_m, p.x, p.y, p.z);
                 self.position = Some(pos);
@@ -758,9 +941,16 @@ impl Px4Vehicle {
                 );
             }
             (MavCmd::MAV_CMD_DO_SET_MODE, _) => {
-                // Taken as done until the next heartbeat says otherwise.
+                // Taken as done until the next heartbeat says otherwise; the
+                // grant is used up.
                 self.custom_mode = u32::from(px4_mode::OFFBOARD) << 16;
+                self.offboard_grant = false;
                 self.say("OFFBOARD accepted".into());
+            }
+            (MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, Task::ReturnHome { seq }) => {
+                self.task = Task::Idle;
+                self.say("PX4 returns home by itself".into());
+                self.inputs.push_back(Input::Reached { seq });
             }
             _ => {}
         }
@@ -865,8 +1055,9 @@ impl Px4Vehicle {
         if self.setpoint.is_some() && now >= self.next_setpoint {
             self.send_setpoint();
             self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
-            let want_offboard = matches!(self.task, Task::GoTo { .. });
+            let want_offboard = matches!(self.task, Task::GoTo { .. } | Task::Engage { .. });
             if want_offboard
+                && self.offboard_grant
                 && !self.in_offboard()
                 && self.pending.is_none()
                 && self.setpoints_sent >= 10
@@ -874,7 +1065,7 @@ impl Px4Vehicle {
             {
                 self.say("switching to OFFBOARD".into());
                 let seq = match self.task {
-                    Task::GoTo { seq, .. } => Some(seq),
+                    Task::GoTo { seq, .. } | Task::Engage { seq } => Some(seq),
                     _ => None,
                 };
                 self.command(
@@ -1006,7 +1197,11 @@ mod tests {
         assert!(matches!(m[0], MavMessage::HEARTBEAT(_)), "our heartbeat");
         v.handle_message(t(0.1), 1, &heartbeat(0, false));
         let (m, i) = drain(&mut v);
-        assert_eq!(i, vec![Input::LinkRestored]);
+        // PX4's mode first, then the link.
+        assert!(
+            matches!(&i[..], [Input::Autopilot(_), Input::LinkRestored]),
+            "{i:?}"
+        );
         assert!(m.iter().any(|x| matches!(x, MavMessage::MISSION_COUNT(c) if c.count == 4 && c.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE)));
         // No fence on the vehicle yet: take-off refused.
         v.handle_command(
@@ -1195,5 +1390,171 @@ mod tests {
             !inputs.iter().any(|i| matches!(i, Input::Battery(_))),
             "{inputs:?}"
         );
+    }
+
+    fn heartbeat_in(custom_mode: u32, status: MavState) -> MavMessage {
+        let MavMessage::HEARTBEAT(mut h) = heartbeat(custom_mode, true) else {
+            unreachable!()
+        };
+        h.system_status = status;
+        MavMessage::HEARTBEAT(h)
+    }
+
+    /// New mode-switch requests (a retransmission counts its confirmation up).
+    fn set_mode_requests(m: &[MavMessage]) -> usize {
+        m.iter()
+            .filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.confirmation == 0))
+            .count()
+    }
+
+    fn statustext(text: &str) -> MavMessage {
+        let mut t = STATUSTEXT_DATA::default();
+        for (k, b) in text.bytes().take(50).enumerate() {
+            t.text[k] = b;
+        }
+        t.severity = MavSeverity::MAV_SEVERITY_CRITICAL;
+        MavMessage::STATUSTEXT(t)
+    }
+
+    #[test]
+    fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        let land = (4 << 16) | (6 << 24);
+        let hold = (4 << 16) | (3 << 24);
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(t(0.0), 1, &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE));
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: 0,
+                x: 20.0,
+                y: 10.0,
+                z: -15.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            }),
+        );
+        drain(&mut v);
+        // PX4's failsafe: "Failsafe activated", then AUTO.LAND, CRITICAL.
+        v.handle_message(t(1.0), 1, &statustext("Failsafe activated"));
+        v.handle_message(t(1.1), 1, &heartbeat_in(land, MavState::MAV_STATE_CRITICAL));
+        let (_, i) = drain(&mut v);
+        assert!(
+            matches!(&i[..], [Input::Autopilot(a)] if a.mode == AutopilotMode::Land && a.failsafe && a.detail.contains("Failsafe activated")),
+            "{i:?}"
+        );
+        assert!(v.failsafe());
+        // A late GoTo of the core's (sent before it heard) is refused at
+        // once, and nothing asks PX4 for OFFBOARD, however long it runs.
+        v.handle_command(
+            t(1.2),
+            &Command::GoTo {
+                seq: 5,
+                target_m: [50.0, 50.0, 15.0],
+                speed_mps: 5.0,
+            },
+        );
+        let (_, i) = drain(&mut v);
+        assert!(matches!(&i[..], [Input::Rejected { seq: 5, reason }] if reason.contains("AUTO.LAND")), "{i:?}");
+        v.handle_command(t(1.3), &Command::Release);
+        let mut sent = Vec::new();
+        for k in 0..100 {
+            v.handle_timeout(t(1.3 + 0.05 * f64::from(k)));
+            sent.extend(drain(&mut v).0);
+        }
+        assert_eq!(set_mode_requests(&sent), 0);
+        assert!(!sent.iter().any(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_))));
+        // PX4 holds instead (say after a link loss): the core engages once.
+        v.handle_message(t(7.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_ACTIVE));
+        let (_, i) = drain(&mut v);
+        // (The link timed out meanwhile: PX4's mode comes before its return.)
+        assert!(
+            matches!(&i[..], [Input::Autopilot(a), Input::LinkRestored] if a.mode == AutopilotMode::Hold && !a.failsafe),
+            "{i:?}"
+        );
+        v.handle_command(t(7.1), &Command::Engage { seq: 6 });
+        let mut sent = Vec::new();
+        for k in 0..40 {
+            v.handle_timeout(t(7.1 + 0.05 * f64::from(k)));
+            sent.extend(drain(&mut v).0);
+        }
+        assert_eq!(set_mode_requests(&sent), 1, "one switch, after the setpoints");
+        let first_sp = sent
+            .iter()
+            .position(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)));
+        let switch = sent.iter().position(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE));
+        assert!(first_sp < switch);
+        // The hold point is where PX4 is (NED 20 N, 10 E, 15 up).
+        if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)) = sent.get(first_sp.unwrap_or(0)) {
+            assert_eq!((sp.x, sp.y, sp.z), (20.0, 10.0, -15.0));
+        }
+        v.handle_message(
+            t(9.2),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                progress: 0,
+                result_param2: 0,
+                target_system: 255,
+                target_component: 190,
+            }),
+        );
+        v.handle_message(t(9.5), 1, &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE));
+        let (_, i) = drain(&mut v);
+        assert!(i.contains(&Input::Reached { seq: 6 }), "{i:?}");
+        // PX4 leaves OFFBOARD again: the grant was used up.
+        v.handle_message(t(10.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+        v.handle_command(
+            t(10.1),
+            &Command::GoTo {
+                seq: 7,
+                target_m: [50.0, 50.0, 15.0],
+                speed_mps: 5.0,
+            },
+        );
+        let mut sent = Vec::new();
+        for k in 0..60 {
+            v.handle_timeout(t(10.1 + 0.05 * f64::from(k)));
+            sent.extend(drain(&mut v).0);
+        }
+        assert_eq!(set_mode_requests(&sent), 0);
+        // The core asks PX4 to return by itself: NAV_RETURN_TO_LAUNCH.
+        v.handle_command(t(14.0), &Command::ReturnHome { seq: 8 });
+        let (m, _) = drain(&mut v);
+        assert!(m.iter().any(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH)));
+        v.handle_message(
+            t(14.2),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                progress: 0,
+                result_param2: 0,
+                target_system: 255,
+                target_component: 190,
+            }),
+        );
+        let (_, i) = drain(&mut v);
+        assert!(i.contains(&Input::Reached { seq: 8 }), "{i:?}");
+    }
+
+    #[test]
+    fn px4_modes_and_texts_map_onto_the_cores_terms() {
+        assert_eq!(autopilot_mode(6 << 16), AutopilotMode::Guided);
+        assert_eq!(autopilot_mode((4 << 16) | (3 << 24)), AutopilotMode::Hold);
+        assert_eq!(autopilot_mode((4 << 16) | (5 << 24)), AutopilotMode::Return);
+        assert_eq!(autopilot_mode((4 << 16) | (6 << 24)), AutopilotMode::Land);
+        assert_eq!(autopilot_mode(2 << 16), AutopilotMode::Manual);
+        assert_eq!(autopilot_mode(3 << 16), AutopilotMode::Manual);
+        assert_eq!(autopilot_mode(9 << 16), AutopilotMode::Other);
+        assert_eq!(cause_in_text("Geofence violated"), Some(TakeoverCause::Geofence));
+        assert_eq!(cause_in_text("Low battery level! Return advised"), Some(TakeoverCause::LowBattery));
+        assert_eq!(cause_in_text("Pilot took over using sticks"), Some(TakeoverCause::Pilot));
+        assert_eq!(cause_in_text("No connection to the offboard"), Some(TakeoverCause::LinkLoss));
+        assert_eq!(cause_in_text("GPS signal lost"), Some(TakeoverCause::PositionLoss));
+        assert_eq!(cause_in_text("Failsafe activated"), None);
     }
 }

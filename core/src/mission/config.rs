@@ -2,6 +2,7 @@
 //! source, and its validation. Only data: no behaviour beyond checking.
 
 use super::charge::{ChargeConfig, PackSpec};
+use super::takeover::TakeoverRules;
 use crate::camera::Intrinsics;
 use crate::vision::TrackerConfig;
 use serde::{Deserialize, Serialize};
@@ -69,6 +70,8 @@ pub struct MissionConfig {
     pub pack: PackSpec,
     /// Whether the pack on board at start was charged safely.
     pub initial_pack_safe: bool,
+    /// What to do when the flight controller takes the vehicle.
+    pub takeover: TakeoverRules,
 }
 
 impl Default for MissionConfig {
@@ -101,6 +104,7 @@ impl Default for MissionConfig {
             charge: ChargeConfig::default(),
             pack: PackSpec::default(),
             initial_pack_safe: true,
+            takeover: TakeoverRules::default(),
         }
     }
 }
@@ -164,6 +168,11 @@ impl MissionConfig {
             ("dawn_margin_s", self.dawn_margin_s),
             ("min_sortie_s", self.min_sortie_s),
             ("charge.charger_retry_s", self.charge.charger_retry_s),
+            ("takeover.reengage_after_s", self.takeover.reengage_after_s),
+            ("takeover.ask_return_after_s", self.takeover.ask_return_after_s),
+            ("takeover.link_recent_s", self.takeover.link_recent_s),
+            ("takeover.gps_recent_s", self.takeover.gps_recent_s),
+            ("takeover.pad_radius_m", self.takeover.pad_radius_m),
         ];
         for (field, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
@@ -182,6 +191,7 @@ impl MissionConfig {
                 self.charge.estimate_margin_fraction,
             ),
             ("charge.takeoff_soc", self.charge.takeoff_soc),
+            ("takeover.low_battery_soc", self.takeover.low_battery_soc),
         ];
         for (field, value) in fractions {
             if !(0.0..=1.0).contains(&value) {

@@ -107,6 +107,66 @@ pub struct Weather {
     pub rain_mm_h: f64,
 }
 
+/// The flight controller's mode, in GUARD's terms (the adapter maps its
+/// autopilot's modes onto these).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AutopilotMode {
+    /// Following GUARD's setpoints (PX4: OFFBOARD).
+    Guided,
+    /// Its own take-off (PX4: AUTO.TAKEOFF).
+    TakeOff,
+    /// Holding position on its own (PX4: AUTO.LOITER).
+    Hold,
+    /// Flying home on its own (PX4: AUTO.RTL).
+    Return,
+    /// Landing on its own (PX4: AUTO.LAND, AUTO.PRECLAND, descend).
+    Land,
+    /// Flying its uploaded mission (PX4: AUTO.MISSION).
+    Mission,
+    /// Flown by a pilot's sticks (PX4: MANUAL, ALTCTL, POSCTL, STABILIZED, ACRO).
+    Manual,
+    /// Anything else (PX4: AUTO.READY, termination, an unknown mode).
+    Other,
+}
+
+/// Why the flight controller took the vehicle from GUARD, as far as what
+/// it sends tells.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TakeoverCause {
+    /// Position lost or too poor to fly on (GPS).
+    PositionLoss,
+    /// The battery failsafe.
+    LowBattery,
+    /// The geofence was breached or about to be.
+    Geofence,
+    /// GUARD's setpoints stopped reaching it (the companion link).
+    LinkLoss,
+    /// A pilot took over on the sticks.
+    Pilot,
+    /// Someone changed the mode from a ground station.
+    Operator,
+    /// It refused GUARD's control (the mode switch or every command).
+    Refused,
+    /// A failsafe whose cause it did not say.
+    Failsafe,
+}
+
+/// What the flight controller is doing, sent whenever its mode or its
+/// failsafe flag changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AutopilotStatus {
+    /// Its mode.
+    pub mode: AutopilotMode,
+    /// Its failsafe is active (PX4: HEARTBEAT system_status CRITICAL).
+    pub failsafe: bool,
+    /// The cause its messages name (PX4: STATUSTEXT), if any.
+    pub cause: Option<TakeoverCause>,
+    /// Its own words: the mode's name and any recent text.
+    pub detail: String,
+}
+
 /// Something that happened, pushed into the mission with its time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "input", rename_all = "snake_case")]
@@ -154,8 +214,11 @@ pub enum Input {
     Weather(Weather),
     /// The operator asks to stop flying (land at the dock and stay).
     OperatorStop,
-    /// The operator allows flying again.
+    /// The operator allows flying again (and, for a drone that was put
+    /// down away from the dock, says it is back on the pad).
     OperatorResume,
+    /// The flight controller's mode or failsafe changed.
+    Autopilot(AutopilotStatus),
 }
 
 /// What the core wants done.
@@ -202,6 +265,23 @@ pub enum Command {
         /// On or off.
         on: bool,
     },
+    /// The flight controller has the vehicle: stop streaming setpoints,
+    /// drop whatever vehicle command is under way, and never change its
+    /// mode until `Engage` or `TakeOff`.
+    Release,
+    /// Take control back, holding where the vehicle is (PX4: setpoints at
+    /// its position, then OFFBOARD once). Answered by `Reached` or
+    /// `Rejected`.
+    Engage {
+        /// Sequence number.
+        seq: u32,
+    },
+    /// Ask the flight controller to fly home and land by itself (PX4:
+    /// NAV_RETURN_TO_LAUNCH). Answered by `Reached` once accepted.
+    ReturnHome {
+        /// Sequence number.
+        seq: u32,
+    },
 }
 
 /// Why the drone is going home.
@@ -222,6 +302,8 @@ pub enum ReturnReason {
     Operator,
     /// The vehicle refused commands.
     VehicleRefused,
+    /// The flight controller took over, and gave the vehicle back.
+    Takeover,
 }
 
 /// Why a confirmed deer is not answered.
@@ -260,6 +342,21 @@ pub enum Fault {
     ThermalFuse,
     /// The vehicle refused a command.
     CommandRejected,
+    /// The flight controller took the vehicle from GUARD.
+    Takeover,
+}
+
+/// GUARD's answer when the flight controller takes the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TakeoverAnswer {
+    /// Hands off: GUARD sends nothing and lets it finish.
+    Yield,
+    /// Hands off for now; GUARD takes control back once when the cause has
+    /// cleared and the vehicle is only holding.
+    ReengageOnce,
+    /// Hands off; GUARD asks it to fly home by itself if it keeps holding.
+    AskReturn,
 }
 
 /// How a deterrence flight ended.
@@ -384,5 +481,41 @@ pub enum Event {
     Holding {
         /// Why.
         fault: Fault,
+    },
+    /// The flight controller took the vehicle from GUARD.
+    Takeover {
+        /// Why, as far as GUARD can tell.
+        cause: TakeoverCause,
+        /// The mode it went to.
+        mode: AutopilotMode,
+        /// What GUARD does about it.
+        answer: TakeoverAnswer,
+        /// The flight controller's own words.
+        detail: String,
+    },
+    /// The flight controller changed mode again while it had the vehicle.
+    AutopilotMode {
+        /// The new mode.
+        mode: AutopilotMode,
+        /// Its own words.
+        detail: String,
+    },
+    /// GUARD has control again after a takeover (at most once a takeover).
+    Reengaged {
+        /// The takeover's cause.
+        cause: TakeoverCause,
+    },
+    /// GUARD asked the flight controller to fly home by itself.
+    AskedReturn {
+        /// The takeover's cause.
+        cause: TakeoverCause,
+    },
+    /// The flight controller put the drone down away from the dock: it
+    /// stays there, disarmed, until an operator brings it back.
+    LandedAway {
+        /// Where, local metres.
+        position_m: [f64; 2],
+        /// How far from the pad, metres.
+        distance_m: f64,
     },
 }

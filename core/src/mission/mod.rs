@@ -27,12 +27,14 @@ pub mod charge;
 pub mod config;
 pub mod io;
 pub mod policy;
+pub mod takeover;
 
 pub use assignment::Assignment;
 pub use charge::{ChargeConfig, ChargeManager, ChargeNote, PackSpec};
 pub use config::{MissionConfig, MissionError};
 pub use io::*;
 pub use policy::{Action, FlightStatus, Observation, Policy, RulePolicy};
+pub use takeover::TakeoverRules;
 
 use crate::camera::Camera;
 use crate::farm::Farm;
@@ -52,6 +54,24 @@ enum Phase {
     Airborne,
     Landing { touched: bool },
     Abandoned,
+    /// In the air, the flight controller's (see [`takeover`]).
+    Yielded,
+    /// Put down away from the pad by the flight controller.
+    Away,
+}
+
+/// A takeover under way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Takeover {
+    cause: TakeoverCause,
+    answer: TakeoverAnswer,
+    mode: AutopilotMode,
+    /// When the autopilot entered `mode`.
+    mode_since: Timestamp,
+    /// The autopilot's failsafe flag, latest.
+    failsafe: bool,
+    /// `Engage` or `ReturnHome` was sent.
+    acted: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -112,6 +132,15 @@ pub struct Mission<P: Policy = RulePolicy> {
     operator_stop: bool,
     last_nogo: Option<String>,
     deterrent_on: bool,
+    takeover: Option<Takeover>,
+    /// The autopilot has been in GUARD's mode since the last take-off.
+    engaged: bool,
+    /// Re-engagements in this flight.
+    reengaged: u32,
+    link_since: Timestamp,
+    last_link_loss: Option<Timestamp>,
+    last_gps_bad: Option<Timestamp>,
+    last_position: Option<DVec2>,
     /// Latest time handed in: timeouts at or before it are done.
     last_now: Timestamp,
     /// Safe paths already found, by their end points' bits.
@@ -192,6 +221,13 @@ impl<P: Policy> Mission<P> {
             operator_stop: false,
             last_nogo: None,
             deterrent_on: false,
+            takeover: None,
+            engaged: false,
+            reengaged: 0,
+            link_since: Timestamp(i64::MIN),
+            last_link_loss: None,
+            last_gps_bad: None,
+            last_position: None,
             last_now: Timestamp(i64::MIN),
             paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
@@ -234,6 +270,8 @@ impl<P: Policy> Mission<P> {
     pub fn flight_status(&self) -> FlightStatus {
         match (self.phase, self.activity) {
             (Phase::Docked | Phase::Abandoned, _) => FlightStatus::Docked,
+            (Phase::Yielded, _) => FlightStatus::Autopilot,
+            (Phase::Away, _) => FlightStatus::Away,
             (Phase::TakingOff { .. }, _) => FlightStatus::TakingOff,
             (Phase::Landing { .. }, _) => FlightStatus::Landing,
             (Phase::Airborne, Activity::Patrol) => FlightStatus::Patrolling,
@@ -245,6 +283,12 @@ impl<P: Policy> Mission<P> {
     /// Whether the drone gave up docking and waits for an operator.
     pub fn docking_abandoned(&self) -> bool {
         self.phase == Phase::Abandoned
+    }
+
+    /// Whether the flight controller put the drone down away from its
+    /// pad, where it waits for an operator.
+    pub fn landed_away(&self) -> bool {
+        self.phase == Phase::Away
     }
 
     /// Next command to execute.
@@ -811,6 +855,8 @@ impl<P: Policy> Mission<P> {
                 self.detector_seen = now;
                 self.detector_fault = false;
                 self.tracker = Tracker::new(self.cfg.tracker);
+                self.engaged = false;
+                self.reengaged = 0;
                 self.phase = Phase::TakingOff { retry: false };
                 let seq = self.next_seq();
                 self.send_vehicle(
@@ -939,6 +985,7 @@ impl<P: Policy> Mission<P> {
             Input::LinkLost => {
                 if self.link_up {
                     self.link_up = false;
+                    self.last_link_loss = Some(now);
                     self.events.push_back(Event::Fault {
                         fault: Fault::LinkLost,
                         detail: "no heartbeat from the flight controller".into(),
@@ -951,6 +998,7 @@ impl<P: Policy> Mission<P> {
             Input::LinkRestored => {
                 if !self.link_up {
                     self.link_up = true;
+                    self.link_since = now;
                     self.events.push_back(Event::Cleared {
                         fault: Fault::LinkLost,
                     });
@@ -980,7 +1028,11 @@ impl<P: Policy> Mission<P> {
                     self.phase = Phase::Docked;
                     self.start_charge(now);
                 }
+                if self.phase == Phase::Away {
+                    self.back_from_away(now);
+                }
             }
+            Input::Autopilot(s) => self.on_autopilot(now, s),
         }
         self.try_take_off(now);
     }
@@ -996,26 +1048,229 @@ impl<P: Policy> Mission<P> {
     }
 
     fn on_telemetry(&mut self, now: Timestamp, t: &Telemetry) {
-        // The vehicle landed on its own (a failsafe during a link loss).
-        if self.phase == Phase::Airborne && t.landed == LandedState::OnGround && !t.armed {
-            let p = DVec2::new(t.position_m[0], t.position_m[1]);
+        let p = DVec2::new(t.position_m[0], t.position_m[1]);
+        if p.is_finite() {
+            self.last_position = Some(p);
+        }
+        // The vehicle landed on its own (the flight controller's failsafe,
+        // a pilot): on the pad it docks as usual; elsewhere it stays.
+        let own = matches!(self.phase, Phase::Airborne | Phase::Yielded);
+        if own && t.landed == LandedState::OnGround && !t.armed && p.is_finite() {
             self.pending = None;
+            self.takeover = None;
+            self.holding = false;
+            self.target = None;
+            self.route.clear();
             self.end_deterrence(now, DeterOutcome::Aborted);
             self.set_deterrent(false);
-            if p.distance(self.a.station_m) < 2.0 {
+            self.commands.push_back(Command::Release);
+            let distance_m = p.distance(self.a.station_m);
+            if distance_m < self.cfg.takeover.pad_radius_m {
                 self.phase = Phase::Landing { touched: true };
                 self.landing_attempt = 1;
                 self.events.push_back(Event::Landed { attempt: 1 });
             } else {
-                self.phase = Phase::Abandoned;
-                self.events
-                    .push_back(Event::DockingAbandoned { attempts: 0 });
+                self.phase = Phase::Away;
+                self.commands.push_back(Command::Detector { on: false });
+                self.events.push_back(Event::Fault {
+                    fault: Fault::Takeover,
+                    detail: format!(
+                        "the flight controller put the drone down {distance_m:.1} m from its pad"
+                    ),
+                });
+                self.events.push_back(Event::LandedAway {
+                    position_m: [p.x, p.y],
+                    distance_m,
+                });
             }
+        }
+    }
+
+    /// An operator says the drone that was put down away is back: docked
+    /// when telemetry puts it on its pad.
+    fn back_from_away(&mut self, now: Timestamp) {
+        let d = self
+            .last_position
+            .map_or(f64::INFINITY, |p| p.distance(self.a.station_m));
+        if d < self.cfg.takeover.pad_radius_m {
+            self.on_docked(now);
+        } else {
+            self.events.push_back(Event::NoGo {
+                reason: format!("the drone is {d:.1} m from its pad: bring it back first"),
+            });
+        }
+    }
+
+    // ----- the flight controller's own decisions (see `takeover`) ------------
+
+    fn on_autopilot(&mut self, now: Timestamp, s: AutopilotStatus) {
+        use AutopilotMode as M;
+        if let Some(t) = &mut self.takeover {
+            t.failsafe = s.failsafe;
+            if t.mode != s.mode {
+                t.mode = s.mode;
+                t.mode_since = now;
+                self.events.push_back(Event::AutopilotMode {
+                    mode: s.mode,
+                    detail: s.detail,
+                });
+            }
+            return;
+        }
+        if s.mode == M::Guided {
+            self.engaged = true;
+            return;
+        }
+        let taken = match self.phase {
+            Phase::TakingOff { .. } => {
+                s.failsafe || !matches!(s.mode, M::TakeOff | M::Hold | M::Land)
+            }
+            Phase::Airborne => {
+                s.failsafe
+                    || !matches!(s.mode, M::TakeOff | M::Hold)
+                    || (self.engaged && s.mode != M::Guided)
+            }
+            // Its own landing is what GUARD asked for.
+            Phase::Landing { touched: false } => s.mode != M::Land,
+            _ => false,
+        };
+        if taken {
+            self.take_over(now, &s, None);
+        }
+    }
+
+    fn takeover_context(&self, now: Timestamp) -> takeover::Context {
+        let r = &self.cfg.takeover;
+        let recent = |t: Option<Timestamp>, s: f64| {
+            t.is_some_and(|t| now.since(t) <= Duration::from_secs_f64(s))
+        };
+        takeover::Context {
+            link_recent: !self.link_up || recent(self.last_link_loss, r.link_recent_s),
+            gps_recent: self.gps_bad_since.is_some() || recent(self.last_gps_bad, r.gps_recent_s),
+            soc: self.charge.soc(),
+        }
+    }
+
+    /// The flight controller has the vehicle: hands off, alert, record.
+    fn take_over(&mut self, now: Timestamp, s: &AutopilotStatus, cause: Option<TakeoverCause>) {
+        let rules = self.cfg.takeover;
+        let cause = cause.unwrap_or_else(|| takeover::cause(s, &self.takeover_context(now), &rules));
+        let may = self.reengaged < rules.max_reengagements;
+        let answer = takeover::answer(cause, s.mode, may);
+        self.pending = None;
+        self.holding = false;
+        self.route.clear();
+        // Vehicle commands not yet carried out are void.
+        self.commands.retain(|c| {
+            !matches!(
+                c,
+                Command::TakeOff { .. } | Command::GoTo { .. } | Command::Hold { .. } | Command::Land { .. }
+            )
+        });
+        self.end_deterrence(now, DeterOutcome::Aborted);
+        self.set_deterrent(false);
+        self.commands.push_back(Command::Release);
+        self.events.push_back(Event::Fault {
+            fault: Fault::Takeover,
+            detail: format!("{cause:?} ({})", s.detail),
+        });
+        self.events.push_back(Event::Takeover {
+            cause,
+            mode: s.mode,
+            answer,
+            detail: s.detail.clone(),
+        });
+        self.phase = Phase::Yielded;
+        self.takeover = Some(Takeover {
+            cause,
+            answer,
+            mode: s.mode,
+            mode_since: now,
+            failsafe: s.failsafe,
+            acted: false,
+        });
+        if cause == TakeoverCause::Refused {
+            // GUARD already waited out its retries.
+            self.ask_return(now);
+        }
+    }
+
+    fn ask_return(&mut self, now: Timestamp) {
+        let Some(t) = &mut self.takeover else { return };
+        if t.acted {
+            return;
+        }
+        t.acted = true;
+        let cause = t.cause;
+        self.events.push_back(Event::AskedReturn { cause });
+        let seq = self.next_seq();
+        self.send_vehicle(now, Command::ReturnHome { seq }, 0.0);
+    }
+
+    /// When the takeover's answer is next due.
+    fn takeover_due(&self) -> Option<Timestamp> {
+        let t = self.takeover?;
+        if t.acted || t.mode != AutopilotMode::Hold {
+            return None;
+        }
+        let r = &self.cfg.takeover;
+        let ask = t.mode_since + Duration::from_secs_f64(r.ask_return_after_s);
+        match t.answer {
+            TakeoverAnswer::ReengageOnce => {
+                let back = self.link_since.max(t.mode_since)
+                    + Duration::from_secs_f64(r.reengage_after_s);
+                Some(back.min(ask))
+            }
+            TakeoverAnswer::AskReturn => Some(ask),
+            TakeoverAnswer::Yield => None,
+        }
+    }
+
+    fn takeover_timeout(&mut self, now: Timestamp) {
+        let Some(t) = self.takeover else { return };
+        if t.acted || t.mode != AutopilotMode::Hold || !self.link_up {
+            return;
+        }
+        let r = self.cfg.takeover;
+        let held = now.since(t.mode_since).as_secs_f64();
+        match t.answer {
+            TakeoverAnswer::ReengageOnce => {
+                let steady = now.since(self.link_since.max(t.mode_since)).as_secs_f64()
+                    >= r.reengage_after_s;
+                if steady && !t.failsafe && self.gps_bad_since.is_none() {
+                    if let Some(t) = &mut self.takeover {
+                        t.acted = true;
+                    }
+                    let seq = self.next_seq();
+                    self.send_vehicle(now, Command::Engage { seq }, 0.0);
+                } else if held >= r.ask_return_after_s {
+                    self.ask_return(now);
+                }
+            }
+            TakeoverAnswer::AskReturn if held >= r.ask_return_after_s => self.ask_return(now),
+            _ => {}
+        }
+    }
+
+    /// Control is back after a takeover: finish the segment, go home.
+    fn reengaged(&mut self, now: Timestamp) {
+        let Some(t) = self.takeover.take() else { return };
+        self.reengaged += 1;
+        self.phase = Phase::Airborne;
+        self.engaged = true;
+        self.events.push_back(Event::Reengaged { cause: t.cause });
+        self.activity = Activity::Patrol;
+        self.start_return(now, ReturnReason::Takeover);
+        if let Some(p) = self.target {
+            self.goto(now, p);
         }
     }
 
     fn on_gps(&mut self, now: Timestamp, g: &GpsStatus) {
         let bad = !g.fix || g.eph_m.is_nan() || g.eph_m > self.cfg.max_gps_eph_m;
+        if bad {
+            self.last_gps_bad = Some(now);
+        }
         if bad && self.gps_bad_since.is_none() {
             self.gps_bad_since = Some(now);
             self.events.push_back(Event::Fault {
@@ -1163,7 +1418,9 @@ impl<P: Policy> Mission<P> {
             Command::TakeOff { seq: s, .. }
             | Command::GoTo { seq: s, .. }
             | Command::Hold { seq: s }
-            | Command::Land { seq: s } => *s == seq,
+            | Command::Land { seq: s }
+            | Command::Engage { seq: s }
+            | Command::ReturnHome { seq: s } => *s == seq,
             _ => false,
         };
         if !matches {
@@ -1172,6 +1429,7 @@ impl<P: Policy> Mission<P> {
         let cmd = p.cmd.clone();
         self.pending = None;
         match (self.phase, cmd) {
+            (Phase::Yielded, Command::Engage { .. }) => self.reengaged(now),
             (Phase::TakingOff { retry: true }, _) => {
                 // Hop done: land again.
                 self.phase = Phase::Landing { touched: false };
@@ -1224,10 +1482,26 @@ impl<P: Policy> Mission<P> {
             Command::TakeOff { seq, .. }
             | Command::GoTo { seq, .. }
             | Command::Hold { seq }
-            | Command::Land { seq } => *seq,
+            | Command::Land { seq }
+            | Command::Engage { seq }
+            | Command::ReturnHome { seq } => *seq,
             _ => return,
         };
         if s != seq {
+            return;
+        }
+        if matches!(p.cmd, Command::Engage { .. }) {
+            // Refused: never insist; leave it to the autopilot.
+            self.events.push_back(Event::Fault {
+                fault: Fault::CommandRejected,
+                detail: format!("taking control back refused: {reason}"),
+            });
+            self.pending = None;
+            if let Some(t) = &mut self.takeover {
+                t.answer = TakeoverAnswer::AskReturn;
+                t.acted = false;
+            }
+            self.ask_return(now);
             return;
         }
         self.events.push_back(Event::Fault {
@@ -1261,6 +1535,16 @@ impl<P: Policy> Mission<P> {
                 if let Some(t) = self.target {
                     self.goto(now, t);
                 }
+            }
+            (Phase::Airborne, Command::GoTo { .. }) if !self.engaged => {
+                // It never let GUARD fly it: its own return takes it home.
+                let s = AutopilotStatus {
+                    mode: AutopilotMode::Hold,
+                    failsafe: false,
+                    cause: Some(TakeoverCause::Refused),
+                    detail: "GUARD's control refused".into(),
+                };
+                self.take_over(now, &s, Some(TakeoverCause::Refused));
             }
             _ => {
                 // Nothing better to do than to ask again.
@@ -1306,6 +1590,11 @@ impl<P: Policy> Mission<P> {
                 }
                 if let Some(r) = self.charge_retry_at {
                     at(r);
+                }
+            }
+            Phase::Yielded => {
+                if let Some(x) = self.takeover_due() {
+                    at(x);
                 }
             }
             Phase::Airborne => {
@@ -1364,6 +1653,9 @@ impl<P: Policy> Mission<P> {
             && self.phase == Phase::Docked
         {
             self.start_charge(now);
+        }
+        if self.phase == Phase::Yielded && self.pending.is_none() {
+            self.takeover_timeout(now);
         }
         if self.phase == Phase::Airborne {
             let silent = now.since(self.detector_seen)

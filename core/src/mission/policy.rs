@@ -26,6 +26,11 @@ pub enum FlightStatus {
     Returning,
     /// Descending onto the pad.
     Landing,
+    /// The flight controller has the vehicle (its failsafe, a pilot, a
+    /// ground station).
+    Autopilot,
+    /// Put down away from the dock; waits for an operator.
+    Away,
 }
 
 /// The state vector a policy sees.

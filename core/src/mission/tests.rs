@@ -66,6 +66,13 @@ struct Bench {
     log: Vec<Event>,
     contacts_fail: u32,
     charging: bool,
+    /// Every command, with its time.
+    cmds: Vec<(Timestamp, Command)>,
+    /// PX4 has the vehicle: vehicle commands do nothing.
+    px4_has_it: bool,
+    /// Answer `Engage` (else refuse it) and `GoTo` (else refuse it).
+    engage_ok: bool,
+    goto_ok: bool,
 }
 
 impl Bench {
@@ -82,6 +89,10 @@ impl Bench {
             log: Vec::new(),
             contacts_fail: 0,
             charging: false,
+            cmds: Vec::new(),
+            px4_has_it: false,
+            engage_ok: true,
+            goto_ok: true,
         };
         let dusk = b.now + Duration::from_secs(60);
         let dawn = dusk + Duration::from_secs(window_s);
@@ -132,7 +143,19 @@ impl Bench {
 
     fn exec(&mut self, c: Command) {
         let kj = LinearEnergyModel::default();
+        self.cmds.push((self.now, c.clone()));
+        let vehicle = matches!(
+            c,
+            Command::TakeOff { .. } | Command::GoTo { .. } | Command::Hold { .. } | Command::Land { .. }
+        );
+        if self.px4_has_it && vehicle {
+            return;
+        }
         match c {
+            Command::GoTo { seq, .. } if !self.goto_ok => {
+                let reason = "DO_SET_MODE: TEMPORARILY_REJECTED".into();
+                self.input(Input::Rejected { seq, reason });
+            }
             Command::TakeOff { seq, .. } => {
                 self.now = self.now + Duration::from_secs(8);
                 self.soc -= 4.0 / 599.4;
@@ -177,7 +200,16 @@ impl Bench {
             }
             Command::StopCharge => self.charging = false,
             Command::Hold { seq } => self.input(Input::Reached { seq }),
-            Command::Deterrent { .. } | Command::Detector { .. } => {}
+            Command::Engage { seq } if self.engage_ok => {
+                self.px4_has_it = false;
+                self.input(Input::Reached { seq });
+            }
+            Command::Engage { seq } => {
+                let reason = "DO_SET_MODE: DENIED".into();
+                self.input(Input::Rejected { seq, reason });
+            }
+            Command::ReturnHome { seq } => self.input(Input::Reached { seq }),
+            Command::Deterrent { .. } | Command::Detector { .. } | Command::Release => {}
         }
     }
 }
@@ -309,4 +341,209 @@ fn a_camera_no_pinhole_can_be_is_refused() {
             .expect("error");
         assert!(e.to_string().contains(field), "{e}");
     }
+}
+
+fn autopilot(mode: AutopilotMode, failsafe: bool) -> Input {
+    Input::Autopilot(AutopilotStatus {
+        mode,
+        failsafe,
+        cause: None,
+        detail: format!("{mode:?}"),
+    })
+}
+
+fn telemetry_at(p: DVec2, on_ground: bool) -> Input {
+    Input::Telemetry(Telemetry {
+        position_m: [p.x, p.y, if on_ground { 0.0 } else { 15.0 }],
+        armed: !on_ground,
+        landed: if on_ground {
+            LandedState::OnGround
+        } else {
+            LandedState::InAir
+        },
+    })
+}
+
+impl Bench {
+    /// Flying the tour, 10 minutes after dusk.
+    fn patrolling() -> Bench {
+        let mut b = Bench::new();
+        let t = b.now + Duration::from_secs(600);
+        b.run(t);
+        assert_eq!(b.m.flight_status(), FlightStatus::Patrolling);
+        b.input(autopilot(AutopilotMode::Guided, false));
+        b
+    }
+
+    fn takeovers(&self) -> Vec<(TakeoverCause, TakeoverAnswer)> {
+        self.log
+            .iter()
+            .filter_map(|e| match e {
+                Event::Takeover { cause, answer, .. } => Some((*cause, *answer)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn commands_since(&self, t: Timestamp) -> Vec<Command> {
+        self.cmds
+            .iter()
+            .filter(|(s, _)| *s >= t)
+            .map(|(_, c)| c.clone())
+            .collect()
+    }
+}
+
+fn flies(c: &Command) -> bool {
+    matches!(
+        c,
+        Command::TakeOff { .. } | Command::GoTo { .. } | Command::Engage { .. } | Command::Hold { .. }
+    )
+}
+
+#[test]
+fn a_failsafe_landing_in_the_field_is_never_undone() {
+    let mut b = Bench::patrolling();
+    // GPS goes; PX4's failsafe descends blind.
+    b.input(Input::Gps(GpsStatus {
+        fix: false,
+        eph_m: 99.0,
+    }));
+    let t0 = b.now;
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Land, true));
+    b.run(t0 + Duration::from_secs(1));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::PositionLoss, TakeoverAnswer::Yield)]
+    );
+    assert_eq!(b.m.flight_status(), FlightStatus::Autopilot);
+    assert!(b.commands_since(t0).contains(&Command::Release));
+    // The GPS comes back while PX4 lands; GUARD keeps its hands off.
+    b.input(Input::Gps(GpsStatus {
+        fix: true,
+        eph_m: 0.05,
+    }));
+    b.run(t0 + Duration::from_secs(30));
+    // On the ground in the field, disarmed.
+    b.input(telemetry_at(DVec2::new(60.0, 40.0), true));
+    b.run(t0 + Duration::from_secs(4 * 3600));
+    assert!(b.m.landed_away());
+    assert!(b.log.iter().any(|e| matches!(e, Event::LandedAway { distance_m, .. } if *distance_m > 50.0)));
+    let after: Vec<_> = b.commands_since(t0).into_iter().filter(flies).collect();
+    assert!(after.is_empty(), "commands after PX4's landing: {after:?}");
+    // An operator's word is not enough while telemetry has it in the field.
+    b.input(Input::OperatorResume);
+    assert!(b.m.landed_away());
+    // Carried back to the pad: it docks, charges, and may fly again.
+    b.input(telemetry_at(DVec2::new(10.2, 10.1), true));
+    b.input(Input::OperatorResume);
+    assert_eq!(b.m.flight_status(), FlightStatus::Docked);
+}
+
+#[test]
+fn a_link_loss_hold_is_taken_back_once_and_flown_home() {
+    let mut b = Bench::patrolling();
+    let t0 = b.now;
+    b.input(Input::LinkLost);
+    b.px4_has_it = true;
+    b.now = b.now + Duration::from_secs(20);
+    // PX4 held on its own; its heartbeat says so before the link is back.
+    b.input(autopilot(AutopilotMode::Hold, false));
+    b.input(Input::LinkRestored);
+    b.run(b.now + Duration::from_secs(3));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::LinkLoss, TakeoverAnswer::ReengageOnce)]
+    );
+    assert!(!b.commands_since(t0).iter().any(|c| matches!(c, Command::Engage { .. })), "not before the link is steady");
+    b.run(b.now + Duration::from_secs(10));
+    let engages = |b: &Bench| {
+        b.commands_since(t0)
+            .iter()
+            .filter(|c| matches!(c, Command::Engage { .. }))
+            .count()
+    };
+    assert_eq!(engages(&b), 1);
+    assert!(b.log.iter().any(|e| matches!(e, Event::Reengaged { cause: TakeoverCause::LinkLoss })));
+    assert!(b.log.iter().any(|e| matches!(e, Event::Returning { reason: ReturnReason::Takeover, .. })));
+    b.input(autopilot(AutopilotMode::Guided, false));
+    // PX4 takes it again in the same flight: no second re-engagement.
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Hold, false));
+    b.run(b.now + Duration::from_secs(120));
+    assert_eq!(engages(&b), 1);
+    assert_eq!(b.takeovers()[1].1, TakeoverAnswer::AskReturn);
+    assert_eq!(
+        b.commands_since(t0)
+            .iter()
+            .filter(|c| matches!(c, Command::ReturnHome { .. }))
+            .count(),
+        1
+    );
+}
+
+#[test]
+fn the_pilot_always_wins_and_a_landing_on_the_pad_docks() {
+    let mut b = Bench::patrolling();
+    let t0 = b.now;
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Manual, false));
+    b.run(t0 + Duration::from_secs(600));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::Pilot, TakeoverAnswer::Yield)]
+    );
+    let after: Vec<_> = b
+        .commands_since(t0)
+        .into_iter()
+        .filter(|c| flies(c) || matches!(c, Command::ReturnHome { .. }))
+        .collect();
+    assert!(after.is_empty(), "{after:?}");
+    // The pilot puts it on the pad: it docks as after its own landing.
+    b.input(telemetry_at(DVec2::new(10.3, 10.0), true));
+    let i = b.dock(true, ChargerState::Idle);
+    b.input(i);
+    b.run(b.now + Duration::from_secs(1));
+    assert!(b.log.iter().any(|e| matches!(e, Event::Docked)));
+    // An operator changing the mode from a ground station is obeyed too.
+    let mut b = Bench::patrolling();
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Return, false));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::Operator, TakeoverAnswer::Yield)]
+    );
+}
+
+#[test]
+fn a_vehicle_that_never_lets_guard_fly_is_sent_home_by_its_own_return() {
+    let mut b = Bench::new();
+    b.goto_ok = false;
+    let end = b.now + Duration::from_secs(1800);
+    b.run(end);
+    assert!(
+        b.takeovers().contains(&(TakeoverCause::Refused, TakeoverAnswer::AskReturn)),
+        "{:#?}",
+        b.log
+    );
+    let returns = b
+        .cmds
+        .iter()
+        .filter(|(_, c)| matches!(c, Command::ReturnHome { .. }))
+        .count();
+    assert_eq!(returns, 1);
+    // Refused once to engage: it never insists.
+    let mut b = Bench::patrolling();
+    b.engage_ok = false;
+    let t0 = b.now;
+    b.input(Input::LinkLost);
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Hold, false));
+    b.input(Input::LinkRestored);
+    b.run(t0 + Duration::from_secs(300));
+    let c = b.commands_since(t0);
+    assert_eq!(c.iter().filter(|c| matches!(c, Command::Engage { .. })).count(), 1);
+    assert_eq!(c.iter().filter(|c| matches!(c, Command::ReturnHome { .. })).count(), 1);
 }

@@ -17,6 +17,9 @@ impl World<'_> {
         }
         let next = self.now + Duration::from_secs(86_400);
         self.push(next, Ev::Noon(day + 1));
+        for d in 0..self.drones.len() {
+            self.carry_back(d);
+        }
         let o = self.farm.frame.origin;
         let Some(n) = sun::night(date, o.lat_deg, o.lon_deg) else {
             return;
@@ -81,7 +84,10 @@ impl World<'_> {
             let dr = &self.drones[d];
             let docked =
                 dr.motion == VMotion::Ground && dr.pos.truncate().distance(dr.station) < 0.5;
-            if !docked {
+            // PX4 put it down in the field (a position-loss failsafe): counted
+            // as `landed_away`, not as GUARD's violation.
+            let put_down = dr.put_down && dr.mission.landed_away();
+            if !docked && !put_down {
                 self.violation(
                     d,
                     "not_docked_at_dawn",
@@ -125,10 +131,12 @@ impl World<'_> {
                     }
                     self.drones[d].seq = None;
                     self.deliver(d, Input::LinkLost);
-                    let t = self.now + Duration::from_secs_f64(self.sc.vehicle.link_failsafe_s);
-                    self.push(t, Ev::Failsafe(d, g));
+                    let t = self.now + Duration::from_secs_f64(self.sc.px4.com_of_loss_t);
+                    self.push(t, Ev::OffboardLost(d, g));
                 } else if !self.drones[d].link_up {
                     self.drones[d].link_up = true;
+                    // What the flight controller did first, as its heartbeat says.
+                    self.fc_link_restored(d);
                     let t = self.telemetry(d);
                     self.deliver(d, Input::Telemetry(t));
                     if self.drones[d].motion == VMotion::Ground {
@@ -152,6 +160,23 @@ impl World<'_> {
                         eph_m: eph,
                     }),
                 );
+            }
+            FaultKind::GpsLoss => {
+                let dr = &mut self.drones[d];
+                dr.gps_lost = start;
+                dr.gps_gen += 1;
+                let g = dr.gps_gen;
+                let v = &self.sc.vehicle;
+                let (fix, eph_m) = if start {
+                    (false, 99.0)
+                } else {
+                    (true, v.gps_eph_m)
+                };
+                self.deliver(d, Input::Gps(GpsStatus { fix, eph_m }));
+                if start {
+                    let us = self.sc.px4.ekf2_noaid_tout;
+                    self.push(self.now + Duration(us), Ev::PositionLost(d, g));
+                }
             }
             FaultKind::DetectorSilent => self.drones[d].detector_broken = start,
             FaultKind::DockContact => self.drones[d].contact_fault = start,

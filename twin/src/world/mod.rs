@@ -5,9 +5,12 @@
 //! checked against the geofence and obstacle clearance, the pack against the
 //! reserve and depletion, and the pad at every dawn.
 
+mod autopilot;
 mod calendar;
 mod herds;
 mod vehicle;
+
+use autopilot::{Delayed, Fc};
 
 use crate::battery::Pack;
 use crate::charger::Charger;
@@ -27,7 +30,6 @@ use guard_core::mission::{
 };
 use guard_core::plan::Plan;
 use guard_core::plan::airspace::{Airspace, Conflict};
-use guard_core::plan::routes::Routes;
 use guard_core::sun;
 use guard_core::time::{Date, Duration, Timestamp};
 use std::cmp::Reverse;
@@ -64,7 +66,11 @@ enum Ev {
     FalsePositive(usize, u32),
     FaultStart(usize),
     FaultEnd(usize),
-    Failsafe(usize, u32),
+    /// The companion's setpoints have been missing for `COM_OF_LOSS_T`.
+    OffboardLost(usize, u32),
+    FcDelayed(usize, u32, Delayed),
+    PositionLost(usize, u32),
+    BatteryFailsafe(usize),
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -90,7 +96,6 @@ struct Drone {
     station: DVec2,
     altitude_m: f64,
     airspace: Airspace,
-    routes: Routes,
     seg_cache: BTreeMap<[u64; 4], Option<Conflict>>,
     pos: DVec3,
     motion: VMotion,
@@ -99,8 +104,17 @@ struct Drone {
     armed: bool,
     /// The command the vehicle is executing for the mission, if any.
     seq: Option<u32>,
-    /// Landing in progress is the vehicle's own (failsafe).
+    /// The flight controller flies (its failsafe): the points of its own
+    /// route still to fly.
     autonomous: Option<VecDeque<DVec2>>,
+    fc: Fc,
+    fc_gen: u32,
+    /// What the mission last heard of the flight controller's mode.
+    fc_reported: Option<(guard_core::mission::AutopilotMode, bool)>,
+    /// Battery failsafe levels taken in this flight (1 critical, 2 emergency).
+    bat_level: u8,
+    /// Put down away from the pad by the flight controller.
+    put_down: bool,
     last_settle: Timestamp,
     pack: Pack,
     charger: Charger,
@@ -113,6 +127,8 @@ struct Drone {
     link_up: bool,
     link_gen: u32,
     gps_degraded: bool,
+    gps_lost: bool,
+    gps_gen: u32,
     detector_broken: bool,
     contact_fault: bool,
     reject_commands: bool,
@@ -288,10 +304,6 @@ impl<'a> World<'a> {
                 let mission =
                     Mission::new(farm, a.clone(), sc.mission.clone()).map_err(|e| e.to_string())?;
                 let airspace = Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m);
-                let routes = Routes::new(
-                    Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m),
-                    vec![a.station_m],
-                );
                 let k = i as u64;
                 let mut batt = Rand::new(cfg.seed, Stream::Battery.id(k));
                 drones.push(Drone {
@@ -299,7 +311,6 @@ impl<'a> World<'a> {
                     station: a.station_m,
                     altitude_m: a.altitude_m,
                     airspace,
-                    routes,
                     seg_cache: BTreeMap::new(),
                     pos: DVec3::new(a.station_m.x, a.station_m.y, 0.0),
                     motion: VMotion::Ground,
@@ -308,6 +319,11 @@ impl<'a> World<'a> {
                     armed: false,
                     seq: None,
                     autonomous: None,
+                    fc: Fc::GROUND,
+                    fc_gen: 0,
+                    fc_reported: None,
+                    bat_level: 0,
+                    put_down: false,
                     last_settle: start,
                     pack: Pack::new(&sc.battery, &mut batt),
                     charger: Charger::default(),
@@ -319,6 +335,8 @@ impl<'a> World<'a> {
                     link_up: true,
                     link_gen: 0,
                     gps_degraded: false,
+                    gps_lost: false,
+                    gps_gen: 0,
                     detector_broken: false,
                     contact_fault: false,
                     reject_commands: false,
@@ -544,6 +562,16 @@ impl<'a> World<'a> {
                     }
                 }
             }
+            Event::Takeover { .. } => {
+                if let Some(n) = self.night_mut() {
+                    n.takeovers += 1;
+                }
+            }
+            Event::LandedAway { .. } => {
+                if let Some(n) = self.night_mut() {
+                    n.landed_away += 1;
+                }
+            }
             Event::NoGo { reason } if reason.starts_with("weather") => {
                 if let Some(n) = self.night_mut() {
                     n.weather_no_go = true;
@@ -651,7 +679,10 @@ impl<'a> World<'a> {
             }
             Ev::FaultStart(k) => self.fault(k, true),
             Ev::FaultEnd(k) => self.fault(k, false),
-            Ev::Failsafe(d, g) => self.failsafe(d, g),
+            Ev::OffboardLost(d, g) => self.offboard_lost(d, g),
+            Ev::FcDelayed(d, g, what) => self.fc_delayed(d, g, what),
+            Ev::PositionLost(d, g) => self.position_lost(d, g),
+            Ev::BatteryFailsafe(d) => self.battery_failsafe(d),
         }
     }
 }

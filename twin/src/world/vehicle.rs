@@ -1,8 +1,8 @@
 //! The vehicle, its pack, charger and dock in the world: flight along
-//! commanded segments, energy and heat, touchdown and contacts, the
-//! flight controller's own failsafe, and the referee's checks of every
-//! segment and of the pack. It executes the mission's commands; it never
-//! decides for the drone.
+//! commanded segments, energy and heat, touchdown and contacts, and the
+//! referee's checks of every segment and of the pack. The flight
+//! controller's own failsafes are in `autopilot`. It executes the
+//! mission's commands; it never decides for the drone.
 
 use super::*;
 
@@ -97,6 +97,12 @@ impl World<'_> {
                     reserve * 100.0
                 ),
             );
+        }
+        let p = &self.sc.px4;
+        let level = self.drones[d].bat_level;
+        if (soc <= p.bat_crit_thr && level < 1) || (soc <= p.bat_emergen_thr && level < 2) {
+            // PX4's battery failsafe acts next, outside this bookkeeping.
+            self.push(self.now, Ev::BatteryFailsafe(d));
         }
         if soc <= 0.0 && !self.drones[d].depleted_hit {
             self.drones[d].depleted_hit = true;
@@ -248,16 +254,30 @@ impl World<'_> {
                 | Command::GoTo { .. }
                 | Command::Hold { .. }
                 | Command::Land { .. }
+                | Command::Engage { .. }
+                | Command::ReturnHome { .. }
         );
         if vehicle_cmd && !link {
             return;
+        }
+        match c {
+            Command::Release => return,
+            Command::Engage { seq } if !self.drones[d].reject_commands => {
+                return self.fc_engage(d, seq);
+            }
+            Command::ReturnHome { seq } if !self.drones[d].reject_commands => {
+                return self.fc_return_asked(d, seq);
+            }
+            _ => {}
         }
         if vehicle_cmd && (self.drones[d].reject_commands || self.drones[d].autonomous.is_some()) {
             let seq = match &c {
                 Command::TakeOff { seq, .. }
                 | Command::GoTo { seq, .. }
                 | Command::Hold { seq }
-                | Command::Land { seq } => *seq,
+                | Command::Land { seq }
+                | Command::Engage { seq }
+                | Command::ReturnHome { seq } => *seq,
                 _ => 0,
             };
             let reason = if self.drones[d].autonomous.is_some() {
@@ -293,11 +313,19 @@ impl World<'_> {
                 dr.seq = Some(seq);
                 dr.reserve_hit = false;
                 dr.depleted_hit = false;
+                dr.bat_level = 0;
+                dr.put_down = false;
                 let was_ground = dr.motion == VMotion::Ground;
                 self.start_vertical(d, altitude_m);
                 if was_ground {
                     self.start_ticks(d);
                 }
+                let fc = Fc {
+                    mode: guard_core::mission::AutopilotMode::TakeOff,
+                    failsafe: false,
+                    cause: None,
+                };
+                self.fc_set(d, fc);
             }
             Command::GoTo {
                 seq,
@@ -315,6 +343,12 @@ impl World<'_> {
                     return;
                 }
                 self.drones[d].seq = Some(seq);
+                let fc = Fc {
+                    mode: guard_core::mission::AutopilotMode::Guided,
+                    failsafe: false,
+                    cause: None,
+                };
+                self.fc_set(d, fc);
                 self.start_cruise(d, DVec2::new(target_m[0], target_m[1]), speed_mps);
             }
             Command::Hold { seq } => {
@@ -326,6 +360,12 @@ impl World<'_> {
             }
             Command::Land { seq } => {
                 self.drones[d].seq = Some(seq);
+                let fc = Fc {
+                    mode: guard_core::mission::AutopilotMode::Land,
+                    failsafe: false,
+                    cause: None,
+                };
+                self.fc_set(d, fc);
                 if self.drones[d].motion == VMotion::Ground {
                     self.touchdown(d, true);
                 } else {
@@ -345,6 +385,13 @@ impl World<'_> {
             Command::StopCharge => {
                 self.settle(d);
                 self.drones[d].charger.stop();
+            }
+            Command::Release | Command::Engage { .. } | Command::ReturnHome { .. } => {
+                // Engage and ReturnHome while commands are refused.
+                if let Command::Engage { seq } | Command::ReturnHome { seq } = c {
+                    let reason = "command denied".into();
+                    self.deliver(d, Input::Rejected { seq, reason });
+                }
             }
         }
     }
@@ -394,7 +441,7 @@ impl World<'_> {
         let p = self.position(d, self.now);
         let n = self.sc.vehicle.gps_noise_m;
         let dr = &mut self.drones[d];
-        let noise = if dr.gps_degraded {
+        let noise = if dr.gps_degraded || dr.gps_lost {
             self.sc.vehicle.gps_degraded_eph_m
         } else {
             n
@@ -420,7 +467,14 @@ impl World<'_> {
         let sigma = self.sc.dock.touchdown_sigma_m;
         let dm = self.sc.dock.clone();
         let dr = &mut self.drones[d];
-        if !already {
+        let away = dr.autonomous.is_some()
+            && dr.pos.truncate().distance(dr.station) > self.sc.mission.takeover.pad_radius_m;
+        if away {
+            // The flight controller landed where it was, not on the pad.
+            dr.contact_mohm = None;
+            dr.pos.z = 0.0;
+            dr.put_down = true;
+        } else if !already {
             let (ex, ey) = (sigma * dr.dock_rng.normal(), sigma * dr.dock_rng.normal());
             let r = (ex * ex + ey * ey).sqrt();
             let mohm =
@@ -437,6 +491,9 @@ impl World<'_> {
         dr.tick_gen += 1;
         dr.fp_gen += 1;
         dr.autonomous = None;
+        dr.fc_gen += 1;
+        dr.fc = Fc::GROUND;
+        dr.fc_reported = None;
         let seq = dr.seq.take();
         if let Some(seq) = seq
             && dr.link_up
@@ -461,15 +518,8 @@ impl World<'_> {
                 let dr = &mut self.drones[d];
                 dr.pos = to;
                 dr.motion = VMotion::Hover;
-                if let Some(route) = &mut dr.autonomous {
-                    match route.pop_front() {
-                        Some(p) => {
-                            let speed = self.sc.mission.cruise_speed_mps;
-                            self.start_cruise(d, p, speed);
-                        }
-                        None => self.start_vertical(d, 0.0),
-                    }
-                    return;
+                if dr.autonomous.is_some() {
+                    return self.fc_next_leg(d);
                 }
             }
             VMotion::Vertical { to_z, .. } => {
@@ -480,7 +530,7 @@ impl World<'_> {
                 }
                 self.drones[d].motion = VMotion::Hover;
                 if self.drones[d].autonomous.is_some() {
-                    return;
+                    return self.fc_next_leg(d);
                 }
             }
             _ => return,
@@ -523,41 +573,5 @@ impl World<'_> {
             ..pose
         };
         (Camera::new(self.sc.mission.camera, &truth), pose)
-    }
-
-    pub(super) fn failsafe(&mut self, d: usize, g: u32) {
-        if self.drones[d].link_up || self.drones[d].link_gen != g {
-            return;
-        }
-        if matches!(self.drones[d].motion, VMotion::Ground) {
-            return;
-        }
-        // The flight controller flies home on its own along the safe path.
-        self.settle(d);
-        let p = self.drones[d].pos.truncate();
-        let station = self.drones[d].station;
-        let mut route: VecDeque<DVec2> = self.drones[d]
-            .routes
-            .path_between(p, station)
-            .unwrap_or_else(|| vec![station])
-            .into();
-        self.drones[d].seq = None;
-        match route.pop_front() {
-            Some(first) => {
-                self.drones[d].autonomous = Some(route);
-                let speed = self.sc.mission.cruise_speed_mps;
-                if self.drones[d].pos.z < self.drones[d].altitude_m - 0.01 {
-                    // Still climbing or descending: land where the pad is.
-                    self.drones[d].autonomous = Some(VecDeque::new());
-                    self.start_vertical(d, 0.0);
-                } else {
-                    self.start_cruise(d, first, speed);
-                }
-            }
-            None => {
-                self.drones[d].autonomous = Some(VecDeque::new());
-                self.start_vertical(d, 0.0);
-            }
-        }
     }
 }
