@@ -1,7 +1,14 @@
 //! `guard fly`: the mission core in real time against PX4 over MAVLink 2,
 //! with the dock controller when there is one. This file owns the clock
 //! and the sockets; every decision is the core's, every translation the
-//! adapters'. Each decision is logged on stderr as it happens.
+//! adapters'. Each decision is logged on stderr as it happens, and the
+//! event log (`--log`) is written however the flight ends.
+//!
+//! When PX4 takes the vehicle (the core's takeover rules), `guard fly`
+//! keeps running while PX4 flies; it stops once the drone is down and the
+//! core will not fly again by itself: after a pilot's or a ground
+//! station's takeover (exit 0, on the pad) or a landing away from the pad
+//! (exit 3, see [`Stopped`]).
 
 use crate::season_cmd::read_scenario;
 use anyhow::{Context, Result, bail};
@@ -12,7 +19,9 @@ use guard_adapters::px4::codec::Codec;
 use guard_adapters::px4::link::Link;
 use guard_adapters::px4::vehicle::{Px4Vehicle, VehicleConfig};
 use guard_core::farm::Farm;
-use guard_core::mission::{Assignment, ChargerState, Command, DockStatus, Event, Input, Mission};
+use guard_core::mission::{
+    Assignment, ChargerState, Command, DockStatus, Event, Input, Mission, TakeoverCause,
+};
 use guard_core::plan::airspace::Clearance;
 use guard_core::plan::energy::LinearEnergyModel;
 use guard_core::time::{Duration, Timestamp};
@@ -65,6 +74,24 @@ pub struct FlyArgs {
     /// Detector model.
     pub model: PathBuf,
 }
+
+/// The flight ended where only a person can go on: the drone is on the
+/// ground away from its pad. `guard` exits with `code`.
+#[derive(Debug)]
+pub struct Stopped {
+    /// The exit code.
+    pub code: u8,
+    /// What happened and what to do.
+    pub message: String,
+}
+
+impl std::fmt::Display for Stopped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for Stopped {}
 
 struct Clock {
     t0: Timestamp,
@@ -401,275 +428,312 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     let mut frame_errors = 0u64;
     let started = Instant::now();
     let mut heard = false;
-    loop {
-        let now = clock.now();
-        vehicle.handle_timeout(now);
-        mission.handle_timeout(now);
-        // Pump until quiet.
-        let mut finished = false;
+    let mut taken: Option<TakeoverCause> = None;
+    let mut flight = || -> Result<()> {
         loop {
-            let mut busy = false;
-            while let Some(m) = vehicle.poll_transmit() {
-                busy = true;
-                let bytes = codec.encode(&m);
-                if let Err(e) = link.send(&bytes) {
-                    eprintln!("{} link send failed: {e}", stamp(&clock, now));
-                }
-            }
-            while let Some(l) = vehicle.poll_log() {
-                eprintln!("{} px4: {l}", stamp(&clock, now));
-            }
-            while let Some(i) = vehicle.poll_input() {
-                busy = true;
-                if a.dry_run {
-                    continue;
-                }
-                if let Input::Telemetry(t) = &i {
-                    poses.push(now, t.position_m, vehicle.yaw_rad());
-                }
-                mission.handle_input(now, i);
-            }
-            // Camera: detections with the pose at the moment of the frame.
-            let mut ended = false;
-            while let Some(cam) = &camera {
-                let r = match cam.poll() {
-                    Polled::Frame(r) => r,
-                    Polled::Empty => break,
-                    Polled::Ended => {
-                        // No more frames: DetectorAlive stops with them,
-                        // and the core's detector watchdog decides.
-                        eprintln!(
-                            "{} camera: no more frames (the recording ended or the camera failed)",
-                            stamp(&clock, now)
-                        );
-                        ended = true;
-                        break;
+            let now = clock.now();
+            vehicle.handle_timeout(now);
+            mission.handle_timeout(now);
+            // Pump until quiet.
+            let mut finished = false;
+            loop {
+                let mut busy = false;
+                while let Some(m) = vehicle.poll_transmit() {
+                    busy = true;
+                    let bytes = codec.encode(&m);
+                    if let Err(e) = link.send(&bytes) {
+                        eprintln!("{} link send failed: {e}", stamp(&clock, now));
                     }
-                };
-                busy = true;
-                match r {
-                    Ok(f) if !a.dry_run => {
-                        frames_seen += 1;
-                        let taken_at =
-                            now - Duration::from_secs_f64(f.latency.as_secs_f64() * a.time_scale);
-                        let Some(pose) = poses.camera_at(taken_at, camera_pitch_deg) else {
-                            continue;
-                        };
-                        if !f.detections.is_empty() {
+                }
+                while let Some(l) = vehicle.poll_log() {
+                    eprintln!("{} px4: {l}", stamp(&clock, now));
+                }
+                while let Some(i) = vehicle.poll_input() {
+                    busy = true;
+                    if a.dry_run {
+                        continue;
+                    }
+                    if let Input::Telemetry(t) = &i {
+                        poses.push(now, t.position_m, vehicle.yaw_rad());
+                    }
+                    mission.handle_input(now, i);
+                }
+                // Camera: detections with the pose at the moment of the frame.
+                let mut ended = false;
+                while let Some(cam) = &camera {
+                    let r = match cam.poll() {
+                        Polled::Frame(r) => r,
+                        Polled::Empty => break,
+                        Polled::Ended => {
+                            // No more frames: DetectorAlive stops with them,
+                            // and the core's detector watchdog decides.
                             eprintln!(
-                                "{} camera: {} deer detection(s) in {} ({:.0} ms)",
-                                stamp(&clock, now),
-                                f.detections.len(),
-                                f.name,
-                                f.latency.as_secs_f64() * 1e3
+                                "{} camera: no more frames (the recording ended or the camera failed)",
+                                stamp(&clock, now)
+                            );
+                            ended = true;
+                            break;
+                        }
+                    };
+                    busy = true;
+                    match r {
+                        Ok(f) if !a.dry_run => {
+                            frames_seen += 1;
+                            let taken_at = now
+                                - Duration::from_secs_f64(f.latency.as_secs_f64() * a.time_scale);
+                            let Some(pose) = poses.camera_at(taken_at, camera_pitch_deg) else {
+                                continue;
+                            };
+                            if !f.detections.is_empty() {
+                                eprintln!(
+                                    "{} camera: {} deer detection(s) in {} ({:.0} ms)",
+                                    stamp(&clock, now),
+                                    f.detections.len(),
+                                    f.name,
+                                    f.latency.as_secs_f64() * 1e3
+                                );
+                            }
+                            // Boxes in the pixels of the camera model the core
+                            // projects with, whatever the frame's resolution.
+                            let (sx, sy) = (
+                                f64::from(intrinsics.width_px) / f64::from(f.size_px.0),
+                                f64::from(intrinsics.height_px) / f64::from(f.size_px.1),
+                            );
+                            let detections = f
+                                .detections
+                                .into_iter()
+                                .map(|mut d| {
+                                    d.bbox_px = [
+                                        d.bbox_px[0] * sx,
+                                        d.bbox_px[1] * sy,
+                                        d.bbox_px[2] * sx,
+                                        d.bbox_px[3] * sy,
+                                    ];
+                                    d
+                                })
+                                .collect();
+                            mission.handle_input(
+                                now,
+                                Input::Frame(guard_core::mission::Frame {
+                                    taken_at,
+                                    camera: pose,
+                                    detections,
+                                }),
                             );
                         }
-                        // Boxes in the pixels of the camera model the core
-                        // projects with, whatever the frame's resolution.
-                        let (sx, sy) = (
-                            f64::from(intrinsics.width_px) / f64::from(f.size_px.0),
-                            f64::from(intrinsics.height_px) / f64::from(f.size_px.1),
-                        );
-                        let detections = f
-                            .detections
-                            .into_iter()
-                            .map(|mut d| {
-                                d.bbox_px = [
-                                    d.bbox_px[0] * sx,
-                                    d.bbox_px[1] * sy,
-                                    d.bbox_px[2] * sx,
-                                    d.bbox_px[3] * sy,
-                                ];
-                                d
-                            })
-                            .collect();
-                        mission.handle_input(
-                            now,
-                            Input::Frame(guard_core::mission::Frame {
-                                taken_at,
-                                camera: pose,
-                                detections,
-                            }),
-                        );
+                        Ok(_) => {}
+                        Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
                     }
-                    Ok(_) => {}
-                    Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
                 }
-            }
-            if ended {
-                camera = None;
-            }
-            if camera.is_some()
-                && !a.dry_run
-                && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
-            {
-                last_alive = Some(now);
-                mission.handle_input(
-                    now,
-                    Input::DetectorAlive {
-                        frames: frames_seen,
-                    },
-                );
-            }
-            while let Some(c) = mission.poll_command() {
-                busy = true;
-                eprintln!(
-                    "{} core: {}",
-                    stamp(&clock, now),
-                    serde_json::to_string(&c).unwrap_or_default()
-                );
-                match (&c, &mut dock) {
-                    (Command::StartCharge | Command::StopCharge, Some((l, _))) => {
-                        if let Some(b) = DockCodec::encode(&c)
-                            && let Err(e) = l.send(b)
+                if ended {
+                    camera = None;
+                }
+                if camera.is_some()
+                    && !a.dry_run
+                    && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
+                {
+                    last_alive = Some(now);
+                    mission.handle_input(
+                        now,
+                        Input::DetectorAlive {
+                            frames: frames_seen,
+                        },
+                    );
+                }
+                while let Some(c) = mission.poll_command() {
+                    busy = true;
+                    eprintln!(
+                        "{} core: {}",
+                        stamp(&clock, now),
+                        serde_json::to_string(&c).unwrap_or_default()
+                    );
+                    match (&c, &mut dock) {
+                        (Command::StartCharge | Command::StopCharge, Some((l, _))) => {
+                            if let Some(b) = DockCodec::encode(&c)
+                                && let Err(e) = l.send(b)
+                            {
+                                eprintln!("{} dock send failed: {e}", stamp(&clock, now));
+                            }
+                        }
+                        (Command::StartCharge, None) => {
+                            eprintln!("{} no dock: not charging", stamp(&clock, now))
+                        }
+                        _ => vehicle.handle_command(now, &c),
+                    }
+                }
+                while let Some(e) = mission.poll_event() {
+                    busy = true;
+                    eprintln!(
+                        "{} event: {}",
+                        stamp(&clock, now),
+                        serde_json::to_string(&e).unwrap_or_default()
+                    );
+                    log.mission(now, mission.drone(), &e);
+                    match e {
+                        Event::LapComplete { .. } => {
+                            laps += 1;
+                            if a.laps.is_some_and(|n| laps >= n) && !stopping {
+                                stopping = true;
+                                eprintln!("{} {laps} lap(s) flown: going home", stamp(&clock, now));
+                                mission.handle_input(now, Input::OperatorStop);
+                            }
+                        }
+                        Event::Landed { .. } if dock.is_none() => {
+                            // No dock controller: the pad is taken as the pad.
+                            mission.handle_input(
+                                now,
+                                Input::Dock(DockStatus {
+                                    contacts_ok: true,
+                                    contact_resistance_mohm: None,
+                                    charger: ChargerState::Idle,
+                                    pack_temperature_c: 20.0,
+                                    thermal_fuse_open: false,
+                                    session_ah: 0.0,
+                                }),
+                            );
+                        }
+                        Event::Docked if stopping => finished = true,
+                        Event::Takeover { cause, .. } => taken = Some(cause),
+                        Event::Docked
+                            if matches!(
+                                taken,
+                                Some(TakeoverCause::Pilot | TakeoverCause::Operator)
+                            ) =>
                         {
-                            eprintln!("{} dock send failed: {e}", stamp(&clock, now));
+                            eprintln!(
+                                "{} PX4's pilot or ground station took the vehicle and put it on the pad: GUARD stays on the ground until started again",
+                                stamp(&clock, now)
+                            );
+                            return Ok(());
                         }
+                        Event::LandedAway {
+                            position_m,
+                            distance_m,
+                        } => {
+                            return Err(Stopped {
+                            code: 3,
+                            message: format!(
+                                "PX4 ({}) put the drone down at ({:.1}, {:.1}), {distance_m:.1} m from its pad; it stays there, disarmed: bring it to the pad, then start guard fly again",
+                                taken.map_or("its own landing".to_string(), |c| format!("{c:?}")),
+                                position_m[0],
+                                position_m[1]
+                            ),
+                        }
+                        .into());
+                        }
+                        Event::DockingAbandoned { .. } => {
+                            bail!(
+                                "docking abandoned: the drone is on the pad, disarmed, not charging; an operator must look at the contacts"
+                            )
+                        }
+                        _ => {}
                     }
-                    (Command::StartCharge, None) => {
-                        eprintln!("{} no dock: not charging", stamp(&clock, now))
-                    }
-                    _ => vehicle.handle_command(now, &c),
+                }
+                if !busy {
+                    break;
                 }
             }
-            while let Some(e) = mission.poll_event() {
-                busy = true;
-                eprintln!(
-                    "{} event: {}",
-                    stamp(&clock, now),
-                    serde_json::to_string(&e).unwrap_or_default()
-                );
-                log.mission(now, mission.drone(), &e);
-                match e {
-                    Event::LapComplete { .. } => {
-                        laps += 1;
-                        if a.laps.is_some_and(|n| laps >= n) && !stopping {
-                            stopping = true;
-                            eprintln!("{} {laps} lap(s) flown: going home", stamp(&clock, now));
-                            mission.handle_input(now, Input::OperatorStop);
-                        }
-                    }
-                    Event::Landed { .. } if dock.is_none() => {
-                        // No dock controller: the pad is taken as the pad.
-                        mission.handle_input(
-                            now,
-                            Input::Dock(DockStatus {
-                                contacts_ok: true,
-                                contact_resistance_mohm: None,
-                                charger: ChargerState::Idle,
-                                pack_temperature_c: 20.0,
-                                thermal_fuse_open: false,
-                                session_ah: 0.0,
-                            }),
-                        );
-                    }
-                    Event::Docked if stopping => finished = true,
-                    Event::DockingAbandoned { .. } => {
-                        bail!(
-                            "docking abandoned: the drone is on the pad, disarmed, not charging; an operator must look at the contacts"
-                        )
-                    }
-                    _ => {}
-                }
-            }
-            if !busy {
+            if finished {
+                eprintln!("{} done: {laps} lap(s), on the pad", stamp(&clock, now));
                 break;
             }
-        }
-        if finished {
-            eprintln!("{} done: {laps} lap(s), on the pad", stamp(&clock, now));
-            break;
-        }
-        heard |= vehicle.link_up();
-        if !window_sent
-            && !a.dry_run
-            && vehicle.link_up()
-            && vehicle.fence_accepted()
-            && vehicle.home_offset_m().is_some()
-        {
-            window_sent = true;
-            mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
-        }
-        // Dusk to dawn, night after night.
-        if window_sent && a.window_h.is_none() && now >= dawn {
-            (dusk, dawn) = tonight(now)?;
-            eprintln!(
-                "{} next patrol window opens at dusk, in {:.0} min",
-                stamp(&clock, now),
-                dusk.since(now).as_secs_f64() / 60.0
-            );
-            mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
-        }
-        if !heard && started.elapsed().as_secs_f64() > a.connect_timeout_s {
-            bail!(
-                "no heartbeat from PX4 on {} within {:.0} s",
-                a.link,
-                a.connect_timeout_s
-            );
-        }
-        if a.dry_run && vehicle.fence_accepted() && vehicle.home_offset_m().is_some() {
-            let off = vehicle.home_offset_m().unwrap_or(f64::NAN);
-            println!(
-                "dry run: PX4 in {} ({}), geofence accepted, home {:.1} m from the station (limit {:.1} m)",
-                vehicle.mode(),
-                if vehicle.armed() { "armed" } else { "disarmed" },
-                off,
-                a.max_home_offset_m
-            );
-            if off > a.max_home_offset_m {
-                bail!("PX4's home is {off:.1} m from the station: refusing to fly");
+            heard |= vehicle.link_up();
+            if !window_sent
+                && !a.dry_run
+                && vehicle.link_up()
+                && vehicle.fence_accepted()
+                && vehicle.home_offset_m().is_some()
+            {
+                window_sent = true;
+                mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
             }
-            println!(
-                "would take off at {} and fly {} of the {:.0} m tour at {:.0} m, then land on the pad; nothing was armed",
-                if dusk > now { "dusk" } else { "once" },
-                a.laps
-                    .map_or("laps until dawn".to_string(), |n| format!("{n} lap(s)")),
-                tour_len,
-                mission.assignment().altitude_m
-            );
-            break;
-        }
-        // Wait for bytes or the next deadline.
-        let next = vehicle
-            .poll_timeout()
-            .min(mission.poll_timeout().unwrap_or(vehicle.poll_timeout()));
-        let wait = clock.wall(next.since(clock.now()));
-        if let Some(bytes) = link.recv(wait) {
-            let now = clock.now();
-            if bytes.is_empty() {
-                bail!("link {} closed", a.link);
+            // Dusk to dawn, night after night.
+            if window_sent && a.window_h.is_none() && now >= dawn {
+                (dusk, dawn) = tonight(now)?;
+                eprintln!(
+                    "{} next patrol window opens at dusk, in {:.0} min",
+                    stamp(&clock, now),
+                    dusk.since(now).as_secs_f64() / 60.0
+                );
+                mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
             }
-            codec.push(&bytes);
-            while let Some(r) = codec.next_frame() {
-                match r {
-                    Ok((h, m)) => vehicle.handle_message(now, h.system_id, &m),
-                    Err(e) => {
-                        frame_errors += 1;
-                        if frame_errors <= 5 || frame_errors.is_multiple_of(100) {
-                            eprintln!("{} link: {e} ({frame_errors} so far)", stamp(&clock, now));
+            if !heard && started.elapsed().as_secs_f64() > a.connect_timeout_s {
+                bail!(
+                    "no heartbeat from PX4 on {} within {:.0} s",
+                    a.link,
+                    a.connect_timeout_s
+                );
+            }
+            if a.dry_run && vehicle.fence_accepted() && vehicle.home_offset_m().is_some() {
+                let off = vehicle.home_offset_m().unwrap_or(f64::NAN);
+                println!(
+                    "dry run: PX4 in {} ({}), geofence accepted, home {:.1} m from the station (limit {:.1} m)",
+                    vehicle.mode(),
+                    if vehicle.armed() { "armed" } else { "disarmed" },
+                    off,
+                    a.max_home_offset_m
+                );
+                if off > a.max_home_offset_m {
+                    bail!("PX4's home is {off:.1} m from the station: refusing to fly");
+                }
+                println!(
+                    "would take off at {} and fly {} of the {:.0} m tour at {:.0} m, then land on the pad; nothing was armed",
+                    if dusk > now { "dusk" } else { "once" },
+                    a.laps
+                        .map_or("laps until dawn".to_string(), |n| format!("{n} lap(s)")),
+                    tour_len,
+                    mission.assignment().altitude_m
+                );
+                break;
+            }
+            // Wait for bytes or the next deadline.
+            let next = vehicle
+                .poll_timeout()
+                .min(mission.poll_timeout().unwrap_or(vehicle.poll_timeout()));
+            let wait = clock.wall(next.since(clock.now()));
+            if let Some(bytes) = link.recv(wait) {
+                let now = clock.now();
+                if bytes.is_empty() {
+                    bail!("link {} closed", a.link);
+                }
+                codec.push(&bytes);
+                while let Some(r) = codec.next_frame() {
+                    match r {
+                        Ok((h, m)) => vehicle.handle_message(now, h.system_id, &m),
+                        Err(e) => {
+                            frame_errors += 1;
+                            if frame_errors <= 5 || frame_errors.is_multiple_of(100) {
+                                eprintln!(
+                                    "{} link: {e} ({frame_errors} so far)",
+                                    stamp(&clock, now)
+                                );
+                            }
                         }
                     }
                 }
             }
-        }
-        if let Some((l, codec)) = &mut dock
-            && let Some(bytes) = l.recv(std::time::Duration::ZERO)
-        {
-            let now = clock.now();
-            for r in codec.push(&bytes) {
-                match r {
-                    Ok(i) if !a.dry_run => mission.handle_input(now, i),
-                    Ok(_) => {}
-                    Err(e) => eprintln!("{} dock: {e}", stamp(&clock, now)),
+            if let Some((l, codec)) = &mut dock
+                && let Some(bytes) = l.recv(std::time::Duration::ZERO)
+            {
+                let now = clock.now();
+                for r in codec.push(&bytes) {
+                    match r {
+                        Ok(i) if !a.dry_run => mission.handle_input(now, i),
+                        Ok(_) => {}
+                        Err(e) => eprintln!("{} dock: {e}", stamp(&clock, now)),
+                    }
                 }
             }
         }
-    }
+        Ok(())
+    };
+    let flown = flight();
+    // The record survives however the flight ended.
     if let Some(path) = &a.log {
         let (hash, text) = log.finish();
         std::fs::write(path, text.unwrap_or_default())
             .with_context(|| format!("cannot write {}", path.display()))?;
         eprintln!("event log {} (sha256 {hash})", path.display());
     }
-    Ok(())
+    flown
 }

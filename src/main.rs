@@ -20,9 +20,15 @@ fn main() -> std::process::ExitCode {
     let args = cli::Cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            std::process::ExitCode::from(2)
-        }
+        Err(e) => match e.downcast_ref::<fly_cmd::Stopped>() {
+            Some(s) => {
+                eprintln!("guard fly stopped: {s}");
+                std::process::ExitCode::from(s.code)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                std::process::ExitCode::from(2)
+            }
+        },
     }
 }

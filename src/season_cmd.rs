@@ -121,6 +121,12 @@ fn print_summary(s: &Season) {
         "  flight {:.1} h, {} laps, {:.0} kJ, {:.1} charge cycles, {} landings ({} retries)",
         m.flight_hours, m.laps, m.energy_kj, m.charge_cycles, m.landings, m.landing_retries
     );
+    if m.takeovers > 0 {
+        println!(
+            "  the flight controller took over {} time(s); {} put the drone down away from its pad",
+            m.takeovers, m.landed_away
+        );
+    }
     println!(
         "  deer: {} incursions, {} detected, {} deterrence flights, {} scared off, median time to deter {}",
         m.deer_incursions,

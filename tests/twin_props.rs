@@ -1,8 +1,11 @@
-//! Property tests over whole runs of the twin: random farms, seeds, weather
-//! and fault schedules. Whatever happens: never outside the geofence, never
-//! inside an obstacle's clearance, never below the reserve in flight, never
-//! a depleted pack, docked at every dawn; every confirmed deer is answered
-//! or declined for a reason the rules allow; the same seed gives the same
+//! Property tests over whole runs of the twin: random farms, seeds, weather,
+//! fault schedules and PX4 failsafe settings (the twin's flight controller
+//! takes PX4's actions, and the referee checks its flights too). Whatever
+//! happens: never outside the geofence, never inside an obstacle's
+//! clearance, never below the reserve in flight, never a depleted pack,
+//! docked at every dawn unless PX4 put the drone down in the field; GUARD
+//! never flies a drone PX4 put down; every confirmed deer is answered or
+//! declined for a reason the rules allow; the same seed gives the same
 //! event log.
 
 mod common;
@@ -14,9 +17,10 @@ use guard_twin::{Scenario, run_season};
 use proptest::prelude::*;
 use serde_json::Value;
 
-const KINDS: [FaultKind; 7] = [
+const KINDS: [FaultKind; 8] = [
     FaultKind::LinkLoss,
     FaultKind::GpsDegraded,
+    FaultKind::GpsLoss,
     FaultKind::DetectorSilent,
     FaultKind::DockContact,
     FaultKind::ChargerFault,
@@ -26,7 +30,7 @@ const KINDS: [FaultKind; 7] = [
 
 fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
     prop::collection::vec(
-        (0usize..7, 0u32..3, 0.0f64..8.0, 5.0f64..900.0, 0.0f64..60.0),
+        (0usize..8, 0u32..3, 0.0f64..8.0, 5.0f64..900.0, 0.0f64..60.0),
         0..5,
     )
     .prop_map(|v| {
@@ -48,6 +52,24 @@ fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
             })
             .collect()
     })
+}
+
+/// Once PX4 put a drone down away from its pad, the drone does not take
+/// off again before it is carried back.
+fn check_put_down_stays_down(log: &str) -> Result<(), TestCaseError> {
+    let mut away = std::collections::BTreeSet::new();
+    for l in log.lines() {
+        let e: Value = serde_json::from_str(l).expect("json");
+        let d = e["drone"].as_u64().unwrap_or(0);
+        if e["event"] == "landed_away" {
+            away.insert(d);
+        } else if e["world"] == "carried_back" {
+            away.remove(&d);
+        } else if e["event"] == "took_off" {
+            prop_assert!(!away.contains(&d), "drone {d} took off from the field");
+        }
+    }
+    Ok(())
 }
 
 /// Every confirmed track gets an answer right away: a deterrence, or a
@@ -102,6 +124,8 @@ proptest! {
         visits in 0.5f64..6.0,
         faults in faults(),
         start in 0i64..150,
+        obl in prop::sample::select(vec![3, 4, 5]),
+        low_bat in prop::sample::select(vec![2, 3]),
     ) {
         let Some(farm) = build(&s) else { return Ok(()) };
         let mut sc = Scenario::default();
@@ -109,7 +133,21 @@ proptest! {
         sc.weather.wind_mean_mps = wind;
         sc.weather.rain_start_per_h = rain;
         sc.deer.visits_per_night = visits;
-        sc.faults = faults;
+        sc.px4.com_obl_rc_act = obl;
+        sc.px4.com_low_bat_act = low_bat;
+        // A PX4 that holds on a lost link hovers until the companion is
+        // back: safe only while that fits the contingency hover GUARD keeps
+        // in hand (90 s), which is why GUARD's set-up (docs/flying.md)
+        // asks for a return instead.
+        sc.faults = faults
+            .into_iter()
+            .map(|mut f| {
+                if obl == 5 && f.kind == FaultKind::LinkLoss {
+                    f.duration_s = f.duration_s.min(60.0);
+                }
+                f
+            })
+            .collect();
         let from = Date::from_days_since_epoch("2025-04-20".parse::<Date>().expect("date").days_since_epoch() + start);
         let to = Date::from_days_since_epoch(from.days_since_epoch() + 3);
         let drones = s.drones.min(farm.stations.len());
@@ -125,6 +163,7 @@ proptest! {
         prop_assert!(a.nights.iter().all(|n| n.closed));
         let log = String::from_utf8(a.log.clone().expect("log")).expect("utf-8");
         check_answers(&log)?;
+        check_put_down_stays_down(&log)?;
         let b = run(seed).expect("second run");
         prop_assert_eq!(a.summary.event_log_sha256, b.summary.event_log_sha256);
     }

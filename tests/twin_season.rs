@@ -375,3 +375,103 @@ fn a_whole_season_has_zero_violations_in_every_night() {
         s.summary.damage_reduction_pct
     );
 }
+
+#[test]
+fn lost_gps_lands_the_drone_in_the_field_where_it_stays_until_carried_back() {
+    let s = run(
+        &with_fault("[[faults]]\nkind = \"gps_loss\"\nnight = 0\nat_h = 0.1\nduration_s = 60\n"),
+        2,
+        4,
+    );
+    assert_safe(&s);
+    let ev = events(&s);
+    let k = kinds(&ev);
+    let lost = k
+        .iter()
+        .position(|x| x == "fault:gps_degraded")
+        .expect("GPS fault seen");
+    let away = k
+        .iter()
+        .position(|x| x == "landed_away")
+        .unwrap_or_else(|| panic!("{:?}", &k[lost..lost + 12]));
+    // PX4's blind descent after EKF2_NOAID_TOUT, GUARD's hands off.
+    let takeover = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
+    assert_eq!(takeover["cause"], "position_loss");
+    assert_eq!(takeover["mode"], "land");
+    assert_eq!(takeover["answer"], "yield");
+    assert!(k[lost..away].iter().any(|x| x == "autopilot"));
+    // Nothing flies again until the farmer carries it back at noon.
+    let back = k
+        .iter()
+        .position(|x| x == "carried_back")
+        .expect("carried back");
+    assert!(!k[away..back].iter().any(|x| x == "took_off"));
+    assert!(k[back..].iter().any(|x| x == "took_off"));
+    assert_eq!(s.summary.landed_away, 1);
+    assert_eq!(s.summary.takeovers, 1);
+}
+
+#[test]
+fn px4s_own_return_brings_the_drone_to_its_pad_and_a_link_loss_hold_is_taken_back_once() {
+    // GUARD's PX4 set-up: the offboard-loss failsafe returns home.
+    let s = run(
+        &with_fault("[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.1\nduration_s = 300\n"),
+        1,
+        5,
+    );
+    assert_safe(&s);
+    let ev = events(&s);
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
+    assert_eq!(t["cause"], "link_loss");
+    assert_eq!(t["mode"], "return");
+    assert!(ev.iter().any(|e| e["event"] == "docked"));
+    // PX4 set to hold instead: GUARD takes it back once and flies home.
+    let s = run(
+        &with_fault(
+            "[px4]\nCOM_OBL_RC_ACT = 5\n[[faults]]\nkind = \"link_loss\"\nnight = 0\nat_h = 0.1\nduration_s = 30\n",
+        ),
+        1,
+        5,
+    );
+    assert_safe(&s);
+    let ev = events(&s);
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
+    assert_eq!(t["cause"], "link_loss");
+    assert_eq!(t["answer"], "reengage_once");
+    assert_eq!(ev.iter().filter(|e| e["event"] == "reengaged").count(), 1);
+    assert!(
+        ev.iter()
+            .any(|e| e["event"] == "returning" && e["reason"] == "takeover")
+    );
+}
+
+#[test]
+fn px4s_battery_failsafe_returns_and_guard_yields() {
+    // A PX4 whose critical level is above GUARD's reserve acts first.
+    let s = run(
+        &with_fault("[px4]\nBAT_CRIT_THR = 0.5\nBAT_EMERGEN_THR = 0.05\n"),
+        1,
+        6,
+    );
+    assert_safe(&s);
+    let ev = events(&s);
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
+    assert_eq!(t["cause"], "low_battery");
+    assert_eq!(t["mode"], "return");
+    assert_eq!(t["answer"], "yield");
+    assert!(ev.iter().any(|e| e["world"] == "autopilot"));
+    assert!(ev.iter().any(|e| e["event"] == "docked"));
+    assert_eq!(s.summary.landed_away, 0);
+}

@@ -195,6 +195,11 @@ pub struct Summary {
     pub landing_retries: u32,
     /// Nights weather kept a drone down at some point.
     pub weather_no_go_nights: u32,
+    /// Times the flight controller took a drone from GUARD (its
+    /// failsafes, a pilot, a ground station).
+    pub takeovers: u32,
+    /// ... of which it put the drone down away from its pad.
+    pub landed_away: u32,
     /// Violations.
     pub violations: Violations,
     /// Lines in the event log.

@@ -519,7 +519,10 @@ impl Px4Params {
                 "must be 0 (warning), 2 (land) or 3 (return, then land)",
             ));
         }
-        if !(0.0 < self.bat_emergen_thr && self.bat_emergen_thr < self.bat_crit_thr && self.bat_crit_thr < 1.0) {
+        if !(0.0 < self.bat_emergen_thr
+            && self.bat_emergen_thr < self.bat_crit_thr
+            && self.bat_crit_thr < 1.0)
+        {
             return Err(invalid(
                 "px4",
                 "BAT_CRIT_THR",

@@ -125,6 +125,8 @@ pub fn run_season(
         landings: land,
         landing_retries: retr,
         weather_no_go_nights: wx,
+        takeovers: with.nights.iter().map(|n| n.takeovers).sum(),
+        landed_away: with.nights.iter().map(|n| n.landed_away).sum(),
         violations: v,
         event_log_lines: with.log_lines,
         event_log_sha256: with.log_sha256.clone(),

@@ -1422,7 +1422,11 @@ mod tests {
         let land = (4 << 16) | (6 << 24);
         let hold = (4 << 16) | (3 << 24);
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
-        v.handle_message(t(0.0), 1, &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE));
+        v.handle_message(
+            t(0.0),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
         v.handle_message(
             t(0.0),
             1,
@@ -1457,7 +1461,10 @@ mod tests {
             },
         );
         let (_, i) = drain(&mut v);
-        assert!(matches!(&i[..], [Input::Rejected { seq: 5, reason }] if reason.contains("AUTO.LAND")), "{i:?}");
+        assert!(
+            matches!(&i[..], [Input::Rejected { seq: 5, reason }] if reason.contains("AUTO.LAND")),
+            "{i:?}"
+        );
         v.handle_command(t(1.3), &Command::Release);
         let mut sent = Vec::new();
         for k in 0..100 {
@@ -1465,7 +1472,11 @@ mod tests {
             sent.extend(drain(&mut v).0);
         }
         assert_eq!(set_mode_requests(&sent), 0);
-        assert!(!sent.iter().any(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_))));
+        assert!(
+            !sent
+                .iter()
+                .any(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
+        );
         // PX4 holds instead (say after a link loss): the core engages once.
         v.handle_message(t(7.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_ACTIVE));
         let (_, i) = drain(&mut v);
@@ -1480,14 +1491,19 @@ mod tests {
             v.handle_timeout(t(7.1 + 0.05 * f64::from(k)));
             sent.extend(drain(&mut v).0);
         }
-        assert_eq!(set_mode_requests(&sent), 1, "one switch, after the setpoints");
+        assert_eq!(
+            set_mode_requests(&sent),
+            1,
+            "one switch, after the setpoints"
+        );
         let first_sp = sent
             .iter()
             .position(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)));
         let switch = sent.iter().position(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE));
         assert!(first_sp < switch);
         // The hold point is where PX4 is (NED 20 N, 10 E, 15 up).
-        if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)) = sent.get(first_sp.unwrap_or(0)) {
+        if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)) = sent.get(first_sp.unwrap_or(0))
+        {
             assert_eq!((sp.x, sp.y, sp.z), (20.0, 10.0, -15.0));
         }
         v.handle_message(
@@ -1502,11 +1518,19 @@ mod tests {
                 target_component: 190,
             }),
         );
-        v.handle_message(t(9.5), 1, &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE));
+        v.handle_message(
+            t(9.5),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
         let (_, i) = drain(&mut v);
         assert!(i.contains(&Input::Reached { seq: 6 }), "{i:?}");
         // PX4 leaves OFFBOARD again: the grant was used up.
-        v.handle_message(t(10.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+        v.handle_message(
+            t(10.0),
+            1,
+            &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL),
+        );
         v.handle_command(
             t(10.1),
             &Command::GoTo {
@@ -1550,11 +1574,26 @@ mod tests {
         assert_eq!(autopilot_mode(2 << 16), AutopilotMode::Manual);
         assert_eq!(autopilot_mode(3 << 16), AutopilotMode::Manual);
         assert_eq!(autopilot_mode(9 << 16), AutopilotMode::Other);
-        assert_eq!(cause_in_text("Geofence violated"), Some(TakeoverCause::Geofence));
-        assert_eq!(cause_in_text("Low battery level! Return advised"), Some(TakeoverCause::LowBattery));
-        assert_eq!(cause_in_text("Pilot took over using sticks"), Some(TakeoverCause::Pilot));
-        assert_eq!(cause_in_text("No connection to the offboard"), Some(TakeoverCause::LinkLoss));
-        assert_eq!(cause_in_text("GPS signal lost"), Some(TakeoverCause::PositionLoss));
+        assert_eq!(
+            cause_in_text("Geofence violated"),
+            Some(TakeoverCause::Geofence)
+        );
+        assert_eq!(
+            cause_in_text("Low battery level! Return advised"),
+            Some(TakeoverCause::LowBattery)
+        );
+        assert_eq!(
+            cause_in_text("Pilot took over using sticks"),
+            Some(TakeoverCause::Pilot)
+        );
+        assert_eq!(
+            cause_in_text("No connection to the offboard"),
+            Some(TakeoverCause::LinkLoss)
+        );
+        assert_eq!(
+            cause_in_text("GPS signal lost"),
+            Some(TakeoverCause::PositionLoss)
+        );
         assert_eq!(cause_in_text("Failsafe activated"), None);
     }
 }

@@ -169,7 +169,10 @@ impl MissionConfig {
             ("min_sortie_s", self.min_sortie_s),
             ("charge.charger_retry_s", self.charge.charger_retry_s),
             ("takeover.reengage_after_s", self.takeover.reengage_after_s),
-            ("takeover.ask_return_after_s", self.takeover.ask_return_after_s),
+            (
+                "takeover.ask_return_after_s",
+                self.takeover.ask_return_after_s,
+            ),
             ("takeover.link_recent_s", self.takeover.link_recent_s),
             ("takeover.gps_recent_s", self.takeover.gps_recent_s),
             ("takeover.pad_radius_m", self.takeover.pad_radius_m),

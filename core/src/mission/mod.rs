@@ -50,9 +50,13 @@ use std::collections::{BTreeMap, VecDeque};
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
     Docked,
-    TakingOff { retry: bool },
+    TakingOff {
+        retry: bool,
+    },
     Airborne,
-    Landing { touched: bool },
+    Landing {
+        touched: bool,
+    },
     Abandoned,
     /// In the air, the flight controller's (see [`takeover`]).
     Yielded,
@@ -1154,7 +1158,8 @@ impl<P: Policy> Mission<P> {
     /// The flight controller has the vehicle: hands off, alert, record.
     fn take_over(&mut self, now: Timestamp, s: &AutopilotStatus, cause: Option<TakeoverCause>) {
         let rules = self.cfg.takeover;
-        let cause = cause.unwrap_or_else(|| takeover::cause(s, &self.takeover_context(now), &rules));
+        let cause =
+            cause.unwrap_or_else(|| takeover::cause(s, &self.takeover_context(now), &rules));
         let may = self.reengaged < rules.max_reengagements;
         let answer = takeover::answer(cause, s.mode, may);
         self.pending = None;
@@ -1164,7 +1169,10 @@ impl<P: Policy> Mission<P> {
         self.commands.retain(|c| {
             !matches!(
                 c,
-                Command::TakeOff { .. } | Command::GoTo { .. } | Command::Hold { .. } | Command::Land { .. }
+                Command::TakeOff { .. }
+                    | Command::GoTo { .. }
+                    | Command::Hold { .. }
+                    | Command::Land { .. }
             )
         });
         self.end_deterrence(now, DeterOutcome::Aborted);
@@ -1180,6 +1188,11 @@ impl<P: Policy> Mission<P> {
             answer,
             detail: s.detail.clone(),
         });
+        if matches!(cause, TakeoverCause::Pilot | TakeoverCause::Operator) {
+            // Someone took it on purpose: GUARD does not fly again on its
+            // own until an operator says so.
+            self.operator_stop = true;
+        }
         self.phase = Phase::Yielded;
         self.takeover = Some(Takeover {
             cause,
@@ -1217,8 +1230,8 @@ impl<P: Policy> Mission<P> {
         let ask = t.mode_since + Duration::from_secs_f64(r.ask_return_after_s);
         match t.answer {
             TakeoverAnswer::ReengageOnce => {
-                let back = self.link_since.max(t.mode_since)
-                    + Duration::from_secs_f64(r.reengage_after_s);
+                let back =
+                    self.link_since.max(t.mode_since) + Duration::from_secs_f64(r.reengage_after_s);
                 Some(back.min(ask))
             }
             TakeoverAnswer::AskReturn => Some(ask),
@@ -1254,7 +1267,9 @@ impl<P: Policy> Mission<P> {
 
     /// Control is back after a takeover: finish the segment, go home.
     fn reengaged(&mut self, now: Timestamp) {
-        let Some(t) = self.takeover.take() else { return };
+        let Some(t) = self.takeover.take() else {
+            return;
+        };
         self.reengaged += 1;
         self.phase = Phase::Airborne;
         self.engaged = true;

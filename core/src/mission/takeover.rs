@@ -9,7 +9,8 @@
 //!   setpoints (`Command::Release`), drops the command under way, switches
 //!   the deterrent off, raises an alert and records what the autopilot did.
 //! * The pilot and the ground station always win: after their mode change
-//!   GUARD sends nothing more in that flight.
+//!   GUARD sends nothing more in that flight, and it does not take off
+//!   again until an operator resumes it.
 //! * A landing or a return that the autopilot flies by itself is left to
 //!   finish. A drone it lands on the pad docks as usual; one it lands in
 //!   the field stays there, disarmed, until an operator brings it back.

@@ -146,7 +146,10 @@ impl Bench {
         self.cmds.push((self.now, c.clone()));
         let vehicle = matches!(
             c,
-            Command::TakeOff { .. } | Command::GoTo { .. } | Command::Hold { .. } | Command::Land { .. }
+            Command::TakeOff { .. }
+                | Command::GoTo { .. }
+                | Command::Hold { .. }
+                | Command::Land { .. }
         );
         if self.px4_has_it && vehicle {
             return;
@@ -397,7 +400,10 @@ impl Bench {
 fn flies(c: &Command) -> bool {
     matches!(
         c,
-        Command::TakeOff { .. } | Command::GoTo { .. } | Command::Engage { .. } | Command::Hold { .. }
+        Command::TakeOff { .. }
+            | Command::GoTo { .. }
+            | Command::Engage { .. }
+            | Command::Hold { .. }
     )
 }
 
@@ -429,7 +435,11 @@ fn a_failsafe_landing_in_the_field_is_never_undone() {
     b.input(telemetry_at(DVec2::new(60.0, 40.0), true));
     b.run(t0 + Duration::from_secs(4 * 3600));
     assert!(b.m.landed_away());
-    assert!(b.log.iter().any(|e| matches!(e, Event::LandedAway { distance_m, .. } if *distance_m > 50.0)));
+    assert!(
+        b.log
+            .iter()
+            .any(|e| matches!(e, Event::LandedAway { distance_m, .. } if *distance_m > 50.0))
+    );
     let after: Vec<_> = b.commands_since(t0).into_iter().filter(flies).collect();
     assert!(after.is_empty(), "commands after PX4's landing: {after:?}");
     // An operator's word is not enough while telemetry has it in the field.
@@ -456,7 +466,12 @@ fn a_link_loss_hold_is_taken_back_once_and_flown_home() {
         b.takeovers(),
         vec![(TakeoverCause::LinkLoss, TakeoverAnswer::ReengageOnce)]
     );
-    assert!(!b.commands_since(t0).iter().any(|c| matches!(c, Command::Engage { .. })), "not before the link is steady");
+    assert!(
+        !b.commands_since(t0)
+            .iter()
+            .any(|c| matches!(c, Command::Engage { .. })),
+        "not before the link is steady"
+    );
     b.run(b.now + Duration::from_secs(10));
     let engages = |b: &Bench| {
         b.commands_since(t0)
@@ -465,8 +480,19 @@ fn a_link_loss_hold_is_taken_back_once_and_flown_home() {
             .count()
     };
     assert_eq!(engages(&b), 1);
-    assert!(b.log.iter().any(|e| matches!(e, Event::Reengaged { cause: TakeoverCause::LinkLoss })));
-    assert!(b.log.iter().any(|e| matches!(e, Event::Returning { reason: ReturnReason::Takeover, .. })));
+    assert!(b.log.iter().any(|e| matches!(
+        e,
+        Event::Reengaged {
+            cause: TakeoverCause::LinkLoss
+        }
+    )));
+    assert!(b.log.iter().any(|e| matches!(
+        e,
+        Event::Returning {
+            reason: ReturnReason::Takeover,
+            ..
+        }
+    )));
     b.input(autopilot(AutopilotMode::Guided, false));
     // PX4 takes it again in the same flight: no second re-engagement.
     b.px4_has_it = true;
@@ -504,8 +530,19 @@ fn the_pilot_always_wins_and_a_landing_on_the_pad_docks() {
     b.input(telemetry_at(DVec2::new(10.3, 10.0), true));
     let i = b.dock(true, ChargerState::Idle);
     b.input(i);
-    b.run(b.now + Duration::from_secs(1));
+    b.run(b.now + Duration::from_secs(3 * 3600));
     assert!(b.log.iter().any(|e| matches!(e, Event::Docked)));
+    // ... and stays there until an operator resumes it.
+    let took_off = |b: &Bench| {
+        b.log
+            .iter()
+            .filter(|e| matches!(e, Event::TookOff { .. }))
+            .count()
+    };
+    assert_eq!(took_off(&b), 1);
+    b.input(Input::OperatorResume);
+    b.run(b.now + Duration::from_secs(600));
+    assert_eq!(took_off(&b), 2);
     // An operator changing the mode from a ground station is obeyed too.
     let mut b = Bench::patrolling();
     b.px4_has_it = true;
@@ -524,7 +561,8 @@ fn a_vehicle_that_never_lets_guard_fly_is_sent_home_by_its_own_return() {
     let end = b.now + Duration::from_secs(1800);
     b.run(end);
     assert!(
-        b.takeovers().contains(&(TakeoverCause::Refused, TakeoverAnswer::AskReturn)),
+        b.takeovers()
+            .contains(&(TakeoverCause::Refused, TakeoverAnswer::AskReturn)),
         "{:#?}",
         b.log
     );
@@ -544,6 +582,16 @@ fn a_vehicle_that_never_lets_guard_fly_is_sent_home_by_its_own_return() {
     b.input(Input::LinkRestored);
     b.run(t0 + Duration::from_secs(300));
     let c = b.commands_since(t0);
-    assert_eq!(c.iter().filter(|c| matches!(c, Command::Engage { .. })).count(), 1);
-    assert_eq!(c.iter().filter(|c| matches!(c, Command::ReturnHome { .. })).count(), 1);
+    assert_eq!(
+        c.iter()
+            .filter(|c| matches!(c, Command::Engage { .. }))
+            .count(),
+        1
+    );
+    assert_eq!(
+        c.iter()
+            .filter(|c| matches!(c, Command::ReturnHome { .. }))
+            .count(),
+        1
+    );
 }

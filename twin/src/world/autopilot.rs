@@ -147,7 +147,11 @@ impl World<'_> {
                 failsafe: false,
                 cause: None,
             };
-            self.fc_log(d, "offboard back within the delay: failsafe called off", "COM_FAIL_ACT_T");
+            self.fc_log(
+                d,
+                "offboard back within the delay: failsafe called off",
+                "COM_FAIL_ACT_T",
+            );
         }
         if self.drones[d].fc.mode != AutopilotMode::Guided || self.drones[d].fc_reported.is_some() {
             self.fc_report(d);
@@ -313,7 +317,10 @@ impl World<'_> {
     /// The flight controller reached a point of its own route: on to the
     /// next, land at the end of a return, or keep holding.
     pub(super) fn fc_next_leg(&mut self, d: usize) {
-        let next = self.drones[d].autonomous.as_mut().and_then(|r| r.pop_front());
+        let next = self.drones[d]
+            .autonomous
+            .as_mut()
+            .and_then(|r| r.pop_front());
         match (next, self.drones[d].fc.mode) {
             (Some(p), _) => {
                 let v = self.sc.px4.mpc_xy_cruise;

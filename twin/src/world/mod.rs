@@ -96,6 +96,8 @@ struct Drone {
     station: DVec2,
     altitude_m: f64,
     airspace: Airspace,
+    /// The airspace at PX4's return altitude (`RTL_RETURN_ALT`).
+    rtl_airspace: Airspace,
     seg_cache: BTreeMap<[u64; 4], Option<Conflict>>,
     pos: DVec3,
     motion: VMotion,
@@ -311,6 +313,12 @@ impl<'a> World<'a> {
                     station: a.station_m,
                     altitude_m: a.altitude_m,
                     airspace,
+                    rtl_airspace: Airspace::new(
+                        farm,
+                        a.altitude_m.max(sc.px4.rtl_return_alt),
+                        a.clearance,
+                        a.boundary_margin_m,
+                    ),
                     seg_cache: BTreeMap::new(),
                     pos: DVec3::new(a.station_m.x, a.station_m.y, 0.0),
                     motion: VMotion::Ground,

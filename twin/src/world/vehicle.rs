@@ -128,17 +128,22 @@ impl World<'_> {
         self.log.world(self.now, d + 1, &e);
     }
 
-    pub(super) fn check_segment(&mut self, d: usize, a: DVec2, b: DVec2) {
+    pub(super) fn check_segment(&mut self, d: usize, a: DVec2, b: DVec2, alt_m: f64) {
         let k = key(a, b);
         let dr = &mut self.drones[d];
-        let c = match dr.seg_cache.get(&k) {
-            Some(c) => c.clone(),
-            None => {
-                let c = dr.airspace.segment_conflict(a, b);
-                if dr.seg_cache.len() < 200_000 {
-                    dr.seg_cache.insert(k, c.clone());
+        let c = if alt_m > dr.altitude_m + 0.5 {
+            // The flight controller's return, above the patrol altitude.
+            dr.rtl_airspace.segment_conflict(a, b)
+        } else {
+            match dr.seg_cache.get(&k) {
+                Some(c) => c.clone(),
+                None => {
+                    let c = dr.airspace.segment_conflict(a, b);
+                    if dr.seg_cache.len() < 200_000 {
+                        dr.seg_cache.insert(k, c.clone());
+                    }
+                    c
                 }
-                c
             }
         };
         if let Some(c) = c {
@@ -176,7 +181,7 @@ impl World<'_> {
         if dir != DVec2::ZERO {
             self.drones[d].last_dir = Some(dir);
         }
-        self.check_segment(d, from.truncate(), to);
+        self.check_segment(d, from.truncate(), to, alt);
         let dist = from.truncate().distance(to);
         let t1 = now + Duration::from_secs_f64(dist / speed.max(0.1));
         let dr = &mut self.drones[d];
@@ -491,9 +496,9 @@ impl World<'_> {
         dr.tick_gen += 1;
         dr.fp_gen += 1;
         dr.autonomous = None;
+        // PX4 keeps the mode it landed in; its failsafe is over.
         dr.fc_gen += 1;
-        dr.fc = Fc::GROUND;
-        dr.fc_reported = None;
+        dr.fc.failsafe = false;
         let seq = dr.seq.take();
         if let Some(seq) = seq
             && dr.link_up
