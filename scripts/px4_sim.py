@@ -11,10 +11,23 @@ Faults for tests: --reject-first NAV_TAKEOFF refuses the first such
 command (TEMPORARILY_REJECTED); --link-loss-at T --link-loss-for D goes
 silent and deaf for D simulated seconds, T after the first take-off.
 
+PX4's failsafes that matter for GUARD's takeover rules, as PX4 shows them
+(HEARTBEAT custom mode and system_status CRITICAL, STATUSTEXT):
+--gps-loss-at T --gps-loss-for D drops the fix; 5 s later (EKF2_NOAID_TOUT)
+PX4 descends blind where it is (AUTO.LAND) and disarms on the ground.
+--battery-failsafe-pct P returns home (AUTO.RTL) and lands once, the first
+time the battery falls to P in flight (COM_LOW_BAT_ACT 3).
+--pilot-at T: a pilot takes the sticks (POSCTL), flies home and lands.
+Like PX4, the vehicle accepts OFFBOARD and arming whenever it could: what a
+companion does then shows in --report, a JSON file rewritten on every
+change (failsafe, OFFBOARD switches and arming while PX4 or the pilot had
+the vehicle, where it came down).
+
 Time runs --speed times faster than the wall clock, as PX4 SITL's speed
 factor; `guard fly --time-scale` must be the same.
 """
 import argparse
+import json
 import math
 import os
 import socket
@@ -26,7 +39,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
 
 PX4_MAIN = {"POSCTL": 3, "AUTO": 4, "OFFBOARD": 6}
-PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "LAND": 6}
+PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "RTL": 5, "LAND": 6}
 
 
 def custom_mode(main, sub=0):
@@ -45,6 +58,11 @@ def main():
     ap.add_argument("--link-loss-at", type=float, default=-1.0)
     ap.add_argument("--link-loss-for", type=float, default=0.0)
     ap.add_argument("--max-wall-s", type=float, default=600.0)
+    ap.add_argument("--gps-loss-at", type=float, default=-1.0)
+    ap.add_argument("--gps-loss-for", type=float, default=0.0)
+    ap.add_argument("--battery-failsafe-pct", type=float, default=-1.0)
+    ap.add_argument("--pilot-at", type=float, default=-1.0)
+    ap.add_argument("--report", default="")
     ap.add_argument("--dock-port", type=int, default=0, help="also be the dock controller (line protocol) on this TCP port")
     a = ap.parse_args()
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
@@ -59,6 +77,7 @@ def main():
     m = conn.mav
 
     t = 0.0  # simulated seconds
+    gps_lost_since = None
     armed = False
     mode = custom_mode(PX4_MAIN["POSCTL"])
     pos = [0.0, 0.0, 0.0]  # NED
@@ -95,6 +114,40 @@ def main():
     def ack(cmd, result):
         m.command_ack_send(cmd, result)
 
+    # PX4's own flight (failsafe or pilot): who has the vehicle, and what a
+    # companion did meanwhile.
+    owner = None  # None (the companion), "failsafe" or "pilot"
+    failsafe = False
+    battery_failsafe_done = False
+    report = {"takeovers": [], "offboard_while_taken": 0, "arms_after_field_landing": 0,
+              "landed": [], "final": None}
+    down_in_field = False
+
+    def write_report():
+        if not a.report:
+            return
+        report["final"] = {"north_m": pos[0], "east_m": pos[1], "up_m": -pos[2], "armed": armed,
+                           "mode": mode, "owner": owner}
+        tmp = a.report + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump(report, f)
+        os.replace(tmp, a.report)
+
+    def take(who, new_mode, text, critical):
+        nonlocal owner, failsafe, mode
+        owner, failsafe, mode = who, critical, new_mode
+        if text:
+            m.statustext_send(mav.MAV_SEVERITY_CRITICAL, text.encode()[:50])
+        report["takeovers"].append({"t": t, "by": who, "mode": new_mode, "text": text})
+        print(f"sim t={t:.1f}: {who} takes the vehicle ({text or new_mode})", flush=True)
+        write_report()
+
+    def gps_lost():
+        if first_takeoff is None or a.gps_loss_at < 0:
+            return False
+        s = first_takeoff + a.gps_loss_at
+        return s <= t < s + a.gps_loss_for
+
     while time.time() - wall0 < a.max_wall_s:
         now = time.time()
         dt = (now - last_wall) * a.speed
@@ -124,6 +177,9 @@ def main():
                         ack(c, mav.MAV_RESULT_DENIED)
                     else:
                         armed = msg.param1 > 0.5
+                        if armed and down_in_field:
+                            report["arms_after_field_landing"] += 1
+                            write_report()
                         ack(c, mav.MAV_RESULT_ACCEPTED)
                 elif c == mav.MAV_CMD_NAV_TAKEOFF:
                     if not armed:
@@ -136,13 +192,25 @@ def main():
                         ack(c, mav.MAV_RESULT_ACCEPTED)
                 elif c == mav.MAV_CMD_DO_SET_MODE:
                     if int(msg.param2) == PX4_MAIN["OFFBOARD"]:
-                        if t - sp_time < 1.0 and armed:
+                        if t - sp_time < 1.0 and armed and not gps_lost():
+                            if owner is not None:
+                                report["offboard_while_taken"] += 1
+                                print(f"sim t={t:.1f}: OFFBOARD taken back from {owner}", flush=True)
+                            owner, failsafe = None, False
                             mode = custom_mode(PX4_MAIN["OFFBOARD"])
+                            write_report()
                             ack(c, mav.MAV_RESULT_ACCEPTED)
                         else:
                             ack(c, mav.MAV_RESULT_TEMPORARILY_REJECTED)
                     else:
                         ack(c, mav.MAV_RESULT_UNSUPPORTED)
+                elif c == mav.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                    if armed:
+                        mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["RTL"])
+                        owner = owner or "rtl"
+                        ack(c, mav.MAV_RESULT_ACCEPTED)
+                    else:
+                        ack(c, mav.MAV_RESULT_DENIED)
                 elif c == mav.MAV_CMD_NAV_LAND:
                     mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LAND"])
                     if not (math.isnan(msg.param5) or math.isnan(msg.param6)):
@@ -172,6 +240,20 @@ def main():
                         m.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), mav.MAV_MISSION_ACCEPTED, kind)
                         print(f"sim t={t:.1f}: upload of {n} items (type {kind}) accepted", flush=True)
 
+        # PX4's failsafes and the pilot.
+        in_air = armed and pos[2] < -0.5
+        if in_air and gps_lost() and owner != "failsafe" and gps_lost_since is not None and t - gps_lost_since >= 5.0:
+            land_xy = [pos[0], pos[1]]
+            take("failsafe", custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LAND"]), "Failsafe activated", True)
+        if (in_air and a.battery_failsafe_pct >= 0 and not battery_failsafe_done
+                and battery <= a.battery_failsafe_pct):
+            battery_failsafe_done = True
+            take("failsafe", custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["RTL"]), "Low battery level! Returning", True)
+        if in_air and a.pilot_at >= 0 and first_takeoff is not None and owner != "pilot" and t >= first_takeoff + a.pilot_at:
+            a.pilot_at = -1.0
+            take("pilot", custom_mode(PX4_MAIN["POSCTL"]), "", False)
+        gps_lost_since = (gps_lost_since if gps_lost_since is not None else t) if gps_lost() else None
+
         # Kinematics.
         main_mode = (mode >> 16) & 0xFF
         sub = (mode >> 24) & 0xFF
@@ -192,15 +274,36 @@ def main():
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
         elif armed and main_mode == PX4_MAIN["OFFBOARD"]:
             if t - sp_time > 0.5:
-                mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])  # offboard lost
+                # Offboard lost (COM_OF_LOSS_T): PX4 holds.
+                mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
+                owner = "hold"
+                report["takeovers"].append({"t": t, "by": "hold", "mode": mode, "text": ""})
+                write_report()
             elif sp is not None:
                 move_to(sp, a.cruise * 1.6, 3.0)
+        elif armed and owner in ("pilot", "failsafe", "rtl") and (
+                main_mode == PX4_MAIN["POSCTL"] or (main_mode == PX4_MAIN["AUTO"] and sub == PX4_AUTO["RTL"])):
+            # The pilot, or PX4's return: home at the same height, then down.
+            if math.hypot(pos[0], pos[1]) > 0.01:
+                move_to([0.0, 0.0, pos[2]], a.cruise, 3.0)
+            else:
+                move_to([0.0, 0.0, 0.0], 0.0, 1.0)
+                if pos[2] >= -0.01:
+                    pos[2] = 0.0
+                    armed = False
         elif armed and main_mode == PX4_MAIN["AUTO"] and sub == PX4_AUTO["LAND"]:
             move_to([land_xy[0], land_xy[1], 0.0], 0.5, 1.0)
             if pos[2] >= -0.01:
                 pos[2] = 0.0
                 armed = False
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
+        if owner is not None and not armed and pos[2] >= -0.01:
+            where = math.hypot(pos[0], pos[1])
+            report["landed"].append({"t": t, "by": owner, "from_home_m": where})
+            print(f"sim t={t:.1f}: landed by {owner}, {where:.1f} m from home", flush=True)
+            down_in_field = where > 2.0
+            owner, failsafe = None, False
+            write_report()
         on_ground = pos[2] >= -0.05 and not armed
         on_pad = on_ground and math.hypot(pos[0], pos[1]) < 0.5
         if armed:
@@ -252,7 +355,8 @@ def main():
         if not quiet:
             if t >= next_hb:
                 base = mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mav.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-                m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode, mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY)
+                status = mav.MAV_STATE_CRITICAL if failsafe else (mav.MAV_STATE_ACTIVE if armed else mav.MAV_STATE_STANDBY)
+                m.heartbeat_send(mav.MAV_TYPE_QUADROTOR, mav.MAV_AUTOPILOT_PX4, base, mode, status)
                 next_hb = t + 1.0
             if t >= next_pos:
                 tb = int(t * 1000) & 0xFFFFFFFF
@@ -266,9 +370,13 @@ def main():
                 m.extended_sys_state_send(mav.MAV_VTOL_STATE_MC, landed)
                 cells = [int(3700 + 5 * battery)] * 6 + [65535] * 4
                 m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1500 if armed else -500, -1, -1, int(battery))
-                m.gps_raw_int_send(int(t * 1e6), 6, int(lat0 * 1e7), int(lon0 * 1e7), int(alt0 * 1000), 5, 8, 0, 0, 20)
+                if gps_lost():
+                    m.gps_raw_int_send(int(t * 1e6), 0, 0, 0, 0, 65535, 65535, 0, 0, 0)
+                else:
+                    m.gps_raw_int_send(int(t * 1e6), 6, int(lat0 * 1e7), int(lon0 * 1e7), int(alt0 * 1000), 5, 8, 0, 0, 20)
                 next_slow = t + 0.5
         time.sleep(0.005)
+    write_report()
     return 0
 
 

@@ -4,7 +4,10 @@
 //! rides out a link loss, comes home on a low battery, recharges on the
 //! dock through the dock controller's line protocol (which the test
 //! vehicle also speaks), finishes a lap of the paper's farm and lands. Also: a dry run, and
-//! signing that refuses an unsigned vehicle.
+//! signing that refuses an unsigned vehicle. And GUARD's takeover rules
+//! against the vehicle's PX4-like failsafes: a blind landing after GPS
+//! loss is never undone, PX4's battery return is left to finish, a pilot
+//! always wins, a link-loss hold is taken back once.
 //!
 //! `scripts/test.sh` installs pymavlink into `.venv` and sets
 //! GUARD_REQUIRE_PYMAVLINK=1, so these run in CI; run alone without it
@@ -357,4 +360,158 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
         !err.contains("detector_silent"),
         "the detector watchdog tripped:\n{err}"
     );
+}
+
+/// The test vehicle's account of who had it and what the companion did.
+fn sim_report(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).expect("the vehicle's report");
+    serde_json::from_str(&text).expect("report JSON")
+}
+
+fn events_in(path: &std::path::Path) -> Vec<serde_json::Value> {
+    std::fs::read_to_string(path)
+        .expect("event log")
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("event JSON"))
+        .collect()
+}
+
+/// Runs a lap against the vehicle with `faults`; the vehicle's report,
+/// the event log and guard's output.
+fn fly_with_faults(
+    name: &str,
+    faults: &[&str],
+) -> Option<(
+    serde_json::Value,
+    Vec<serde_json::Value>,
+    std::process::Output,
+)> {
+    let py = python()?;
+    let (port, dock_port) = (free_port(), free_tcp_port());
+    let dir = common::tempdir(name);
+    let report = dir.join("vehicle.json");
+    let dock_arg = dock_port.to_string();
+    let report_arg = report.to_string_lossy().into_owned();
+    let mut args = vec![
+        "--speed",
+        "8",
+        "--dock-port",
+        &dock_arg,
+        "--report",
+        &report_arg,
+    ];
+    args.extend_from_slice(faults);
+    let sim = sim(&py, port, &args);
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let log = dir.join("events.jsonl");
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--dock",
+            &format!("tcp:127.0.0.1:{dock_port}"),
+            "--no-signing",
+            "--window-h",
+            "2",
+            "--time-scale",
+            "8",
+            "--log",
+            &log.to_string_lossy(),
+        ],
+    );
+    // Let the vehicle see out whatever guard did last.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    drop(sim);
+    Some((sim_report(&report), events_in(&log), out))
+}
+
+fn takeover(ev: &[serde_json::Value]) -> &serde_json::Value {
+    ev.iter()
+        .find(|e| e["event"] == "takeover")
+        .unwrap_or_else(|| panic!("no takeover in {ev:#?}"))
+}
+
+#[test]
+fn a_blind_landing_after_gps_loss_is_never_undone() {
+    let Some((rep, ev, out)) = fly_with_faults(
+        "fly-gps-loss",
+        &["--gps-loss-at", "40", "--gps-loss-for", "30"],
+    ) else {
+        return;
+    };
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(err.contains("put the drone down"), "{err}");
+    let t = takeover(&ev);
+    assert_eq!(t["cause"], "position_loss", "{t}");
+    assert_eq!(t["mode"], "land");
+    assert_eq!(t["answer"], "yield");
+    assert!(ev.iter().any(|e| e["event"] == "landed_away"));
+    // The vehicle took OFFBOARD and arming whenever asked: nobody asked.
+    assert_eq!(rep["offboard_while_taken"], 0, "{rep}");
+    assert_eq!(rep["arms_after_field_landing"], 0, "{rep}");
+    assert_eq!(rep["final"]["armed"], false, "{rep}");
+    assert!(
+        rep["landed"][0]["from_home_m"].as_f64().unwrap_or(0.0) > 2.0,
+        "{rep}"
+    );
+}
+
+#[test]
+fn px4s_battery_return_is_left_to_finish_then_the_lap_goes_on() {
+    let Some((rep, ev, out)) = fly_with_faults(
+        "fly-battery",
+        &["--battery-failsafe-pct", "80", "--drain-pct-per-min", "20"],
+    ) else {
+        return;
+    };
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let t = takeover(&ev);
+    assert_eq!(t["cause"], "low_battery", "{t}");
+    assert_eq!(t["mode"], "return");
+    assert_eq!(t["answer"], "yield");
+    assert_eq!(rep["offboard_while_taken"], 0, "{rep}");
+    assert!(
+        rep["landed"][0]["from_home_m"].as_f64().unwrap_or(9.0) < 0.5,
+        "{rep}"
+    );
+    assert!(err.contains("done: 1 lap(s), on the pad"), "{err}");
+}
+
+#[test]
+fn the_pilot_always_wins() {
+    let Some((rep, ev, out)) = fly_with_faults("fly-pilot", &["--pilot-at", "40"]) else {
+        return;
+    };
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("GUARD stays on the ground until started again"),
+        "{err}"
+    );
+    let t = takeover(&ev);
+    assert_eq!(t["cause"], "pilot", "{t}");
+    assert_eq!(t["answer"], "yield");
+    assert_eq!(rep["offboard_while_taken"], 0, "{rep}");
+    assert_eq!(ev.iter().filter(|e| e["event"] == "took_off").count(), 1);
+}
+
+#[test]
+fn a_link_loss_hold_is_taken_back_once() {
+    let Some((rep, ev, out)) = fly_with_faults(
+        "fly-link-hold",
+        &["--link-loss-at", "40", "--link-loss-for", "6"],
+    ) else {
+        return;
+    };
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let t = takeover(&ev);
+    assert_eq!(t["cause"], "link_loss", "{t}");
+    assert_eq!(t["answer"], "reengage_once");
+    assert_eq!(rep["offboard_while_taken"], 1, "{rep}");
+    assert_eq!(ev.iter().filter(|e| e["event"] == "reengaged").count(), 1);
+    assert!(err.contains("done: 1 lap(s), on the pad"), "{err}");
 }

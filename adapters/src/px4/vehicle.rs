@@ -222,7 +222,7 @@ pub struct Px4Vehicle {
     /// PX4's failsafe flag (HEARTBEAT system_status CRITICAL or worse).
     failsafe: bool,
     /// The mode and failsafe flag last reported to the core.
-    reported: Option<(u32, bool)>,
+    reported: Option<(u32, bool, bool)>,
     /// Recent STATUSTEXT from PX4.
     texts: VecDeque<(Timestamp, String)>,
 }
@@ -284,7 +284,7 @@ impl Px4Vehicle {
 
     /// Tells the core of PX4's mode and failsafe flag when they change.
     fn report_autopilot(&mut self, now: Timestamp) {
-        let now_state = (self.custom_mode, self.failsafe);
+        let now_state = (self.custom_mode, self.failsafe, self.armed);
         if self.reported == Some(now_state) {
             return;
         }
@@ -308,6 +308,7 @@ impl Px4Vehicle {
         self.inputs.push_back(Input::Autopilot(AutopilotStatus {
             mode: autopilot_mode(self.custom_mode),
             failsafe: self.failsafe,
+            armed: self.armed,
             cause,
             detail,
         }));
@@ -758,11 +759,6 @@ impl Px4Vehicle {
                         self.inputs.push_back(Input::Reached { seq });
                     }
                 }
-                // What PX4 did while GUARD could not hear it comes first.
-                self.report_autopilot(now);
-                if restored {
-                    self.inputs.push_back(Input::LinkRestored);
-                }
                 if armed != self.armed {
                     self.armed = armed;
                     self.say(if armed {
@@ -770,6 +766,11 @@ impl Px4Vehicle {
                     } else {
                         "disarmed".into()
                     });
+                }
+                // What PX4 did while GUARD could not hear it comes first.
+                self.report_autopilot(now);
+                if restored {
+                    self.inputs.push_back(Input::LinkRestored);
                 }
                 self.check_land_done();
             }

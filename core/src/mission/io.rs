@@ -161,6 +161,9 @@ pub struct AutopilotStatus {
     pub mode: AutopilotMode,
     /// Its failsafe is active (PX4: HEARTBEAT system_status CRITICAL).
     pub failsafe: bool,
+    /// The motors are armed (a disarmed vehicle's mode changes are no
+    /// takeover).
+    pub armed: bool,
     /// The cause its messages name (PX4: STATUSTEXT), if any.
     pub cause: Option<TakeoverCause>,
     /// Its own words: the mode's name and any recent text.

@@ -145,6 +145,10 @@ pub struct Mission<P: Policy = RulePolicy> {
     last_link_loss: Option<Timestamp>,
     last_gps_bad: Option<Timestamp>,
     last_position: Option<DVec2>,
+    /// The autopilot's latest mode.
+    autopilot_mode: Option<AutopilotMode>,
+    /// The autopilot has been seen in its take-off since the last one began.
+    takeoff_seen: bool,
     /// Latest time handed in: timeouts at or before it are done.
     last_now: Timestamp,
     /// Safe paths already found, by their end points' bits.
@@ -232,6 +236,8 @@ impl<P: Policy> Mission<P> {
             last_link_loss: None,
             last_gps_bad: None,
             last_position: None,
+            autopilot_mode: None,
+            takeoff_seen: false,
             last_now: Timestamp(i64::MIN),
             paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
@@ -861,6 +867,7 @@ impl<P: Policy> Mission<P> {
                 self.tracker = Tracker::new(self.cfg.tracker);
                 self.engaged = false;
                 self.reengaged = 0;
+                self.takeoff_seen = false;
                 self.phase = Phase::TakingOff { retry: false };
                 let seq = self.next_seq();
                 self.send_vehicle(
@@ -1060,6 +1067,25 @@ impl<P: Policy> Mission<P> {
         // a pilot): on the pad it docks as usual; elsewhere it stays.
         let own = matches!(self.phase, Phase::Airborne | Phase::Yielded);
         if own && t.landed == LandedState::OnGround && !t.armed && p.is_finite() {
+            if self.phase == Phase::Airborne {
+                // It came down while GUARD could not hear it (a lost link):
+                // record the takeover it did not see happen.
+                let s = AutopilotStatus {
+                    mode: self.autopilot_mode.unwrap_or(AutopilotMode::Land),
+                    failsafe: true,
+                    armed: false,
+                    cause: None,
+                    detail: "found on the ground".into(),
+                };
+                let rules = self.cfg.takeover;
+                let cause = takeover::cause(&s, &self.takeover_context(now), &rules);
+                self.events.push_back(Event::Takeover {
+                    cause,
+                    mode: s.mode,
+                    answer: TakeoverAnswer::Yield,
+                    detail: s.detail,
+                });
+            }
             self.pending = None;
             self.takeover = None;
             self.holding = false;
@@ -1109,6 +1135,7 @@ impl<P: Policy> Mission<P> {
 
     fn on_autopilot(&mut self, now: Timestamp, s: AutopilotStatus) {
         use AutopilotMode as M;
+        self.autopilot_mode = Some(s.mode);
         if let Some(t) = &mut self.takeover {
             t.failsafe = s.failsafe;
             if t.mode != s.mode {
@@ -1125,9 +1152,20 @@ impl<P: Policy> Mission<P> {
             self.engaged = true;
             return;
         }
+        if !s.armed {
+            // On the ground after a landing: whatever mode it shows now is
+            // not flying anyone's way.
+            return;
+        }
+        if s.mode == M::TakeOff {
+            self.takeoff_seen = true;
+        }
         let taken = match self.phase {
+            // Armed in whatever mode it was in, before its take-off starts:
+            // only a failsafe counts.
             Phase::TakingOff { .. } => {
-                s.failsafe || !matches!(s.mode, M::TakeOff | M::Hold | M::Land)
+                s.failsafe
+                    || (self.takeoff_seen && !matches!(s.mode, M::TakeOff | M::Hold | M::Land))
             }
             Phase::Airborne => {
                 s.failsafe
@@ -1188,9 +1226,12 @@ impl<P: Policy> Mission<P> {
             answer,
             detail: s.detail.clone(),
         });
-        if matches!(cause, TakeoverCause::Pilot | TakeoverCause::Operator) {
-            // Someone took it on purpose: GUARD does not fly again on its
-            // own until an operator says so.
+        if matches!(
+            cause,
+            TakeoverCause::Pilot | TakeoverCause::Operator | TakeoverCause::Refused
+        ) {
+            // Someone took it on purpose, or it will not let GUARD fly it:
+            // GUARD does not fly again on its own until an operator says so.
             self.operator_stop = true;
         }
         self.phase = Phase::Yielded;
@@ -1404,6 +1445,7 @@ impl<P: Policy> Mission<P> {
                 self.events.push_back(Event::LandingRetry {
                     attempt: self.landing_attempt,
                 });
+                self.takeoff_seen = false;
                 self.phase = Phase::TakingOff { retry: true };
                 let seq = self.next_seq();
                 self.send_vehicle(
@@ -1556,6 +1598,7 @@ impl<P: Policy> Mission<P> {
                 let s = AutopilotStatus {
                     mode: AutopilotMode::Hold,
                     failsafe: false,
+                    armed: true,
                     cause: Some(TakeoverCause::Refused),
                     detail: "GUARD's control refused".into(),
                 };

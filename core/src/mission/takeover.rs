@@ -20,7 +20,9 @@
 //!   in that flight (`Command::Engage`) and flies home.
 //! * When the autopilot holds for any other cause (a geofence, a refused
 //!   mode switch, a failsafe it does not name) and keeps holding, GUARD
-//!   asks it once to fly home by itself (`Command::ReturnHome`).
+//!   asks it once to fly home by itself (`Command::ReturnHome`). A vehicle
+//!   that refused GUARD's control is not flown again until an operator
+//!   resumes it.
 //!
 //! This module never sends anything; it only classifies and answers.
 
@@ -125,6 +127,7 @@ mod tests {
         AutopilotStatus {
             mode,
             failsafe,
+            armed: true,
             cause: None,
             detail: String::new(),
         }

@@ -350,6 +350,7 @@ fn autopilot(mode: AutopilotMode, failsafe: bool) -> Input {
     Input::Autopilot(AutopilotStatus {
         mode,
         failsafe,
+        armed: true,
         cause: None,
         detail: format!("{mode:?}"),
     })
@@ -540,6 +541,7 @@ fn the_pilot_always_wins_and_a_landing_on_the_pad_docks() {
             .count()
     };
     assert_eq!(took_off(&b), 1);
+    b.px4_has_it = false;
     b.input(Input::OperatorResume);
     b.run(b.now + Duration::from_secs(600));
     assert_eq!(took_off(&b), 2);

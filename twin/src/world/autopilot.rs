@@ -65,6 +65,7 @@ impl World<'_> {
             Input::Autopilot(AutopilotStatus {
                 mode: fc.mode,
                 failsafe: fc.failsafe,
+                armed: self.drones[d].armed,
                 cause: fc.cause,
                 detail,
             }),
