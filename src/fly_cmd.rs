@@ -597,12 +597,17 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                         Event::Docked
                             if matches!(
                                 taken,
-                                Some(TakeoverCause::Pilot | TakeoverCause::Operator)
+                                Some(
+                                    TakeoverCause::Pilot
+                                        | TakeoverCause::Operator
+                                        | TakeoverCause::Refused
+                                )
                             ) =>
                         {
                             eprintln!(
-                                "{} PX4's pilot or ground station took the vehicle and put it on the pad: GUARD stays on the ground until started again",
-                                stamp(&clock, now)
+                                "{} PX4 had the vehicle ({:?}) and it is on the pad: GUARD stays on the ground until started again",
+                                stamp(&clock, now),
+                                taken.unwrap_or(TakeoverCause::Operator)
                             );
                             return Ok(());
                         }
