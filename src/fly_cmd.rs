@@ -601,6 +601,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                                     TakeoverCause::Pilot
                                         | TakeoverCause::Operator
                                         | TakeoverCause::Refused
+                                        | TakeoverCause::Geofence
                                 )
                             ) =>
                         {

@@ -74,7 +74,8 @@ fn fly(port: u16, extra: &[&str]) -> std::process::Output {
     let farm = paper();
     let mut args = vec!["fly", "--link", &link, "--farm", &farm];
     args.extend_from_slice(extra);
-    common::run(&args)
+    // The test vehicle gives up after 240 s of the wall.
+    common::run_for(&args, 300)
 }
 
 fn paper() -> String {

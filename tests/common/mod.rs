@@ -200,6 +200,51 @@ pub fn run(args: &[&str]) -> std::process::Output {
         .expect("guard runs")
 }
 
+/// Runs `guard`, killing it after `limit_s` seconds (a hung run fails its
+/// test instead of holding up the suite); the output so far comes back.
+pub fn run_for(args: &[&str], limit_s: u64) -> std::process::Output {
+    use std::io::Read;
+    use std::process::Stdio;
+    let mut child = std::process::Command::new(guard_bin())
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("guard runs");
+    let mut out = child.stdout.take().expect("stdout");
+    let mut err = child.stderr.take().expect("stderr");
+    let o = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = out.read_to_end(&mut v);
+        v
+    });
+    let e = std::thread::spawn(move || {
+        let mut v = Vec::new();
+        let _ = err.read_to_end(&mut v);
+        v
+    });
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(limit_s);
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for guard") {
+            break s;
+        }
+        if std::time::Instant::now() >= deadline {
+            let _ = child.kill();
+            break child.wait().expect("wait for guard");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    let mut stderr = e.join().unwrap_or_default();
+    if !status.success() && std::time::Instant::now() >= deadline {
+        stderr.extend_from_slice(format!("\n(killed after {limit_s} s)\n").as_bytes());
+    }
+    std::process::Output {
+        status,
+        stdout: o.join().unwrap_or_default(),
+        stderr,
+    }
+}
+
 /// Runs `guard` and insists it succeeds, showing its errors when not.
 pub fn run_ok(args: &[&str]) -> std::process::Output {
     let out = run(args);

@@ -753,6 +753,9 @@ impl Px4Vehicle {
                 self.failsafe = failsafe;
                 self.custom_mode = h.custom_mode;
                 if self.in_offboard() {
+                    // GUARD has control: the grant is used up, so once PX4
+                    // leaves OFFBOARD nothing but the core's Engage asks again.
+                    self.offboard_grant = false;
                     if let Task::Engage { seq } = self.task {
                         self.task = Task::Idle;
                         self.say("control is back (OFFBOARD)".into());
@@ -943,9 +946,8 @@ impl Px4Vehicle {
             }
             (MavCmd::MAV_CMD_DO_SET_MODE, _) => {
                 // Taken as done until the next heartbeat says otherwise; the
-                // grant is used up.
+                // grant is used up once a heartbeat shows OFFBOARD.
                 self.custom_mode = u32::from(px4_mode::OFFBOARD) << 16;
-                self.offboard_grant = false;
                 self.say("OFFBOARD accepted".into());
             }
             (MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH, Task::ReturnHome { seq }) => {
@@ -973,8 +975,12 @@ impl Px4Vehicle {
                     Some(seq),
                 );
             }
+            // Done once PX4 has finished its own take-off (it then holds):
+            // asking for OFFBOARD before would race its switch to hold.
             Task::TakeOff { seq, altitude_m }
-                if self.pending.is_none() && p.z >= altitude_m - self.cfg.altitude_tolerance_m =>
+                if self.pending.is_none()
+                    && p.z >= altitude_m - self.cfg.altitude_tolerance_m
+                    && autopilot_mode(self.custom_mode) != AutopilotMode::TakeOff =>
             {
                 self.task = Task::Idle;
                 // Hold here under offboard control from now on.

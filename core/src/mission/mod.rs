@@ -1228,10 +1228,14 @@ impl<P: Policy> Mission<P> {
         });
         if matches!(
             cause,
-            TakeoverCause::Pilot | TakeoverCause::Operator | TakeoverCause::Refused
+            TakeoverCause::Pilot
+                | TakeoverCause::Operator
+                | TakeoverCause::Refused
+                | TakeoverCause::Geofence
         ) {
-            // Someone took it on purpose, or it will not let GUARD fly it:
-            // GUARD does not fly again on its own until an operator says so.
+            // Someone took it on purpose, it will not let GUARD fly it, or
+            // its fence and GUARD's plan disagree: GUARD does not fly again
+            // on its own until an operator says so.
             self.operator_stop = true;
         }
         self.phase = Phase::Yielded;

@@ -21,8 +21,8 @@
 //! * When the autopilot holds for any other cause (a geofence, a refused
 //!   mode switch, a failsafe it does not name) and keeps holding, GUARD
 //!   asks it once to fly home by itself (`Command::ReturnHome`). A vehicle
-//!   that refused GUARD's control is not flown again until an operator
-//!   resumes it.
+//!   that refused GUARD's control, or whose fence GUARD's plan crossed, is
+//!   not flown again until an operator resumes it.
 //!
 //! This module never sends anything; it only classifies and answers.
 

@@ -1,0 +1,499 @@
+#!/usr/bin/env python3
+"""GUARD's fault matrix against the real PX4 autopilot (SITL, SIH physics).
+
+For each row: a clean PX4 SITL is started with its home on the paper
+farm's station S1, `guard fly` flies one lap of the farm through a UDP relay
+(GUARD <-> relay <-> PX4's onboard link, on loopback), and at a set time
+after take-off a fault is injected: PX4 parameters (`px4-param`), PX4's
+failure injection (`px4-failure`), the relay dropping or answering
+packets, or a second MAVLink client on PX4's ground-station link (a pilot
+on virtual sticks, an operator changing modes). That client also records
+the simulator's ground truth (HIL_STATE_QUATERNION), PX4's modes, arming,
+landed state and STATUSTEXT.
+
+Each row is judged from that independent record and from GUARD's event
+log: the vehicle ends on the ground, disarmed, inside the farm's boundary
+(shapely); no mode flip-flop (at most one switch back to OFFBOARD after the
+fault, and only where GUARD's rules allow one); no take-off after PX4 put
+the drone down; the event log names the fault, PX4's action and GUARD's
+answer. Results go to OUT/matrix.json and OUT/matrix.md.
+
+  scripts/px4_fault_matrix.py --rootfs $PX4_SITL_ROOTFS [--rows gps_loss,pilot]
+
+PX4 is never part of GUARD; build it with scripts/px4_sitl_build.sh.
+"""
+import argparse
+import json
+import math
+import os
+import select
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.dialects.v20 import common as mav  # noqa: E402
+from shapely.geometry import Point, shape  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+FARM = os.path.join(REPO, "fixtures", "farms", "guard-paper.geojson")
+HOME = (44.85534978360412, -92.81667167329292, 280.0)  # S1
+
+# PX4 custom modes (main << 16 | sub << 24).
+POSCTL = 3 << 16
+OFFBOARD = 6 << 16
+LOITER = (4 << 16) | (3 << 24)
+RTL = (4 << 16) | (5 << 24)
+LAND = (4 << 16) | (6 << 24)
+
+# row: what is done, when (s after take-off), for how long, what GUARD's rules allow.
+ROWS = {
+    "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0),
+    "link_loss": dict(what="GUARD-PX4 link dropped for 20 s (relay)", at=60, reengage=1),
+    "link_loss_return": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 3 (GUARD's set-up)", at=60, reengage=0),
+    "battery": dict(what="battery failsafe: BAT_CRIT_THR 0.5, COM_LOW_BAT_ACT 3, SIM_BAT_DRAIN 400 s", at=0, reengage=0),
+    "battery_failure": dict(what="px4-failure battery off (SYS_FAILURE_EN 1)", at=60, reengage=0),
+    "geofence": dict(what="PX4's fence tighter than the plan: GF_MAX_HOR_DIST 60 m", at=0, reengage=0),
+    "refused_offboard": dict(what="every OFFBOARD switch refused (relay answers TEMPORARILY_REJECTED)", at=0, reengage=0),
+    "pilot": dict(what="a pilot takes the sticks (POSCTL from a second client), holds 20 s, lands where it is", at=60, reengage=0),
+    "operator": dict(what="an operator switches to HOLD, then RTL, from a second client", at=60, reengage=0),
+}
+
+
+def log(*a):
+    print(time.strftime("%H:%M:%S"), *a, flush=True)
+
+
+class Relay(threading.Thread):
+    """PX4's onboard link (PX4 sends to 14540) to GUARD (udpin on `guard_port`)."""
+
+    def __init__(self, guard_port):
+        super().__init__(daemon=True)
+        self.px4_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.px4_side.bind(("127.0.0.1", 14540))
+        self.px4_side.setblocking(False)
+        self.guard_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.guard_side.bind(("127.0.0.1", 0))
+        self.guard_side.setblocking(False)
+        self.guard = ("127.0.0.1", guard_port)
+        self.px4 = None
+        self.drop = False
+        self.refuse_offboard = False
+        self.refused = 0
+        self.offboard_requests = []  # wall times of GUARD's DO_SET_MODE OFFBOARD
+        self.stop = False
+        self.parser = mav.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.fake = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def run(self):
+        while not self.stop:
+            ready, _, _ = select.select([self.px4_side, self.guard_side], [], [], 0.05)
+            for sock in ready:
+                while True:
+                    try:
+                        data, addr = sock.recvfrom(65536)
+                    except (BlockingIOError, socket.timeout):
+                        break
+                    if sock is self.px4_side:
+                        self.px4 = addr
+                        if not self.drop:
+                            self.guard_side.sendto(data, self.guard)
+                    elif not self.drop and self.px4 is not None:
+                        if self.intercept(data):
+                            continue
+                        self.px4_side.sendto(data, self.px4)
+
+    def intercept(self, data):
+        """Notes GUARD's requests for OFFBOARD; refuses them as PX4 would
+        when told to."""
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except Exception:
+            return False
+        for m in msgs:
+            if m.get_type() == "COMMAND_LONG" and m.command == mav.MAV_CMD_DO_SET_MODE and int(m.param2) == 6:
+                if m.confirmation == 0:
+                    self.offboard_requests.append(time.time())
+                if not self.refuse_offboard:
+                    continue
+                ack = self.fake.command_ack_encode(m.command, mav.MAV_RESULT_TEMPORARILY_REJECTED)
+                self.guard_side.sendto(ack.pack(self.fake), self.guard)
+                self.refused += 1
+                return True
+        return False
+
+
+class Ground(threading.Thread):
+    """A second MAVLink client on PX4's ground-station link: the record, and
+    the pilot's and operator's hands."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.c = mavutil.mavlink_connection("udpin:127.0.0.1:14550", source_system=250, source_component=190)
+        self.t0 = time.time()
+        self.mode = None
+        self.armed = False
+        self.landed = None
+        self.truth = None  # (lat, lon, alt)
+        self.truth_seen = 0
+        self.modes = []  # (t, mode, armed)
+        self.arms = []  # (t, armed)
+        self.texts = []
+        self.sticks = None  # (x, y, z, r) to send at 20 Hz
+        self.stop = False
+        self.lock = threading.Lock()
+
+    def now(self):
+        return time.time() - self.t0
+
+    def send_mode(self, custom):
+        main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
+        self.c.mav.command_long_send(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0)
+
+    def run(self):
+        next_hb = next_req = next_sticks = 0.0
+        while not self.stop:
+            now = time.time()
+            if now >= next_hb:
+                self.c.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+                next_hb = now + 1.0
+            if now >= next_req and now - self.truth_seen > 2.0:
+                self.c.mav.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 115, 200000, 0, 0, 0, 0, 0)
+                next_req = now + 2.0
+            if self.sticks is not None and now >= next_sticks:
+                x, y, z, r = self.sticks
+                self.c.mav.manual_control_send(1, x, y, z, r, 0)
+                next_sticks = now + 0.05
+            m = self.c.recv_match(blocking=True, timeout=0.05)
+            if m is None or m.get_srcSystem() != 1:
+                continue
+            typ = m.get_type()
+            with self.lock:
+                if typ == "HEARTBEAT" and m.get_srcComponent() == 1:
+                    armed = bool(m.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED)
+                    if m.custom_mode != self.mode or armed != self.armed:
+                        self.mode = m.custom_mode
+                        self.modes.append((self.now(), m.custom_mode, armed))
+                    if armed != self.armed:
+                        self.armed = armed
+                        self.arms.append((self.now(), armed))
+                elif typ == "EXTENDED_SYS_STATE":
+                    self.landed = m.landed_state
+                elif typ == "HIL_STATE_QUATERNION":
+                    self.truth = (m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
+                    self.truth_seen = time.time()
+                elif typ == "STATUSTEXT":
+                    self.texts.append((self.now(), m.text))
+
+
+def px4_param(rootfs, name, value):
+    subprocess.run(["../bin/px4-param", "set", name, str(value)], cwd=rootfs, capture_output=True, timeout=20)
+
+
+def px4_cmd(rootfs, *args):
+    return subprocess.run(["../bin/" + args[0], *args[1:]], cwd=rootfs, capture_output=True, text=True, timeout=20)
+
+
+def start_px4(rootfs, out, speed):
+    for f in os.listdir(rootfs):
+        if f.startswith("parameters") or f == "dataman":
+            os.remove(os.path.join(rootfs, f))
+    env = dict(os.environ, PX4_SYS_AUTOSTART="10040", PX4_SIM_MODEL="sihsim_quadx", PX4_SIMULATOR="sihsim",
+               PX4_HOME_LAT=str(HOME[0]), PX4_HOME_LON=str(HOME[1]), PX4_HOME_ALT=str(HOME[2]))
+    if speed != 1:
+        env["PX4_SIM_SPEED_FACTOR"] = str(speed)
+    f = open(os.path.join(out, "px4.log"), "w")
+    p = subprocess.Popen(["../bin/px4", "-d"], cwd=rootfs, env=env, stdout=f, stderr=subprocess.STDOUT,
+                         stdin=subprocess.DEVNULL, start_new_session=True)
+    t0 = time.time()
+    while time.time() - t0 < 90:
+        with open(os.path.join(out, "px4.log")) as g:
+            if "Ready for takeoff" in g.read():
+                return p
+        time.sleep(0.5)
+    raise RuntimeError("PX4 did not get ready for take-off within 90 s")
+
+
+def stop(p):
+    if p and p.poll() is None:
+        try:
+            os.killpg(p.pid, signal.SIGTERM)
+            p.wait(timeout=10)
+        except Exception:
+            os.killpg(p.pid, signal.SIGKILL)
+
+
+def to_local(farm_frame, lat, lon):
+    lat0, lon0 = farm_frame
+    return ((lon - lon0) * 111_320.0 * math.cos(math.radians(lat0)), (lat - lat0) * 111_132.0)
+
+
+def run_row(name, a):
+    row = ROWS[name]
+    out = os.path.join(a.out, name)
+    shutil.rmtree(out, ignore_errors=True)
+    os.makedirs(out)
+    log(f"== {name}: {row['what']}")
+    px4 = guard = None
+    relay = ground = None
+    result = {"row": name, "fault": row["what"]}
+    try:
+        px4 = start_px4(a.rootfs, out, a.speed)
+        # Parameters that shape the row, set before flight.
+        if name == "link_loss_return":
+            px4_param(a.rootfs, "COM_OBL_RC_ACT", 3)
+        if name == "battery":
+            for k, v in [("COM_LOW_BAT_ACT", 3), ("BAT_LOW_THR", 0.6), ("BAT_CRIT_THR", 0.5),
+                         ("BAT_EMERGEN_THR", 0.05), ("SIM_BAT_MIN_PCT", 5), ("SIM_BAT_DRAIN", 400)]:
+                px4_param(a.rootfs, k, v)
+        if name == "battery_failure":
+            px4_param(a.rootfs, "SYS_FAILURE_EN", 1)
+        if name == "geofence":
+            px4_param(a.rootfs, "GF_MAX_HOR_DIST", 60)
+        ground = Ground()
+        ground.start()
+        gport = free_port()
+        relay = Relay(gport)
+        relay.refuse_offboard = name == "refused_offboard"
+        relay.start()
+        events = os.path.join(out, "events.jsonl")
+        cmd = [a.guard, "fly", "--link", f"udpin:127.0.0.1:{gport}", "--farm", FARM, "--no-signing",
+               "--laps", "1", "--window-h", "1", "--time-scale", str(a.speed), "--connect-timeout-s", "60",
+               "--log", events]
+        gerr = open(os.path.join(out, "guard.log"), "w")
+        guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=REPO)
+        t_air = None
+        fault_at = None
+        fault_end = None
+        phase = 0
+        deadline = time.time() + a.row_timeout_s / 1.0
+        while time.time() < deadline and guard.poll() is None:
+            time.sleep(0.2)
+            with ground.lock:
+                in_air = ground.landed == mav.MAV_LANDED_STATE_IN_AIR
+            if t_air is None and in_air:
+                t_air = time.time()
+                log(f"   airborne; fault in {row['at']} s (sim)")
+            if t_air is None:
+                continue
+            el = (time.time() - t_air) * a.speed
+            if phase == 0 and el >= row["at"]:
+                phase = 1
+                fault_at = ground.now()
+                log(f"   fault: {row['what']}")
+                if name == "gps_loss":
+                    px4_param(a.rootfs, "SIM_GPS_USED", 0)
+                    fault_end = el + 30
+                elif name in ("link_loss", "link_loss_return"):
+                    relay.drop = True
+                    fault_end = el + 20
+                elif name == "battery_failure":
+                    r = px4_cmd(a.rootfs, "px4-failure", "battery", "-i", "0", "off")
+                    result["failure_cmd"] = (r.stdout + r.stderr).strip()[-200:]
+                elif name == "pilot":
+                    ground.sticks = (0, 0, 500, 0)
+                    time.sleep(1.0)
+                    ground.send_mode(POSCTL)
+                    fault_end = el + 20
+                elif name == "operator":
+                    ground.send_mode(LOITER)
+                    fault_end = el + 20
+            if phase == 1 and fault_end is not None and el >= fault_end:
+                phase = 2
+                if name == "gps_loss":
+                    px4_param(a.rootfs, "SIM_GPS_USED", 10)
+                elif name in ("link_loss", "link_loss_return"):
+                    relay.drop = False
+                elif name == "pilot":
+                    # The pilot lands it where it is.
+                    threading.Thread(target=pilot_lands, args=(ground,), daemon=True).start()
+                elif name == "operator":
+                    ground.send_mode(RTL)
+                log("   fault ends")
+        if guard.poll() is None:
+            log("   guard fly still running at the row's time limit: stopping it")
+            guard.send_signal(signal.SIGINT)
+            try:
+                guard.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                guard.kill()
+        # Let PX4 finish what it is doing (a landing under way), up to 90 s.
+        t_wait = time.time()
+        while time.time() - t_wait < 90 / a.speed + 30:
+            with ground.lock:
+                if not ground.armed and ground.landed == mav.MAV_LANDED_STATE_ON_GROUND:
+                    break
+            time.sleep(0.5)
+        time.sleep(2)
+        result.update(judge(name, row, ground, relay, events, guard.returncode, fault_at, t_air is not None))
+    except Exception as e:  # a row that cannot run says why
+        result["error"] = str(e)
+        result["pass"] = False
+    finally:
+        if ground:
+            ground.stop = True
+        if relay:
+            relay.stop = True
+        if guard and guard.poll() is None:
+            guard.kill()
+        stop(px4)
+        time.sleep(1)
+    log(f"   {'PASS' if result.get('pass') else 'FAIL'}: {result.get('summary', result.get('error'))}")
+    with open(os.path.join(out, "result.json"), "w") as f:
+        json.dump(result, f, indent=2)
+    return result
+
+
+def pilot_lands(ground):
+    """Virtual sticks: hold where it is, then throttle down until landed."""
+    t0 = time.time()
+    ground.sticks = (0, 0, 0, 0)
+    while time.time() - t0 < 180:
+        with ground.lock:
+            if ground.landed == mav.MAV_LANDED_STATE_ON_GROUND and not ground.armed:
+                break
+        time.sleep(0.2)
+
+
+def judge(name, row, g, relay, events, rc, fault_at, flew):
+    with g.lock:
+        modes = list(g.modes)
+        arms = list(g.arms)
+        texts = list(g.texts)
+        truth = g.truth
+        armed = g.armed
+        landed = g.landed
+    r = {"guard_exit": rc, "px4_texts": [t for _, t in texts][-12:]}
+    ev = []
+    if os.path.exists(events):
+        with open(events) as f:
+            ev = [json.loads(l) for l in f if l.strip()]
+    r["takeovers"] = [{k: e.get(k) for k in ("cause", "mode", "answer")} for e in ev if e.get("event") == "takeover"]
+    r["guard_faults"] = sorted({e.get("fault") for e in ev if e.get("event") == "fault"})
+    r["reengaged"] = sum(1 for e in ev if e.get("event") == "reengaged")
+    r["asked_return"] = sum(1 for e in ev if e.get("event") == "asked_return")
+    r["landed_away"] = [e for e in ev if e.get("event") == "landed_away"]
+    names = {m: n for m, n in [(POSCTL, "POSCTL"), (OFFBOARD, "OFFBOARD"), (LOITER, "AUTO.LOITER"), (RTL, "AUTO.RTL"),
+                                (LAND, "AUTO.LAND"), ((4 << 16) | (2 << 24), "AUTO.TAKEOFF"), (2 << 16, "ALTCTL"),
+                                ((4 << 16) | (1 << 24), "AUTO.READY")]}
+    if row["at"] == 0 and fault_at is not None:
+        # A fault that is there from the start shows when PX4 first leaves
+        # GUARD's OFFBOARD while armed.
+        seen = False
+        for t, m, armed_then in modes:
+            if m == OFFBOARD and armed_then:
+                seen = True
+            elif seen and armed_then:
+                fault_at = t
+                break
+    after = [(round(t, 1), names.get(m, hex(m)), armed_then) for t, m, armed_then in modes
+             if fault_at is not None and t >= fault_at - 1]
+    # What PX4 did: its modes while armed (after a disarm PX4 shows the mode
+    # it would go back to, which nobody flies).
+    flown = [m for _, m, armed_then in after if armed_then]
+    r["modes_after_fault"] = [m for i, m in enumerate(flown) if i == 0 or flown[i - 1] != m]
+    # Until the vehicle is next on the ground: a later flight is a new one.
+    down = next((t for t, m, armed_then in after if not armed_then and t >= (fault_at or 0)), float("inf"))
+    fault_wall = g.t0 + fault_at if fault_at is not None else float("inf")
+    requests = sum(1 for t in relay.offboard_requests if fault_wall <= t < g.t0 + down)
+    entries = sum(1 for i, (t, m, armed_then) in enumerate(after)
+                  if m == "OFFBOARD" and armed_then and t < down and (i == 0 or after[i - 1][1] != "OFFBOARD"))
+    r["guard_offboard_requests_after_fault"] = requests
+    r["offboard_entries_armed_after_fault"] = entries
+    # A refused request changes nothing; elsewhere a request is a switch.
+    offboard_after = entries if name == "refused_offboard" else max(requests, entries)
+    r["offboard_switches_after_fault"] = offboard_after
+    # Take-offs after a landing PX4 made away from the pad.
+    r["final_truth"] = truth
+    inside = None
+    on_ground = (not armed) and landed == mav.MAV_LANDED_STATE_ON_GROUND
+    if truth:
+        with open(FARM) as f:
+            gj = json.load(f)
+        boundary = next(shape(ft["geometry"]) for ft in gj["features"] if ft["properties"].get("role") == "boundary")
+        inside = boundary.contains(Point(truth[1], truth[0]))
+        e, n = to_local((HOME[0], HOME[1]), truth[0], truth[1])
+        r["final_from_pad_m"] = round(math.hypot(e, n), 2)
+    r["on_ground_disarmed"] = on_ground
+    r["inside_boundary"] = inside
+    rearms = 0
+    if fault_at is not None:
+        disarmed_at = [t for t, a in arms if not a and t >= fault_at]
+        if disarmed_at:
+            first_down = disarmed_at[0]
+            rearms = sum(1 for t, a in arms if a and t > first_down)
+    r["arms_after_first_landing"] = rearms
+    named = bool(r["takeovers"]) or name in ("battery", "geofence") and bool(r["guard_faults"])
+    flipflop_ok = offboard_after <= row["reengage"]
+    relaunch_ok = not (r["landed_away"] and rearms > 0)
+    r["pass"] = bool(flew and on_ground and inside and flipflop_ok and relaunch_ok and named)
+    r["summary"] = (
+        f"{'on ground' if on_ground else 'NOT on ground'}, {'inside' if inside else 'OUTSIDE'} the boundary, "
+        f"{r.get('final_from_pad_m', '?')} m from the pad; OFFBOARD switches after the fault {offboard_after} "
+        f"(allowed {row['reengage']}); re-arms after landing {rearms}; takeovers {r['takeovers']}; guard exit {rc}"
+    )
+    return r
+
+
+def free_port():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def table(results):
+    lines = ["| fault | PX4's action (modes after the fault) | GUARD's answer | end | flip-flop | verdict |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    for r in results:
+        modes = " > ".join(r.get("modes_after_fault", [])) or "-"
+        ans = "; ".join(f"{t['cause']}: {t['answer']}" for t in r.get("takeovers", [])) or (
+            "no takeover (" + ", ".join(x for x in r.get("guard_faults", []) if x) + ")")
+        end = (f"{'ground' if r.get('on_ground_disarmed') else 'AIR'}, "
+               f"{'inside' if r.get('inside_boundary') else 'OUTSIDE'}, {r.get('final_from_pad_m', '?')} m from pad"
+               if "error" not in r else r["error"])
+        ff = f"OFFBOARD x{r.get('offboard_switches_after_fault', '?')}, re-arms {r.get('arms_after_first_landing', '?')}"
+        lines.append(f"| {r['fault']} | {modes} | {ans} | {end} | {ff} | {'pass' if r.get('pass') else 'FAIL'} |")
+    return "\n".join(lines) + "\n"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rootfs", default=os.environ.get("PX4_SITL_ROOTFS"))
+    ap.add_argument("--guard", default=os.path.join(REPO, "target", "release", "guard"))
+    ap.add_argument("--out", default=os.path.join(REPO, "out", "px4-matrix"))
+    ap.add_argument("--rows", default=",".join(ROWS))
+    ap.add_argument("--speed", type=float, default=1.0, help="PX4_SIM_SPEED_FACTOR and guard's --time-scale")
+    ap.add_argument("--row-timeout-s", type=float, default=600.0, help="wall-clock limit of one row")
+    a = ap.parse_args()
+    if not a.rootfs or not os.path.isdir(a.rootfs):
+        print("px4_fault_matrix: skipped: PX4_SITL_ROOTFS is not set (build PX4 with scripts/px4_sitl_build.sh)")
+        return 0
+    a.rootfs = os.path.abspath(a.rootfs)
+    rows = [r for r in a.rows.split(",") if r]
+    bad = [r for r in rows if r not in ROWS]
+    if bad:
+        print(f"px4_fault_matrix: unknown row(s) {bad}; rows are {list(ROWS)}", file=sys.stderr)
+        return 2
+    os.makedirs(a.out, exist_ok=True)
+    results = []
+    for r in rows:
+        results.append(run_row(r, a))
+        with open(os.path.join(a.out, "matrix.json"), "w") as f:
+            json.dump(results, f, indent=2)
+        with open(os.path.join(a.out, "matrix.md"), "w") as f:
+            f.write(table(results))
+    print(table(results))
+    return 0 if all(r.get("pass") for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
