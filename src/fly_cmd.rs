@@ -404,6 +404,15 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         None => None,
     };
     let mut log = guard_twin::log::EventLog::new(a.log.is_some());
+    // The event log goes to its file line by line, flushed, so that a
+    // killed flight keeps its record.
+    let mut log_file = match &a.log {
+        Some(path) => Some(
+            std::fs::File::create(path)
+                .with_context(|| format!("cannot write the event log {}", path.display()))?,
+        ),
+        None => None,
+    };
     let tonight = |t: Timestamp| -> Result<(Timestamp, Timestamp)> {
         let o = farm.frame.origin;
         let n = guard_core::sun::current_or_next_night(t, o.lat_deg, o.lon_deg)
@@ -569,6 +578,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                         serde_json::to_string(&e).unwrap_or_default()
                     );
                     log.mission(now, mission.drone(), &e);
+                    if let Some(f) = &mut log_file {
+                        use std::io::Write;
+                        if let Err(err) = f.write_all(&log.take_kept()).and_then(|()| f.flush()) {
+                            eprintln!("{} event log: {err}", stamp(&clock, now));
+                        }
+                    }
                     match e {
                         Event::LapComplete { .. } => {
                             laps += 1;
@@ -734,11 +749,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         Ok(())
     };
     let flown = flight();
-    // The record survives however the flight ended.
     if let Some(path) = &a.log {
-        let (hash, text) = log.finish();
-        std::fs::write(path, text.unwrap_or_default())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        let (hash, _) = log.finish();
         eprintln!("event log {} (sha256 {hash})", path.display());
     }
     flown

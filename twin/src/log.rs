@@ -126,6 +126,12 @@ impl EventLog {
         self.write(t, drone, e);
     }
 
+    /// The kept text written since the last call (a driver that streams
+    /// the log to a file as it goes, so a kill loses nothing).
+    pub fn take_kept(&mut self) -> Vec<u8> {
+        self.keep.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
     /// Lines so far.
     pub fn lines(&self) -> u64 {
         self.lines

@@ -72,6 +72,9 @@ pub struct MissionConfig {
     pub initial_pack_safe: bool,
     /// What to do when the flight controller takes the vehicle.
     pub takeover: TakeoverRules,
+    /// After the vehicle refuses a take-off, wait this long (times the
+    /// refusals in a row, up to ten) before asking again, seconds.
+    pub takeoff_retry_s: f64,
 }
 
 impl Default for MissionConfig {
@@ -105,6 +108,7 @@ impl Default for MissionConfig {
             pack: PackSpec::default(),
             initial_pack_safe: true,
             takeover: TakeoverRules::default(),
+            takeoff_retry_s: 60.0,
         }
     }
 }
@@ -168,6 +172,7 @@ impl MissionConfig {
             ("dawn_margin_s", self.dawn_margin_s),
             ("min_sortie_s", self.min_sortie_s),
             ("charge.charger_retry_s", self.charge.charger_retry_s),
+            ("takeoff_retry_s", self.takeoff_retry_s),
             ("takeover.reengage_after_s", self.takeover.reengage_after_s),
             (
                 "takeover.ask_return_after_s",

@@ -149,6 +149,9 @@ pub struct Mission<P: Policy = RulePolicy> {
     autopilot_mode: Option<AutopilotMode>,
     /// The autopilot has been seen in its take-off since the last one began.
     takeoff_seen: bool,
+    /// Take-offs the vehicle refused in a row, and when to try again.
+    takeoff_refusals: u32,
+    takeoff_retry_at: Option<Timestamp>,
     /// Latest time handed in: timeouts at or before it are done.
     last_now: Timestamp,
     /// Safe paths already found, by their end points' bits.
@@ -238,6 +241,8 @@ impl<P: Policy> Mission<P> {
             last_position: None,
             autopilot_mode: None,
             takeoff_seen: false,
+            takeoff_refusals: 0,
+            takeoff_retry_at: None,
             last_now: Timestamp(i64::MIN),
             paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
@@ -848,6 +853,9 @@ impl<P: Policy> Mission<P> {
 
     fn try_take_off(&mut self, now: Timestamp) {
         if self.phase != Phase::Docked || self.pending.is_some() {
+            return;
+        }
+        if self.takeoff_retry_at.is_some_and(|t| now < t) {
             return;
         }
         let reason = self.no_go(now);
@@ -1502,6 +1510,8 @@ impl<P: Policy> Mission<P> {
                 );
             }
             (Phase::TakingOff { retry: false }, _) => {
+                self.takeoff_refusals = 0;
+                self.takeoff_retry_at = None;
                 self.phase = Phase::Airborne;
                 self.activity = Activity::Patrol;
                 self.at = self.a.station_m;
@@ -1583,9 +1593,16 @@ impl<P: Policy> Mission<P> {
         let Some(p) = self.pending.take() else { return };
         match (self.phase, &p.cmd) {
             (Phase::TakingOff { retry: false }, _) => {
+                // Ask again later, later each time: a vehicle that will not
+                // arm is not asked every few seconds all night.
                 self.phase = Phase::Docked;
+                self.takeoff_refusals += 1;
+                let wait_s = self.cfg.takeoff_retry_s * f64::from(self.takeoff_refusals.min(10));
+                self.takeoff_retry_at = Some(now + Duration::from_secs_f64(wait_s));
                 self.events.push_back(Event::NoGo {
-                    reason: "the vehicle refused to take off".into(),
+                    reason: format!(
+                        "the vehicle refused to take off: trying again in {wait_s:.0} s"
+                    ),
                 });
             }
             (Phase::Airborne, Command::GoTo { .. })
@@ -1649,6 +1666,9 @@ impl<P: Policy> Mission<P> {
             Phase::Docked => {
                 if let Some((dusk, _)) = self.window {
                     at(dusk);
+                }
+                if let Some(r) = self.takeoff_retry_at {
+                    at(r);
                 }
                 if let Some(r) = self.charge_retry_at {
                     at(r);

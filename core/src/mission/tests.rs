@@ -73,6 +73,7 @@ struct Bench {
     /// Answer `Engage` (else refuse it) and `GoTo` (else refuse it).
     engage_ok: bool,
     goto_ok: bool,
+    takeoff_ok: bool,
 }
 
 impl Bench {
@@ -93,6 +94,7 @@ impl Bench {
             px4_has_it: false,
             engage_ok: true,
             goto_ok: true,
+            takeoff_ok: true,
         };
         let dusk = b.now + Duration::from_secs(60);
         let dawn = dusk + Duration::from_secs(window_s);
@@ -155,6 +157,10 @@ impl Bench {
             return;
         }
         match c {
+            Command::TakeOff { seq, .. } if !self.takeoff_ok => {
+                let reason = "ARM_DISARM: TEMPORARILY_REJECTED".into();
+                self.input(Input::Rejected { seq, reason });
+            }
             Command::GoTo { seq, .. } if !self.goto_ok => {
                 let reason = "DO_SET_MODE: TEMPORARILY_REJECTED".into();
                 self.input(Input::Rejected { seq, reason });
@@ -595,5 +601,40 @@ fn a_vehicle_that_never_lets_guard_fly_is_sent_home_by_its_own_return() {
             .filter(|c| matches!(c, Command::ReturnHome { .. }))
             .count(),
         1
+    );
+}
+
+#[test]
+fn a_vehicle_that_will_not_arm_is_asked_less_and_less_often() {
+    let mut b = Bench::new();
+    b.takeoff_ok = false;
+    let t0 = b.now;
+    b.run(t0 + Duration::from_secs(3600));
+    let asks: Vec<Timestamp> = b
+        .cmds
+        .iter()
+        .filter(|(_, c)| matches!(c, Command::TakeOff { .. }))
+        .map(|(t, _)| *t)
+        .collect();
+    // Four tries (one and three retries) a round, rounds 60, 120, 180 ... s apart.
+    let rounds = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::NoGo { reason } if reason.contains("refused to take off")))
+        .count();
+    assert!((5..=12).contains(&rounds), "{rounds} rounds in an hour");
+    assert!(
+        asks.len() <= 4 * (rounds + 1),
+        "{} take-off commands",
+        asks.len()
+    );
+    b.takeoff_ok = true;
+    let t1 = b.now;
+    b.run(t1 + Duration::from_secs(1800));
+    assert!(
+        b.commands_since(t1)
+            .iter()
+            .any(|c| matches!(c, Command::GoTo { .. })),
+        "flies once the vehicle arms"
     );
 }
