@@ -1053,8 +1053,14 @@ impl Px4Vehicle {
             && now.since(h) > Duration::from_secs_f64(self.cfg.heartbeat_timeout_s)
         {
             self.link_up = false;
+            // GUARD cannot see: its setpoints stop, so that PX4's own
+            // offboard-loss failsafe takes the vehicle (even when only PX4's
+            // side of the link failed), and only the core's decision takes
+            // it back.
+            self.setpoint = None;
+            self.offboard_grant = false;
             self.say(format!(
-                "no heartbeat from PX4 for {:.1} s",
+                "no heartbeat from PX4 for {:.1} s: setpoints stopped",
                 self.cfg.heartbeat_timeout_s
             ));
             self.inputs.push_back(Input::LinkLost);
