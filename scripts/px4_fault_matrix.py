@@ -56,6 +56,7 @@ LAND = (4 << 16) | (6 << 24)
 ROWS = {
     "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0),
     "link_loss": dict(what="GUARD-PX4 link dropped for 20 s (relay)", at=60, reengage=1),
+    "link_loss_hold": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 5 (hold)", at=60, reengage=1),
     "link_loss_return": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 3 (GUARD's set-up)", at=60, reengage=0),
     "battery": dict(what="battery failsafe: BAT_CRIT_THR 0.5, COM_LOW_BAT_ACT 3, SIM_BAT_DRAIN 400 s", at=0, reengage=0),
     "battery_failure": dict(what="px4-failure battery off (SYS_FAILURE_EN 1)", at=60, reengage=0),
@@ -249,6 +250,8 @@ def run_row(name, a):
         # Parameters that shape the row, set before flight.
         if name == "link_loss_return":
             px4_param(a.rootfs, "COM_OBL_RC_ACT", 3)
+        if name == "link_loss_hold":
+            px4_param(a.rootfs, "COM_OBL_RC_ACT", 5)
         if name == "battery":
             for k, v in [("COM_LOW_BAT_ACT", 3), ("BAT_LOW_THR", 0.6), ("BAT_CRIT_THR", 0.5),
                          ("BAT_EMERGEN_THR", 0.05), ("SIM_BAT_MIN_PCT", 5), ("SIM_BAT_DRAIN", 400)]:
@@ -291,7 +294,7 @@ def run_row(name, a):
                 if name == "gps_loss":
                     px4_param(a.rootfs, "SIM_GPS_USED", 0)
                     fault_end = el + 30
-                elif name in ("link_loss", "link_loss_return"):
+                elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
                     relay.drop = True
                     fault_end = el + 20
                 elif name == "battery_failure":
@@ -309,7 +312,7 @@ def run_row(name, a):
                 phase = 2
                 if name == "gps_loss":
                     px4_param(a.rootfs, "SIM_GPS_USED", 10)
-                elif name in ("link_loss", "link_loss_return"):
+                elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
                     relay.drop = False
                 elif name == "pilot":
                     # The pilot lands it where it is.
@@ -451,17 +454,20 @@ def free_port():
 
 
 def table(results):
-    lines = ["| fault | PX4's action (modes after the fault) | GUARD's answer | end | flip-flop | verdict |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    lines = ["| fault | PX4's action (modes while armed) | GUARD's answer | end (ground truth) | OFFBOARD after the fault | `guard fly` | verdict |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    exits = {0: "0 (stopped on the pad)", 3: "3 (put down away)", -2: "stopped at the row's limit"}
     for r in results:
         modes = " > ".join(r.get("modes_after_fault", [])) or "-"
         ans = "; ".join(f"{t['cause']}: {t['answer']}" for t in r.get("takeovers", [])) or (
             "no takeover (" + ", ".join(x for x in r.get("guard_faults", []) if x) + ")")
         end = (f"{'ground' if r.get('on_ground_disarmed') else 'AIR'}, "
-               f"{'inside' if r.get('inside_boundary') else 'OUTSIDE'}, {r.get('final_from_pad_m', '?')} m from pad"
+               f"{'inside' if r.get('inside_boundary') else 'OUTSIDE'}, {r.get('final_from_pad_m', '?')} m from the pad"
                if "error" not in r else r["error"])
-        ff = f"OFFBOARD x{r.get('offboard_switches_after_fault', '?')}, re-arms {r.get('arms_after_first_landing', '?')}"
-        lines.append(f"| {r['fault']} | {modes} | {ans} | {end} | {ff} | {'pass' if r.get('pass') else 'FAIL'} |")
+        ff = (f"asked {r.get('guard_offboard_requests_after_fault', '?')}, "
+              f"entered {r.get('offboard_entries_armed_after_fault', '?')}; re-armed {r.get('arms_after_first_landing', '?')}")
+        ex = exits.get(r.get("guard_exit"), str(r.get("guard_exit")))
+        lines.append(f"| {r['fault']} | {modes} | {ans} | {end} | {ff} | {ex} | {'pass' if r.get('pass') else 'FAIL'} |")
     return "\n".join(lines) + "\n"
 
 

@@ -1303,7 +1303,13 @@ impl<P: Policy> Mission<P> {
             TakeoverAnswer::ReengageOnce => {
                 let steady = now.since(self.link_since.max(t.mode_since)).as_secs_f64()
                     >= r.reengage_after_s;
-                if steady && !t.failsafe && self.gps_bad_since.is_none() {
+                // PX4 keeps its offboard-loss failsafe flag up until
+                // setpoints flow again: for that cause alone, with a good
+                // fix and charge, the flag is what engaging clears.
+                let clear = !t.failsafe
+                    || (t.cause == TakeoverCause::LinkLoss
+                        && self.charge.soc() > r.low_battery_soc);
+                if steady && clear && self.gps_bad_since.is_none() {
                     if let Some(t) = &mut self.takeover {
                         t.acted = true;
                     }

@@ -16,8 +16,9 @@
 //!   the field stays there, disarmed, until an operator brings it back.
 //! * Only a takeover for a lost companion link, with the autopilot merely
 //!   holding, may be undone: once the link has been back for a while, with
-//!   a good position and no failsafe active, GUARD takes control back once
-//!   in that flight (`Command::Engage`) and flies home.
+//!   a good position and charge (PX4's failsafe flag stays up until
+//!   setpoints flow again, so it is not asked to clear), GUARD takes
+//!   control back once in that flight (`Command::Engage`) and flies home.
 //! * When the autopilot holds for any other cause (a geofence, a refused
 //!   mode switch, a failsafe it does not name) and keeps holding, GUARD
 //!   asks it once to fly home by itself (`Command::ReturnHome`). A vehicle
