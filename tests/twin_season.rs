@@ -72,6 +72,13 @@ fn kinds(ev: &[Value]) -> Vec<String> {
         .collect()
 }
 
+/// The first takeover the mission logged.
+fn first_takeover(ev: &[Value]) -> &Value {
+    ev.iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("a takeover in the log")
+}
+
 fn assert_safe(s: &Season) {
     let v = s.summary.violations;
     assert_eq!(v.total(), 0, "violations {v:?}");
@@ -395,10 +402,7 @@ fn lost_gps_lands_the_drone_in_the_field_where_it_stays_until_carried_back() {
         .position(|x| x == "landed_away")
         .unwrap_or_else(|| panic!("{:?}", &k[lost..lost + 12]));
     // PX4's blind descent after EKF2_NOAID_TOUT, GUARD's hands off.
-    let takeover = ev
-        .iter()
-        .find(|e| e["event"] == "takeover")
-        .expect("takeover");
+    let takeover = first_takeover(&ev);
     assert_eq!(takeover["cause"], "position_loss");
     assert_eq!(takeover["mode"], "land");
     assert_eq!(takeover["answer"], "yield");
@@ -424,10 +428,7 @@ fn px4s_own_return_brings_the_drone_to_its_pad_and_a_link_loss_hold_is_taken_bac
     );
     assert_safe(&s);
     let ev = events(&s);
-    let t = ev
-        .iter()
-        .find(|e| e["event"] == "takeover")
-        .expect("takeover");
+    let t = first_takeover(&ev);
     assert_eq!(t["cause"], "link_loss");
     assert_eq!(t["mode"], "return");
     assert!(ev.iter().any(|e| e["event"] == "docked"));
@@ -441,10 +442,7 @@ fn px4s_own_return_brings_the_drone_to_its_pad_and_a_link_loss_hold_is_taken_bac
     );
     assert_safe(&s);
     let ev = events(&s);
-    let t = ev
-        .iter()
-        .find(|e| e["event"] == "takeover")
-        .expect("takeover");
+    let t = first_takeover(&ev);
     assert_eq!(t["cause"], "link_loss");
     assert_eq!(t["answer"], "reengage_once");
     assert_eq!(ev.iter().filter(|e| e["event"] == "reengaged").count(), 1);
@@ -464,10 +462,7 @@ fn px4s_battery_failsafe_returns_and_guard_yields() {
     );
     assert_safe(&s);
     let ev = events(&s);
-    let t = ev
-        .iter()
-        .find(|e| e["event"] == "takeover")
-        .expect("takeover");
+    let t = first_takeover(&ev);
     assert_eq!(t["cause"], "low_battery");
     assert_eq!(t["mode"], "return");
     assert_eq!(t["answer"], "yield");

@@ -287,6 +287,22 @@ pub enum Command {
     },
 }
 
+impl Command {
+    /// The sequence number of a vehicle command (one answered by `Reached`
+    /// or `Rejected`); `None` for the others.
+    pub fn vehicle_seq(&self) -> Option<u32> {
+        match self {
+            Command::TakeOff { seq, .. }
+            | Command::GoTo { seq, .. }
+            | Command::Hold { seq }
+            | Command::Land { seq }
+            | Command::Engage { seq }
+            | Command::ReturnHome { seq } => Some(*seq),
+            _ => None,
+        }
+    }
+}
+
 /// Why the drone is going home.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -1212,15 +1212,7 @@ impl<P: Policy> Mission<P> {
         self.holding = false;
         self.route.clear();
         // Vehicle commands not yet carried out are void.
-        self.commands.retain(|c| {
-            !matches!(
-                c,
-                Command::TakeOff { .. }
-                    | Command::GoTo { .. }
-                    | Command::Hold { .. }
-                    | Command::Land { .. }
-            )
-        });
+        self.commands.retain(|c| c.vehicle_seq().is_none());
         self.end_deterrence(now, DeterOutcome::Aborted);
         self.set_deterrent(false);
         self.commands.push_back(Command::Release);
@@ -1489,16 +1481,7 @@ impl<P: Policy> Mission<P> {
 
     fn on_reached(&mut self, now: Timestamp, seq: u32) {
         let Some(p) = &self.pending else { return };
-        let matches = match &p.cmd {
-            Command::TakeOff { seq: s, .. }
-            | Command::GoTo { seq: s, .. }
-            | Command::Hold { seq: s }
-            | Command::Land { seq: s }
-            | Command::Engage { seq: s }
-            | Command::ReturnHome { seq: s } => *s == seq,
-            _ => false,
-        };
-        if !matches {
+        if p.cmd.vehicle_seq() != Some(seq) {
             return;
         }
         let cmd = p.cmd.clone();
@@ -1555,16 +1538,7 @@ impl<P: Policy> Mission<P> {
 
     fn on_rejected(&mut self, now: Timestamp, seq: u32, reason: String) {
         let Some(p) = &mut self.pending else { return };
-        let s = match &p.cmd {
-            Command::TakeOff { seq, .. }
-            | Command::GoTo { seq, .. }
-            | Command::Hold { seq }
-            | Command::Land { seq }
-            | Command::Engage { seq }
-            | Command::ReturnHome { seq } => *seq,
-            _ => return,
-        };
-        if s != seq {
+        if p.cmd.vehicle_seq() != Some(seq) {
             return;
         }
         if matches!(p.cmd, Command::Engage { .. }) {

@@ -253,15 +253,7 @@ impl World<'_> {
 
     pub(super) fn execute(&mut self, d: usize, c: Command) {
         let link = self.drones[d].link_up;
-        let vehicle_cmd = matches!(
-            c,
-            Command::TakeOff { .. }
-                | Command::GoTo { .. }
-                | Command::Hold { .. }
-                | Command::Land { .. }
-                | Command::Engage { .. }
-                | Command::ReturnHome { .. }
-        );
+        let vehicle_cmd = c.vehicle_seq().is_some();
         if vehicle_cmd && !link {
             return;
         }
@@ -276,15 +268,7 @@ impl World<'_> {
             _ => {}
         }
         if vehicle_cmd && (self.drones[d].reject_commands || self.drones[d].autonomous.is_some()) {
-            let seq = match &c {
-                Command::TakeOff { seq, .. }
-                | Command::GoTo { seq, .. }
-                | Command::Hold { seq }
-                | Command::Land { seq }
-                | Command::Engage { seq }
-                | Command::ReturnHome { seq } => *seq,
-                _ => 0,
-            };
+            let seq = c.vehicle_seq().unwrap_or(0);
             let reason = if self.drones[d].autonomous.is_some() {
                 "failsafe in progress"
             } else {
