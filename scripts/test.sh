@@ -9,6 +9,15 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="$(mktemp -d)"
 fi
 GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 GUARD_REQUIRE_ONNX=1 cargo test --workspace --release --features guard/v4l2
+# The tests above leave a V4L2 build at target/release/guard; put the
+# default build back (what `cargo build --release` makes, and what the
+# README's commands run), and check that it is the one in place.
+cargo build --release --quiet
+if ! ./target/release/guard --version | grep -qx "features none"; then
+  echo "target/release/guard is not the default build:" >&2
+  ./target/release/guard --version >&2
+  exit 1
+fi
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 fails=0

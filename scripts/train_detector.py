@@ -201,6 +201,9 @@ def main() -> int:
                     help="export at this input size (default --imgsz); larger when trained on crops")
     ap.add_argument("--out", required=True, help="output path without extension")
     ap.add_argument("--run-dir", default="out/train-runs")
+    ap.add_argument("--save-period", type=int, default=-1,
+                    help="also keep the weights of every N-th epoch (weights/epochN.pt), for "
+                         "scripts/choose_on_real.sh to pick one by its real validation score")
     ap.add_argument("--optimizer", default="auto", help="auto, SGD, AdamW, ...")
     ap.add_argument("--lr0", type=float, default=0.01, help="initial learning rate (ignored by optimizer auto)")
     ap.add_argument("--lrf", type=float, default=0.01, help="final learning rate as a fraction of lr0")
@@ -279,6 +282,7 @@ def main() -> int:
         lr0=a.lr0,
         lrf=a.lrf,
         cache="ram",
+        save_period=a.save_period,
         verbose=False,
     )
     trained_s = time.time() - started
@@ -309,6 +313,7 @@ def main() -> int:
         "mosaic": a.mosaic,
         "nbs": a.nbs,
         "warmup_epochs": a.warmup_epochs,
+        "save_period": a.save_period,
         "train_seconds": round(trained_s, 1),
         "ultralytics_val_metrics": metrics,
     }

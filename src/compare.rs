@@ -5,7 +5,8 @@
 //! the best solver on GUARD's optimised split). Prints a table, writes it as
 //! JSON and CSV, and draws a bar chart of mean energy beside the paper's.
 
-use crate::cli::{PlanOpts, write_file};
+use crate::files::write_file;
+use crate::plan_opts::PlanOpts;
 use anyhow::Result;
 use guard_core::farm::Farm;
 use guard_core::plan::solvers::SolverKind;
@@ -67,9 +68,41 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
+/// Seconds between progress lines within a solver's trials.
+const PROGRESS_EVERY_S: f64 = 5.0;
+
+/// One solver run of the comparison: the solver, the split, what the split
+/// minimises, and its number of trials.
+type SolverRun = (SolverKind, SplitMethod, SplitObjective, usize);
+
+/// The runs for a number of drones: back-and-forth once, then AS, MMAS and
+/// the best solver on the configured split, and for two drones the best
+/// solver on each objective of the optimised split.
+fn solver_runs(drones: usize, base: &PlanConfig, trials: usize) -> Vec<SolverRun> {
+    let obj = base.split_objective;
+    let mut runs = vec![
+        (SolverKind::BackAndForth, base.split, obj, 1),
+        (SolverKind::As, base.split, obj, trials),
+        (SolverKind::Mmas, base.split, obj, trials),
+        (SolverKind::Best, base.split, obj, trials),
+    ];
+    if drones == 2 {
+        for objective in [SplitObjective::Longest, SplitObjective::Total] {
+            runs.push((SolverKind::Best, SplitMethod::Optimized, objective, trials));
+        }
+    }
+    runs
+}
+
 /// Runs the comparison.
 pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Result<()> {
     let mut rows = Vec::new();
+    // Progress on standard error, a line as each solver run starts and ends.
+    let total_runs: usize = [1, 2]
+        .map(|d| solver_runs(d, &PlanConfig::default(), trials).len())
+        .iter()
+        .sum();
+    let mut run_no = 0;
     for drones in [1usize, 2] {
         let mut o = opts.clone();
         o.drones = drones;
@@ -80,28 +113,27 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
         let prep = prepare(farm, &base).map_err(|e| {
             anyhow::anyhow!("cannot plan '{}' for {drones} drone(s): {e}", farm.name)
         })?;
-        let obj = base.split_objective;
-        let mut runs: Vec<(SolverKind, SplitMethod, SplitObjective, usize)> = vec![
-            (SolverKind::BackAndForth, base.split, obj, 1),
-            (SolverKind::As, base.split, obj, trials),
-            (SolverKind::Mmas, base.split, obj, trials),
-            (SolverKind::Best, base.split, obj, trials),
-        ];
-        if drones == 2 {
-            runs.push((
-                SolverKind::Best,
-                SplitMethod::Optimized,
-                SplitObjective::Longest,
-                trials,
-            ));
-            runs.push((
-                SolverKind::Best,
-                SplitMethod::Optimized,
-                SplitObjective::Total,
-                trials,
-            ));
-        }
+        let runs = solver_runs(drones, &base, trials);
         for (solver, split, split_objective, n) in runs {
+            run_no += 1;
+            let split_name = if drones == 1 {
+                "-".to_string()
+            } else {
+                match split {
+                    SplitMethod::Strips => "strips (paper)".into(),
+                    SplitMethod::Optimized => match split_objective {
+                        SplitObjective::Longest => "optimized (longest)".into(),
+                        SplitObjective::Total => "optimized (total)".into(),
+                    },
+                    SplitMethod::Threshold { x_m } => format!("x <= {x_m}"),
+                }
+            };
+            let what = format!(
+                "[{run_no}/{total_runs}] {drones} drone(s), {}, split {split_name}",
+                solver.name()
+            );
+            eprintln!("{what}: {n} trial(s)");
+            let mut last_report = std::time::Instant::now();
             let cfg = PlanConfig {
                 solver,
                 split,
@@ -120,6 +152,10 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
                 let started = std::time::Instant::now();
                 let p = plan_prepared(farm, &cfg, &prep).map_err(|e| anyhow::anyhow!("{e}"))?;
                 ms += started.elapsed().as_secs_f64() * 1e3;
+                if last_report.elapsed().as_secs_f64() >= PROGRESS_EVERY_S && t + 1 < n {
+                    eprintln!("{what}: trial {} of {n}", t + 1);
+                    last_report = std::time::Instant::now();
+                }
                 if p.drones.iter().all(|d| d.valid) {
                     valid += 1;
                     energies.push(p.total_energy_kj);
@@ -128,18 +164,7 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
                     turns.push(p.drones.iter().map(|d| d.turn_deg).sum());
                 }
             }
-            let split_name = if drones == 1 {
-                "-".to_string()
-            } else {
-                match split {
-                    SplitMethod::Strips => "strips (paper)".into(),
-                    SplitMethod::Optimized => match split_objective {
-                        SplitObjective::Longest => "optimized (longest)".into(),
-                        SplitObjective::Total => "optimized (total)".into(),
-                    },
-                    SplitMethod::Threshold { x_m } => format!("x <= {x_m}"),
-                }
-            };
+
             let paper = PAPER.iter().find(|(d, s, _, _)| {
                 *d == drones && *s == solver.name() && !matches!(split, SplitMethod::Optimized)
             });
@@ -161,7 +186,7 @@ pub fn run(farm: &Farm, opts: &PlanOpts, trials: usize, out_dir: &Path) -> Resul
             });
             let r = rows.last().expect("just pushed");
             eprintln!(
-                "  {} drone(s), {:<14} {:<22} done: {}/{} valid, mean {:.2} kJ",
+                "[{run_no}/{total_runs}] {} drone(s), {:<14} {:<22} done: {}/{} valid, mean {:.2} kJ",
                 drones, r.solver, r.split, r.valid, r.trials, r.mean_energy_kj
             );
         }

@@ -486,7 +486,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         mean_ms_per_image: wall * 1e3 / items.len() as f64,
         mean_inference_ms: inference * 1e3 / items.len() as f64,
     };
-    crate::cli::write_file(
+    crate::files::write_file(
         &a.out.join("eval.json"),
         &serde_json::to_string_pretty(&report)?,
     )?;
@@ -552,7 +552,7 @@ fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Resu
         &[("deer".to_string(), pr)],
         Some((0.0, 1.0)),
     );
-    crate::cli::write_file(&out.join("pr.svg"), &pr_svg)?;
+    crate::files::write_file(&out.join("pr.svg"), &pr_svg)?;
     let f1: Vec<(f64, f64)> = c
         .confidence
         .iter()
@@ -569,7 +569,7 @@ fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Resu
         &[("deer".to_string(), f1)],
         Some((0.0, 1.0)),
     );
-    crate::cli::write_file(&out.join("f1.svg"), &f1_svg)?;
+    crate::files::write_file(&out.join("f1.svg"), &f1_svg)?;
     let rc: Vec<(f64, f64)> = c
         .confidence
         .iter()
@@ -583,7 +583,7 @@ fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Resu
         &[("deer".to_string(), rc)],
         Some((0.0, 1.0)),
     );
-    crate::cli::write_file(&out.join("recall.svg"), &rc_svg)
+    crate::files::write_file(&out.join("recall.svg"), &rc_svg)
 }
 
 /// Rewrites the twin's sensing table: per light, the share of deer in view
@@ -705,7 +705,7 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
     );
     SensingTable::parse(&text)
         .map_err(|e| anyhow::anyhow!("the calibrated table does not parse: {e}"))?;
-    crate::cli::write_file(&a.sensing, &text)?;
+    crate::files::write_file(&a.sensing, &text)?;
     println!("sensing table written to {}", a.sensing.display());
     Ok(())
 }

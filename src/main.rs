@@ -8,16 +8,18 @@ mod cli;
 mod compare;
 mod detect_cmd;
 mod eval_cmd;
+mod files;
 mod fly_cmd;
 mod plan_cmd;
+mod plan_opts;
 mod render_cmd;
+mod runtime_dir;
 mod season_cmd;
 mod svg;
 
-use clap::Parser;
-
 fn main() -> std::process::ExitCode {
-    let args = cli::Cli::parse();
+    runtime_dir::ensure();
+    let args = cli::parse();
     match cli::run(args) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => match e.downcast_ref::<fly_cmd::Stopped>() {

@@ -1,7 +1,7 @@
 //! `guard plan`: one plan, written as JSON, QGroundControl `.plan`,
 //! GeoJSON and SVG.
 
-use crate::cli::write_file;
+use crate::files::write_file;
 use anyhow::Result;
 use guard_core::farm::Farm;
 use guard_core::plan::export::{plan_geojson, qgc_plan};

@@ -3,7 +3,7 @@
 //! Reads the farm map, hands the scene to `guard-render` and writes files;
 //! what is drawn and how labels are made is the renderer's business.
 
-use crate::cli::read_farm;
+use crate::files::read_farm;
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
 use guard_core::camera::{CameraPose, Intrinsics};
@@ -92,7 +92,6 @@ pub struct DatasetArgs {
 }
 
 #[derive(Args, Debug)]
-#[command(allow_negative_numbers = true)]
 pub struct FrameArgs {
     /// The farm map (GeoJSON).
     #[arg(long)]
@@ -321,7 +320,7 @@ fn frame(a: FrameArgs) -> Result<()> {
     }
     let labels = serde_json::to_string_pretty(&f.labels)?;
     if let Some(p) = &a.labels {
-        crate::cli::write_file(p, &labels)?;
+        crate::files::write_file(p, &labels)?;
     }
     println!(
         "{}: {} x {}, {} deer in view ({} counted)",

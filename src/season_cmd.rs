@@ -1,6 +1,6 @@
 //! `guard season` and `guard night`: run the twin and write what it saw.
 
-use crate::cli::write_file;
+use crate::files::write_file;
 use crate::svg;
 use anyhow::{Context, Result};
 use guard_core::farm::Farm;

@@ -196,6 +196,16 @@ fn compare_reproduces_the_experiment_table() {
         dir.to_str().expect("utf8"),
     ]);
     let table = String::from_utf8_lossy(&out.stdout);
+    let progress = String::from_utf8_lossy(&out.stderr);
+    for line in [
+        "[1/10] 1 drone(s), back-and-forth",
+        "[10/10] 2 drone(s), best",
+    ] {
+        assert!(
+            progress.contains(line),
+            "no progress line '{line}': {progress}"
+        );
+    }
     assert!(
         table.contains("| 1 | as |")
             && table.contains("| 2 | mmas |")

@@ -1,0 +1,24 @@
+//! Reading a farm map and writing output files, with errors that name the
+//! file. The only file helpers of the command-line program; no parsing of
+//! arguments and no decisions here.
+
+use anyhow::{Context, Result};
+use guard_core::farm::Farm;
+use guard_core::farm::geojson::parse_farm;
+use std::path::Path;
+
+/// Reads and validates a farm map.
+pub fn read_farm(path: &Path) -> Result<Farm> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read farm map {}", path.display()))?;
+    parse_farm(&text).with_context(|| format!("farm map {} is not valid", path.display()))
+}
+
+/// Writes text to a file, creating its folder.
+pub fn write_file(path: &Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create folder {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
+}
