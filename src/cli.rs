@@ -250,9 +250,17 @@ const LONG_VERSION: &str = long_version!("none");
 /// Parses the process's arguments (exits with clap's message on bad ones).
 /// Every subcommand takes negative numbers as values, so `--threshold -0.5`
 /// reaches the range check instead of reading as an unknown flag `-0`.
+///
+/// With `GUARD_CHECK_ARGS=1` in the environment it stops there: a command
+/// line that parses exits 0 having done nothing (how `tests/docs_commands.rs`
+/// checks the documented commands that need a drone or hours of CPU).
 pub fn parse() -> Cli {
     let cmd = negatives_everywhere(Cli::command().long_version(LONG_VERSION));
-    Cli::from_arg_matches(&cmd.get_matches()).unwrap_or_else(|e| e.exit())
+    let cli = Cli::from_arg_matches(&cmd.get_matches()).unwrap_or_else(|e| e.exit());
+    if std::env::var_os("GUARD_CHECK_ARGS").is_some_and(|v| v == "1") {
+        std::process::exit(0);
+    }
+    cli
 }
 
 /// `allow_negative_numbers` on a command and all its subcommands.

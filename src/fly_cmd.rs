@@ -407,10 +407,16 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     // The event log goes to its file line by line, flushed, so that a
     // killed flight keeps its record.
     let mut log_file = match &a.log {
-        Some(path) => Some(
-            std::fs::File::create(path)
-                .with_context(|| format!("cannot write the event log {}", path.display()))?,
-        ),
+        Some(path) => {
+            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir)
+                    .with_context(|| format!("cannot create folder {}", dir.display()))?;
+            }
+            Some(
+                std::fs::File::create(path)
+                    .with_context(|| format!("cannot write the event log {}", path.display()))?,
+            )
+        }
         None => None,
     };
     let tonight = |t: Timestamp| -> Result<(Timestamp, Timestamp)> {
