@@ -1,4 +1,4 @@
-"""Writes render/src/aruco_dicts.rs: the ArUco dictionaries GUARD can draw,
+"""Writes core/src/vision/aruco/dicts.rs: the ArUco dictionaries GUARD can draw,
 as OpenCV defines them. Needs opencv-python (any environment that has it).
 
     python scripts/gen_aruco.py
@@ -32,5 +32,5 @@ for name, key, n, count in DICTS:
         out.append("    " + ", ".join(f"0x{v:0{(n * n + 3) // 4}x}" for v in rows[i : i + 6]) + ",")
     out.append("];")
     out.append("")
-with open("render/src/aruco_dicts.rs", "w") as f:
+with open("core/src/vision/aruco/dicts.rs", "w") as f:
     f.write("\n".join(out))

@@ -1,86 +1,14 @@
-//! ArUco markers for the dock pad: OpenCV's dictionaries, and the marker as
-//! geometry (black border, data cells, white quiet zone), so a rendered view
+//! ArUco markers for the dock pad: the marker as geometry (black border, data cells, white quiet zone), so a rendered view
 //! of the pad decodes with OpenCV's aruco module.
 //!
-//! This module only says what the marker looks like; the precision-landing
-//! logic that reads it lives in the core.
+//! This module only says what the marker looks like; the dictionaries
+//! (OpenCV's) and the detector that reads the marker live in the core
+//! (`guard_core::vision::aruco`).
 
-use crate::aruco_dicts;
 use crate::mesh::{Class, Id, Mesh, Paint, material};
 use glam::{Vec2, Vec3};
+pub use guard_core::vision::aruco::Dictionary;
 use serde::{Deserialize, Serialize};
-
-/// An ArUco dictionary (OpenCV's names).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Dictionary {
-    /// 4 x 4 bits, 50 markers.
-    #[serde(rename = "DICT_4X4_50")]
-    Dict4x4_50,
-    /// 5 x 5 bits, 100 markers.
-    #[serde(rename = "DICT_5X5_100")]
-    Dict5x5_100,
-    /// 6 x 6 bits, 250 markers.
-    #[serde(rename = "DICT_6X6_250")]
-    Dict6x6_250,
-}
-
-impl Dictionary {
-    /// Every dictionary GUARD can draw.
-    pub const ALL: [Dictionary; 3] = [
-        Dictionary::Dict4x4_50,
-        Dictionary::Dict5x5_100,
-        Dictionary::Dict6x6_250,
-    ];
-
-    /// OpenCV's name, e.g. `DICT_4X4_50`.
-    pub fn name(self) -> &'static str {
-        match self {
-            Dictionary::Dict4x4_50 => "DICT_4X4_50",
-            Dictionary::Dict5x5_100 => "DICT_5X5_100",
-            Dictionary::Dict6x6_250 => "DICT_6X6_250",
-        }
-    }
-
-    /// The dictionary called `name` (OpenCV's spelling, any case).
-    pub fn parse(name: &str) -> Result<Dictionary, String> {
-        Dictionary::ALL
-            .into_iter()
-            .find(|d| d.name().eq_ignore_ascii_case(name))
-            .ok_or_else(|| {
-                format!(
-                    "unknown ArUco dictionary '{name}': known are {}",
-                    Dictionary::ALL.map(Dictionary::name).join(", ")
-                )
-            })
-    }
-
-    /// Bits a side.
-    pub fn bits(self) -> usize {
-        match self {
-            Dictionary::Dict4x4_50 => 4,
-            Dictionary::Dict5x5_100 => 5,
-            Dictionary::Dict6x6_250 => 6,
-        }
-    }
-
-    fn codes(self) -> &'static [u64] {
-        match self {
-            Dictionary::Dict4x4_50 => &aruco_dicts::DICT_4X4_50,
-            Dictionary::Dict5x5_100 => &aruco_dicts::DICT_5X5_100,
-            Dictionary::Dict6x6_250 => &aruco_dicts::DICT_6X6_250,
-        }
-    }
-
-    /// Markers in the dictionary.
-    pub fn len(self) -> usize {
-        self.codes().len()
-    }
-
-    /// Never empty.
-    pub fn is_empty(self) -> bool {
-        false
-    }
-}
 
 /// A marker: dictionary, id and printed side length (black border included).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -10,7 +10,6 @@
 
 pub mod animals;
 pub mod aruco;
-mod aruco_dicts;
 pub mod dataset;
 pub mod deer;
 pub mod frame;

@@ -6,6 +6,7 @@
 //! tracks ([`track`]) so that one false positive never triggers a
 //! deterrence flight. Pure: the detector itself runs in an adapter.
 
+pub mod aruco;
 pub mod ground;
 pub mod iou_track;
 pub mod metrics;

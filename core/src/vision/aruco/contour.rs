@@ -1,0 +1,355 @@
+//! Candidate quadrilaterals: the outer contours of the dark regions of each
+//! adaptive threshold, simplified by Douglas-Peucker, kept when they are
+//! convex quads of a plausible size away from the image's edge (OpenCV's
+//! `_findMarkerContours`), their corners ordered clockwise as seen in the
+//! image.
+
+use super::threshold::{Integral, dark_mask};
+use super::{GreyImage, Params};
+
+/// A candidate's four corners, pixels.
+pub type Quad = [[f64; 2]; 4];
+
+/// The 8 neighbours, clockwise as seen in the image (y down), from east.
+const DIRS: [(isize, isize); 8] = [
+    (1, 0),
+    (1, 1),
+    (0, 1),
+    (-1, 1),
+    (-1, 0),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+];
+
+/// Every candidate quad of every threshold window.
+pub fn candidates(img: &GreyImage, p: &Params) -> Vec<Quad> {
+    let integral = Integral::new(img);
+    let longest = img.width.max(img.height) as f64;
+    let (min_len, max_len) = (
+        p.min_perimeter_rate * longest,
+        p.max_perimeter_rate * longest,
+    );
+    let mut out = Vec::new();
+    let mut win = p.window_min.max(3) | 1;
+    while win <= p.window_max.max(3) {
+        let mask = dark_mask(img, &integral, win, p.threshold_c);
+        for contour in outer_contours(&mask, img.width, img.height, min_len, max_len) {
+            if let Some(q) = quad_of(&contour, img, p) {
+                out.push(q);
+            }
+        }
+        win += p.window_step.max(1);
+    }
+    out
+}
+
+/// The outer contour of every 8-connected dark region whose bounding box
+/// could hold a contour of `min_len..=max_len` points, traced clockwise.
+pub fn outer_contours(
+    mask: &[bool],
+    w: usize,
+    h: usize,
+    min_len: f64,
+    max_len: f64,
+) -> Vec<Vec<[isize; 2]>> {
+    // Union-find labels of 8-connected regions, one raster pass.
+    let mut label = vec![0u32; w * h];
+    let mut parent: Vec<u32> = vec![0];
+    fn find(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            parent[a as usize] = parent[parent[a as usize] as usize];
+            a = parent[a as usize];
+        }
+        a
+    }
+    for y in 0..h {
+        for x in 0..w {
+            if !mask[y * w + x] {
+                continue;
+            }
+            let mut best = 0u32;
+            let mut neighbours = [0u32; 4];
+            if x > 0 {
+                neighbours[0] = label[y * w + x - 1];
+            }
+            if y > 0 {
+                neighbours[1] = label[(y - 1) * w + x];
+                if x > 0 {
+                    neighbours[2] = label[(y - 1) * w + x - 1];
+                }
+                if x + 1 < w {
+                    neighbours[3] = label[(y - 1) * w + x + 1];
+                }
+            }
+            for &n in &neighbours {
+                if n != 0 {
+                    let r = find(&mut parent, n);
+                    if best == 0 || r < best {
+                        best = r;
+                    }
+                }
+            }
+            if best == 0 {
+                best = parent.len() as u32;
+                parent.push(best);
+            } else {
+                for &n in &neighbours {
+                    if n != 0 {
+                        let r = find(&mut parent, n);
+                        if r != best {
+                            parent[r as usize] = best;
+                        }
+                    }
+                }
+            }
+            label[y * w + x] = best;
+        }
+    }
+    // Per region: its first pixel in raster order and its bounding box.
+    let n = parent.len();
+    let mut first = vec![usize::MAX; n];
+    let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n];
+    for y in 0..h {
+        for x in 0..w {
+            let l = label[y * w + x];
+            if l == 0 {
+                continue;
+            }
+            let r = find(&mut parent, l) as usize;
+            label[y * w + x] = r as u32;
+            if first[r] == usize::MAX {
+                first[r] = y * w + x;
+            }
+            let b = &mut bbox[r];
+            b[0] = b[0].min(x);
+            b[1] = b[1].min(y);
+            b[2] = b[2].max(x);
+            b[3] = b[3].max(y);
+        }
+    }
+    let fg = |x: isize, y: isize, r: u32| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < w
+            && (y as usize) < h
+            && label[y as usize * w + x as usize] == r
+    };
+    let mut out = Vec::new();
+    for r in 1..n {
+        if first[r] == usize::MAX {
+            continue;
+        }
+        let b = bbox[r];
+        let box_len = 2.0 * ((b[2] - b[0]) + (b[3] - b[1])) as f64;
+        // A contour is at least as long as its box's perimeter and at most
+        // about twice it for the convex shapes kept.
+        if box_len * 2.0 < min_len || box_len > max_len {
+            continue;
+        }
+        let s = [(first[r] % w) as isize, (first[r] / w) as isize];
+        let contour = trace(s, |x, y| fg(x, y, r as u32), (max_len * 2.0) as usize + 8);
+        let len = contour.len() as f64;
+        if len >= min_len && len <= max_len {
+            out.push(contour);
+        }
+    }
+    out
+}
+
+/// Moore-neighbour tracing of the region `inside` from `s`, its first
+/// pixel in raster order (so its west neighbour is outside), clockwise as
+/// seen in the image; stops when the first move repeats (Jacob's
+/// criterion) or after `cap` pixels.
+fn trace(s: [isize; 2], inside: impl Fn(isize, isize) -> bool, cap: usize) -> Vec<[isize; 2]> {
+    let dir_of = |dx: isize, dy: isize| DIRS.iter().position(|&d| d == (dx, dy)).unwrap_or(0);
+    let mut contour = vec![s];
+    let (mut c, mut start_dir, mut first_move) = (s, 4usize, None);
+    loop {
+        let Some(d) = (0..8)
+            .map(|i| (start_dir + i) % 8)
+            .find(|&d| inside(c[0] + DIRS[d].0, c[1] + DIRS[d].1))
+        else {
+            break; // a single pixel
+        };
+        if c == s {
+            match first_move {
+                Some(f) if f == d => break,
+                None => first_move = Some(d),
+                Some(_) => {}
+            }
+        }
+        let n = [c[0] + DIRS[d].0, c[1] + DIRS[d].1];
+        // The last outside pixel looked at, as seen from the new pixel.
+        let back = DIRS[(d + 7) % 8];
+        start_dir = dir_of(c[0] + back.0 - n[0], c[1] + back.1 - n[1]);
+        c = n;
+        contour.push(c);
+        if contour.len() > cap {
+            break;
+        }
+    }
+    if contour.len() > 1 && contour.last() == Some(&s) {
+        contour.pop();
+    }
+    contour
+}
+
+/// The length of a closed polygon.
+pub fn perimeter(pts: &[[f64; 2]]) -> f64 {
+    (0..pts.len())
+        .map(|i| {
+            let (a, b) = (pts[i], pts[(i + 1) % pts.len()]);
+            (a[0] - b[0]).hypot(a[1] - b[1])
+        })
+        .sum()
+}
+
+/// Distance from `p` to the segment a-b.
+fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+}
+
+/// Douglas-Peucker on the open polyline `pts[i..=j]` (indices into a
+/// closed contour, wrapping), pushing kept vertex indices after `i`.
+fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>) {
+    let n = pts.len();
+    let span = (j + n - i) % n;
+    if span < 2 {
+        out.push(j);
+        return;
+    }
+    let (mut far, mut far_d) = (0, -1.0);
+    for k in 1..span {
+        let idx = (i + k) % n;
+        let d = seg_dist(pts[idx], pts[i], pts[j]);
+        if d > far_d {
+            far = idx;
+            far_d = d;
+        }
+    }
+    if far_d > eps {
+        dp(pts, i, far, eps, out);
+        dp(pts, far, j, eps, out);
+    } else {
+        out.push(j);
+    }
+}
+
+/// The closed contour simplified with tolerance `eps`.
+pub fn approx_polygon(contour: &[[isize; 2]], eps: f64) -> Vec<[f64; 2]> {
+    let pts: Vec<[f64; 2]> = contour.iter().map(|p| [p[0] as f64, p[1] as f64]).collect();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    // Two far-apart points split the closed curve into two polylines.
+    let a = (0..pts.len())
+        .max_by(|&x, &y| d(pts[0], pts[x]).total_cmp(&d(pts[0], pts[y])))
+        .unwrap_or(0);
+    let b = (0..pts.len())
+        .max_by(|&x, &y| d(pts[a], pts[x]).total_cmp(&d(pts[a], pts[y])))
+        .unwrap_or(0);
+    if a == b {
+        return vec![pts[a]];
+    }
+    let mut keep = vec![a];
+    dp(&pts, a, b, eps, &mut keep);
+    dp(&pts, b, a, eps, &mut keep);
+    keep.pop(); // `a` again
+    keep.into_iter().map(|k| pts[k]).collect()
+}
+
+/// The contour as a candidate quad, when it is one.
+fn quad_of(contour: &[[isize; 2]], img: &GreyImage, p: &Params) -> Option<Quad> {
+    let closed: Vec<[f64; 2]> = contour.iter().map(|q| [q[0] as f64, q[1] as f64]).collect();
+    let eps = perimeter(&closed) * p.polygon_accuracy_rate;
+    let poly = approx_polygon(contour, eps);
+    if poly.len() != 4 {
+        return None;
+    }
+    let mut q = [poly[0], poly[1], poly[2], poly[3]];
+    // Convex: the turn has the same sign at every corner.
+    let cross = |a: [f64; 2], b: [f64; 2], c: [f64; 2]| {
+        (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
+    };
+    let turns: Vec<f64> = (0..4)
+        .map(|i| cross(q[i], q[(i + 1) % 4], q[(i + 2) % 4]))
+        .collect();
+    if !(turns.iter().all(|&t| t > 0.0) || turns.iter().all(|&t| t < 0.0)) {
+        return None;
+    }
+    let min_side = (0..4)
+        .map(|i| (q[i][0] - q[(i + 1) % 4][0]).hypot(q[i][1] - q[(i + 1) % 4][1]))
+        .fold(f64::INFINITY, f64::min);
+    if min_side < contour.len() as f64 * p.min_corner_distance_rate {
+        return None;
+    }
+    let b = p.min_distance_to_border;
+    let (w, h) = (img.width as f64, img.height as f64);
+    if q.iter()
+        .any(|c| c[0] < b || c[1] < b || c[0] > w - 1.0 - b || c[1] > h - 1.0 - b)
+    {
+        return None;
+    }
+    // Clockwise as seen in the image (OpenCV's order).
+    let (d1, d2) = (
+        [q[1][0] - q[0][0], q[1][1] - q[0][1]],
+        [q[2][0] - q[0][0], q[2][1] - q[0][1]],
+    );
+    if d1[0] * d2[1] - d1[1] * d2[0] < 0.0 {
+        q.swap(1, 3);
+    }
+    Some(q)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square_mask(w: usize, h: usize, x0: usize, y0: usize, s: usize) -> Vec<bool> {
+        let mut m = vec![false; w * h];
+        for y in y0..y0 + s {
+            for x in x0..x0 + s {
+                m[y * w + x] = true;
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_square_traces_to_its_outline_and_four_corners() {
+        let (w, h) = (40, 40);
+        let m = square_mask(w, h, 10, 12, 15);
+        let cs = outer_contours(&m, w, h, 4.0, 400.0);
+        assert_eq!(cs.len(), 1);
+        // The outline of a 15 x 15 block: 4 * 14 pixels.
+        assert_eq!(cs[0].len(), 56, "{:?}", cs[0]);
+        let poly = approx_polygon(&cs[0], 1.0);
+        assert_eq!(poly.len(), 4, "{poly:?}");
+        for c in [[10.0, 12.0], [24.0, 12.0], [24.0, 26.0], [10.0, 26.0]] {
+            assert!(poly.contains(&c), "{c:?} not in {poly:?}");
+        }
+    }
+
+    #[test]
+    fn a_ring_gives_one_outer_contour() {
+        let (w, h) = (40, 40);
+        let mut m = square_mask(w, h, 5, 5, 20);
+        for y in 9..21 {
+            for x in 9..21 {
+                m[y * w + x] = false;
+            }
+        }
+        let cs = outer_contours(&m, w, h, 4.0, 400.0);
+        assert_eq!(cs.len(), 1);
+        assert_eq!(cs[0].len(), 76);
+    }
+}

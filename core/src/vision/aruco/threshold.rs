@@ -1,0 +1,83 @@
+//! Adaptive thresholding (OpenCV's `ADAPTIVE_THRESH_MEAN_C`, inverted): a
+//! pixel is dark when it is darker than the mean of the window around it by
+//! more than a constant, so the tag's black border stands out under any
+//! light. Means come from one integral image for every window size.
+
+use super::GreyImage;
+
+/// Sums of the image over rectangles in constant time.
+pub struct Integral {
+    width: usize,
+    height: usize,
+    /// `(width + 1) * (height + 1)` running sums.
+    sums: Vec<u64>,
+}
+
+impl Integral {
+    /// The integral image of `img`.
+    pub fn new(img: &GreyImage) -> Self {
+        let (w, h) = (img.width, img.height);
+        let mut sums = vec![0u64; (w + 1) * (h + 1)];
+        for y in 0..h {
+            let mut row = 0u64;
+            for x in 0..w {
+                row += u64::from(img.data[y * w + x]);
+                sums[(y + 1) * (w + 1) + x + 1] = sums[y * (w + 1) + x + 1] + row;
+            }
+        }
+        Integral {
+            width: w,
+            height: h,
+            sums,
+        }
+    }
+
+    /// The mean over the window of side `win` centred on (x, y), clipped to
+    /// the image (OpenCV replicates the edge instead; the difference is
+    /// confined to the outer `win / 2` pixels, where no candidate is kept).
+    pub fn mean(&self, x: usize, y: usize, win: usize) -> f64 {
+        let r = win / 2;
+        let (x0, y0) = (x.saturating_sub(r), y.saturating_sub(r));
+        let (x1, y1) = ((x + r + 1).min(self.width), (y + r + 1).min(self.height));
+        let w1 = self.width + 1;
+        let s = self.sums[y1 * w1 + x1] + self.sums[y0 * w1 + x0]
+            - self.sums[y0 * w1 + x1]
+            - self.sums[y1 * w1 + x0];
+        s as f64 / ((x1 - x0) * (y1 - y0)) as f64
+    }
+}
+
+/// The dark mask for one window size: `true` where the pixel is at least
+/// `c` darker than its window's mean.
+pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Vec<bool> {
+    let mut out = vec![false; img.width * img.height];
+    for y in 0..img.height {
+        for x in 0..img.width {
+            let v = f64::from(img.data[y * img.width + x]);
+            out[y * img.width + x] = v <= integral.mean(x, y, win) - c;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dark_square_on_white_is_dark_at_its_edge() {
+        let (w, h) = (20, 20);
+        let mut data = vec![220u8; w * h];
+        for y in 5..15 {
+            for x in 5..15 {
+                data[y * w + x] = 20;
+            }
+        }
+        let img = GreyImage::new(w, h, &data).expect("image");
+        let integral = Integral::new(&img);
+        assert!((integral.mean(10, 10, 3) - 20.0).abs() < 1e-9);
+        let m = dark_mask(&img, &integral, 7, 7.0);
+        assert!(m[5 * w + 5] && m[10 * w + 5]);
+        assert!(!m[2 * w + 2] && !m[4 * w + 10]);
+    }
+}
