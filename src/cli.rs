@@ -26,6 +26,8 @@ enum Command {
     Fly(Box<FlyCmd>),
     /// Find deer in images with the ONNX detector (JSON, annotated PNGs).
     Detect(Box<crate::detect_cmd::DetectArgs>),
+    /// Find the dock's ArUco tag in images (ids, subpixel corners, pose).
+    Tag(Box<crate::tag_cmd::TagArgs>),
     /// Score the detector on a labelled dataset (mAP, PR, F1, recall), and
     /// calibrate the twin's sensing table from it.
     Eval(Box<crate::eval_cmd::EvalArgs>),
@@ -280,6 +282,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Detect(a) => crate::detect_cmd::run(*a),
         Command::Eval(a) => crate::eval_cmd::run(*a),
+        Command::Tag(a) => crate::tag_cmd::run(*a),
         Command::Render { command } => crate::render_cmd::run(*command),
         Command::Plan(p) => match p.sub {
             Some(PlanSub::Compare {

@@ -16,6 +16,7 @@ mod render_cmd;
 mod runtime_dir;
 mod season_cmd;
 mod svg;
+mod tag_cmd;
 
 fn main() -> std::process::ExitCode {
     runtime_dir::ensure();

@@ -195,6 +195,22 @@ fn trace(s: [isize; 2], inside: impl Fn(isize, isize) -> bool, cap: usize) -> Ve
     contour
 }
 
+/// The quad with each corner moved `by` pixels away from its centre along
+/// the diagonal: contour pixels to the dark square's edge.
+pub fn grown(q: &Quad, by: f64) -> Quad {
+    let c = [
+        q.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+        q.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+    ];
+    q.map(|p| {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        let d = dx.hypot(dy).max(1e-9);
+        // Half a pixel across each edge is about 0.71 along a diagonal.
+        let s = by * std::f64::consts::SQRT_2 / d;
+        [p[0] + dx * s, p[1] + dy * s]
+    })
+}
+
 /// The length of a closed polygon.
 pub fn perimeter(pts: &[[f64; 2]]) -> f64 {
     (0..pts.len())

@@ -34,7 +34,9 @@ pub fn read(
             let iy = (h[3] * x + h[4] * y + h[5]) / w;
             // OpenCV's pixel centres are at integers, the quad's corners
             // are pixel centres: the canonical edge is the contour's line.
-            grey[v * side + u] = img.sample(ix, iy);
+            // Nearest pixel, as OpenCV's warp (INTER_NEAREST): a bilinear
+            // blend smears cells of one or two pixels into their neighbours.
+            grey[v * side + u] = f64::from(img.at(ix.round() as isize, iy.round() as isize));
         }
     }
     let mean = grey.iter().sum::<f64>() / grey.len() as f64;

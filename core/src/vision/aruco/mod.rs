@@ -222,20 +222,25 @@ pub fn detect(img: &GreyImage, dict: Dictionary, params: &Params) -> Vec<Detecte
     let candidates = contour::candidates(img, params);
     let mut found: Vec<(Detected, f64)> = Vec::new();
     for quad in candidates {
+        // Contour pixels lie half a pixel inside the dark square's edge:
+        // the edges found to subpixel first, so the cells are read where
+        // they are (this decides small tags of one or two pixels a cell).
+        let quad = if params.refine_corners {
+            refine::corners(img, &quad, dict.bits() + 2)
+        } else {
+            contour::grown(&quad, 0.5)
+        };
         let Some((id, rotation, errors)) = decode::read(img, &quad, dict, params) else {
             continue;
         };
         // The marker's own top-left first (see `decode::read`).
         let k = (4 - rotation) % 4;
-        let mut corners = [
+        let corners = [
             quad[k],
             quad[(k + 1) % 4],
             quad[(k + 2) % 4],
             quad[(k + 3) % 4],
         ];
-        if params.refine_corners {
-            corners = refine::corners(img, &corners, dict.bits() + 2);
-        }
         let size = contour::perimeter(&corners);
         let d = Detected {
             id,

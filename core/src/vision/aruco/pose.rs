@@ -79,9 +79,16 @@ pub fn homography(src: &[[f64; 2]], dst: &[[f64; 2]]) -> Option<[f64; 9]> {
     Some([h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0])
 }
 
-/// Rodrigues: a rotation vector to a matrix.
-fn rodrigues(w: &Vector3<f64>) -> Matrix3<f64> {
-    nalgebra::Rotation3::new(*w).into_inner()
+/// The pose moved by `d`: a small rotation `d[0..3]` (a rotation vector)
+/// applied after `r`, and `d[3..6]` added to `t`.
+fn perturbed(
+    r: &Matrix3<f64>,
+    t: &Vector3<f64>,
+    d: &SVector<f64, 6>,
+) -> (Matrix3<f64>, Vector3<f64>) {
+    let w = Vector3::new(d[0], d[1], d[2]);
+    let dr = nalgebra::Rotation3::new(w).into_inner();
+    (dr * r, t + Vector3::new(d[3], d[4], d[5]))
 }
 
 /// The pose of a square marker of side `side_m` from its corners (the
@@ -123,12 +130,14 @@ pub fn estimate_pose(
         u2.column_mut(2).neg_mut();
         r = u2 * vt;
     }
-    let mut w = nalgebra::Rotation3::from_matrix_unchecked(r).scaled_axis();
+    let mut rot = r;
     let mut t = h3 * lambda;
-    // Gauss-Newton on the eight reprojection residuals (numeric Jacobian).
+    // Gauss-Newton on the eight reprojection residuals, each step a small
+    // rotation applied to the current one (a global rotation vector is
+    // singular at half a turn, which is how a camera looking down sees a
+    // tag facing up).
     let obj3: Vec<Vector3<f64>> = obj.iter().map(|o| Vector3::new(o[0], o[1], 0.0)).collect();
-    let residuals = |w: &Vector3<f64>, t: &Vector3<f64>| -> Option<SVector<f64, 8>> {
-        let r = rodrigues(w);
+    let residuals = |r: &Matrix3<f64>, t: &Vector3<f64>| -> Option<SVector<f64, 8>> {
         let mut out = SVector::<f64, 8>::zeros();
         for (i, o) in obj3.iter().enumerate() {
             let p = r * o + t;
@@ -141,39 +150,35 @@ pub fn estimate_pose(
         }
         Some(out)
     };
-    let mut res = residuals(&w, &t)?;
-    for _ in 0..20 {
+    let mut res = residuals(&rot, &t)?;
+    for _ in 0..30 {
         let mut jac = SMatrix::<f64, 8, 6>::zeros();
         for k in 0..6 {
-            let eps = 1e-6;
-            let (mut w2, mut t2) = (w, t);
-            if k < 3 {
-                w2[k] += eps;
-            } else {
-                t2[k - 3] += eps;
-            }
-            let r2 = residuals(&w2, &t2)?;
-            jac.set_column(k, &((r2 - res) / eps));
+            let eps = 1e-7;
+            let mut d = SVector::<f64, 6>::zeros();
+            d[k] = eps;
+            let (r2, t2) = perturbed(&rot, &t, &d);
+            let res2 = residuals(&r2, &t2)?;
+            jac.set_column(k, &((res2 - res) / eps));
         }
         let jtj = jac.transpose() * jac;
-        let step = (jtj + SMatrix::<f64, 6, 6>::identity() * 1e-9)
+        let step = (jtj + SMatrix::<f64, 6, 6>::identity() * 1e-12)
             .lu()
             .solve(&(jac.transpose() * res))?;
-        let (w2, t2) = (w - step.fixed_rows::<3>(0), t - step.fixed_rows::<3>(3));
-        match residuals(&w2, &t2) {
-            Some(r2) if r2.norm() <= res.norm() => {
-                let done = step.norm() < 1e-10;
-                w = w2;
+        let (r2, t2) = perturbed(&rot, &t, &(-step));
+        match residuals(&r2, &t2) {
+            Some(res2) if res2.norm() <= res.norm() => {
+                rot = r2;
                 t = t2;
-                res = r2;
-                if done {
+                res = res2;
+                if step.norm() < 1e-12 {
                     break;
                 }
             }
             _ => break,
         }
     }
-    let r = rodrigues(&w);
+    let r = rot;
     Some(MarkerPose {
         rotation: [
             [r[(0, 0)], r[(0, 1)], r[(0, 2)]],
