@@ -147,8 +147,9 @@ enum Kind {
     Python(Vec<String>),
     /// A script of `scripts/` run directly.
     Script(Vec<String>),
-    /// Nothing to run: the build this test stands on, or this suite.
-    Given(&'static str),
+    /// Nothing to run: the build this test stands on (`cargo build`), or
+    /// this suite (`scripts/test.sh`).
+    Given,
     /// A shell variable set.
     Set(String, String),
     /// Anything else (only allowed in marked blocks).
@@ -178,11 +179,11 @@ fn kind(ws: &[String], vars: &BTreeMap<String, String>) -> Kind {
     }
     match first.as_str() {
         "./target/release/guard" | "guard" => Kind::Guard(ws[1..].to_vec()),
-        "cargo" if ws.get(1).is_some_and(|w| w == "build") => Kind::Given("the build"),
+        "cargo" if ws.get(1).is_some_and(|w| w == "build") => Kind::Given,
         "cargo" if ws[1..].starts_with(&["run".into(), "--release".into(), "--".into()]) => {
             Kind::Guard(ws[4..].to_vec())
         }
-        "scripts/test.sh" => Kind::Given("this suite"),
+        "scripts/test.sh" => Kind::Given,
         ".venv/bin/python" | "python3" => Kind::Python(ws[1..].to_vec()),
         s if s.starts_with("scripts/") => Kind::Script(ws),
         _ => Kind::Other,
@@ -280,7 +281,7 @@ fn run_page(page: &Path) -> Vec<String> {
                     vars.insert(k, v);
                     continue;
                 }
-                Kind::Given(_) => continue,
+                Kind::Given => continue,
                 Kind::Guard(args) => {
                     let mut cmd = Command::new(common::guard_bin());
                     cmd.args(args);
