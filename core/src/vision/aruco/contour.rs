@@ -46,6 +46,9 @@ pub fn candidates(img: &GreyImage, p: &Params) -> Vec<Quad> {
 
 /// The outer contour of every 8-connected dark region whose bounding box
 /// could hold a contour of `min_len..=max_len` points, traced clockwise.
+/// Regions are found as runs of dark pixels joined row to row (union-find
+/// over runs, not pixels); tracing then needs only the mask, since every
+/// dark pixel next to a region is in it.
 pub fn outer_contours(
     mask: &[bool],
     w: usize,
@@ -53,9 +56,9 @@ pub fn outer_contours(
     min_len: f64,
     max_len: f64,
 ) -> Vec<Vec<[isize; 2]>> {
-    // Union-find labels of 8-connected regions, one raster pass.
-    let mut label = vec![0u32; w * h];
-    let mut parent: Vec<u32> = vec![0];
+    // Runs [x0, x1) of dark pixels, row by row.
+    let mut runs: Vec<(usize, usize, usize)> = Vec::new(); // (y, x0, x1)
+    let mut parent: Vec<u32> = Vec::new();
     fn find(parent: &mut [u32], mut a: u32) -> u32 {
         while parent[a as usize] != a {
             parent[a as usize] = parent[parent[a as usize] as usize];
@@ -63,81 +66,60 @@ pub fn outer_contours(
         }
         a
     }
+    let mut prev = 0..0; // the previous row's runs
     for y in 0..h {
-        for x in 0..w {
-            if !mask[y * w + x] {
+        let row = &mask[y * w..(y + 1) * w];
+        let start = runs.len();
+        let mut x = 0;
+        while x < w {
+            if !row[x] {
+                x += 1;
                 continue;
             }
-            let mut best = 0u32;
-            let mut neighbours = [0u32; 4];
-            if x > 0 {
-                neighbours[0] = label[y * w + x - 1];
+            let x0 = x;
+            while x < w && row[x] {
+                x += 1;
             }
-            if y > 0 {
-                neighbours[1] = label[(y - 1) * w + x];
-                if x > 0 {
-                    neighbours[2] = label[(y - 1) * w + x - 1];
-                }
-                if x + 1 < w {
-                    neighbours[3] = label[(y - 1) * w + x + 1];
-                }
-            }
-            for &n in &neighbours {
-                if n != 0 {
-                    let r = find(&mut parent, n);
-                    if best == 0 || r < best {
-                        best = r;
-                    }
-                }
-            }
-            if best == 0 {
-                best = parent.len() as u32;
-                parent.push(best);
-            } else {
-                for &n in &neighbours {
-                    if n != 0 {
-                        let r = find(&mut parent, n);
-                        if r != best {
-                            parent[r as usize] = best;
-                        }
-                    }
-                }
-            }
-            label[y * w + x] = best;
+            runs.push((y, x0, x));
+            parent.push((runs.len() - 1) as u32);
         }
+        // Join with the previous row's runs that touch, diagonals included.
+        let mut j = prev.start;
+        for i in start..runs.len() {
+            let (_, a0, a1) = runs[i];
+            while j < prev.end && runs[j].2 < a0 {
+                j += 1;
+            }
+            let mut k = j;
+            while k < prev.end && runs[k].1 <= a1 {
+                let (ri, rk) = (find(&mut parent, i as u32), find(&mut parent, k as u32));
+                if ri != rk {
+                    let (lo, hi) = (ri.min(rk), ri.max(rk));
+                    parent[hi as usize] = lo;
+                }
+                k += 1;
+            }
+        }
+        prev = start..runs.len();
     }
-    // Per region: its first pixel in raster order and its bounding box.
-    let n = parent.len();
-    let mut first = vec![usize::MAX; n];
+    // Per region (the root's index is its first run in raster order, so
+    // its first pixel): the bounding box.
+    let n = runs.len();
     let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n];
-    for y in 0..h {
-        for x in 0..w {
-            let l = label[y * w + x];
-            if l == 0 {
-                continue;
-            }
-            let r = find(&mut parent, l) as usize;
-            label[y * w + x] = r as u32;
-            if first[r] == usize::MAX {
-                first[r] = y * w + x;
-            }
-            let b = &mut bbox[r];
-            b[0] = b[0].min(x);
-            b[1] = b[1].min(y);
-            b[2] = b[2].max(x);
-            b[3] = b[3].max(y);
-        }
+    for i in 0..n {
+        let r = find(&mut parent, i as u32) as usize;
+        let (y, x0, x1) = runs[i];
+        let b = &mut bbox[r];
+        b[0] = b[0].min(x0);
+        b[1] = b[1].min(y);
+        b[2] = b[2].max(x1 - 1);
+        b[3] = b[3].max(y);
     }
-    let fg = |x: isize, y: isize, r: u32| {
-        x >= 0
-            && y >= 0
-            && (x as usize) < w
-            && (y as usize) < h
-            && label[y as usize * w + x as usize] == r
-    };
+    let inside =
+        |x: isize, y: isize| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && mask[y as usize * w + x as usize];
     let mut out = Vec::new();
-    for r in 1..n {
-        if first[r] == usize::MAX {
+    for r in 0..n {
+        if parent[r] as usize != r {
             continue;
         }
         let b = bbox[r];
@@ -147,8 +129,8 @@ pub fn outer_contours(
         if box_len * 2.0 < min_len || box_len > max_len {
             continue;
         }
-        let s = [(first[r] % w) as isize, (first[r] / w) as isize];
-        let contour = trace(s, |x, y| fg(x, y, r as u32), (max_len * 2.0) as usize + 8);
+        let s = [runs[r].1 as isize, runs[r].0 as isize];
+        let contour = trace(s, inside, (max_len * 2.0) as usize + 8);
         let len = contour.len() as f64;
         if len >= min_len && len <= max_len {
             out.push(contour);
@@ -211,6 +193,19 @@ pub fn grown(q: &Quad, by: f64) -> Quad {
     })
 }
 
+/// The length of a closed contour of neighbouring pixels: 1 a straight
+/// step, the square root of 2 a diagonal one.
+fn pixel_length(contour: &[[isize; 2]]) -> f64 {
+    let n = contour.len();
+    let diagonal = (0..n)
+        .filter(|&i| {
+            let (a, b) = (contour[i], contour[(i + 1) % n]);
+            a[0] != b[0] && a[1] != b[1]
+        })
+        .count();
+    (n - diagonal) as f64 + diagonal as f64 * std::f64::consts::SQRT_2
+}
+
 /// The length of a closed polygon.
 pub fn perimeter(pts: &[[f64; 2]]) -> f64 {
     (0..pts.len())
@@ -221,8 +216,8 @@ pub fn perimeter(pts: &[[f64; 2]]) -> f64 {
         .sum()
 }
 
-/// Distance from `p` to the segment a-b.
-fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+/// Squared distance from `p` to the segment a-b.
+fn seg_dist2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
     let t = if l2 > 0.0 {
@@ -230,7 +225,7 @@ fn seg_dist(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    (p[0] - a[0] - t * dx).hypot(p[1] - a[1] - t * dy)
+    (p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dy).powi(2)
 }
 
 /// Douglas-Peucker on the open polyline `pts[i..=j]` (indices into a
@@ -245,13 +240,13 @@ fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>) {
     let (mut far, mut far_d) = (0, -1.0);
     for k in 1..span {
         let idx = (i + k) % n;
-        let d = seg_dist(pts[idx], pts[i], pts[j]);
+        let d = seg_dist2(pts[idx], pts[i], pts[j]);
         if d > far_d {
             far = idx;
             far_d = d;
         }
     }
-    if far_d > eps {
+    if far_d > eps * eps {
         dp(pts, i, far, eps, out);
         dp(pts, far, j, eps, out);
     } else {
@@ -265,7 +260,8 @@ pub fn approx_polygon(contour: &[[isize; 2]], eps: f64) -> Vec<[f64; 2]> {
     if pts.len() < 3 {
         return pts;
     }
-    let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).hypot(a[1] - b[1]);
+    // Squared distances: only compared.
+    let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
     // Two far-apart points split the closed curve into two polylines.
     let a = (0..pts.len())
         .max_by(|&x, &y| d(pts[0], pts[x]).total_cmp(&d(pts[0], pts[y])))
@@ -285,8 +281,7 @@ pub fn approx_polygon(contour: &[[isize; 2]], eps: f64) -> Vec<[f64; 2]> {
 
 /// The contour as a candidate quad, when it is one.
 fn quad_of(contour: &[[isize; 2]], img: &GreyImage, p: &Params) -> Option<Quad> {
-    let closed: Vec<[f64; 2]> = contour.iter().map(|q| [q[0] as f64, q[1] as f64]).collect();
-    let eps = perimeter(&closed) * p.polygon_accuracy_rate;
+    let eps = pixel_length(contour) * p.polygon_accuracy_rate;
     let poly = approx_polygon(contour, eps);
     if poly.len() != 4 {
         return None;

@@ -48,13 +48,27 @@ impl Integral {
 }
 
 /// The dark mask for one window size: `true` where the pixel is at least
-/// `c` darker than its window's mean.
+/// `c` darker than its window's mean. Compares `(v + c) * area` with the
+/// window's sum in integers (`c` to a sixteenth of a grey level), so no
+/// division per pixel.
 pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Vec<bool> {
-    let mut out = vec![false; img.width * img.height];
-    for y in 0..img.height {
-        for x in 0..img.width {
-            let v = f64::from(img.data[y * img.width + x]);
-            out[y * img.width + x] = v <= integral.mean(x, y, win) - c;
+    let (w, h) = (img.width, img.height);
+    let mut out = vec![false; w * h];
+    let r = win / 2;
+    let w1 = w + 1;
+    let s = &integral.sums;
+    let c16 = (c * 16.0).round() as i64;
+    for y in 0..h {
+        let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
+        let (top, bottom) = (&s[y0 * w1..(y0 + 1) * w1], &s[y1 * w1..(y1 + 1) * w1]);
+        let row = &img.data[y * w..(y + 1) * w];
+        let dst = &mut out[y * w..(y + 1) * w];
+        let rows = (y1 - y0) as i64;
+        for x in 0..w {
+            let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
+            let sum = (bottom[x1] + top[x0] - top[x1] - bottom[x0]) as i64;
+            let area = rows * (x1 - x0) as i64;
+            dst[x] = (16 * i64::from(row[x]) + c16) * area <= 16 * sum;
         }
     }
     out
