@@ -71,15 +71,9 @@ pub fn outer_contours(
         let row = &mask[y * w..(y + 1) * w];
         let start = runs.len();
         let mut x = 0;
-        while x < w {
-            if !row[x] {
-                x += 1;
-                continue;
-            }
-            let x0 = x;
-            while x < w && row[x] {
-                x += 1;
-            }
+        while let Some(off) = row[x..].iter().position(|&d| d) {
+            let x0 = x + off;
+            x = x0 + row[x0..].iter().position(|&d| !d).unwrap_or(w - x0);
             runs.push((y, x0, x));
             parent.push((runs.len() - 1) as u32);
         }
@@ -115,8 +109,13 @@ pub fn outer_contours(
         b[2] = b[2].max(x1 - 1);
         b[3] = b[3].max(y);
     }
-    let inside =
-        |x: isize, y: isize| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h && mask[y as usize * w + x as usize];
+    let inside = |x: isize, y: isize| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < w
+            && (y as usize) < h
+            && mask[y as usize * w + x as usize]
+    };
     let mut out = Vec::new();
     for r in 0..n {
         if parent[r] as usize != r {
@@ -124,9 +123,11 @@ pub fn outer_contours(
         }
         let b = bbox[r];
         let box_len = 2.0 * ((b[2] - b[0]) + (b[3] - b[1])) as f64;
-        // A contour is at least as long as its box's perimeter and at most
-        // about twice it for the convex shapes kept.
-        if box_len * 2.0 < min_len || box_len > max_len {
+        // The outer contour of a convex region has between half its box's
+        // perimeter (a square turned 45 degrees) and the whole of it (one
+        // along the axes) in pixels: too small or too large a box cannot
+        // give a quad of a length kept.
+        if box_len < min_len || box_len * 0.5 > max_len {
             continue;
         }
         let s = [runs[r].1 as isize, runs[r].0 as isize];

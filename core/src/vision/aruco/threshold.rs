@@ -64,11 +64,26 @@ pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Ve
         let row = &img.data[y * w..(y + 1) * w];
         let dst = &mut out[y * w..(y + 1) * w];
         let rows = (y1 - y0) as i64;
-        for x in 0..w {
+        let at = |x: usize| {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
             let sum = (bottom[x1] + top[x0] - top[x1] - bottom[x0]) as i64;
             let area = rows * (x1 - x0) as i64;
-            dst[x] = (16 * i64::from(row[x]) + c16) * area <= 16 * sum;
+            (16 * i64::from(row[x]) + c16) * area <= 16 * sum
+        };
+        if w > 2 * r + 1 {
+            // Columns whose window lies inside the row: one area, no clipping.
+            let area = rows * (2 * r + 1) as i64;
+            for x in r..w - r - 1 {
+                let sum = (bottom[x + r + 1] + top[x - r] - top[x + r + 1] - bottom[x - r]) as i64;
+                dst[x] = (16 * i64::from(row[x]) + c16) * area <= 16 * sum;
+            }
+            for x in (0..r).chain(w - r - 1..w) {
+                dst[x] = at(x);
+            }
+        } else {
+            for (x, d) in dst.iter_mut().enumerate() {
+                *d = at(x);
+            }
         }
     }
     out
