@@ -13,6 +13,7 @@ pub mod camera;
 pub mod farm;
 pub mod geo;
 pub mod geometry;
+pub mod landing;
 pub mod mission;
 pub mod plan;
 pub mod rng;

@@ -13,6 +13,7 @@
 pub mod battery;
 pub mod charger;
 pub mod deer;
+pub mod landing;
 pub mod log;
 pub mod report;
 pub mod rng;

@@ -1,0 +1,404 @@
+//! Precision landing on the dock's tag, as a sans-IO controller: fed the
+//! vehicle's position estimate and, when the downward camera sees it, where
+//! the tag is relative to the vehicle; answering with the next position
+//! setpoint, or with touchdown, an abort or a diversion.
+//!
+//! The stages: approach on GPS to above the pad at the acquisition height;
+//! acquire the tag; descend with lateral corrections, only while the
+//! vehicle is within a cone above the tag's estimate (otherwise hold and
+//! correct); when the tag is lost, hold, then climb; abort above the pad and
+//! try again; after the last attempt, land on the safe spot beside the dock
+//! and say so. The tag's position is kept in the estimate's frame (a GPS
+//! bias moves the vehicle and the tag's estimate together, so it cancels)
+//! and smoothed over fixes. Pure: time comes in with each step; no I/O.
+
+use glam::{DVec2, DVec3};
+use serde::{Deserialize, Serialize};
+
+/// The controller's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LandingConfig {
+    /// Height above the pad where the tag is looked for, m (assumed: where
+    /// a 16 cm tag has enough pixels for the downward camera).
+    pub acquire_alt_m: f64,
+    /// Seconds to wait above the pad for a first fix before aborting.
+    pub acquire_timeout_s: f64,
+    /// Descent speed while centred, m/s.
+    pub descend_mps: f64,
+    /// Lateral error allowed while descending: this much ...
+    pub cone_base_m: f64,
+    /// ... plus this much a metre of height.
+    pub cone_slope: f64,
+    /// Below this height the last fix steers the touchdown, m.
+    pub touchdown_alt_m: f64,
+    /// Speed of the last descent to the pad, m/s (short, so a gust has
+    /// little time to push).
+    pub touchdown_mps: f64,
+    /// A fix this recent, s, measures the lateral error for the touchdown
+    /// (the camera's offset, free of the GPS estimate's noise).
+    pub fresh_fix_s: f64,
+    /// Lateral error allowed for the touchdown, m (inside the dock's 6 cm
+    /// envelope, with margin).
+    pub touchdown_tolerance_m: f64,
+    /// Seconds without a fix before climbing.
+    pub lost_hold_s: f64,
+    /// Climb a lost tag this far, m, at most up to the acquisition height.
+    pub lost_climb_m: f64,
+    /// Seconds without a fix before aborting the attempt.
+    pub lost_abort_s: f64,
+    /// Losses of the tag within one attempt before it is given up.
+    pub max_losses: u32,
+    /// Attempts before diverting to the safe spot.
+    pub max_attempts: u32,
+    /// Weight of a new fix in the smoothed tag position (0..1].
+    pub fix_gain: f64,
+}
+
+impl Default for LandingConfig {
+    fn default() -> Self {
+        LandingConfig {
+            acquire_alt_m: 3.0,
+            acquire_timeout_s: 10.0,
+            descend_mps: 0.5,
+            cone_base_m: 0.03,
+            cone_slope: 0.1,
+            touchdown_alt_m: 0.3,
+            touchdown_mps: 1.5,
+            fresh_fix_s: 0.3,
+            touchdown_tolerance_m: 0.03,
+            lost_hold_s: 1.0,
+            lost_climb_m: 1.0,
+            lost_abort_s: 6.0,
+            max_losses: 2,
+            max_attempts: 3,
+            fix_gain: 0.5,
+        }
+    }
+}
+
+impl LandingConfig {
+    /// Checks the settings; names the first bad one.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("acquire_alt_m", self.acquire_alt_m),
+            ("acquire_timeout_s", self.acquire_timeout_s),
+            ("descend_mps", self.descend_mps),
+            ("touchdown_alt_m", self.touchdown_alt_m),
+            ("touchdown_mps", self.touchdown_mps),
+            ("fresh_fix_s", self.fresh_fix_s),
+            ("touchdown_tolerance_m", self.touchdown_tolerance_m),
+            ("lost_hold_s", self.lost_hold_s),
+            ("lost_abort_s", self.lost_abort_s),
+            ("fix_gain", self.fix_gain),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("landing.{name} = {v}: must be a positive number"));
+            }
+        }
+        for (name, v) in [
+            ("cone_base_m", self.cone_base_m),
+            ("cone_slope", self.cone_slope),
+            ("lost_climb_m", self.lost_climb_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("landing.{name} = {v}: must be zero or more"));
+            }
+        }
+        if self.fix_gain > 1.0 {
+            return Err(format!("landing.fix_gain = {}: at most 1", self.fix_gain));
+        }
+        if self.touchdown_alt_m >= self.acquire_alt_m {
+            return Err("landing.touchdown_alt_m must be below acquire_alt_m".into());
+        }
+        if self.lost_abort_s <= self.lost_hold_s {
+            return Err("landing.lost_abort_s must exceed lost_hold_s".into());
+        }
+        if self.max_attempts == 0 || self.max_losses == 0 {
+            return Err("landing.max_attempts and max_losses must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// What the downward camera says this step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TagFix {
+    /// The tag's centre relative to the vehicle, horizontal, in the farm's
+    /// axes (east, north), metres: the camera's pose of the tag turned by the
+    /// vehicle's attitude and heading.
+    pub offset_m: [f64; 2],
+    /// Height of the camera above the tag, metres.
+    pub height_m: f64,
+}
+
+/// What the controller asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Step {
+    /// Fly to this point of the estimate's frame (east, north, up), m.
+    Setpoint([f64; 3]),
+    /// Centred low over the tag: land straight down from here.
+    Touchdown([f64; 3]),
+    /// This attempt is given up: climb back to the acquisition height
+    /// above the pad's estimate and try again.
+    Abort {
+        /// The attempt given up, from 1.
+        attempt: u32,
+        /// Why.
+        reason: AbortReason,
+    },
+    /// Every attempt failed: land at the safe spot beside the dock.
+    Divert([f64; 3]),
+}
+
+/// Why an attempt was given up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum AbortReason {
+    /// No fix within `acquire_timeout_s` at the acquisition height.
+    NotAcquired,
+    /// The fix was lost for `lost_abort_s`.
+    Lost,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    Approach,
+    Acquire { since: f64 },
+    Descend,
+    Done,
+}
+
+/// The controller for one landing.
+#[derive(Debug, Clone)]
+pub struct LandingController {
+    cfg: LandingConfig,
+    /// The pad on the map, in the estimate's frame (GPS only), and the safe
+    /// spot beside the dock.
+    pad_m: DVec2,
+    divert_m: DVec2,
+    stage: Stage,
+    attempt: u32,
+    /// The tag's smoothed position in the estimate's frame.
+    tag_m: Option<DVec2>,
+    last_fix: Option<f64>,
+    /// Height the descent is at, m (setpoints descend from here).
+    alt_m: f64,
+    /// The last fix's offset (tag relative to the vehicle) and its time.
+    last_offset: Option<(DVec2, f64)>,
+    /// The tag is lost (climbing for it) since this fix's loss.
+    lost: bool,
+    /// Losses in this attempt.
+    losses: u32,
+}
+
+impl LandingController {
+    /// A landing on the pad at `pad_m` (from the map, as the GPS estimate
+    /// knows it), diverting to `divert_m` when every attempt fails.
+    pub fn new(cfg: LandingConfig, pad_m: [f64; 2], divert_m: [f64; 2]) -> Self {
+        LandingController {
+            cfg,
+            pad_m: DVec2::from_array(pad_m),
+            divert_m: DVec2::from_array(divert_m),
+            stage: Stage::Approach,
+            attempt: 1,
+            tag_m: None,
+            last_fix: None,
+            alt_m: cfg.acquire_alt_m,
+            last_offset: None,
+            lost: false,
+            losses: 0,
+        }
+    }
+
+    /// The attempt under way, from 1.
+    pub fn attempt(&self) -> u32 {
+        self.attempt
+    }
+
+    /// Where the controller believes the pad is, in the estimate's frame.
+    pub fn pad_estimate(&self) -> [f64; 2] {
+        self.tag_m.unwrap_or(self.pad_m).to_array()
+    }
+
+    /// One step at time `t_s`: the vehicle's position estimate (east, north,
+    /// height above the pad) and this step's fix, if any.
+    pub fn step(&mut self, t_s: f64, estimate_m: [f64; 3], fix: Option<TagFix>) -> Step {
+        let est = DVec3::from_array(estimate_m);
+        if let Some(f) = fix
+            && f.offset_m.iter().all(|v| v.is_finite())
+        {
+            let seen = est.truncate() + DVec2::from_array(f.offset_m);
+            self.tag_m = Some(match self.tag_m {
+                Some(old) => old + (seen - old) * self.cfg.fix_gain,
+                None => seen,
+            });
+            self.last_fix = Some(t_s);
+            self.last_offset = Some((DVec2::from_array(f.offset_m), t_s));
+        }
+        let target = self.tag_m.unwrap_or(self.pad_m);
+        let at = |xy: DVec2, z: f64| [xy.x, xy.y, z];
+        match self.stage {
+            Stage::Done => Step::Divert(at(self.divert_m, 0.0)),
+            Stage::Approach => {
+                let close = est.truncate().distance(target) < 0.5
+                    && (est.z - self.cfg.acquire_alt_m).abs() < 0.3;
+                if close {
+                    self.stage = Stage::Acquire { since: t_s };
+                }
+                self.alt_m = self.cfg.acquire_alt_m;
+                Step::Setpoint(at(target, self.cfg.acquire_alt_m))
+            }
+            Stage::Acquire { since } => {
+                if self.last_fix.is_some_and(|f| f >= since) {
+                    self.stage = Stage::Descend;
+                    self.alt_m = est.z.min(self.cfg.acquire_alt_m);
+                    return Step::Setpoint(at(target, self.alt_m));
+                }
+                if t_s - since > self.cfg.acquire_timeout_s {
+                    return self.abort(AbortReason::NotAcquired);
+                }
+                Step::Setpoint(at(target, self.cfg.acquire_alt_m))
+            }
+            Stage::Descend => {
+                let since_fix = t_s - self.last_fix.unwrap_or(f64::NEG_INFINITY);
+                if since_fix > self.cfg.lost_abort_s {
+                    return self.abort(AbortReason::Lost);
+                }
+                if since_fix > self.cfg.lost_hold_s {
+                    // Lost: climb once (a wider view) and keep over the
+                    // estimate; lost too often, give the attempt up.
+                    if !self.lost {
+                        self.lost = true;
+                        self.losses += 1;
+                        if self.losses > self.cfg.max_losses {
+                            return self.abort(AbortReason::Lost);
+                        }
+                        self.alt_m =
+                            (self.alt_m + self.cfg.lost_climb_m).min(self.cfg.acquire_alt_m);
+                    }
+                    return Step::Setpoint(at(target, self.alt_m));
+                }
+                self.lost = false;
+                // The camera's own offset when fresh, else the estimate's.
+                let lateral = match self.last_offset {
+                    Some((o, at)) if t_s - at <= self.cfg.fresh_fix_s => o.length(),
+                    _ => est.truncate().distance(target),
+                };
+                let h = est.z.max(0.0);
+                if h <= self.cfg.touchdown_alt_m && lateral <= self.cfg.touchdown_tolerance_m {
+                    return Step::Touchdown(at(target, 0.0));
+                }
+                if lateral <= self.cfg.cone_base_m + self.cfg.cone_slope * h {
+                    // Centred enough: go down a step (setpoints at 10 Hz).
+                    self.alt_m = (self.alt_m - self.cfg.descend_mps * 0.1)
+                        .max(self.cfg.touchdown_alt_m * 0.5)
+                        .min(h + 0.2);
+                }
+                Step::Setpoint(at(target, self.alt_m))
+            }
+        }
+    }
+
+    fn abort(&mut self, reason: AbortReason) -> Step {
+        let attempt = self.attempt;
+        if attempt >= self.cfg.max_attempts {
+            self.stage = Stage::Done;
+            return Step::Divert([self.divert_m.x, self.divert_m.y, 0.0]);
+        }
+        self.attempt += 1;
+        self.stage = Stage::Approach;
+        self.last_fix = None;
+        self.lost = false;
+        self.losses = 0;
+        Step::Abort { attempt, reason }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Flies the controller with a perfect vehicle that reaches each
+    /// setpoint within a step; `see` says whether the tag is seen at a
+    /// height; the tag is `bias` off the map's pad.
+    fn fly(see: impl Fn(f64) -> bool, bias: [f64; 2]) -> (Vec<Step>, [f64; 3]) {
+        let mut c = LandingController::new(LandingConfig::default(), [0.0, 0.0], [2.0, 0.0]);
+        let mut p = [0.3, -0.2, 3.0];
+        let mut steps = Vec::new();
+        for k in 0..2000 {
+            let t = k as f64 * 0.1;
+            let fix = see(p[2]).then(|| TagFix {
+                offset_m: [bias[0] - p[0], bias[1] - p[1]],
+                height_m: p[2],
+            });
+            let s = c.step(t, p, fix);
+            steps.push(s);
+            match s {
+                Step::Setpoint(q) => p = q,
+                Step::Touchdown(q) | Step::Divert(q) => return (steps, q),
+                Step::Abort { .. } => {}
+            }
+        }
+        (steps, p)
+    }
+
+    #[test]
+    fn lands_on_the_tag_not_on_the_map() {
+        let (steps, end) = fly(|h| h < 3.5, [0.4, 0.1]);
+        assert!(
+            matches!(steps.last(), Some(Step::Touchdown(_))),
+            "{:?}",
+            steps.last()
+        );
+        assert!(
+            (end[0] - 0.4).abs() < 1e-6 && (end[1] - 0.1).abs() < 1e-6,
+            "{end:?}"
+        );
+    }
+
+    #[test]
+    fn a_tag_never_seen_aborts_each_attempt_then_diverts() {
+        let (steps, end) = fly(|_| false, [0.0, 0.0]);
+        let aborts: Vec<_> = steps
+            .iter()
+            .filter_map(|s| match s {
+                Step::Abort { attempt, reason } => Some((*attempt, *reason)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            aborts,
+            vec![(1, AbortReason::NotAcquired), (2, AbortReason::NotAcquired)]
+        );
+        assert_eq!(end, [2.0, 0.0, 0.0]);
+        assert!(matches!(steps.last(), Some(Step::Divert(_))));
+    }
+
+    #[test]
+    fn a_lost_tag_is_held_then_climbed_for() {
+        // Seen above 1.5 m only: the descent stalls there, climbs, retries.
+        let (steps, _) = fly(|h| h > 1.5, [0.0, 0.0]);
+        let climbed = steps.windows(2).any(|w| match (w[0], w[1]) {
+            (Step::Setpoint(a), Step::Setpoint(b)) => b[2] > a[2] + 0.5,
+            _ => false,
+        });
+        assert!(climbed, "never climbed for the tag");
+        assert!(matches!(steps.last(), Some(Step::Divert(_))));
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let bad = LandingConfig {
+            descend_mps: 0.0,
+            ..LandingConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("descend_mps"));
+        let bad = LandingConfig {
+            touchdown_alt_m: 5.0,
+            ..LandingConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains("touchdown_alt_m"));
+        assert!(LandingConfig::default().validate().is_ok());
+    }
+}
