@@ -17,8 +17,11 @@ use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+/// A grey image: width, height and bytes.
+type Grey = (usize, usize, Vec<u8>);
+
 /// Grey views of the dock and the PNG files they were written to.
-fn views() -> Option<(Vec<(usize, usize, Vec<u8>)>, Vec<PathBuf>)> {
+fn views() -> Option<(Vec<Grey>, Vec<PathBuf>)> {
     let r = match Renderer::new(Intrinsics::default()) {
         Ok(r) => r,
         Err(e) => {
@@ -61,7 +64,7 @@ fn views() -> Option<(Vec<(usize, usize, Vec<u8>)>, Vec<PathBuf>)> {
     Some((grey, files))
 }
 
-fn detect_all(grey: &[(usize, usize, Vec<u8>)]) -> usize {
+fn detect_all(grey: &[Grey]) -> usize {
     grey.iter()
         .map(|(w, h, g)| {
             let img = GreyImage::new(*w, *h, g).expect("image");

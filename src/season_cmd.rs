@@ -127,6 +127,12 @@ fn print_summary(s: &Season) {
             m.takeovers, m.landed_away
         );
     }
+    if m.landed_beside_dock > 0 {
+        println!(
+            "  {} landing(s) gave up on the dock's tag and landed on the safe spot beside the dock",
+            m.landed_beside_dock
+        );
+    }
     println!(
         "  deer: {} incursions, {} detected, {} deterrence flights, {} scared off, median time to deter {}",
         m.deer_incursions,

@@ -17,7 +17,7 @@ use guard_twin::{Scenario, run_season};
 use proptest::prelude::*;
 use serde_json::Value;
 
-const KINDS: [FaultKind; 8] = [
+const KINDS: [FaultKind; 9] = [
     FaultKind::LinkLoss,
     FaultKind::GpsDegraded,
     FaultKind::GpsLoss,
@@ -26,11 +26,12 @@ const KINDS: [FaultKind; 8] = [
     FaultKind::ChargerFault,
     FaultKind::Overheat,
     FaultKind::CommandRejected,
+    FaultKind::TagHidden,
 ];
 
 fn faults() -> impl Strategy<Value = Vec<FaultSpec>> {
     prop::collection::vec(
-        (0usize..8, 0u32..3, 0.0f64..8.0, 5.0f64..900.0, 0.0f64..60.0),
+        (0usize..9, 0u32..3, 0.0f64..8.0, 5.0f64..900.0, 0.0f64..60.0),
         0..5,
     )
     .prop_map(|v| {

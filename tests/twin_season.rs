@@ -208,6 +208,40 @@ fn failed_contacts_are_retried_then_docking_is_abandoned_safely() {
 }
 
 #[test]
+fn a_hidden_tag_diverts_each_landing_and_docking_is_abandoned_safely() {
+    // Glare or a blocked pad all night: every landing aborts its attempts,
+    // lands beside the dock, and the mission's retries give up safely.
+    let s = run(
+        &with_fault(
+            "[[faults]]\nkind = \"tag_hidden\"\nnight = 0\nat_h = 0.0\nduration_s = 36000\n",
+        ),
+        1,
+        5,
+    );
+    assert_safe(&s);
+    let k = kinds(&events(&s));
+    assert!(
+        k.iter().filter(|x| *x == "landing_retry").count() >= 2,
+        "{k:?}"
+    );
+    assert!(k.iter().any(|x| x == "docking_abandoned"), "{k:?}");
+    assert!(k.iter().any(|x| x == "landing_diverted"), "{k:?}");
+    assert!(s.summary.landed_beside_dock >= 1);
+}
+
+#[test]
+fn landings_are_flown_and_dock_on_an_ordinary_night() {
+    // No fault: the landings flown by the controller dock (no retries on
+    // most nights; the season tests count them).
+    let s = run(&Scenario::default(), 1, 9);
+    assert_safe(&s);
+    let k = kinds(&events(&s));
+    let landed = k.iter().filter(|x| x.starts_with("landed")).count();
+    assert!(landed >= 3, "{k:?}");
+    assert!(!k.iter().any(|x| x == "docking_abandoned"), "{k:?}");
+}
+
+#[test]
 fn never_flies_on_a_pack_charged_with_a_fault() {
     // The first sortie is over within 12 minutes; at 0.3 h it is charging.
     let s = run(

@@ -393,12 +393,22 @@ mod tests {
             descend_mps: 0.0,
             ..LandingConfig::default()
         };
-        assert!(bad.validate().unwrap_err().contains("descend_mps"));
+        assert!(
+            bad.validate()
+                .err()
+                .unwrap_or_default()
+                .contains("descend_mps")
+        );
         let bad = LandingConfig {
             touchdown_alt_m: 5.0,
             ..LandingConfig::default()
         };
-        assert!(bad.validate().unwrap_err().contains("touchdown_alt_m"));
+        assert!(
+            bad.validate()
+                .err()
+                .unwrap_or_default()
+                .contains("touchdown_alt_m")
+        );
         assert!(LandingConfig::default().validate().is_ok());
     }
 }

@@ -164,7 +164,7 @@ pub fn fly(
     let mut gust = [0.0, 0.0];
     let gust_sigma = model.gust_m_per_mps * wind_mps.max(0.0);
     let a = (-dt / model.gust_time_s).exp();
-    let mut blow = |gust: &mut [f64; 2], rng: &mut Rand| {
+    let blow = |gust: &mut [f64; 2], rng: &mut Rand| {
         for g in gust.iter_mut() {
             *g = a * *g + (1.0 - a * a).sqrt() * gust_sigma * rng.normal();
         }
@@ -356,7 +356,12 @@ mod tests {
             detect_p: 1.5,
             ..LandingModel::default()
         };
-        assert!(bad.validate().unwrap_err().contains("detect_p"));
+        assert!(
+            bad.validate()
+                .err()
+                .unwrap_or_default()
+                .contains("detect_p")
+        );
         assert!(LandingModel::default().validate().is_ok());
     }
 }

@@ -61,9 +61,17 @@ pub enum WorldEvent {
         /// The PX4 parameter that chose it.
         parameter: String,
     },
-    /// A drone the flight controller put down in the field was carried
-    /// back to its pad.
+    /// A drone the flight controller put down in the field, or that landed
+    /// beside its dock, was carried back to its pad.
     CarriedBack {},
+    /// A precision landing gave up every attempt and landed on the safe
+    /// spot beside the dock.
+    LandingDiverted {
+        /// Attempts flown.
+        attempts: u32,
+        /// Where it touched down, metres east and north of the station.
+        at_m: [f64; 2],
+    },
     /// A safety rule was broken.
     Violation {
         /// Which.

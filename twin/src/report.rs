@@ -77,6 +77,9 @@ pub struct NightStats {
     /// Drones the flight controller put down away from their pads (not
     /// on the pad at dawn, but no violation of GUARD's: see docs/twin.md).
     pub landed_away: u32,
+    /// Landings that gave up on the tag and landed on the safe spot beside
+    /// the dock (not on the pad at dawn, but a safe end: docs/twin.md).
+    pub landed_beside_dock: u32,
     /// Violations.
     pub violations: Violations,
     /// Whether its dawn was reached.
@@ -104,6 +107,7 @@ impl NightStats {
             weather_no_go: false,
             takeovers: 0,
             landed_away: 0,
+            landed_beside_dock: 0,
             violations: Violations::default(),
             closed: false,
         }
@@ -200,6 +204,8 @@ pub struct Summary {
     pub takeovers: u32,
     /// ... of which it put the drone down away from its pad.
     pub landed_away: u32,
+    /// Precision landings that diverted to the safe spot beside the dock.
+    pub landed_beside_dock: u32,
     /// Violations.
     pub violations: Violations,
     /// Lines in the event log.

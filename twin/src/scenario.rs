@@ -25,6 +25,9 @@ pub enum ScenarioError {
         /// What is wrong.
         problem: String,
     },
+    /// A precision-landing setting is out of range (the message names it).
+    #[error("[landing] {0}")]
+    Landing(String),
 }
 
 fn invalid(
@@ -145,15 +148,10 @@ impl Default for BatteryModel {
     }
 }
 
-/// The dock: where a landing ends and what the contacts do.
+/// The dock's contacts (where a landing ends is flown: [`LandingScenario`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DockModel {
-    /// Touchdown error per axis, metres, 1 sigma (assumed: RTK then ArUco,
-    /// "sub-decimetre" in the paper).
-    pub touchdown_sigma_m: f64,
-    /// Touchdowns within this radius settle into the V-rails (the paper: 6 cm).
-    pub settle_radius_m: f64,
     /// Contact resistance once settled, milliohm, mean (assumed).
     pub contact_mohm_mean: f64,
     /// ... 1 sigma (assumed).
@@ -165,11 +163,34 @@ pub struct DockModel {
 impl Default for DockModel {
     fn default() -> Self {
         DockModel {
-            touchdown_sigma_m: 0.02,
-            settle_radius_m: 0.06,
             contact_mohm_mean: 22.0,
             contact_mohm_sigma: 6.0,
             max_contact_mohm: 50.0,
+        }
+    }
+}
+
+/// Precision landing on the dock: the core's controller and the world the
+/// twin flies it in (GPS bias, gusts, the tag's detection, the dock's
+/// envelope); every landing on the pad is flown by them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LandingScenario {
+    /// The safe spot beside the dock where a landing goes when every
+    /// attempt fails, metres east and north of the station (assumed clear).
+    pub divert_offset_m: [f64; 2],
+    /// The core's controller.
+    pub controller: guard_core::landing::LandingConfig,
+    /// The world it flies in.
+    pub world: crate::landing::LandingModel,
+}
+
+impl Default for LandingScenario {
+    fn default() -> Self {
+        LandingScenario {
+            divert_offset_m: [2.0, 0.0],
+            controller: guard_core::landing::LandingConfig::default(),
+            world: crate::landing::LandingModel::default(),
         }
     }
 }
@@ -549,6 +570,9 @@ pub enum FaultKind {
     DetectorSilent,
     /// The dock's contacts fail on every landing while it lasts.
     DockContact,
+    /// The dock's tag cannot be seen while it lasts (glare, a blocked or
+    /// dirty pad): landings abort and divert beside the dock.
+    TagHidden,
     /// The charger stops with a fault.
     ChargerFault,
     /// The pack heats (a failing cell): `heat_w` watts while it lasts.
@@ -593,8 +617,10 @@ pub struct Scenario {
     pub vehicle: VehicleModel,
     /// The pack and charger.
     pub battery: BatteryModel,
-    /// The dock.
+    /// The dock's contacts.
     pub dock: DockModel,
+    /// Precision landing: the controller and the world it lands in.
+    pub landing: LandingScenario,
     /// Deer.
     pub deer: DeerModel,
     /// Sensing.
@@ -694,17 +720,27 @@ impl Scenario {
         }
         let d = &self.dock;
         for (f, x) in [
-            ("settle_radius_m", d.settle_radius_m),
             ("max_contact_mohm", d.max_contact_mohm),
             ("contact_mohm_mean", d.contact_mohm_mean),
         ] {
             check_positive("dock", f, x)?;
         }
-        for (f, x) in [
-            ("touchdown_sigma_m", d.touchdown_sigma_m),
-            ("contact_mohm_sigma", d.contact_mohm_sigma),
-        ] {
-            check_non_negative("dock", f, x)?;
+        check_non_negative("dock", "contact_mohm_sigma", d.contact_mohm_sigma)?;
+        self.landing
+            .world
+            .validate()
+            .and_then(|()| self.landing.controller.validate())
+            .map_err(ScenarioError::Landing)?;
+        if !self.landing.divert_offset_m.iter().all(|v| v.is_finite())
+            || self.landing.divert_offset_m[0].hypot(self.landing.divert_offset_m[1])
+                <= self.landing.world.pad_half_m * std::f64::consts::SQRT_2
+        {
+            return Err(invalid(
+                "landing",
+                "divert_offset_m",
+                format!("{:?}", self.landing.divert_offset_m),
+                "must be finite and off the pad",
+            ));
         }
         let e = &self.deer;
         for (f, x) in [

@@ -127,6 +127,7 @@ pub fn run_season(
         weather_no_go_nights: wx,
         takeovers: with.nights.iter().map(|n| n.takeovers).sum(),
         landed_away: with.nights.iter().map(|n| n.landed_away).sum(),
+        landed_beside_dock: with.nights.iter().map(|n| n.landed_beside_dock).sum(),
         violations: v,
         event_log_lines: with.log_lines,
         event_log_sha256: with.log_sha256.clone(),

@@ -296,11 +296,13 @@ impl World<'_> {
     /// A drone the flight controller put down away from its pad: the
     /// farmer carries it back at noon.
     pub(super) fn carry_back(&mut self, d: usize) {
-        if !self.drones[d].put_down || self.drones[d].motion != VMotion::Ground {
+        let away = self.drones[d].put_down || self.drones[d].beside_dock;
+        if !away || self.drones[d].motion != VMotion::Ground {
             return;
         }
         let dr = &mut self.drones[d];
         dr.put_down = false;
+        dr.beside_dock = false;
         dr.pos = DVec3::new(dr.station.x, dr.station.y, 0.0);
         dr.contact_mohm = (!dr.contact_fault).then_some(self.sc.dock.contact_mohm_mean);
         let e = WorldEvent::CarriedBack {};

@@ -87,7 +87,11 @@ impl World<'_> {
             // PX4 put it down in the field (a position-loss failsafe): counted
             // as `landed_away`, not as GUARD's violation.
             let put_down = dr.put_down && dr.mission.landed_away();
-            if !docked && !put_down {
+            // A precision landing that gave up on the tag landed on the
+            // safe spot beside the dock: a safe end, counted as
+            // `landed_beside_dock`.
+            let beside = dr.beside_dock && dr.motion == VMotion::Ground;
+            if !docked && !put_down && !beside {
                 self.violation(
                     d,
                     "not_docked_at_dawn",
@@ -180,6 +184,7 @@ impl World<'_> {
             }
             FaultKind::DetectorSilent => self.drones[d].detector_broken = start,
             FaultKind::DockContact => self.drones[d].contact_fault = start,
+            FaultKind::TagHidden => self.drones[d].tag_hidden = start,
             FaultKind::ChargerFault => {
                 self.settle(d);
                 self.drones[d].charger.broken = start;

@@ -133,6 +133,9 @@ struct Drone {
     gps_gen: u32,
     detector_broken: bool,
     contact_fault: bool,
+    tag_hidden: bool,
+    /// On the ground at the safe spot beside the dock (a diverted landing).
+    beside_dock: bool,
     reject_commands: bool,
     // Bookkeeping.
     tick_gen: u32,
@@ -222,6 +225,8 @@ pub struct World<'a> {
     visits_rng: Rand,
     behaviour_rng: Rand,
     weather: WeatherSource,
+    /// The latest hour's mean wind, m/s (what a landing flies in).
+    wind_mps: f64,
     log: EventLog,
     nights: Vec<NightStats>,
     night: Option<(Date, Timestamp, Timestamp)>,
@@ -347,6 +352,8 @@ impl<'a> World<'a> {
                     gps_gen: 0,
                     detector_broken: false,
                     contact_fault: false,
+                    tag_hidden: false,
+                    beside_dock: false,
                     reject_commands: false,
                     tick_gen: 0,
                     fp_gen: 0,
@@ -391,6 +398,7 @@ impl<'a> World<'a> {
             visits_rng,
             behaviour_rng: Rand::new(cfg.seed, Stream::DeerBehaviour.id(0)),
             weather,
+            wind_mps: sc.weather.wind_mean_mps,
             log: EventLog::new(cfg.keep_log),
             nights: Vec::new(),
             night: None,
@@ -620,6 +628,7 @@ impl<'a> World<'a> {
             Ev::Weather => {
                 let now = self.now;
                 let w = self.weather.next(now);
+                self.wind_mps = w.wind_mps;
                 if let Some(n) = self.nights.last_mut() {
                     n.max_wind_mps = n.max_wind_mps.max(w.wind_mps);
                 }

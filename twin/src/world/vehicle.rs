@@ -453,8 +453,9 @@ impl World<'_> {
     /// The vehicle is on the ground (landed now, or asked to land on it).
     pub(super) fn touchdown(&mut self, d: usize, already: bool) {
         self.settle(d);
-        let sigma = self.sc.dock.touchdown_sigma_m;
         let dm = self.sc.dock.clone();
+        let landing = self.sc.landing.clone();
+        let wind = self.wind_mps;
         let dr = &mut self.drones[d];
         let away = dr.autonomous.is_some()
             && dr.pos.truncate().distance(dr.station) > self.sc.mission.takeover.pad_radius_m;
@@ -464,14 +465,37 @@ impl World<'_> {
             dr.pos.z = 0.0;
             dr.put_down = true;
         } else if !already {
-            let (ex, ey) = (sigma * dr.dock_rng.normal(), sigma * dr.dock_rng.normal());
-            let r = (ex * ex + ey * ey).sqrt();
+            // The landing on the pad, flown by the core's controller.
+            let o = crate::landing::fly(
+                &landing.world,
+                &landing.controller,
+                landing.divert_offset_m,
+                wind,
+                dr.tag_hidden,
+                &mut dr.dock_rng,
+            );
             let mohm =
                 (dm.contact_mohm_mean + dm.contact_mohm_sigma * dr.dock_rng.normal()).max(5.0);
             dr.contact_mohm =
-                (r <= dm.settle_radius_m && mohm < dm.max_contact_mohm && !dr.contact_fault)
-                    .then_some(mohm);
-            dr.pos = DVec3::new(dr.station.x, dr.station.y, 0.0);
+                (o.docked && mohm < dm.max_contact_mohm && !dr.contact_fault).then_some(mohm);
+            // Docked: the V-rails settle it onto the contacts, at the centre.
+            let at = if o.docked {
+                dr.station
+            } else {
+                dr.station + glam::DVec2::from_array(o.touchdown_m)
+            };
+            dr.pos = DVec3::new(at.x, at.y, 0.0);
+            dr.beside_dock = o.diverted;
+            if o.diverted {
+                let e = WorldEvent::LandingDiverted {
+                    attempts: o.attempts,
+                    at_m: o.touchdown_m,
+                };
+                self.log.world(self.now, d + 1, &e);
+                if let Some(n) = self.nights.last_mut() {
+                    n.landed_beside_dock += 1;
+                }
+            }
         }
         dr.motion_gen += 1;
         dr.motion = VMotion::Ground;

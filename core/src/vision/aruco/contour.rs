@@ -100,9 +100,8 @@ pub fn outer_contours(
     // its first pixel): the bounding box.
     let n = runs.len();
     let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n];
-    for i in 0..n {
+    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
         let r = find(&mut parent, i as u32) as usize;
-        let (y, x0, x1) = runs[i];
         let b = &mut bbox[r];
         b[0] = b[0].min(x0);
         b[1] = b[1].min(y);
@@ -148,13 +147,11 @@ fn trace(s: [isize; 2], inside: impl Fn(isize, isize) -> bool, cap: usize) -> Ve
     let dir_of = |dx: isize, dy: isize| DIRS.iter().position(|&d| d == (dx, dy)).unwrap_or(0);
     let mut contour = vec![s];
     let (mut c, mut start_dir, mut first_move) = (s, 4usize, None);
-    loop {
-        let Some(d) = (0..8)
-            .map(|i| (start_dir + i) % 8)
-            .find(|&d| inside(c[0] + DIRS[d].0, c[1] + DIRS[d].1))
-        else {
-            break; // a single pixel
-        };
+    // A single pixel has no neighbour to move to.
+    while let Some(d) = (0..8)
+        .map(|i| (start_dir + i) % 8)
+        .find(|&d| inside(c[0] + DIRS[d].0, c[1] + DIRS[d].1))
+    {
         if c == s {
             match first_move {
                 Some(f) if f == d => break,

@@ -158,8 +158,8 @@ pub fn max_correction_bits(dict: Dictionary) -> u32 {
                 min = min.min((ri[0] ^ ri[k]).count_ones());
             }
             for rj in &rotations[i + 1..] {
-                for k in 0..4 {
-                    min = min.min((ri[0] ^ rj[k]).count_ones());
+                for r in rj {
+                    min = min.min((ri[0] ^ r).count_ones());
                 }
             }
         }
