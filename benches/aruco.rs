@@ -50,15 +50,11 @@ fn views() -> Option<(Vec<Grey>, Vec<PathBuf>)> {
         let f = r.render(&m, &[], &pose, &Light::nominal(light)).ok()?;
         let path = dir.join(format!("view{k}.png"));
         f.write_rgb(&path).ok()?;
-        let g: Vec<u8> = f
-            .rgb
-            .chunks_exact(3)
-            .map(|p| {
-                let v = u32::from(p[0]) * 4899 + u32::from(p[1]) * 9617 + u32::from(p[2]) * 1868;
-                ((v + 8192) >> 14).min(255) as u8
-            })
-            .collect();
-        grey.push((f.width as usize, f.height as usize, g));
+        grey.push((
+            f.width as usize,
+            f.height as usize,
+            aruco::grey_from_rgb(&f.rgb),
+        ));
         files.push(path);
     }
     Some((grey, files))

@@ -167,7 +167,53 @@ fn start_camera(
         det.input_side()
     );
     // Frames a second of mission time (faster than the wall at --time-scale).
-    Ok(Some(CameraThread::spawn(source, det, a.fps * a.time_scale)))
+    // A dry run also looks for the dock's tag, to say whether the camera
+    // sees the pad.
+    let tags = a.dry_run.then_some(DOCK_TAG_DICT);
+    Ok(Some(CameraThread::spawn(
+        source,
+        det,
+        a.fps * a.time_scale,
+        tags,
+    )))
+}
+
+/// The dock's ArUco dictionary (the pad's tag: `guard render` draws
+/// DICT_4X4_50 id 0 by default).
+const DOCK_TAG_DICT: guard_core::vision::aruco::Dictionary =
+    guard_core::vision::aruco::Dictionary::Dict4x4_50;
+
+/// What a dry run says of the camera's first frame: whether the dock's tag
+/// is in view.
+fn tag_report(f: &guard_adapters::camera::Detected) -> String {
+    match f.tags.first() {
+        Some(t) => {
+            let c = t.corners;
+            let side = (0..4)
+                .map(|i| (c[i][0] - c[(i + 1) % 4][0]).hypot(c[i][1] - c[(i + 1) % 4][1]))
+                .sum::<f64>()
+                / 4.0;
+            let centre = [
+                c.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+                c.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+            ];
+            format!(
+                "camera: the dock's tag ({} id {}) is in view in {}, {side:.0} px a side, centred at ({:.0}, {:.0}) of {} x {}",
+                DOCK_TAG_DICT.name(),
+                t.id,
+                f.name,
+                centre[0],
+                centre[1],
+                f.size_px.0,
+                f.size_px.1
+            )
+        }
+        None => format!(
+            "camera: no dock tag ({}) in {}: is the camera over the pad, looking down, and lit?",
+            DOCK_TAG_DICT.name(),
+            f.name
+        ),
+    }
 }
 
 /// Recent positions from telemetry, for the camera pose at a frame's time:
@@ -396,6 +442,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     let camera_pitch_deg = mission_cfg.camera_pitch_deg;
     let intrinsics = mission_cfg.camera;
     let mut frames_seen = 0u64;
+    // A dry run's word on the dock's tag, from the first frame.
+    let mut dry_tag: Option<String> = None;
     let mut last_alive: Option<Timestamp> = None;
     let mut mission =
         Mission::new(farm, assignment, mission_cfg).context("setting up the mission")?;
@@ -536,7 +584,11 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                                 }),
                             );
                         }
-                        Ok(_) => {}
+                        Ok(f) => {
+                            if dry_tag.is_none() {
+                                dry_tag = Some(tag_report(&f));
+                            }
+                        }
                         Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
                     }
                 }
@@ -702,6 +754,25 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                 );
                 if off > a.max_home_offset_m {
                     bail!("PX4's home is {off:.1} m from the station: refusing to fly");
+                }
+                if camera.is_some() || dry_tag.is_some() {
+                    // Give the camera a moment for its first frame.
+                    let waited = std::time::Instant::now();
+                    while dry_tag.is_none() && waited.elapsed() < std::time::Duration::from_secs(5)
+                    {
+                        match camera.as_ref().map(|c| c.poll()) {
+                            Some(Polled::Frame(Ok(f))) => dry_tag = Some(tag_report(&f)),
+                            Some(Polled::Frame(Err(e))) => dry_tag = Some(format!("camera: {e}")),
+                            Some(Polled::Empty) => {
+                                std::thread::sleep(std::time::Duration::from_millis(20))
+                            }
+                            Some(Polled::Ended) | None => break,
+                        }
+                    }
+                    println!(
+                        "{}",
+                        dry_tag.as_deref().unwrap_or("camera: no frame within 5 s")
+                    );
                 }
                 println!(
                     "would take off at {} and fly {} of the {:.0} m tour at {:.0} m, then land on the pad; nothing was armed",

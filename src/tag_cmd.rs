@@ -58,17 +58,6 @@ struct ImageTags {
     tags: Vec<Found>,
 }
 
-/// Grey as OpenCV's `cvtColor(RGB2GRAY)` computes it (fixed point).
-pub fn grey(img: &RgbImage) -> Vec<u8> {
-    img.data
-        .chunks_exact(3)
-        .map(|p| {
-            let v = u32::from(p[0]) * 4899 + u32::from(p[1]) * 9617 + u32::from(p[2]) * 1868;
-            ((v + 8192) >> 14).min(255) as u8
-        })
-        .collect()
-}
-
 /// Runs `guard tag`.
 pub fn run(a: TagArgs) -> Result<()> {
     let dict = Dictionary::parse(&a.dict).map_err(|e| anyhow::anyhow!("--dict: {e}"))?;
@@ -88,7 +77,7 @@ pub fn run(a: TagArgs) -> Result<()> {
     let (mut with_tag, total) = (0usize, files.len());
     for path in files {
         let img = RgbImage::read(&path)?;
-        let g = grey(&img);
+        let g = aruco::grey_from_rgb(&img.data);
         let view = GreyImage::new(img.width as usize, img.height as usize, &g)
             .ok_or_else(|| anyhow::anyhow!("{}: empty image", path.display()))?;
         let cam = a

@@ -177,6 +177,80 @@ fn dry_run_checks_and_never_arms() {
 }
 
 #[test]
+fn a_dry_run_says_whether_the_camera_sees_the_docks_tag() {
+    let Some(py) = python() else { return };
+    let ort = std::process::Command::new(&py)
+        .args(["-c", "import onnxruntime"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !ort {
+        assert!(
+            std::env::var("GUARD_REQUIRE_ONNX").is_err(),
+            "onnxruntime missing from .venv"
+        );
+        eprintln!("skipped: onnxruntime is not in .venv");
+        return;
+    }
+    let farm = paper();
+    // Over the pad (station S1), 2 m up, looking down; and over the field.
+    for (name, x, y, alt, needle) in [
+        (
+            "pad",
+            "105",
+            "150",
+            "2",
+            "the dock's tag (DICT_4X4_50 id 0) is in view",
+        ),
+        ("field", "60", "60", "15", "no dock tag (DICT_4X4_50)"),
+    ] {
+        let dir = common::tempdir(&format!("fly-dry-tag-{name}"));
+        let out = common::run(&[
+            "render",
+            "frame",
+            "--farm",
+            &farm,
+            "--x",
+            x,
+            "--y",
+            y,
+            "--alt",
+            alt,
+            "--pitch",
+            "-90",
+            "--out",
+            &dir.join("frame0.png").to_string_lossy(),
+        ]);
+        if !out.status.success() {
+            assert!(
+                std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+                "no renderer"
+            );
+            eprintln!("skipped: no renderer");
+            return;
+        }
+        let port = free_port();
+        let _sim = sim(&py, port, &["--speed", "1"]);
+        let out = fly(
+            port,
+            &[
+                "--no-signing",
+                "--dry-run",
+                "--frames",
+                &dir.to_string_lossy(),
+            ],
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert!(stdout.contains(needle), "{name}: {stdout}");
+        assert!(stdout.contains("nothing was armed"), "{stdout}");
+    }
+}
+
+#[test]
 fn signing_refuses_an_unsigned_vehicle_and_garbage_never_crashes() {
     let Some(py) = python() else { return };
     let dir = common::tempdir("fly-signing");

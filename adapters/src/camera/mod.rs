@@ -236,6 +236,20 @@ pub struct Detected {
     pub size_px: (u32, u32),
     /// Which file, for the log.
     pub name: String,
+    /// The dock's ArUco tags in the frame, when the thread was asked to
+    /// look for them (`guard fly --dry-run`); empty otherwise.
+    pub tags: Vec<guard_core::vision::aruco::Detected>,
+}
+
+/// The ArUco tags of `dict` in an RGB frame (grey as OpenCV computes it).
+pub fn find_tags(
+    img: &RgbImage,
+    dict: guard_core::vision::aruco::Dictionary,
+) -> Vec<guard_core::vision::aruco::Detected> {
+    use guard_core::vision::aruco::{GreyImage, Params, detect, grey_from_rgb};
+    let grey = grey_from_rgb(&img.data);
+    GreyImage::new(img.width as usize, img.height as usize, &grey)
+        .map_or_else(Vec::new, |g| detect(&g, dict, &Params::default()))
 }
 
 /// The detection thread; stops and joins when dropped.
@@ -251,7 +265,15 @@ impl CameraThread {
     /// skipped, and 20 failures in a row end the thread; a source that
     /// cannot be opened is reported and ends it, as does the end of a
     /// non-looping recording.
-    pub fn spawn(source: Source, mut detector: Detector, fps: f64) -> CameraThread {
+    ///
+    /// With `tags`, each frame is also searched for ArUco tags of that
+    /// dictionary (the dock's), in [`Detected::tags`].
+    pub fn spawn(
+        source: Source,
+        mut detector: Detector,
+        fps: f64,
+        tags: Option<guard_core::vision::aruco::Dictionary>,
+    ) -> CameraThread {
         let (tx, rx) = sync_channel(4);
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
@@ -278,6 +300,7 @@ impl CameraThread {
                 due = due.max(now.checked_sub(period).unwrap_or(now)) + period;
                 let msg = frame.and_then(|f| {
                     let detections = detector.detect(&f.image).map_err(|e| e.to_string())?;
+                    let tags = tags.map_or_else(Vec::new, |dict| find_tags(&f.image, dict));
                     Ok(Detected {
                         frame: k,
                         taken: f.taken,
@@ -285,6 +308,7 @@ impl CameraThread {
                         detections,
                         size_px: (f.image.width, f.image.height),
                         name: f.name,
+                        tags,
                     })
                 });
                 k += 1;

@@ -137,6 +137,18 @@ impl<'a> GreyImage<'a> {
     }
 }
 
+/// Grey from 8-bit RGB as OpenCV's `cvtColor(RGB2GRAY)` computes it (fixed
+/// point, 0.299 R + 0.587 G + 0.114 B), so both detectors read the same
+/// pixels.
+pub fn grey_from_rgb(rgb: &[u8]) -> Vec<u8> {
+    rgb.chunks_exact(3)
+        .map(|p| {
+            let v = u32::from(p[0]) * 4899 + u32::from(p[1]) * 9617 + u32::from(p[2]) * 1868;
+            ((v + 8192) >> 14).min(255) as u8
+        })
+        .collect()
+}
+
 /// The detector's settings; the defaults are OpenCV's `DetectorParameters`
 /// where the same setting exists.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
