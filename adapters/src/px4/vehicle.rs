@@ -641,6 +641,21 @@ impl Px4Vehicle {
                 self.inputs.push_back(Input::Reached { seq });
             }
             Command::Land { seq } => {
+                // The core repeats a landing it has not heard finish; one
+                // under way goes on under the new number (no second
+                // settling, no second NAV_LAND).
+                match self.task {
+                    Task::LandApproach { .. } => {
+                        self.task = Task::LandApproach { seq };
+                        return;
+                    }
+                    Task::Land { .. } => {
+                        self.task = Task::Land { seq };
+                        self.check_land_done();
+                        return;
+                    }
+                    _ => {}
+                }
                 // Settle over the pad first (the last leg's acceptance radius
                 // may have left the drone a metre off), then land in place.
                 let z = self.position.map_or(0.0, |p| p.z);
@@ -1359,6 +1374,63 @@ mod tests {
         assert_eq!(sent, 3, "the first send and two retries");
         assert!(rejected);
     }
+    #[test]
+    fn a_repeated_land_goes_on_with_the_landing_under_way() {
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(t(0.0), 1, &heartbeat(0, true));
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: 0,
+                x: 0.02,
+                y: -0.01,
+                z: -15.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            }),
+        );
+        drain(&mut v);
+        v.handle_command(t(0.0), &Command::Land { seq: 3 });
+        let lands = |m: &[MavMessage]| {
+            m.iter()
+                .filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND))
+                .count()
+        };
+        let (m, _) = drain(&mut v);
+        assert_eq!(lands(&m), 1);
+        // PX4 acknowledges and lands; the core, not yet told, repeats.
+        v.handle_message(
+            t(0.2),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_NAV_LAND,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                ..Default::default()
+            }),
+        );
+        v.handle_command(t(5.0), &Command::Land { seq: 4 });
+        let (m, _) = drain(&mut v);
+        assert_eq!(lands(&m), 0, "no second NAV_LAND");
+        assert!(!v.poll_log().is_some_and(|l| l.contains("settling")));
+        // On the ground and disarmed: the newer number is reached.
+        v.handle_message(t(9.0), 1, &heartbeat(0, false));
+        v.handle_message(
+            t(9.0),
+            1,
+            &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+            }),
+        );
+        let (_, i) = drain(&mut v);
+        assert!(
+            i.iter().any(|x| matches!(x, Input::Reached { seq: 4 })),
+            "{i:?}"
+        );
+    }
+
     #[test]
     fn attitude_gives_the_heading_and_sys_status_the_battery_without_battery_status() {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
