@@ -1,0 +1,152 @@
+#!/usr/bin/env python3
+"""GUARD's landings on the pad against the real PX4 autopilot (SITL, SIH),
+judged by the simulator's ground truth: how far from the pad's centre the
+drone touched down, how many NAV_LAND commands GUARD sent for it, and how
+long the landing took from arrival over the pad.
+
+Each run starts a clean PX4 SITL with its home on the paper farm's station
+S1 and flies `guard fly --laps 1` through the fault matrix's relay (which
+counts GUARD's commands) with the matrix's ground-station recorder
+(HIL_STATE_QUATERNION). These are GPS-only landings (PX4's NAV_LAND over
+the pad): the baseline a tag-guided landing must beat.
+
+  .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 3
+
+Writes OUT/landings.json. PX4 is never part of GUARD; build it with
+scripts/px4_sitl_build.sh. Without PX4_SITL_ROOTFS it says so and stops.
+"""
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import px4_fault_matrix as m  # noqa: E402
+
+
+class CountingRelay(m.Relay):
+    """The matrix's relay, also noting GUARD's NAV_LAND commands (first
+    sends, not retries)."""
+
+    def __init__(self, guard_port):
+        super().__init__(guard_port)
+        self.land_commands = []
+
+    def intercept(self, data):
+        try:
+            msgs = self.parser.parse_buffer(data) or []
+        except Exception:
+            msgs = []
+        for x in msgs:
+            if x.get_type() == "COMMAND_LONG" and x.command == m.mav.MAV_CMD_NAV_LAND and x.confirmation == 0:
+                self.land_commands.append(time.time())
+        return super().intercept(data)
+
+
+def one(a, k):
+    out = os.path.join(a.out, f"run{k}")
+    os.makedirs(out, exist_ok=True)
+    px4 = guard = relay = ground = None
+    r = {"run": k}
+    try:
+        px4 = m.start_px4(a.rootfs, out, a.speed)
+        ground = m.Ground()
+        ground.start()
+        port = m.free_port()
+        relay = CountingRelay(port)
+        relay.start()
+        cmd = [a.guard, "fly", "--link", f"udpin:127.0.0.1:{port}", "--farm", m.FARM, "--no-signing",
+               "--laps", "1", "--window-h", "1", "--time-scale", str(a.speed), "--connect-timeout-s", "60",
+               "--log", os.path.join(out, "events.jsonl")]
+        with open(os.path.join(out, "guard.log"), "w") as gerr:
+            guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=m.REPO)
+            track = []  # (wall, east, north, alt) of the truth
+            airborne = False
+            deadline = time.time() + a.timeout_s
+            while time.time() < deadline and guard.poll() is None:
+                time.sleep(0.2)
+                with ground.lock:
+                    t, landed = ground.truth, ground.landed
+                airborne |= landed == m.mav.MAV_LANDED_STATE_IN_AIR
+                if t:
+                    e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
+                    track.append((time.time(), e, n, t[2]))
+            if guard.poll() is None:
+                guard.kill()
+        # PX4 finishes a landing under way.
+        t_wait = time.time()
+        while time.time() - t_wait < 60:
+            with ground.lock:
+                if not ground.armed and ground.landed == m.mav.MAV_LANDED_STATE_ON_GROUND:
+                    break
+            time.sleep(0.5)
+        time.sleep(1)
+        with ground.lock:
+            t = ground.truth
+            on_ground = not ground.armed and ground.landed == m.mav.MAV_LANDED_STATE_ON_GROUND
+        e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1]) if t else (float("nan"),) * 2
+        r["flew"] = airborne
+        r["guard_exit"] = guard.returncode
+        r["on_ground_disarmed"] = on_ground
+        r["touchdown_from_pad_m"] = round(math.hypot(e, n), 3)
+        r["nav_land_commands"] = len(relay.land_commands)
+        # Arrival over the pad: the last time the truth came within 1.5 m of
+        # the pad while still above 5 m, before the first NAV_LAND.
+        first_land = relay.land_commands[0] if relay.land_commands else None
+        arrive = None
+        for w, x, y, z in track:
+            if first_land and w > first_land:
+                break
+            if math.hypot(x, y) < 1.5 and z - m.HOME[2] > 5:
+                arrive = arrive or w
+            elif arrive and math.hypot(x, y) >= 1.5:
+                arrive = None
+        down = next((w for w, x, y, z in track if first_land and w > first_land and z - m.HOME[2] < 0.2), None)
+        if arrive and down:
+            r["landing_s_from_arrival"] = round((down - arrive) * a.speed, 1)
+        r["pass"] = bool(airborne and on_ground and r["nav_land_commands"] == 1)
+    except Exception as ex:
+        r["error"] = str(ex)
+        r["pass"] = False
+    finally:
+        if ground:
+            ground.stop = True
+        if relay:
+            relay.stop = True
+        if guard and guard.poll() is None:
+            guard.kill()
+        m.stop(px4)
+        time.sleep(1)
+    print(json.dumps(r), flush=True)
+    return r
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rootfs", default=os.environ.get("PX4_SITL_ROOTFS"))
+    ap.add_argument("--guard", default=os.path.join(m.REPO, "target", "release", "guard"))
+    ap.add_argument("--out", default=os.path.join(m.REPO, "out", "px4-landing"))
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--speed", type=float, default=1.0)
+    ap.add_argument("--timeout-s", type=float, default=600.0)
+    a = ap.parse_args()
+    if not a.rootfs:
+        print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4_sitl_build.sh builds PX4 SITL)")
+        return 0
+    if not os.path.isfile(a.guard):
+        print(f"{a.guard}: no such file: cargo build --release first", file=sys.stderr)
+        return 2
+    os.makedirs(a.out, exist_ok=True)
+    results = [one(a, k) for k in range(a.runs)]
+    with open(os.path.join(a.out, "landings.json"), "w") as f:
+        json.dump(results, f, indent=2)
+    ok = sum(1 for r in results if r.get("pass"))
+    print(f"{ok} of {len(results)} landings on the ground with one NAV_LAND; written to {a.out}/landings.json")
+    return 0 if ok == len(results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
