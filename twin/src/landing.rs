@@ -50,7 +50,8 @@ pub struct LandingModel {
     /// The dock's envelope: a touchdown this close to the centre settles
     /// into the V-rails, m (the paper: 6 cm).
     pub envelope_m: f64,
-    /// Half the pad's side: beyond it the drone is off the pad, m (assumed).
+    /// Half the pad's side: beyond it the drone is off the pad, m (the
+    /// renderer's pad: 1.2 m square).
     pub pad_half_m: f64,
     /// Camera frames a second during the landing.
     pub rate_hz: f64,
@@ -72,7 +73,7 @@ impl Default for LandingModel {
             fix_sigma_m: 0.003,
             fix_sigma_per_m: 0.003,
             envelope_m: 0.06,
-            pad_half_m: 0.3,
+            pad_half_m: 0.6,
             rate_hz: 10.0,
         }
     }

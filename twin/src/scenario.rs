@@ -188,7 +188,7 @@ pub struct LandingScenario {
 impl Default for LandingScenario {
     fn default() -> Self {
         LandingScenario {
-            divert_offset_m: [2.0, 0.0],
+            divert_offset_m: [3.0, 0.0],
             controller: guard_core::landing::LandingConfig::default(),
             world: crate::landing::LandingModel::default(),
         }
