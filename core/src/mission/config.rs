@@ -25,6 +25,10 @@ pub struct MissionConfig {
     /// Hover time every flight decision budgets for (a GPS hold, a link
     /// failsafe), seconds.
     pub contingency_hover_s: f64,
+    /// Time a landing may spend over the pad before it descends (the PX4
+    /// adapter settles there first), seconds, added to the descent when the
+    /// core waits to hear the landing end (measured: 27 s in PX4 SITL).
+    pub landing_settle_s: f64,
     /// Altitude of the hop when a landing is retried, metres.
     pub retry_altitude_m: f64,
     /// Landings tried before giving up docking.
@@ -86,6 +90,7 @@ impl Default for MissionConfig {
             descent_mps: 1.0,
             hover_kw: 0.45,
             contingency_hover_s: 90.0,
+            landing_settle_s: 45.0,
             retry_altitude_m: 3.0,
             landing_attempts: 3,
             max_wind_mps: 10.0,
@@ -143,6 +148,7 @@ impl MissionConfig {
             ("climb_mps", self.climb_mps),
             ("descent_mps", self.descent_mps),
             ("retry_altitude_m", self.retry_altitude_m),
+            ("landing_settle_s", self.landing_settle_s),
             ("detector_timeout_s", self.detector_timeout_s),
             ("deter_max_s", self.deter_max_s),
             ("command_timeout_s", self.command_timeout_s),

@@ -635,7 +635,7 @@ impl<P: Policy> Mission<P> {
         self.send_vehicle(
             now,
             Command::Land { seq },
-            self.a.altitude_m / self.cfg.descent_mps,
+            self.a.altitude_m / self.cfg.descent_mps + self.cfg.landing_settle_s,
         );
     }
 
@@ -1495,7 +1495,7 @@ impl<P: Policy> Mission<P> {
                 self.send_vehicle(
                     now,
                     Command::Land { seq },
-                    self.cfg.retry_altitude_m / self.cfg.descent_mps,
+                    self.cfg.retry_altitude_m / self.cfg.descent_mps + self.cfg.landing_settle_s,
                 );
             }
             (Phase::TakingOff { retry: false }, _) => {
