@@ -328,30 +328,42 @@ def run_row(name, a):
             except subprocess.TimeoutExpired:
                 guard.kill()
         # Let PX4 finish what it is doing (a landing under way), up to 90 s.
-        t_wait = time.time()
-        while time.time() - t_wait < 90 / a.speed + 30:
-            with ground.lock:
-                if not ground.armed and ground.landed == mav.MAV_LANDED_STATE_ON_GROUND:
-                    break
-            time.sleep(0.5)
-        time.sleep(2)
+        wait_landed(ground, 90 / a.speed + 30)
+        time.sleep(1)
         result.update(judge(name, row, ground, relay, events, guard.returncode, fault_at, t_air is not None))
     except Exception as e:  # a row that cannot run says why
         result["error"] = str(e)
         result["pass"] = False
     finally:
-        if ground:
-            ground.stop = True
-        if relay:
-            relay.stop = True
-        if guard and guard.poll() is None:
-            guard.kill()
-        stop(px4)
-        time.sleep(1)
+        shut_down(ground, relay, guard, px4)
     log(f"   {'PASS' if result.get('pass') else 'FAIL'}: {result.get('summary', result.get('error'))}")
     with open(os.path.join(out, "result.json"), "w") as f:
         json.dump(result, f, indent=2)
     return result
+
+
+def wait_landed(ground, limit_s):
+    """Waits until PX4 is on the ground and disarmed, at most `limit_s`, and
+    a second more for its last messages."""
+    t0 = time.time()
+    while time.time() - t0 < limit_s:
+        with ground.lock:
+            if not ground.armed and ground.landed == mav.MAV_LANDED_STATE_ON_GROUND:
+                break
+        time.sleep(0.5)
+    time.sleep(1)
+
+
+def shut_down(ground, relay, guard, px4):
+    """Stops a run's recorder, relay, `guard fly` and PX4 (any may be None)."""
+    if ground:
+        ground.stop = True
+    if relay:
+        relay.stop = True
+    if guard and guard.poll() is None:
+        guard.kill()
+    stop(px4)
+    time.sleep(1)
 
 
 def pilot_lands(ground):

@@ -77,13 +77,7 @@ def one(a, k):
             if guard.poll() is None:
                 guard.kill()
         # PX4 finishes a landing under way.
-        t_wait = time.time()
-        while time.time() - t_wait < 60:
-            with ground.lock:
-                if not ground.armed and ground.landed == m.mav.MAV_LANDED_STATE_ON_GROUND:
-                    break
-            time.sleep(0.5)
-        time.sleep(1)
+        m.wait_landed(ground, 60)
         with ground.lock:
             t = ground.truth
             on_ground = not ground.armed and ground.landed == m.mav.MAV_LANDED_STATE_ON_GROUND
@@ -112,14 +106,7 @@ def one(a, k):
         r["error"] = str(ex)
         r["pass"] = False
     finally:
-        if ground:
-            ground.stop = True
-        if relay:
-            relay.stop = True
-        if guard and guard.poll() is None:
-            guard.kill()
-        m.stop(px4)
-        time.sleep(1)
+        m.shut_down(ground, relay, guard, px4)
     print(json.dumps(r), flush=True)
     return r
 

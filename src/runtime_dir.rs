@@ -18,12 +18,15 @@ use std::path::PathBuf;
 /// The variable Mesa reads.
 const VAR: &str = "XDG_RUNTIME_DIR";
 
-/// When `XDG_RUNTIME_DIR` is unset, runs this program again with it set to
-/// a private folder (`$TMPDIR/guard-runtime-UID`) and never returns;
-/// returns when the variable is set, or when no safe folder can be had (the
-/// program then runs as it is, and Mesa may print its message).
+/// For `guard render` (the one command that starts the GPU) with
+/// `XDG_RUNTIME_DIR` unset: runs this program again with it set to a
+/// private folder (`$TMPDIR/guard-runtime-UID`) and never returns. Returns
+/// for every other command, when the variable is set, or when no safe
+/// folder can be had (the program then runs as it is, and Mesa may print
+/// its message).
 pub fn ensure() {
-    if std::env::var_os(VAR).is_some() {
+    let renders = std::env::args_os().nth(1).is_some_and(|a| a == "render");
+    if !renders || std::env::var_os(VAR).is_some() {
         return;
     }
     let (Some(dir), Ok(exe)) = (private_dir(), std::env::current_exe()) else {

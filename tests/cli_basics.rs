@@ -88,15 +88,10 @@ fn no_mesa_message_without_a_runtime_folder() {
         .env_remove("XDG_RUNTIME_DIR")
         .output()
         .expect("guard runs");
-    let err = String::from_utf8_lossy(&out.stderr);
-    if !out.status.success() {
-        assert!(
-            std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-            "GUARD_REQUIRE_RENDER is set but guard render fails: {err}"
-        );
-        eprintln!("skipped: no renderer here: {err}");
+    if !common::rendered(&out) {
         return;
     }
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("XDG_RUNTIME_DIR"), "Mesa complained: {err}");
     assert!(png.is_file());
 }

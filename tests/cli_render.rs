@@ -29,16 +29,7 @@ fn have_renderer() -> bool {
         "--out",
         d.join("p.png").to_str().expect("path"),
     ]);
-    if out.status.success() {
-        return true;
-    }
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(
-        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-        "GUARD_REQUIRE_RENDER is set but guard render fails: {err}"
-    );
-    eprintln!("skipped: no renderer here: {err}");
-    false
+    common::rendered(&out)
 }
 
 fn python_with_cv2() -> Option<std::path::PathBuf> {

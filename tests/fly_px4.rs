@@ -179,16 +179,7 @@ fn dry_run_checks_and_never_arms() {
 #[test]
 fn a_dry_run_says_whether_the_camera_sees_the_docks_tag() {
     let Some(py) = python() else { return };
-    let ort = std::process::Command::new(&py)
-        .args(["-c", "import onnxruntime"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ort {
-        assert!(
-            std::env::var("GUARD_REQUIRE_ONNX").is_err(),
-            "onnxruntime missing from .venv"
-        );
-        eprintln!("skipped: onnxruntime is not in .venv");
+    if common::venv_python("onnxruntime", "GUARD_REQUIRE_ONNX").is_none() {
         return;
     }
     let farm = paper();
@@ -333,16 +324,7 @@ fn refuses_a_vehicle_whose_home_is_not_the_dock() {
 #[test]
 fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
     let Some(py) = python() else { return };
-    let ort = std::process::Command::new(&py)
-        .args(["-c", "import onnxruntime"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ort {
-        assert!(
-            std::env::var("GUARD_REQUIRE_ONNX").is_err(),
-            "onnxruntime missing from .venv"
-        );
-        eprintln!("skipped: onnxruntime is not in .venv");
+    if common::venv_python("onnxruntime", "GUARD_REQUIRE_ONNX").is_none() {
         return;
     }
     // 640 x 640 frames (the camera model's size), rendered for the test.

@@ -52,16 +52,7 @@ fn render(dir: &Path, v: &View) -> bool {
         "--out",
         dir.join(format!("{stem}.png")).to_str().expect("utf8"),
     ]);
-    if out.status.success() {
-        return true;
-    }
-    let err = String::from_utf8_lossy(&out.stderr).to_string();
-    assert!(
-        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-        "GUARD_REQUIRE_RENDER is set but guard render fails: {err}"
-    );
-    eprintln!("skipped: no renderer here: {err}");
-    false
+    common::rendered(&out)
 }
 
 /// The marker's corners (top-left first, clockwise in the image) where the

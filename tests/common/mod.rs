@@ -264,6 +264,21 @@ pub fn tempdir(name: &str) -> std::path::PathBuf {
     d
 }
 
+/// Whether a `guard render` run succeeded; when it did not, the test skips
+/// (saying why), unless GUARD_REQUIRE_RENDER is set, when it fails instead.
+pub fn rendered(out: &std::process::Output) -> bool {
+    if out.status.success() {
+        return true;
+    }
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(
+        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+        "GUARD_REQUIRE_RENDER is set but guard render fails: {err}"
+    );
+    eprintln!("skipped: no renderer here: {err}");
+    false
+}
+
 /// The project's Python (`.venv`, made by scripts/setup.sh) when it can
 /// import `module`; `None` (the test skips) when it cannot, unless the
 /// environment variable `require` is set, when the test fails instead.

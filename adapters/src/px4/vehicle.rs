@@ -1194,6 +1194,23 @@ mod tests {
         })
     }
 
+    /// PX4 reports the vehicle 15 m up at (north, east) of its origin.
+    fn at_15m(v: &mut Px4Vehicle, x: f32, y: f32) {
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms: 0,
+                x,
+                y,
+                z: -15.0,
+                vx: 0.0,
+                vy: 0.0,
+                vz: 0.0,
+            }),
+        );
+    }
+
     fn drain(v: &mut Px4Vehicle) -> (Vec<MavMessage>, Vec<Input>) {
         let mut m = Vec::new();
         while let Some(x) = v.poll_transmit() {
@@ -1345,19 +1362,7 @@ mod tests {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
         v.handle_message(t(0.0), 1, &heartbeat(0, true));
         // Over the pad (the station is PX4's origin), 15 m up.
-        v.handle_message(
-            t(0.0),
-            1,
-            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                time_boot_ms: 0,
-                x: 0.02,
-                y: -0.01,
-                z: -15.0,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-            }),
-        );
+        at_15m(&mut v, 0.02, -0.01);
         drain(&mut v);
         v.handle_command(t(0.0), &Command::Land { seq: 3 });
         let mut sent = 0;
@@ -1378,19 +1383,7 @@ mod tests {
     fn a_repeated_land_goes_on_with_the_landing_under_way() {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
         v.handle_message(t(0.0), 1, &heartbeat(0, true));
-        v.handle_message(
-            t(0.0),
-            1,
-            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                time_boot_ms: 0,
-                x: 0.02,
-                y: -0.01,
-                z: -15.0,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-            }),
-        );
+        at_15m(&mut v, 0.02, -0.01);
         drain(&mut v);
         v.handle_command(t(0.0), &Command::Land { seq: 3 });
         let lands = |m: &[MavMessage]| {
@@ -1512,19 +1505,7 @@ mod tests {
             1,
             &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
         );
-        v.handle_message(
-            t(0.0),
-            1,
-            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                time_boot_ms: 0,
-                x: 20.0,
-                y: 10.0,
-                z: -15.0,
-                vx: 0.0,
-                vy: 0.0,
-                vz: 0.0,
-            }),
-        );
+        at_15m(&mut v, 20.0, 10.0);
         drain(&mut v);
         // PX4's failsafe: "Failsafe activated", then AUTO.LAND, CRITICAL.
         v.handle_message(t(1.0), 1, &statustext("Failsafe activated"));

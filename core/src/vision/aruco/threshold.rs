@@ -36,6 +36,14 @@ impl Integral {
     /// the image (OpenCV replicates the edge instead; the difference is
     /// confined to the outer `win / 2` pixels, where no candidate is kept).
     pub fn mean(&self, x: usize, y: usize, win: usize) -> f64 {
+        let (sum, area) = self.window(x, y, win);
+        sum as f64 / area as f64
+    }
+
+    /// The sum and the pixel count of that window (per pixel in a loop,
+    /// [`dark_mask`] reads the rows of sums as slices instead: twice as
+    /// fast).
+    pub fn window(&self, x: usize, y: usize, win: usize) -> (u64, u64) {
         let r = win / 2;
         let (x0, y0) = (x.saturating_sub(r), y.saturating_sub(r));
         let (x1, y1) = ((x + r + 1).min(self.width), (y + r + 1).min(self.height));
@@ -43,7 +51,7 @@ impl Integral {
         let s = self.sums[y1 * w1 + x1] + self.sums[y0 * w1 + x0]
             - self.sums[y0 * w1 + x1]
             - self.sums[y1 * w1 + x0];
-        s as f64 / ((x1 - x0) * (y1 - y0)) as f64
+        (s, ((x1 - x0) * (y1 - y0)) as u64)
     }
 }
 
@@ -56,34 +64,19 @@ pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Ve
     let mut out = vec![false; w * h];
     let r = win / 2;
     let w1 = w + 1;
-    let s = &integral.sums;
     let c16 = (c * 16.0).round() as i64;
+    // A row at a time: the window's top and bottom rows of sums as slices.
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
-        let (top, bottom) = (&s[y0 * w1..(y0 + 1) * w1], &s[y1 * w1..(y1 + 1) * w1]);
-        let row = &img.data[y * w..(y + 1) * w];
-        let dst = &mut out[y * w..(y + 1) * w];
+        let top = &integral.sums[y0 * w1..(y0 + 1) * w1];
+        let bottom = &integral.sums[y1 * w1..(y1 + 1) * w1];
         let rows = (y1 - y0) as i64;
-        let at = |x: usize| {
+        let row = &img.data[y * w..(y + 1) * w];
+        for (x, (d, &v)) in out[y * w..(y + 1) * w].iter_mut().zip(row).enumerate() {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
             let sum = (bottom[x1] + top[x0] - top[x1] - bottom[x0]) as i64;
             let area = rows * (x1 - x0) as i64;
-            (16 * i64::from(row[x]) + c16) * area <= 16 * sum
-        };
-        if w > 2 * r + 1 {
-            // Columns whose window lies inside the row: one area, no clipping.
-            let area = rows * (2 * r + 1) as i64;
-            for x in r..w - r - 1 {
-                let sum = (bottom[x + r + 1] + top[x - r] - top[x + r + 1] - bottom[x - r]) as i64;
-                dst[x] = (16 * i64::from(row[x]) + c16) * area <= 16 * sum;
-            }
-            for x in (0..r).chain(w - r - 1..w) {
-                dst[x] = at(x);
-            }
-        } else {
-            for (x, d) in dst.iter_mut().enumerate() {
-                *d = at(x);
-            }
+            *d = (16 * i64::from(v) + c16) * area <= 16 * sum;
         }
     }
     out
