@@ -40,6 +40,8 @@ from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mav  # noqa: E402
 from shapely.geometry import Point, shape  # noqa: E402
 
+import px4_events  # noqa: E402,F401  (teaches pymavlink PX4's EVENT message)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
 FARM = os.path.join(REPO, "fixtures", "farms", "guard-paper.geojson")
@@ -52,18 +54,31 @@ LOITER = (4 << 16) | (3 << 24)
 RTL = (4 << 16) | (5 << 24)
 LAND = (4 << 16) | (6 << 24)
 
-# row: what is done, when (s after take-off), for how long, what GUARD's rules allow.
+# row: what is done, when (s after take-off), how many switches back to
+# OFFBOARD GUARD's rules allow, and the cause GUARD's event log must name.
 ROWS = {
-    "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0),
-    "link_loss": dict(what="GUARD-PX4 link dropped for 20 s (relay)", at=60, reengage=1),
-    "link_loss_hold": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 5 (hold)", at=60, reengage=1),
-    "link_loss_return": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 3 (GUARD's set-up)", at=60, reengage=0),
-    "battery": dict(what="battery failsafe: BAT_CRIT_THR 0.5, COM_LOW_BAT_ACT 3, SIM_BAT_DRAIN 400 s", at=0, reengage=0),
-    "battery_failure": dict(what="px4-failure battery off (SYS_FAILURE_EN 1)", at=60, reengage=0),
-    "geofence": dict(what="PX4's fence tighter than the plan: GF_MAX_HOR_DIST 60 m", at=0, reengage=0),
-    "refused_offboard": dict(what="every OFFBOARD switch refused (relay answers TEMPORARILY_REJECTED)", at=0, reengage=0),
-    "pilot": dict(what="a pilot takes the sticks (POSCTL from a second client), holds 20 s, lands where it is", at=60, reengage=0),
-    "operator": dict(what="an operator switches to HOLD, then RTL, from a second client", at=60, reengage=0),
+    "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0, cause="position_loss"),
+    "gps_noise": dict(what="noisy GPS for 30 s: 4 m of noise, eph 6 m (HIL_GPS from the truth, SIM_GPS_USED 0)",
+                      at=60, reengage=0, cause="position_loss"),
+    "gps_drift": dict(what="drifting GPS for 40 s: walks 0.5 m/s east, eph 0.8 m (HIL_GPS from the truth)",
+                      at=60, reengage=0, cause=None),
+    "link_loss": dict(what="GUARD-PX4 link dropped for 20 s (relay)", at=60, reengage=1, cause="link_loss"),
+    "link_loss_hold": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 5 (hold)", at=60, reengage=1,
+                           cause="link_loss"),
+    "link_loss_return": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 3 (GUARD's set-up)", at=60,
+                             reengage=0, cause="link_loss"),
+    "battery": dict(what="battery failsafe: BAT_CRIT_THR 0.5, COM_LOW_BAT_ACT 3, SIM_BAT_DRAIN 400 s", at=0,
+                    reengage=0, cause="low_battery"),
+    "battery_failure": dict(what="px4-failure battery off (SYS_FAILURE_EN 1)", at=60, reengage=0,
+                            cause="low_battery"),
+    "geofence": dict(what="PX4's fence tighter than the plan: GF_MAX_HOR_DIST 60 m", at=0, reengage=0,
+                     cause="geofence"),
+    "refused_offboard": dict(what="every OFFBOARD switch refused (relay answers TEMPORARILY_REJECTED)", at=0,
+                             reengage=0, cause="refused"),
+    "pilot": dict(what="a pilot takes the sticks (POSCTL from a second client), holds 20 s, lands where it is",
+                  at=60, reengage=0, cause="pilot"),
+    "operator": dict(what="an operator switches to HOLD, then RTL, from a second client", at=60, reengage=0,
+                     cause="operator"),
 }
 
 
@@ -143,10 +158,12 @@ class Ground(threading.Thread):
         self.armed = False
         self.landed = None
         self.truth = None  # (lat, lon, alt)
+        self.truth_vel = (0.0, 0.0, 0.0)  # (vn, ve, vd) m/s
         self.truth_seen = 0
         self.modes = []  # (t, mode, armed)
         self.arms = []  # (t, armed)
         self.texts = []
+        self.events = []  # (t, id) of PX4's EVENT messages
         self.sticks = None  # (x, y, z, r) to send at 20 Hz
         self.stop = False
         self.lock = threading.Lock()
@@ -166,7 +183,7 @@ class Ground(threading.Thread):
                 self.c.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
                 next_hb = now + 1.0
             if now >= next_req and now - self.truth_seen > 2.0:
-                self.c.mav.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 115, 200000, 0, 0, 0, 0, 0)
+                self.c.mav.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 115, 20000, 0, 0, 0, 0, 0)
                 next_req = now + 2.0
             if self.sticks is not None and now >= next_sticks:
                 x, y, z, r = self.sticks
@@ -189,9 +206,47 @@ class Ground(threading.Thread):
                     self.landed = m.landed_state
                 elif typ == "HIL_STATE_QUATERNION":
                     self.truth = (m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
+                    self.truth_vel = (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0)
                     self.truth_seen = time.time()
                 elif typ == "STATUSTEXT":
                     self.texts.append((self.now(), m.text))
+                elif typ == "EVENT":
+                    self.events.append((self.now(), m.id))
+
+
+class GpsFeed(threading.Thread):
+    """A GPS receiver that lies: HIL_GPS at 10 Hz from the simulator's truth
+    plus white noise and a steady drift east, sent as PX4's own system on
+    its ground-station link (PX4 takes HIL_GPS there with MAV_USEHILGPS 1).
+    Velocities stay true, as a receiver's Doppler velocities would."""
+
+    def __init__(self, ground, noise_m, eph_m, drift_mps):
+        super().__init__(daemon=True)
+        self.c = mavutil.mavlink_connection("udpout:127.0.0.1:18570", source_system=1, source_component=220)
+        self.ground = ground
+        self.noise_m, self.eph_m, self.drift_mps = noise_m, eph_m, drift_mps
+        self.sent = 0
+        self.stop = False
+
+    def run(self):
+        import random
+        rnd = random.Random(7)
+        t0 = time.time()
+        while not self.stop:
+            with self.ground.lock:
+                truth, vel = self.ground.truth, self.ground.truth_vel
+            if truth is not None:
+                lat, lon, alt = truth
+                e = self.drift_mps * (time.time() - t0) + rnd.gauss(0, self.noise_m)
+                n = rnd.gauss(0, self.noise_m)
+                lat += n / 111_132.0
+                lon += e / (111_320.0 * math.cos(math.radians(lat)))
+                vn, ve, vd = vel
+                self.c.mav.hil_gps_send(int(time.time() * 1e6), 3, int(lat * 1e7), int(lon * 1e7), int(alt * 1000),
+                                        int(self.eph_m * 100), int(self.eph_m * 150), int(math.hypot(vn, ve) * 100),
+                                        int(vn * 100), int(ve * 100), int(vd * 100), 65535, 10)
+                self.sent += 1
+            time.sleep(0.1)
 
 
 def px4_param(rootfs, name, value):
@@ -272,6 +327,7 @@ def run_row(name, a):
                "--log", events]
         gerr = open(os.path.join(out, "guard.log"), "w")
         guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=REPO)
+        feed = None
         t_air = None
         fault_at = None
         fault_end = None
@@ -294,6 +350,15 @@ def run_row(name, a):
                 if name == "gps_loss":
                     px4_param(a.rootfs, "SIM_GPS_USED", 0)
                     fault_end = el + 30
+                elif name in ("gps_noise", "gps_drift"):
+                    # The lying receiver takes over from SIH's.
+                    noisy = name == "gps_noise"
+                    feed = GpsFeed(ground, 4.0 if noisy else 0.2, 6.0 if noisy else 0.8, 0.0 if noisy else 0.5)
+                    px4_param(a.rootfs, "MAV_USEHILGPS", 1)
+                    feed.start()
+                    time.sleep(1.0)
+                    px4_param(a.rootfs, "SIM_GPS_USED", 0)
+                    fault_end = el + (30 if noisy else 40)
                 elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
                     relay.drop = True
                     fault_end = el + 20
@@ -312,6 +377,12 @@ def run_row(name, a):
                 phase = 2
                 if name == "gps_loss":
                     px4_param(a.rootfs, "SIM_GPS_USED", 10)
+                elif feed is not None:
+                    px4_param(a.rootfs, "SIM_GPS_USED", 10)
+                    time.sleep(2.0)
+                    feed.stop = True
+                    result["hil_gps_sent"] = feed.sent
+                    px4_param(a.rootfs, "MAV_USEHILGPS", 0)
                 elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
                     relay.drop = False
                 elif name == "pilot":
@@ -330,7 +401,8 @@ def run_row(name, a):
         # Let PX4 finish what it is doing (a landing under way), up to 90 s.
         wait_landed(ground, 90 / a.speed + 30)
         time.sleep(1)
-        result.update(judge(name, row, ground, relay, events, guard.returncode, fault_at, t_air is not None))
+        result.update(judge(name, row, ground, relay, events, guard.returncode, fault_at, t_air is not None,
+                            px4_event_names(a.rootfs)))
     except Exception as e:  # a row that cannot run says why
         result["error"] = str(e)
         result["pass"] = False
@@ -377,8 +449,25 @@ def pilot_lands(ground):
         time.sleep(0.2)
 
 
-def judge(name, row, g, relay, events, rc, fault_at, flew):
+def px4_event_names(rootfs):
+    """PX4's own event metadata (its build's all_events.json): id -> name."""
+    path = os.path.join(rootfs, "..", "events", "all_events.json")
+    names = {}
+    try:
+        with open(path) as f:
+            comps = json.load(f)["components"]
+    except (OSError, ValueError, KeyError):
+        return names
+    for comp, c in comps.items():
+        for group in c.get("event_groups", {}).values():
+            for sub, e in group.get("events", {}).items():
+                names[(int(comp) << 24) | int(sub)] = e["name"]
+    return names
+
+
+def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
     with g.lock:
+        px4_events = list(g.events)
         modes = list(g.modes)
         arms = list(g.arms)
         texts = list(g.texts)
@@ -390,7 +479,9 @@ def judge(name, row, g, relay, events, rc, fault_at, flew):
     if os.path.exists(events):
         with open(events) as f:
             ev = [json.loads(l) for l in f if l.strip()]
+    # A takeover, and its cause as PX4 named it later (takeover_named).
     r["takeovers"] = [{k: e.get(k) for k in ("cause", "mode", "answer")} for e in ev if e.get("event") == "takeover"]
+    r["named_later"] = [{k: e.get(k) for k in ("cause", "answer")} for e in ev if e.get("event") == "takeover_named"]
     r["guard_faults"] = sorted({e.get("fault") for e in ev if e.get("event") == "fault"})
     r["reengaged"] = sum(1 for e in ev if e.get("event") == "reengaged")
     r["asked_return"] = sum(1 for e in ev if e.get("event") == "asked_return")
@@ -426,6 +517,12 @@ def judge(name, row, g, relay, events, rc, fault_at, flew):
     offboard_after = entries if name == "refused_offboard" else max(requests, entries)
     r["offboard_switches_after_fault"] = offboard_after
     # Take-offs after a landing PX4 made away from the pad.
+    # PX4's events around the fault, named by PX4's metadata (not GUARD's).
+    skip = ("commander_arming_check_summary", "commander_health_summary")
+    r["px4_events_after_fault"] = [event_names.get(i, hex(i)) for t, i in px4_events
+                                   if fault_at is not None and t >= fault_at - 5 and
+                                   event_names.get(i) not in skip][:20]
+    r["px4_events_seen"] = len(px4_events)
     r["final_truth"] = truth
     inside = None
     on_ground = (not armed) and landed == mav.MAV_LANDED_STATE_ON_GROUND
@@ -445,7 +542,10 @@ def judge(name, row, g, relay, events, rc, fault_at, flew):
             first_down = disarmed_at[0]
             rearms = sum(1 for t, a in arms if a and t > first_down)
     r["arms_after_first_landing"] = rearms
-    named = bool(r["takeovers"]) or name in ("battery", "geofence") and bool(r["guard_faults"])
+    causes = [t["cause"] for t in r["takeovers"]] + [t["cause"] for t in r["named_later"]]
+    # A row with no cause: PX4 takes nothing, so GUARD records no takeover.
+    r["cause_named"] = row["cause"] in causes if row["cause"] else not causes
+    named = r["cause_named"]
     flipflop_ok = offboard_after <= row["reengage"]
     relaunch_ok = not (r["landed_away"] and rearms > 0)
     r["pass"] = bool(flew and on_ground and inside and flipflop_ok and relaunch_ok and named)
@@ -471,7 +571,7 @@ def table(results):
     exits = {0: "0 (stopped on the pad)", 3: "3 (put down away)", -2: "stopped at the row's limit"}
     for r in results:
         modes = " > ".join(r.get("modes_after_fault", [])) or "-"
-        ans = "; ".join(f"{t['cause']}: {t['answer']}" for t in r.get("takeovers", [])) or (
+        ans = "; ".join(f"{t['cause']}: {t['answer']}" for t in r.get("takeovers", []) + r.get("named_later", [])) or (
             "no takeover (" + ", ".join(x for x in r.get("guard_faults", []) if x) + ")")
         end = (f"{'ground' if r.get('on_ground_disarmed') else 'AIR'}, "
                f"{'inside' if r.get('inside_boundary') else 'OUTSIDE'}, {r.get('final_from_pad_m', '?')} m from the pad"

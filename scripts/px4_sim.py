@@ -12,7 +12,9 @@ command (TEMPORARILY_REJECTED); --link-loss-at T --link-loss-for D goes
 silent and deaf for D simulated seconds, T after the first take-off.
 
 PX4's failsafes that matter for GUARD's takeover rules, as PX4 shows them
-(HEARTBEAT custom mode and system_status CRITICAL, STATUSTEXT):
+(HEARTBEAT custom mode and system_status CRITICAL, STATUSTEXT, and PX4's
+events: EVENT messages with PX4's ids, the FNV-1a hash of the event's name,
+and its arguments):
 --gps-loss-at T --gps-loss-for D drops the fix; 5 s later (EKF2_NOAID_TOUT)
 PX4 descends blind where it is (AUTO.LAND) and disarms on the ground.
 --battery-failsafe-pct P returns home (AUTO.RTL) and lands once, the first
@@ -37,6 +39,8 @@ import time
 os.environ["MAVLINK20"] = "1"  # PX4 speaks MAVLink 2; so must the test vehicle.
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mav
+
+from px4_events import send_event  # noqa: E402  (PX4's EVENT message)
 
 PX4_MAIN = {"POSCTL": 3, "AUTO": 4, "OFFBOARD": 6}
 PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "RTL": 5, "LAND": 6}
@@ -133,9 +137,18 @@ def main():
             json.dump(report, f)
         os.replace(tmp, a.report)
 
-    def take(who, new_mode, text, critical):
+    event_seq = 0
+
+    def px4_event(name, args=b""):
+        nonlocal event_seq
+        event_seq = (event_seq + 1) & 0xFFFF
+        send_event(conn, name, args, int(t * 1000), event_seq)
+
+    def take(who, new_mode, text, critical, event=None):
         nonlocal owner, failsafe, mode
         owner, failsafe, mode = who, critical, new_mode
+        if event:
+            px4_event(*event)
         if text:
             m.statustext_send(mav.MAV_SEVERITY_CRITICAL, text.encode()[:50])
         report["takeovers"].append({"t": t, "by": who, "mode": new_mode, "text": text})
@@ -248,10 +261,14 @@ def main():
         if (in_air and a.battery_failsafe_pct >= 0 and not battery_failsafe_done
                 and battery <= a.battery_failsafe_pct):
             battery_failsafe_done = True
-            take("failsafe", custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["RTL"]), "Low battery level! Returning", True)
+            # As PX4 1.17 says it: a tab-ended STATUSTEXT naming nothing,
+            # and commander_failsafe_enter (mode, action RTL, cause low battery).
+            rtl = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["RTL"])
+            take("failsafe", rtl, "Failsafe activated\t", True,
+                 ("commander_failsafe_enter", rtl.to_bytes(4, "little") + bytes([6, 3])))
         if in_air and a.pilot_at >= 0 and first_takeoff is not None and owner != "pilot" and t >= first_takeoff + a.pilot_at:
             a.pilot_at = -1.0
-            take("pilot", custom_mode(PX4_MAIN["POSCTL"]), "", False)
+            take("pilot", custom_mode(PX4_MAIN["POSCTL"]), "", False, ("commander_rc_override",))
         gps_lost_since = (gps_lost_since if gps_lost_since is not None else t) if gps_lost() else None
 
         # Kinematics.

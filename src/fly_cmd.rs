@@ -20,7 +20,7 @@ use guard_adapters::px4::link::Link;
 use guard_adapters::px4::vehicle::{Px4Vehicle, VehicleConfig};
 use guard_core::farm::Farm;
 use guard_core::mission::{
-    Assignment, ChargerState, Command, DockStatus, Event, Input, Mission, TakeoverCause,
+    Assignment, ChargerState, Command, DockStatus, Event, Input, Mission, TakeoverCause, takeover,
 };
 use guard_core::plan::airspace::Clearance;
 use guard_core::plan::energy::LinearEnergyModel;
@@ -666,18 +666,10 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                             );
                         }
                         Event::Docked if stopping => finished = true,
-                        Event::Takeover { cause, .. } => taken = Some(cause),
-                        Event::Docked
-                            if matches!(
-                                taken,
-                                Some(
-                                    TakeoverCause::Pilot
-                                        | TakeoverCause::Operator
-                                        | TakeoverCause::Refused
-                                        | TakeoverCause::Geofence
-                                )
-                            ) =>
-                        {
+                        Event::Takeover { cause, .. } | Event::TakeoverNamed { cause, .. } => {
+                            taken = Some(cause);
+                        }
+                        Event::Docked if taken.is_some_and(takeover::stops_flying) => {
                             eprintln!(
                                 "{} PX4 had the vehicle ({:?}) and it is on the pad: GUARD stays on the ground until started again",
                                 stamp(&clock, now),

@@ -526,7 +526,14 @@ fn px4s_battery_return_is_left_to_finish_then_the_lap_goes_on() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     let t = takeover(&ev);
+    // Named by PX4's event (its STATUSTEXT says only "Failsafe activated").
     assert_eq!(t["cause"], "low_battery", "{t}");
+    assert!(
+        t["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains("Low battery level: switching to RTL")),
+        "{t}"
+    );
     assert_eq!(t["mode"], "return");
     assert_eq!(t["answer"], "yield");
     assert_eq!(rep["offboard_while_taken"], 0, "{rep}");
@@ -550,6 +557,12 @@ fn the_pilot_always_wins() {
     );
     let t = takeover(&ev);
     assert_eq!(t["cause"], "pilot", "{t}");
+    assert!(
+        t["detail"]
+            .as_str()
+            .is_some_and(|d| d.contains("Pilot took over using sticks")),
+        "{t}"
+    );
     assert_eq!(t["answer"], "yield");
     assert_eq!(rep["offboard_while_taken"], 0, "{rep}");
     assert_eq!(ev.iter().filter(|e| e["event"] == "took_off").count(), 1);

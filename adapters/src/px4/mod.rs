@@ -1,6 +1,7 @@
-//! PX4 over MAVLink 2: the codec ([`codec`]), the translation between the
-//! mission core's types and MAVLink ([`vehicle`]), both sans-IO, and the
-//! transports ([`link`]: UDP, TCP, serial).
+//! PX4 over MAVLink 2: the codec ([`codec`]), PX4's events ([`events`]),
+//! the translation between the mission core's types and MAVLink
+//! ([`vehicle`]), all sans-IO, and the transports ([`link`]: UDP, TCP,
+//! serial).
 //!
 //! Frames. The farm's local frame is ENU metres around the map's origin
 //! (x east, y north, z up). PX4's local frame is NED metres around its EKF
@@ -13,5 +14,6 @@
 //! distance.
 
 pub mod codec;
+pub mod events;
 pub mod link;
 pub mod vehicle;

@@ -18,6 +18,7 @@
 //! switch it back; only the core's `Engage` can, once. `Release` stops the
 //! setpoints and drops whatever was under way.
 
+use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
 use guard_core::mission::{
@@ -221,10 +222,22 @@ pub struct Px4Vehicle {
     offboard_grant: bool,
     /// PX4's failsafe flag (HEARTBEAT system_status CRITICAL or worse).
     failsafe: bool,
-    /// The mode and failsafe flag last reported to the core.
-    reported: Option<(u32, bool, bool)>,
-    /// Recent STATUSTEXT from PX4.
-    texts: VecDeque<(Timestamp, String)>,
+    /// The mode, failsafe flag, armed state and cause last reported to
+    /// the core.
+    reported: Option<(u32, bool, bool, Option<TakeoverCause>)>,
+    /// PX4's recent words: STATUSTEXT and decoded events.
+    texts: VecDeque<Said>,
+    /// A STATUSTEXT being put together from its chunks: its id and text.
+    chunks: Option<(u16, String)>,
+}
+
+/// Something PX4 said, and the cause it names.
+#[derive(Debug, Clone)]
+struct Said {
+    at: Timestamp,
+    text: String,
+    cause: Option<TakeoverCause>,
+    weight: Weight,
 }
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
@@ -274,6 +287,7 @@ impl Px4Vehicle {
             failsafe: false,
             reported: None,
             texts: VecDeque::new(),
+            chunks: None,
         }
     }
 
@@ -282,28 +296,41 @@ impl Px4Vehicle {
         self.failsafe
     }
 
-    /// Tells the core of PX4's mode and failsafe flag when they change.
-    fn report_autopilot(&mut self, now: Timestamp) {
-        let now_state = (self.custom_mode, self.failsafe, self.armed);
-        if self.reported == Some(now_state) {
-            return;
-        }
-        self.reported = Some(now_state);
+    /// The cause PX4's recent words name: the weightiest, then the latest.
+    fn named_cause(&mut self, now: Timestamp) -> Option<TakeoverCause> {
         while self
             .texts
             .front()
-            .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(10))
+            .is_some_and(|s| now.since(s.at) > Duration::from_secs(10))
         {
             self.texts.pop_front();
         }
-        let cause = self.texts.iter().rev().find_map(|(_, t)| cause_in_text(t));
+        self.texts
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.cause.map(|c| ((s.weight, i), c)))
+            .max_by_key(|(k, _)| *k)
+            .map(|(_, c)| c)
+    }
+
+    /// Tells the core of PX4's mode and failsafe flag when they change, and
+    /// again when PX4 names a cause it had not named when they did.
+    fn report_autopilot(&mut self, now: Timestamp) {
+        let cause = self.named_cause(now);
+        let state = (self.custom_mode, self.failsafe, self.armed);
+        if let Some((m, f, a, c)) = self.reported {
+            if (m, f, a) == state && (cause.is_none() || cause == c) {
+                return;
+            }
+        }
+        self.reported = Some((state.0, state.1, state.2, cause));
         let mut detail = mode_name(self.custom_mode);
         if self.failsafe {
             detail.push_str(", failsafe");
         }
-        for (_, t) in &self.texts {
+        for s in &self.texts {
             detail.push_str("; ");
-            detail.push_str(t);
+            detail.push_str(&s.text);
         }
         self.inputs.push_back(Input::Autopilot(AutopilotStatus {
             mode: autopilot_mode(self.custom_mode),
@@ -363,6 +390,53 @@ impl Px4Vehicle {
     pub fn home_offset_m(&self) -> Option<f64> {
         self.home
             .map(|h| self.cfg.frame.to_local(h).distance(self.cfg.station_m))
+    }
+
+    /// Keeps what PX4 said for naming a takeover's cause.
+    fn heard(
+        &mut self,
+        now: Timestamp,
+        text: String,
+        cause: Option<TakeoverCause>,
+        weight: Weight,
+    ) {
+        // PX4 repeats its health report: once is enough.
+        self.texts.retain(|s| s.text != text);
+        self.texts.push_back(Said {
+            at: now,
+            text,
+            cause,
+            weight,
+        });
+        while self.texts.len() > 8 {
+            self.texts.pop_front();
+        }
+    }
+
+    /// A STATUSTEXT's words, once all its chunks are in (PX4 splits texts
+    /// longer than 50 bytes, with one id and numbered chunks; a chunk
+    /// shorter than 50 bytes is the last).
+    fn statustext(&mut self, t: &STATUSTEXT_DATA) -> Option<String> {
+        let raw: &[u8] = &t.text[..];
+        let n = raw.iter().position(|b| *b == 0).unwrap_or(raw.len());
+        let part = String::from_utf8_lossy(&raw[..n]).to_string();
+        let text = if t.id == 0 {
+            self.chunks = None;
+            part
+        } else {
+            let mut acc = match self.chunks.take() {
+                Some((id, acc)) if id == t.id && t.chunk_seq > 0 => acc,
+                _ => String::new(),
+            };
+            acc.push_str(&part);
+            if n == raw.len() {
+                self.chunks = Some((t.id, acc));
+                return None;
+            }
+            acc
+        };
+        let text = text.trim().to_string();
+        (!text.is_empty()).then_some(text)
     }
 
     fn say(&mut self, s: String) {
@@ -794,13 +868,19 @@ impl Px4Vehicle {
             }
             MavMessage::COMMAND_ACK(a) => self.on_ack(now, a),
             MavMessage::STATUSTEXT(t) => {
-                let n = t.text.iter().position(|b| *b == 0).unwrap_or(t.text.len());
-                let text = String::from_utf8_lossy(&t.text[..n]).trim().to_string();
-                if !text.is_empty() {
+                if let Some(text) = self.statustext(t) {
                     self.say(format!("PX4 says: {text}"));
-                    self.texts.push_back((now, text));
-                    while self.texts.len() > 8 {
-                        self.texts.pop_front();
+                    let cause = cause_in_text(&text);
+                    self.heard(now, text, cause, Weight::Text);
+                }
+            }
+            MavMessage::EVENT(e) => {
+                if let Some(e) = events::decode(e) {
+                    self.say(format!("PX4 event: {}", e.text));
+                    self.heard(now, e.text, e.cause, e.weight);
+                    // A cause named after the mode changed still counts.
+                    if self.reported.is_some() {
+                        self.report_autopilot(now);
                     }
                 }
             }
@@ -1492,6 +1572,118 @@ mod tests {
         }
         t.severity = MavSeverity::MAV_SEVERITY_CRITICAL;
         MavMessage::STATUSTEXT(t)
+    }
+
+    fn event(name: &str, args: &[u8]) -> MavMessage {
+        let mut e = EVENT_DATA {
+            id: super::events::event_id(name),
+            ..EVENT_DATA::default()
+        };
+        e.arguments[..args.len()].copy_from_slice(args);
+        MavMessage::EVENT(e)
+    }
+
+    fn autopilot_inputs(v: &mut Px4Vehicle) -> Vec<AutopilotStatus> {
+        drain(v)
+            .1
+            .into_iter()
+            .filter_map(|i| match i {
+                Input::Autopilot(a) => Some(a),
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn px4s_events_name_the_cause_even_after_the_mode_change() {
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        let hold = (4 << 16) | (3 << 24);
+        let rtl = (4 << 16) | (5 << 24);
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(
+            t(0.0),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
+        at_15m(&mut v, 20.0, 10.0);
+        drain(&mut v);
+        // A geofence breach: a generic failsafe into Hold, and the health
+        // report naming the fence only after the heartbeat shows Hold.
+        v.handle_message(
+            t(1.0),
+            1,
+            &event("commander_failsafe_enter_generic", &[0, 0, 4, 3, 5]),
+        );
+        v.handle_message(t(1.1), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+        let a = autopilot_inputs(&mut v);
+        assert!(
+            matches!(&a[..], [s] if s.mode == AutopilotMode::Hold && s.cause.is_none()
+                && s.detail.contains("Failsafe activated: switching to Hold")),
+            "{a:?}"
+        );
+        v.handle_message(
+            t(1.3),
+            1,
+            &event("check_gf_violation_max_hor_dist", &[1, 0, 0, 0, 7]),
+        );
+        let a = autopilot_inputs(&mut v);
+        assert!(
+            matches!(&a[..], [s] if s.mode == AutopilotMode::Hold && s.cause == Some(TakeoverCause::Geofence)),
+            "{a:?}"
+        );
+        // Said once: the same cause again reports nothing new.
+        v.handle_message(
+            t(1.5),
+            1,
+            &event("check_gf_violation_max_hor_dist", &[1, 0, 0, 0, 7]),
+        );
+        v.handle_message(t(1.6), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+        assert!(autopilot_inputs(&mut v).is_empty());
+        // A failsafe that names its cause outweighs a check: low battery
+        // (reported at once, in Hold), then RTL.
+        v.handle_message(
+            t(2.0),
+            1,
+            &event("commander_failsafe_enter", &[0, 0, 4, 3, 6, 3]),
+        );
+        v.handle_message(t(2.1), 1, &heartbeat_in(rtl, MavState::MAV_STATE_CRITICAL));
+        let a = autopilot_inputs(&mut v);
+        assert!(
+            matches!(&a[..], [h, s] if h.mode == AutopilotMode::Hold
+                && h.cause == Some(TakeoverCause::LowBattery)
+                && s.mode == AutopilotMode::Return
+                && s.cause == Some(TakeoverCause::LowBattery)
+                && s.detail.contains("Low battery level: switching to RTL")),
+            "{a:?}"
+        );
+        // Events PX4 sends that name nothing change nothing.
+        v.handle_message(t(2.5), 1, &event("commander_arming_check_summary", &[0; 8]));
+        assert!(autopilot_inputs(&mut v).is_empty());
+    }
+
+    #[test]
+    fn long_statustexts_are_put_together_from_their_chunks() {
+        let chunk = |id: u16, seq: u8, text: &str| {
+            let MavMessage::STATUSTEXT(mut t) = statustext(text) else {
+                unreachable!()
+            };
+            t.id = id;
+            t.chunk_seq = seq;
+            MavMessage::STATUSTEXT(t)
+        };
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        drain(&mut v);
+        let first = "Arming denied: Resolve system health failures firs";
+        assert_eq!(first.len(), 50);
+        v.handle_message(t(0.1), 1, &chunk(7, 0, first));
+        v.handle_message(t(0.2), 1, &chunk(7, 1, "t"));
+        let logs: Vec<String> = std::iter::from_fn(|| v.poll_log()).collect();
+        assert!(
+            logs.iter()
+                .any(|l| l.contains("Arming denied: Resolve system health failures first")),
+            "{logs:?}"
+        );
+        assert!(!logs.iter().any(|l| l.ends_with("firs")), "{logs:?}");
     }
 
     #[test]

@@ -512,6 +512,16 @@ pub enum Event {
         /// The flight controller's own words.
         detail: String,
     },
+    /// The flight controller named the cause of a takeover after GUARD had
+    /// recorded it (PX4 sends its health report after the mode change).
+    TakeoverNamed {
+        /// The cause it named.
+        cause: TakeoverCause,
+        /// GUARD's answer now.
+        answer: TakeoverAnswer,
+        /// The flight controller's own words.
+        detail: String,
+    },
     /// The flight controller changed mode again while it had the vehicle.
     AutopilotMode {
         /// The new mode.

@@ -76,6 +76,8 @@ struct Takeover {
     failsafe: bool,
     /// `Engage` or `ReturnHome` was sent.
     acted: bool,
+    /// The autopilot named the cause (else the mission guessed it).
+    named: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1146,6 +1148,24 @@ impl<P: Policy> Mission<P> {
         self.autopilot_mode = Some(s.mode);
         if let Some(t) = &mut self.takeover {
             t.failsafe = s.failsafe;
+            if let Some(c) = s.cause.filter(|c| !t.named && *c != t.cause) {
+                // It named the cause after it took the vehicle.
+                t.named = true;
+                t.cause = c;
+                if !t.acted {
+                    let may = self.reengaged < self.cfg.takeover.max_reengagements;
+                    t.answer = takeover::answer(c, t.mode, may);
+                }
+                let answer = t.answer;
+                if takeover::stops_flying(c) {
+                    self.operator_stop = true;
+                }
+                self.events.push_back(Event::TakeoverNamed {
+                    cause: c,
+                    answer,
+                    detail: s.detail.clone(),
+                });
+            }
             if t.mode != s.mode {
                 t.mode = s.mode;
                 t.mode_since = now;
@@ -1204,6 +1224,7 @@ impl<P: Policy> Mission<P> {
     /// The flight controller has the vehicle: hands off, alert, record.
     fn take_over(&mut self, now: Timestamp, s: &AutopilotStatus, cause: Option<TakeoverCause>) {
         let rules = self.cfg.takeover;
+        let named = cause.is_some() || s.cause.is_some();
         let cause =
             cause.unwrap_or_else(|| takeover::cause(s, &self.takeover_context(now), &rules));
         let may = self.reengaged < rules.max_reengagements;
@@ -1226,16 +1247,7 @@ impl<P: Policy> Mission<P> {
             answer,
             detail: s.detail.clone(),
         });
-        if matches!(
-            cause,
-            TakeoverCause::Pilot
-                | TakeoverCause::Operator
-                | TakeoverCause::Refused
-                | TakeoverCause::Geofence
-        ) {
-            // Someone took it on purpose, it will not let GUARD fly it, or
-            // its fence and GUARD's plan disagree: GUARD does not fly again
-            // on its own until an operator says so.
+        if takeover::stops_flying(cause) {
             self.operator_stop = true;
         }
         self.phase = Phase::Yielded;
@@ -1246,6 +1258,7 @@ impl<P: Policy> Mission<P> {
             mode_since: now,
             failsafe: s.failsafe,
             acted: false,
+            named,
         });
         if cause == TakeoverCause::Refused {
             // GUARD already waited out its retries.

@@ -106,6 +106,19 @@ pub fn cause(s: &AutopilotStatus, ctx: &Context, rules: &TakeoverRules) -> Takeo
     }
 }
 
+/// Whether GUARD stays on the ground after a takeover for `cause` until an
+/// operator resumes it: someone took the vehicle on purpose, it will not
+/// let GUARD fly it, or its fence and GUARD's plan disagree.
+pub fn stops_flying(cause: TakeoverCause) -> bool {
+    matches!(
+        cause,
+        TakeoverCause::Pilot
+            | TakeoverCause::Operator
+            | TakeoverCause::Refused
+            | TakeoverCause::Geofence
+    )
+}
+
 /// GUARD's answer to a takeover for `cause` into `mode`. `may_reengage`
 /// is false once the flight's re-engagements are spent.
 pub fn answer(cause: TakeoverCause, mode: AutopilotMode, may_reengage: bool) -> TakeoverAnswer {

@@ -638,3 +638,64 @@ fn a_vehicle_that_will_not_arm_is_asked_less_and_less_often() {
         "flies once the vehicle arms"
     );
 }
+
+#[test]
+fn a_cause_named_after_the_mode_change_renames_the_takeover_once() {
+    let mut b = Bench::patrolling();
+    let t0 = b.now;
+    b.px4_has_it = true;
+    // PX4 holds on a failsafe it has not named yet...
+    b.input(autopilot(AutopilotMode::Hold, true));
+    b.run(t0 + Duration::from_secs(1));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::Failsafe, TakeoverAnswer::AskReturn)]
+    );
+    // ... and its health report names the fence a moment later.
+    let named = |cause| {
+        Input::Autopilot(AutopilotStatus {
+            mode: AutopilotMode::Hold,
+            failsafe: true,
+            armed: true,
+            cause: Some(cause),
+            detail: "AUTO.LOITER, failsafe; Geofence violation".into(),
+        })
+    };
+    b.input(named(TakeoverCause::Geofence));
+    // A second naming in the same takeover changes nothing.
+    b.input(named(TakeoverCause::LowBattery));
+    b.run(t0 + Duration::from_secs(60));
+    let renames: Vec<_> = b
+        .log
+        .iter()
+        .filter_map(|e| match e {
+            Event::TakeoverNamed { cause, answer, .. } => Some((*cause, *answer)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(
+        renames,
+        vec![(TakeoverCause::Geofence, TakeoverAnswer::AskReturn)]
+    );
+    // One takeover, one request for PX4's own return.
+    assert_eq!(b.takeovers().len(), 1);
+    let returns = b
+        .commands_since(t0)
+        .iter()
+        .filter(|c| matches!(c, Command::ReturnHome { .. }))
+        .count();
+    assert_eq!(returns, 1);
+    // Home on the pad: a fence GUARD's plan crossed keeps it on the ground
+    // until an operator resumes it.
+    b.input(telemetry_at(DVec2::new(10.3, 10.0), true));
+    let i = b.dock(true, ChargerState::Idle);
+    b.input(i);
+    b.run(b.now + Duration::from_secs(3 * 3600));
+    assert!(b.log.iter().any(|e| matches!(e, Event::Docked)));
+    let took_off = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::TookOff { .. }))
+        .count();
+    assert_eq!(took_off, 1);
+}
