@@ -7,10 +7,15 @@ long the landing took from arrival over the pad.
 Each run starts a clean PX4 SITL with its home on the paper farm's station
 S1 and flies `guard fly --laps 1` through the fault matrix's relay (which
 counts GUARD's commands) with the matrix's ground-station recorder
-(HIL_STATE_QUATERNION). These are GPS-only landings (PX4's NAV_LAND over
-the pad): the baseline a tag-guided landing must beat.
+(HIL_STATE_QUATERNION). By default these are GPS-only landings (PX4's
+NAV_LAND over the pad): the baseline a tag-guided landing must beat. With
+--sim-camera LIGHT, GUARD lands on the dock's tag: `guard fly --sim-camera`
+renders its downward camera from the simulator's truth, and the core's
+landing controller steers PX4 with offboard setpoints down to touchdown.
+--short-tour flies two waypoints near the pad instead of the whole lap.
 
   .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 3
+  .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 10 --short-tour --sim-camera night
 
 Writes OUT/landings.json. PX4 is never part of GUARD; build it with
 scripts/px4_sitl_build.sh. Without PX4_SITL_ROOTFS it says so and stops.
@@ -61,6 +66,10 @@ def one(a, k):
         cmd = [a.guard, "fly", "--link", f"udpin:127.0.0.1:{port}", "--farm", m.FARM, "--no-signing",
                "--laps", "1", "--window-h", "1", "--time-scale", str(a.speed), "--connect-timeout-s", "60",
                "--log", os.path.join(out, "events.jsonl")]
+        if a.plan:
+            cmd += ["--plan", a.plan]
+        if a.sim_camera:
+            cmd += ["--sim-camera", a.sim_camera]
         with open(os.path.join(out, "guard.log"), "w") as gerr:
             guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=m.REPO)
             track = []  # (wall, east, north, alt) of the truth
@@ -102,6 +111,10 @@ def one(a, k):
         if arrive and down:
             r["landing_s_from_arrival"] = round((down - arrive) * a.speed, 1)
         r["pass"] = bool(airborne and on_ground and r["nav_land_commands"] == 1)
+        if a.sim_camera:
+            # A tag-guided landing must touch down within 10 cm, in 30 s.
+            r["pass"] = bool(r["pass"] and r["touchdown_from_pad_m"] <= 0.10
+                             and r.get("landing_s_from_arrival", 1e9) <= 30.0)
     except Exception as ex:
         r["error"] = str(ex)
         r["pass"] = False
@@ -109,6 +122,18 @@ def one(a, k):
         m.shut_down(ground, relay, guard, px4)
     print(json.dumps(r), flush=True)
     return r
+
+
+def short_plan(a):
+    """The farm's plan with drone 1's tour cut to its first two waypoints."""
+    path = os.path.join(a.out, "short-plan.json")
+    subprocess.run([a.guard, "plan", m.FARM, "--out", path], check=True, capture_output=True)
+    with open(path) as f:
+        plan = json.load(f)
+    plan["drones"][0]["waypoint_order"] = plan["drones"][0]["waypoint_order"][:2]
+    with open(path, "w") as f:
+        json.dump(plan, f)
+    return path
 
 
 def main():
@@ -119,6 +144,9 @@ def main():
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--speed", type=float, default=1.0)
     ap.add_argument("--timeout-s", type=float, default=600.0)
+    ap.add_argument("--sim-camera", default=None, metavar="LIGHT",
+                    help="land on the dock's tag with guard fly's simulated camera in this light")
+    ap.add_argument("--short-tour", action="store_true", help="fly two waypoints near the pad, not the lap")
     a = ap.parse_args()
     if not a.rootfs:
         print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4_sitl_build.sh builds PX4 SITL)")
@@ -127,11 +155,13 @@ def main():
         print(f"{a.guard}: no such file: cargo build --release first", file=sys.stderr)
         return 2
     os.makedirs(a.out, exist_ok=True)
+    a.plan = short_plan(a) if a.short_tour else None
     results = [one(a, k) for k in range(a.runs)]
     with open(os.path.join(a.out, "landings.json"), "w") as f:
         json.dump(results, f, indent=2)
     ok = sum(1 for r in results if r.get("pass"))
-    print(f"{ok} of {len(results)} landings on the ground with one NAV_LAND; written to {a.out}/landings.json")
+    what = "within 10 cm in 30 s, with one NAV_LAND" if a.sim_camera else "on the ground with one NAV_LAND"
+    print(f"{ok} of {len(results)} landings {what}; written to {a.out}/landings.json")
     return 0 if ok == len(results) else 1
 
 

@@ -195,6 +195,11 @@ struct FlyCmd {
     /// The size to ask the camera for, WIDTHxHEIGHT (default: its current one).
     #[arg(long, requires = "camera")]
     camera_size: Option<String>,
+    /// PX4 SITL only: a simulated downward camera, rendered from the
+    /// simulator's true pose in this light (day, dusk or night), with which
+    /// GUARD lands on the dock's tag (precision landing).
+    #[arg(long, value_name = "LIGHT")]
+    sim_camera: Option<String>,
     /// Camera frames a second given to the detector.
     #[arg(long, default_value_t = 4.0)]
     fps: f64,
@@ -370,6 +375,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     frames_loop: c.frames_loop,
                     camera: c.camera,
                     camera_size: c.camera_size,
+                    sim_camera: c.sim_camera,
                     fps: c.fps,
                     model: c.model,
                 },

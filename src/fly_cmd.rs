@@ -11,13 +11,15 @@
 //! (exit 3, see [`Stopped`]).
 
 use crate::season_cmd::read_scenario;
+use crate::sim_camera::{Seen, SimCamera};
 use anyhow::{Context, Result, bail};
 use glam::DVec2;
 use guard_adapters::camera::{CameraThread, Polled, Source};
 use guard_adapters::dock::DockCodec;
 use guard_adapters::px4::codec::Codec;
 use guard_adapters::px4::link::Link;
-use guard_adapters::px4::vehicle::{Px4Vehicle, VehicleConfig};
+use guard_adapters::px4::vehicle::{Precision, Px4Vehicle, VehicleConfig};
+use guard_core::camera::Intrinsics;
 use guard_core::farm::Farm;
 use guard_core::mission::{
     Assignment, ChargerState, Command, DockStatus, Event, Input, Mission, TakeoverCause, takeover,
@@ -25,6 +27,7 @@ use guard_core::mission::{
 use guard_core::plan::airspace::Clearance;
 use guard_core::plan::energy::LinearEnergyModel;
 use guard_core::time::{Duration, Timestamp};
+use guard_render::{LightKind, Marker};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -69,6 +72,9 @@ pub struct FlyArgs {
     pub camera: Option<PathBuf>,
     /// WIDTHxHEIGHT to ask the camera for.
     pub camera_size: Option<String>,
+    /// A simulated downward camera in this light, for precision landing
+    /// against PX4 SITL.
+    pub sim_camera: Option<String>,
     /// Frames a second.
     pub fps: f64,
     /// Detector model.
@@ -177,6 +183,13 @@ fn start_camera(
         tags,
     )))
 }
+
+/// The simulated downward camera's frames.
+const SIM_CAMERA: Intrinsics = Intrinsics {
+    width_px: 640,
+    height_px: 480,
+    hfov_deg: 70.0,
+};
 
 /// The dock's ArUco dictionary (the pad's tag: `guard render` draws
 /// DICT_4X4_50 id 0 by default).
@@ -372,6 +385,25 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             "MAVLink signing is on by default: give --signing-key FILE, or --no-signing to fly without it"
         ),
     };
+    let sim_light = a
+        .sim_camera
+        .as_deref()
+        .map(|l| LightKind::parse(l).map_err(|e| anyhow::anyhow!("--sim-camera: {e}")))
+        .transpose()?;
+    let mut sim_camera = match sim_light {
+        Some(light) => {
+            let cam = SimCamera::spawn(farm, SIM_CAMERA, Marker::default(), light, 0.1)?;
+            eprintln!(
+                "simulated downward camera: {}x{} px, {:.0} deg, {} light, rendered from PX4 SITL's truth; landing on the dock's tag",
+                SIM_CAMERA.width_px,
+                SIM_CAMERA.height_px,
+                SIM_CAMERA.hfov_deg,
+                light.name()
+            );
+            Some(cam)
+        }
+        None => None,
+    };
     let mut link = Link::open(&a.link)?;
     let mut codec = Codec::new(245, 191, key);
     let clock = Clock {
@@ -409,6 +441,11 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             fence_exclusions: exclusions,
             mission_tour: a.upload_mission.then(|| assignment.tour_m.clone()),
             mission_altitude_m: assignment.altitude_m,
+            precision: sim_light.map(|_| Precision {
+                landing: sc.landing.controller,
+                divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
+            }),
+            ask_truth: sim_light.is_some(),
         },
         now,
     );
@@ -442,6 +479,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     let camera_pitch_deg = mission_cfg.camera_pitch_deg;
     let intrinsics = mission_cfg.camera;
     let mut frames_seen = 0u64;
+    let mut sim_frames: Vec<Seen> = Vec::new();
     // A dry run's word on the dock's tag, from the first frame.
     let mut dry_tag: Option<String> = None;
     let mut last_alive: Option<Timestamp> = None;
@@ -595,6 +633,29 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                 if ended {
                     camera = None;
                 }
+                // The simulated downward camera, while a precision landing
+                // wants the tag.
+                if let Some(cam) = &mut sim_camera {
+                    if vehicle.wants_tag()
+                        && let Some(t) = vehicle.true_pose()
+                    {
+                        cam.request(t.at, t.position_m, t.yaw_rad);
+                    }
+                    while let Some(r) = cam.poll() {
+                        busy = true;
+                        match r {
+                            Ok(seen) => {
+                                if let (Some(tag), Some(yaw)) =
+                                    (seen.tag_in_camera_m, vehicle.yaw_estimate())
+                                {
+                                    vehicle.tag_fix(seen.taken, cam.fix(tag, yaw));
+                                }
+                                sim_frames.push(seen);
+                            }
+                            Err(e) => eprintln!("{} simulated camera: {e}", stamp(&clock, now)),
+                        }
+                    }
+                }
                 if camera.is_some()
                     && !a.dry_run
                     && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
@@ -652,11 +713,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                             }
                         }
                         Event::Landed { .. } if dock.is_none() => {
-                            // No dock controller: the pad is taken as the pad.
+                            // No dock controller: the pad is taken as the
+                            // pad, unless the landing went beside it.
                             mission.handle_input(
                                 now,
                                 Input::Dock(DockStatus {
-                                    contacts_ok: true,
+                                    contacts_ok: !vehicle.landed_beside_dock(),
                                     contact_resistance_mohm: None,
                                     charger: ChargerState::Idle,
                                     pack_temperature_c: 20.0,
@@ -818,6 +880,17 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         Ok(())
     };
     let flown = flight();
+    if !sim_frames.is_empty() {
+        let n = sim_frames.len();
+        let found = sim_frames
+            .iter()
+            .filter(|f| f.tag_in_camera_m.is_some())
+            .count();
+        let ms = sim_frames.iter().map(|f| f.took_ms).sum::<f64>() / n as f64;
+        eprintln!(
+            "simulated camera: {n} frame(s), the tag found in {found}, {ms:.0} ms a frame to render and search"
+        );
+    }
     if let Some(path) = &a.log {
         let (hash, _) = log.finish();
         eprintln!("event log {} (sha256 {hash})", path.display());

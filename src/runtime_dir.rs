@@ -18,14 +18,19 @@ use std::path::PathBuf;
 /// The variable Mesa reads.
 const VAR: &str = "XDG_RUNTIME_DIR";
 
-/// For `guard render` (the one command that starts the GPU) with
+/// For `guard render` and `guard fly --sim-camera` (the commands that start
+/// the GPU) with
 /// `XDG_RUNTIME_DIR` unset: runs this program again with it set to a
 /// private folder (`$TMPDIR/guard-runtime-UID`) and never returns. Returns
 /// for every other command, when the variable is set, or when no safe
 /// folder can be had (the program then runs as it is, and Mesa may print
 /// its message).
 pub fn ensure() {
-    let renders = std::env::args_os().nth(1).is_some_and(|a| a == "render");
+    let mut args = std::env::args_os().skip(1);
+    let first = args.next();
+    let renders = first.as_ref().is_some_and(|a| a == "render")
+        || (first.is_some_and(|a| a == "fly")
+            && args.any(|a| a.to_string_lossy().starts_with("--sim-camera")));
     if !renders || std::env::var_os(VAR).is_some() {
         return;
     }

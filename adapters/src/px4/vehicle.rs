@@ -21,6 +21,7 @@
 use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
+use guard_core::landing::{LandingConfig, LandingController, Step as LandingStep, TagFix};
 use guard_core::mission::{
     AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
     TakeoverCause, Telemetry,
@@ -143,6 +144,33 @@ pub struct VehicleConfig {
     pub mission_tour: Option<Vec<DVec2>>,
     /// The tour's altitude above home, metres.
     pub mission_altitude_m: f64,
+    /// Land on the dock's tag with the core's landing controller, fed by
+    /// [`Px4Vehicle::tag_fix`]; `None` lands on GPS alone.
+    pub precision: Option<Precision>,
+    /// Ask PX4 SITL for the simulator's true pose (HIL_STATE_QUATERNION),
+    /// for a simulated camera ([`Px4Vehicle::true_pose`]).
+    pub ask_truth: bool,
+}
+
+/// Precision landing's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Precision {
+    /// The controller's.
+    pub landing: LandingConfig,
+    /// The safe spot beside the dock, from the pad's centre, farm metres.
+    pub divert_offset_m: DVec2,
+}
+
+/// The simulator's true pose of the vehicle, for a simulated camera: never
+/// for flying (a real vehicle has only its estimate).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruePose {
+    /// When it came.
+    pub at: Timestamp,
+    /// Farm metres; z above where the vehicle stood disarmed.
+    pub position_m: DVec3,
+    /// Heading, radians counter-clockwise from east.
+    pub yaw_rad: f64,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -165,6 +193,15 @@ enum Task {
     /// Landing.
     Land {
         seq: u32,
+    },
+    /// Precision landing: the controller's setpoints, down to touchdown.
+    LandPrecise {
+        seq: u32,
+    },
+    /// Flying to the safe spot beside the dock, then landing there.
+    LandBeside {
+        seq: u32,
+        spot: DVec3,
     },
     /// Taking control back: setpoints at the hold point, then OFFBOARD.
     Engage {
@@ -229,6 +266,17 @@ pub struct Px4Vehicle {
     texts: VecDeque<Said>,
     /// A STATUSTEXT being put together from its chunks: its id and text.
     chunks: Option<(u16, String)>,
+    /// The landing controller of the landing under way.
+    landing: Option<LandingController>,
+    /// When the landing started, and when it next steps.
+    landing_clock: Option<(Timestamp, Timestamp)>,
+    /// The latest fix of the tag, and when its frame was taken.
+    fix: Option<(Timestamp, TagFix)>,
+    /// The last landing ended on the safe spot beside the dock.
+    beside_dock: bool,
+    /// The simulator's truth, latest, and the ground's altitude under it.
+    truth: Option<TruePose>,
+    truth_ground_amsl_m: Option<f64>,
 }
 
 /// Something PX4 said, and the cause it names.
@@ -288,12 +336,46 @@ impl Px4Vehicle {
             reported: None,
             texts: VecDeque::new(),
             chunks: None,
+            landing: None,
+            landing_clock: None,
+            fix: None,
+            beside_dock: false,
+            truth: None,
+            truth_ground_amsl_m: None,
         }
     }
 
     /// Whether PX4's failsafe is active.
     pub fn failsafe(&self) -> bool {
         self.failsafe
+    }
+
+    /// Whether a precision landing is under way and wants tag fixes.
+    pub fn wants_tag(&self) -> bool {
+        matches!(self.task, Task::LandPrecise { .. })
+    }
+
+    /// A fix of the dock's tag from a frame taken at `taken`: where the tag
+    /// is from the vehicle, farm metres.
+    pub fn tag_fix(&mut self, taken: Timestamp, fix: TagFix) {
+        if self.wants_tag() {
+            self.fix = Some((taken, fix));
+        }
+    }
+
+    /// Whether the last landing ended beside the dock, not on it.
+    pub fn landed_beside_dock(&self) -> bool {
+        self.beside_dock
+    }
+
+    /// PX4's heading estimate, radians counter-clockwise from east.
+    pub fn yaw_estimate(&self) -> Option<f64> {
+        self.yaw_rad
+    }
+
+    /// The simulator's true pose, when PX4 SITL sends it.
+    pub fn true_pose(&self) -> Option<TruePose> {
+        self.truth
     }
 
     /// The cause PX4's recent words name: the weightiest, then the latest.
@@ -484,7 +566,12 @@ impl Px4Vehicle {
             (147, 1_000_000.0),
             (24, 1_000_000.0),
             (1, 1_000_000.0),
+            // HIL_STATE_QUATERNION, SITL's truth, only when asked for.
+            (115, if self.cfg.ask_truth { 50_000.0 } else { -1.0 }),
         ] {
+            if us < 0.0 {
+                continue;
+            }
             let cmd = COMMAND_LONG_DATA {
                 param1: id as f32,
                 param2: us,
@@ -723,12 +810,36 @@ impl Px4Vehicle {
                         self.task = Task::LandApproach { seq };
                         return;
                     }
+                    Task::LandPrecise { .. } => {
+                        self.task = Task::LandPrecise { seq };
+                        return;
+                    }
+                    Task::LandBeside { spot, .. } => {
+                        self.task = Task::LandBeside { seq, spot };
+                        return;
+                    }
                     Task::Land { .. } => {
                         self.task = Task::Land { seq };
                         self.check_land_done();
                         return;
                     }
                     _ => {}
+                }
+                self.beside_dock = false;
+                if let Some(pr) = self.cfg.precision {
+                    let pad = self.cfg.station_m;
+                    let spot = pad + pr.divert_offset_m;
+                    self.landing = Some(LandingController::new(
+                        pr.landing,
+                        pad.to_array(),
+                        spot.to_array(),
+                    ));
+                    self.landing_clock = Some((now, now));
+                    self.fix = None;
+                    self.task = Task::LandPrecise { seq };
+                    self.say("over the pad: precision landing on the dock's tag".into());
+                    self.landing_step(now);
+                    return;
                 }
                 // Settle over the pad first (the last leg's acceptance radius
                 // may have left the drone a metre off), then land in place.
@@ -759,6 +870,8 @@ impl Px4Vehicle {
             Command::Release => {
                 self.task = Task::Idle;
                 self.setpoint = None;
+                self.landing = None;
+                self.landing_clock = None;
                 self.pending = None;
                 self.offboard_grant = false;
                 self.say(format!("released: PX4 has the vehicle ({})", self.mode()));
@@ -911,6 +1024,7 @@ impl Px4Vehicle {
                 };
                 self.check_land_done();
             }
+            MavMessage::HIL_STATE_QUATERNION(h) => self.on_truth(now, h),
             MavMessage::ATTITUDE(a) if a.yaw.is_finite() => {
                 // PX4's yaw is clockwise from north (NED); the farm's is
                 // counter-clockwise from east (ENU).
@@ -1060,16 +1174,15 @@ impl Px4Vehicle {
             Task::LandApproach { seq }
                 if p.truncate().distance(self.cfg.station_m) <= self.cfg.pad_tolerance_m =>
             {
-                self.task = Task::Land { seq };
-                self.setpoint = None;
-                self.say("landing".into());
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_NAV_LAND,
-                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
-                    Some(seq),
-                );
+                self.land_here(now, seq);
             }
+            Task::LandBeside { seq, spot }
+                if p.truncate().distance(spot.truncate()) <= self.cfg.pad_tolerance_m.max(0.3) =>
+            {
+                self.beside_dock = true;
+                self.land_here(now, seq);
+            }
+            Task::LandPrecise { .. } => self.landing_step(now),
             // Done once PX4 has finished its own take-off (it then holds):
             // asking for OFFBOARD before would race its switch to hold.
             Task::TakeOff { seq, altitude_m }
@@ -1095,6 +1208,97 @@ impl Px4Vehicle {
         }
     }
 
+    /// One step of the landing controller (10 a second).
+    fn landing_step(&mut self, now: Timestamp) {
+        let (Task::LandPrecise { seq }, Some((start, next)), Some(p)) =
+            (self.task, self.landing_clock, self.position)
+        else {
+            return;
+        };
+        if now < next {
+            return;
+        }
+        self.landing_clock = Some((start, now + Duration::from_secs_f64(0.1)));
+        let Some(ctl) = self.landing.as_mut() else {
+            return;
+        };
+        let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
+        // A fix from an old frame says where the tag was, not where it is.
+        let fix = self
+            .fix
+            .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.fresh_fix_s)
+            .map(|(_, f)| f);
+        let t_s = now.since(start).as_secs_f64();
+        let step = ctl.step(t_s, p.to_array(), fix);
+        let attempts = ctl.attempt();
+        match step {
+            LandingStep::Setpoint(q) => self.start_setpoints(DVec3::from_array(q)),
+            LandingStep::Touchdown(q) => {
+                let d = DVec2::new(q[0], q[1]).distance(p.truncate());
+                self.say(format!(
+                    "precision landing: touching down {d:.2} m from the tag's estimate after {t_s:.1} s"
+                ));
+                self.land_here(now, seq);
+            }
+            LandingStep::Abort { attempt, reason } => {
+                self.say(format!(
+                    "precision landing: attempt {attempt} aborted ({reason:?}): climbing to try again"
+                ));
+            }
+            LandingStep::Divert(q) => {
+                let spot = DVec3::new(q[0], q[1], pr.acquire_alt_m);
+                self.say(format!(
+                    "precision landing: the tag was not found in {attempts} attempts: landing on the safe spot beside the dock ({:.1}, {:.1})",
+                    q[0],
+                    q[1]
+                ));
+                self.landing = None;
+                self.task = Task::LandBeside { seq, spot };
+                self.start_setpoints(spot);
+            }
+        }
+    }
+
+    /// SITL's truth: WGS84 to farm metres, the quaternion (NED) to a heading.
+    fn on_truth(&mut self, now: Timestamp, h: &HIL_STATE_QUATERNION_DATA) {
+        let [w, x, y, z] = h.attitude_quaternion.map(f64::from);
+        let yaw_ned = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        let amsl = f64::from(h.alt) / 1000.0;
+        if !self.armed && self.landed == LandedState::OnGround {
+            self.truth_ground_amsl_m = Some(amsl);
+        }
+        let Some(ground) = self.truth_ground_amsl_m else {
+            return;
+        };
+        let xy = self.cfg.frame.to_local(LatLon {
+            lat_deg: f64::from(h.lat) / 1e7,
+            lon_deg: f64::from(h.lon) / 1e7,
+        });
+        if !(xy.is_finite() && yaw_ned.is_finite()) {
+            return;
+        }
+        self.truth = Some(TruePose {
+            at: now,
+            position_m: DVec3::new(xy.x, xy.y, amsl - ground),
+            yaw_rad: std::f64::consts::FRAC_PI_2 - yaw_ned,
+        });
+    }
+
+    /// NAV_LAND where the vehicle is.
+    fn land_here(&mut self, now: Timestamp, seq: u32) {
+        self.task = Task::Land { seq };
+        self.setpoint = None;
+        self.landing = None;
+        self.landing_clock = None;
+        self.say("landing".into());
+        self.command(
+            now,
+            MavCmd::MAV_CMD_NAV_LAND,
+            [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, f32::NAN],
+            Some(seq),
+        );
+    }
+
     fn check_land_done(&mut self) {
         if let Task::Land { seq } = self.task
             && self.pending.is_none()
@@ -1113,6 +1317,9 @@ impl Px4Vehicle {
         let mut t = self.next_heartbeat;
         if self.setpoint.is_some() {
             t = t.min(self.next_setpoint);
+        }
+        if let Some((_, next)) = self.landing_clock {
+            t = t.min(next);
         }
         if let Some(p) = &self.pending {
             t = t.min(p.sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s));
@@ -1160,6 +1367,7 @@ impl Px4Vehicle {
             ));
             self.inputs.push_back(Input::LinkLost);
         }
+        self.landing_step(now);
         if self.setpoint.is_some() && now >= self.next_setpoint {
             self.send_setpoint();
             self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
@@ -1251,6 +1459,8 @@ mod tests {
             fence_exclusions: vec![],
             mission_tour: Some(vec![DVec2::new(20.0, 20.0), DVec2::new(60.0, 20.0)]),
             mission_altitude_m: 15.0,
+            precision: None,
+            ask_truth: false,
         }
     }
 
@@ -1659,6 +1869,109 @@ mod tests {
         // Events PX4 sends that name nothing change nothing.
         v.handle_message(t(2.5), 1, &event("commander_arming_check_summary", &[0; 8]));
         assert!(autopilot_inputs(&mut v).is_empty());
+    }
+
+    /// A vehicle that follows setpoints exactly, landed on a tag 0.3 m east
+    /// of where its GPS puts the pad: `see(height)` says whether the camera
+    /// finds the tag. Returns the NAV_LANDs sent, where the vehicle was
+    /// when the last one went, and the adapter's log.
+    fn precision_landing(see: impl Fn(f64) -> bool) -> (usize, DVec3, Vec<String>) {
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        let mut c = cfg();
+        c.precision = Some(Precision {
+            landing: LandingConfig::default(),
+            divert_offset_m: DVec2::new(3.0, 0.0),
+        });
+        let tag = c.station_m + DVec2::new(0.3, 0.0);
+        let mut v = Px4Vehicle::new(c, t(0.0));
+        v.handle_message(
+            t(0.0),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
+        // Over the pad at 15 m (PX4 local: north 0, east 0).
+        at_15m(&mut v, 0.0, 0.0);
+        drain(&mut v);
+        v.handle_command(t(0.0), &Command::Land { seq: 9 });
+        let mut p = DVec3::new(100.0, 50.0, 15.0);
+        let (mut lands, mut at_land) = (0, p);
+        let mut log = Vec::new();
+        for k in 1..3000 {
+            let now = t(f64::from(k) * 0.05);
+            // The vehicle moves at most 1 m/s towards the setpoint.
+            if let Some(sp) = v.setpoint {
+                let d = sp - p;
+                p += d.clamp_length_max(0.05);
+            }
+            let [n, e, dn] = farm_to_ned(DVec2::new(100.0, 50.0), p);
+            v.handle_message(
+                now,
+                1,
+                &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                    x: n,
+                    y: e,
+                    z: dn,
+                    ..Default::default()
+                }),
+            );
+            if v.wants_tag() && see(p.z) {
+                let o = tag - p.truncate();
+                v.tag_fix(
+                    now,
+                    TagFix {
+                        offset_m: [o.x, o.y],
+                        height_m: p.z,
+                    },
+                );
+            }
+            v.handle_timeout(now);
+            for m in drain(&mut v).0 {
+                if matches!(&m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND && c.confirmation == 0)
+                {
+                    lands += 1;
+                    at_land = p;
+                }
+            }
+            log.extend(std::iter::from_fn(|| v.poll_log()));
+            if lands > 0 {
+                break;
+            }
+        }
+        (lands, at_land, log)
+    }
+
+    #[test]
+    fn a_precision_landing_steers_onto_the_tag_then_lands_once() {
+        let (lands, at, log) = precision_landing(|h| h < 4.0);
+        assert_eq!(lands, 1, "{log:?}");
+        let tag = DVec2::new(100.3, 50.0);
+        assert!(
+            at.truncate().distance(tag) < 0.03,
+            "NAV_LAND at {at:?}; {log:?}"
+        );
+        assert!(
+            at.z <= LandingConfig::default().touchdown_alt_m + 1e-9,
+            "{at:?}"
+        );
+        assert!(log.iter().any(|l| l.contains("touching down")), "{log:?}");
+    }
+
+    #[test]
+    fn a_tag_never_seen_ends_on_the_safe_spot_beside_the_dock() {
+        let (lands, at, log) = precision_landing(|_| false);
+        assert_eq!(lands, 1, "{log:?}");
+        assert!(
+            at.truncate().distance(DVec2::new(103.0, 50.0)) < 0.31,
+            "{at:?}"
+        );
+        assert!(
+            log.iter().any(|l| l.contains("safe spot beside the dock")),
+            "{log:?}"
+        );
+        assert!(
+            log.iter().filter(|l| l.contains("aborted")).count() >= 2,
+            "{log:?}"
+        );
     }
 
     #[test]

@@ -1,0 +1,249 @@
+//! A simulated downward camera for flights against PX4 SITL: frames of the
+//! farm rendered with `guard-render` from the simulator's true pose (never
+//! PX4's estimate, so that the camera sees the estimate's error), searched
+//! for the dock's ArUco tag. What it finds becomes a landing fix: where the
+//! tag is from the vehicle, in farm metres, through PX4's heading estimate
+//! as a real camera's would be.
+//!
+//! The camera looks straight down (a gimbal holds it level) from a mount
+//! `mount_m` above the skids; SIH's ground is the pad's top. Rendering runs
+//! on its own thread, one frame at a time; this module never flies
+//! anything and never reads the truth for anything but drawing.
+
+use anyhow::{Context, Result};
+use glam::DVec3;
+use guard_core::camera::{Camera, CameraPose, Intrinsics};
+use guard_core::farm::Farm;
+use guard_core::landing::TagFix;
+use guard_core::time::Timestamp;
+use guard_core::vision::aruco::pose::{CameraMatrix, estimate_pose};
+use guard_core::vision::aruco::{GreyImage, Params, detect, grey_from_rgb};
+use guard_render::{Light, LightKind, Marker, Renderer, Style};
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
+
+/// Height of the pad's top above the ground, where the tag lies (the
+/// renderer's dock: 0.15 m of pad, the marker 3 mm above it).
+const TAG_Z_M: f64 = 0.153;
+
+/// The camera's auto-exposure at night: the renderer's infrared
+/// illuminator falls off with the square of the distance and is set for the
+/// patrol's 15 m, so a camera a metre above the pad would see white; a real
+/// one stops down. Day and dusk light are left as they are.
+fn exposed(mut light: Light, height_m: f64) -> Light {
+    if light.kind == LightKind::Night {
+        light.exposure = (height_m / 15.0).powi(2).clamp(1e-3, 1.0);
+    }
+    light
+}
+
+/// What one frame showed.
+#[derive(Debug, Clone, Copy)]
+pub struct Seen {
+    /// When the pose it was drawn from came.
+    pub taken: Timestamp,
+    /// The tag's centre in the camera frame (x right, y down, z forward),
+    /// metres, if the tag was found.
+    pub tag_in_camera_m: Option<[f64; 3]>,
+    /// Milliseconds the frame took to render and search.
+    pub took_ms: f64,
+}
+
+/// The camera's thread.
+pub struct SimCamera {
+    tx: SyncSender<(Timestamp, CameraPose)>,
+    rx: Receiver<Result<Seen, String>>,
+    busy: bool,
+    intr: Intrinsics,
+    mount_m: f64,
+}
+
+impl SimCamera {
+    /// Starts the renderer (an error says why it cannot) for frames of
+    /// `intr` of `farm` with its dock's `marker`, in `light`.
+    pub fn spawn(
+        farm: &Farm,
+        intr: Intrinsics,
+        marker: Marker,
+        light: LightKind,
+        mount_m: f64,
+    ) -> Result<SimCamera> {
+        let (tx, req_rx) = sync_channel::<(Timestamp, CameraPose)>(1);
+        let (res_tx, rx) = sync_channel(2);
+        let farm = farm.clone();
+        let (ready_tx, ready_rx) = sync_channel(1);
+        std::thread::Builder::new()
+            .name("sim-camera".into())
+            .spawn(move || {
+                let r = match Renderer::new(intr) {
+                    Ok(r) => r,
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e.to_string()));
+                        return;
+                    }
+                };
+                let style = Style {
+                    marker,
+                    ..Style::default()
+                };
+                let model = r.load_farm(&farm, &style);
+                let nominal = Light::nominal(light);
+                let k = CameraMatrix::from_fov(intr.width_px, intr.height_px, intr.hfov_deg);
+                let _ = ready_tx.send(Ok(()));
+                while let Ok((taken, pose)) = req_rx.recv() {
+                    let t0 = std::time::Instant::now();
+                    let light = exposed(nominal, pose.position_m[2]);
+                    let seen = r.render(&model, &[], &pose, &light).map(|f| {
+                        let grey = grey_from_rgb(&f.rgb);
+                        let found = GreyImage::new(f.width as usize, f.height as usize, &grey)
+                            .map(|g| detect(&g, marker.dictionary, &Params::default()))
+                            .unwrap_or_default();
+                        let tag = found
+                            .iter()
+                            .find(|d| d.id == marker.id)
+                            .and_then(|d| estimate_pose(&d.corners, marker.side_m, &k))
+                            .map(|p| p.translation);
+                        Seen {
+                            taken,
+                            tag_in_camera_m: tag,
+                            took_ms: t0.elapsed().as_secs_f64() * 1e3,
+                        }
+                    });
+                    if res_tx.send(seen.map_err(|e| e.to_string())).is_err() {
+                        return;
+                    }
+                }
+            })
+            .context("cannot start the simulated camera's thread")?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(SimCamera {
+                tx,
+                rx,
+                busy: false,
+                intr,
+                mount_m,
+            }),
+            Ok(Err(e)) => anyhow::bail!("the simulated camera cannot render: {e}"),
+            Err(_) => anyhow::bail!("the simulated camera's thread ended at start"),
+        }
+    }
+
+    /// Asks for a frame from the vehicle's true position (farm metres, z
+    /// above the pad's top) and heading, unless one is being drawn.
+    pub fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) {
+        if self.busy {
+            return;
+        }
+        let pose = CameraPose {
+            position_m: [
+                position_m.x,
+                position_m.y,
+                position_m.z + TAG_Z_M + self.mount_m,
+            ],
+            yaw_rad,
+            pitch_rad: -std::f64::consts::FRAC_PI_2,
+        };
+        self.busy = self.tx.try_send((taken, pose)).is_ok();
+    }
+
+    /// The next frame's result, if one is done.
+    pub fn poll(&mut self) -> Option<Result<Seen, String>> {
+        match self.rx.try_recv() {
+            Ok(r) => {
+                self.busy = false;
+                Some(r)
+            }
+            Err(TryRecvError::Empty) => None,
+            Err(TryRecvError::Disconnected) => {
+                self.busy = false;
+                Some(Err("the simulated camera's thread ended".into()))
+            }
+        }
+    }
+
+    /// The tag's offset from the vehicle in farm metres, from where the
+    /// camera saw it and PX4's heading estimate (what a real camera has).
+    pub fn fix(&self, tag_in_camera_m: [f64; 3], yaw_estimate_rad: f64) -> TagFix {
+        let cam = Camera::new(
+            self.intr,
+            &CameraPose {
+                position_m: [0.0, 0.0, 0.0],
+                yaw_rad: yaw_estimate_rad,
+                pitch_rad: -std::f64::consts::FRAC_PI_2,
+            },
+        );
+        let (right, down, _) = cam.axes();
+        let [x, y, z] = tag_in_camera_m;
+        let o = right * x + down * y;
+        TagFix {
+            offset_m: [o.x, o.y],
+            height_m: z - self.mount_m,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Renders the paper farm's dock from above, off-centre and turned, and
+    /// checks the fix against where the tag truly is. Skips, saying why,
+    /// where nothing can render (unless GUARD_REQUIRE_RENDER is set).
+    #[test]
+    fn the_fix_points_at_the_tag_from_every_height_and_light() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/fixtures/farms/guard-paper.geojson"
+        );
+        let farm = crate::files::read_farm(std::path::Path::new(path)).expect("farm");
+        let pad = farm.stations[0].position;
+        for light in [LightKind::Night, LightKind::Dusk] {
+            let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), light, 0.1) {
+                Ok(c) => c,
+                Err(e) => {
+                    assert!(
+                        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+                        "GUARD_REQUIRE_RENDER is set but the camera fails: {e}"
+                    );
+                    eprintln!("skipped: {e}");
+                    return;
+                }
+            };
+            for (h, off, yaw_deg) in [
+                (3.0, [0.4, -0.3], 30.0),
+                (1.2, [0.15, 0.1], 200.0),
+                (0.3, [0.02, -0.03], 95.0),
+            ] {
+                let p = DVec3::new(pad.x - off[0], pad.y - off[1], h);
+                let yaw = f64::to_radians(yaw_deg);
+                cam.request(Timestamp(0), p, yaw);
+                let seen = loop {
+                    if let Some(r) = cam.poll() {
+                        break r.expect("a frame");
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                };
+                let tag = seen
+                    .tag_in_camera_m
+                    .unwrap_or_else(|| panic!("{light:?} at {h} m: no tag"));
+                let fix = cam.fix(tag, yaw);
+                let err = (fix.offset_m[0] - off[0]).hypot(fix.offset_m[1] - off[1]);
+                assert!(
+                    err < 0.02,
+                    "{light:?} at {h} m: fix {:?}, truth {off:?}",
+                    fix.offset_m
+                );
+                assert!(
+                    (fix.height_m - h).abs() < 0.05,
+                    "{light:?} at {h} m: height {}",
+                    fix.height_m
+                );
+            }
+        }
+    }
+
+    const SIM: Intrinsics = Intrinsics {
+        width_px: 640,
+        height_px: 480,
+        hfov_deg: 70.0,
+    };
+}
