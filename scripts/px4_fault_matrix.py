@@ -393,7 +393,8 @@ def run_row(name, a):
                 log("   fault ends")
         if guard.poll() is None:
             log("   guard fly still running at the row's time limit: stopping it")
-            guard.send_signal(signal.SIGINT)
+            # SIGTERM: a SIGINT is ignored where the matrix runs in the background.
+            guard.send_signal(signal.SIGTERM)
             try:
                 guard.wait(timeout=10)
             except subprocess.TimeoutExpired:
@@ -568,7 +569,8 @@ def free_port():
 def table(results):
     lines = ["| fault | PX4's action (modes while armed) | GUARD's answer | end (ground truth) | OFFBOARD after the fault | `guard fly` | verdict |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
-    exits = {0: "0 (stopped on the pad)", 3: "3 (put down away)", -2: "stopped at the row's limit"}
+    exits = {0: "0 (stopped on the pad)", 3: "3 (put down away)", -2: "stopped at the row's limit",
+             -15: "stopped at the row's limit"}
     for r in results:
         modes = " > ".join(r.get("modes_after_fault", [])) or "-"
         ans = "; ".join(f"{t['cause']}: {t['answer']}" for t in r.get("takeovers", []) + r.get("named_later", [])) or (

@@ -70,6 +70,8 @@ def one(a, k):
             cmd += ["--plan", a.plan]
         if a.sim_camera:
             cmd += ["--sim-camera", a.sim_camera]
+        if a.scenario:
+            cmd += ["--scenario", a.scenario]
         with open(os.path.join(out, "guard.log"), "w") as gerr:
             guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=m.REPO)
             track = []  # (wall, east, north, alt) of the truth
@@ -147,6 +149,7 @@ def main():
     ap.add_argument("--sim-camera", default=None, metavar="LIGHT",
                     help="land on the dock's tag with guard fly's simulated camera in this light")
     ap.add_argument("--short-tour", action="store_true", help="fly two waypoints near the pad, not the lap")
+    ap.add_argument("--scenario", default=None, help="a scenario TOML for guard fly (its [landing.controller])")
     a = ap.parse_args()
     if not a.rootfs:
         print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4_sitl_build.sh builds PX4 SITL)")

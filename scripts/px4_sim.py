@@ -25,6 +25,12 @@ companion does then shows in --report, a JSON file rewritten on every
 change (failsafe, OFFBOARD switches and arming while PX4 or the pilot had
 the vehicle, where it came down).
 
+Like PX4 SITL it sends the simulator's truth (HIL_STATE_QUATERNION) to a
+companion that asks for it (MAV_CMD_SET_MESSAGE_INTERVAL, id 115).
+--gps-bias-m E,N puts its position estimate (what it flies by and reports)
+that far off the truth, growing in over the first 20 s of flight: a precision landing must find the pad anyway. The
+report's "touchdowns" say where every landing ended, by the truth.
+
 Time runs --speed times faster than the wall clock, as PX4 SITL's speed
 factor; `guard fly --time-scale` must be the same.
 """
@@ -67,9 +73,11 @@ def main():
     ap.add_argument("--battery-failsafe-pct", type=float, default=-1.0)
     ap.add_argument("--pilot-at", type=float, default=-1.0)
     ap.add_argument("--report", default="")
+    ap.add_argument("--gps-bias-m", default="0,0", help="estimate minus truth, east,north metres")
     ap.add_argument("--dock-port", type=int, default=0, help="also be the dock controller (line protocol) on this TCP port")
     a = ap.parse_args()
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
+    bias_e, bias_n = (float(x) for x in a.gps_bias_m.split(","))
     m_per_deg_lat = 111_132.0
     m_per_deg_lon = 111_320.0 * math.cos(math.radians(lat0))
 
@@ -93,7 +101,8 @@ def main():
     first_takeoff = None
     rejected = set()
     uploads = {}  # mission type -> [count, received]
-    next_hb = next_pos = next_slow = 0.0
+    next_hb = next_pos = next_slow = next_truth = 0.0
+    truth_every = 0.0  # seconds between HIL_STATE_QUATERNION, 0: not asked
     wall0 = time.time()
     last_wall = wall0
 
@@ -124,7 +133,8 @@ def main():
     failsafe = False
     battery_failsafe_done = False
     report = {"takeovers": [], "offboard_while_taken": 0, "arms_after_field_landing": 0,
-              "landed": [], "final": None}
+              "landed": [], "touchdowns": [], "final": None}
+    was_armed = False
     down_in_field = False
 
     def write_report():
@@ -224,6 +234,9 @@ def main():
                         ack(c, mav.MAV_RESULT_ACCEPTED)
                     else:
                         ack(c, mav.MAV_RESULT_DENIED)
+                elif c == mav.MAV_CMD_SET_MESSAGE_INTERVAL and int(msg.param1) == 115:
+                    truth_every = msg.param2 / 1e6 if msg.param2 > 0 else 0.0
+                    ack(c, mav.MAV_RESULT_ACCEPTED)
                 elif c == mav.MAV_CMD_NAV_LAND:
                     mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LAND"])
                     if not (math.isnan(msg.param5) or math.isnan(msg.param6)):
@@ -322,7 +335,16 @@ def main():
             owner, failsafe = None, False
             write_report()
         on_ground = pos[2] >= -0.05 and not armed
-        on_pad = on_ground and math.hypot(pos[0], pos[1]) < 0.5
+        # The estimate's error grows in over the first 20 s of flight (it is
+        # zero where the estimator started, on the pad).
+        k = 0.0 if first_takeoff is None else min(1.0, (t - first_takeoff) / 20.0)
+        truth_ne = (pos[0] - k * bias_n, pos[1] - k * bias_e)
+        on_pad = on_ground and math.hypot(*truth_ne) < 0.5
+        if was_armed and not armed and on_ground:
+            report["touchdowns"].append({"t": t, "from_pad_m": math.hypot(*truth_ne),
+                                         "east_m": truth_ne[1], "north_m": truth_ne[0]})
+            write_report()
+        was_armed = armed
         if armed:
             battery = max(0.0, battery - a.drain_pct_per_min * dt / 60.0)
         elif on_ground and (charging if dock_srv else True) and on_pad:
@@ -381,7 +403,14 @@ def main():
                 lat = lat0 + pos[0] / m_per_deg_lat
                 lon = lon0 + pos[1] / m_per_deg_lon
                 m.global_position_int_send(tb, int(lat * 1e7), int(lon * 1e7), int((alt0 - pos[2]) * 1000), int(-pos[2] * 1000), 0, 0, 0, 0)
+                m.attitude_send(tb, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # facing north
                 next_pos = t + 0.1
+            if truth_every > 0 and t >= next_truth:
+                tlat = lat0 + truth_ne[0] / m_per_deg_lat
+                tlon = lon0 + truth_ne[1] / m_per_deg_lon
+                m.hil_state_quaternion_send(int(t * 1e6), [1.0, 0.0, 0.0, 0.0], 0, 0, 0, int(tlat * 1e7),
+                                            int(tlon * 1e7), int((alt0 - pos[2]) * 1000), 0, 0, 0, 0, 0, 0, 0, 0)
+                next_truth = t + truth_every
             if t >= next_slow:
                 landed = mav.MAV_LANDED_STATE_ON_GROUND if on_ground else mav.MAV_LANDED_STATE_IN_AIR
                 m.extended_sys_state_send(mav.MAV_VTOL_STATE_MC, landed)

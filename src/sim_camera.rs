@@ -55,7 +55,13 @@ pub struct SimCamera {
     busy: bool,
     intr: Intrinsics,
     mount_m: f64,
+    last: Option<std::time::Instant>,
 }
+
+/// Frames a second at most (of the wall clock): software rendering takes
+/// every core it can get, and PX4 SITL and its links on the same machine
+/// must keep theirs.
+const MAX_FPS: f64 = 10.0;
 
 impl SimCamera {
     /// Starts the renderer (an error says why it cannot) for frames of
@@ -121,6 +127,7 @@ impl SimCamera {
                 busy: false,
                 intr,
                 mount_m,
+                last: None,
             }),
             Ok(Err(e)) => anyhow::bail!("the simulated camera cannot render: {e}"),
             Err(_) => anyhow::bail!("the simulated camera's thread ended at start"),
@@ -128,11 +135,16 @@ impl SimCamera {
     }
 
     /// Asks for a frame from the vehicle's true position (farm metres, z
-    /// above the pad's top) and heading, unless one is being drawn.
+    /// above the pad's top) and heading, unless one is being drawn or the
+    /// last was asked for less than a tenth of a second ago.
     pub fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) {
-        if self.busy {
+        let soon = self
+            .last
+            .is_some_and(|t| t.elapsed().as_secs_f64() < 1.0 / MAX_FPS);
+        if self.busy || soon {
             return;
         }
+        self.last = Some(std::time::Instant::now());
         let pose = CameraPose {
             position_m: [
                 position_m.x,

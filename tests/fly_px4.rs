@@ -585,3 +585,109 @@ fn a_link_loss_hold_is_taken_back_once() {
     assert_eq!(ev.iter().filter(|e| e["event"] == "reengaged").count(), 1);
     assert!(err.contains("done: 1 lap(s), on the pad"), "{err}");
 }
+
+/// The farm's plan with drone 1's tour cut to its first two waypoints, for
+/// flights that are about the landing.
+fn short_plan(dir: &std::path::Path) -> String {
+    let path = dir.join("plan.json");
+    let p = path.to_string_lossy().into_owned();
+    let out = common::run(&["plan", &paper(), "--out", &p]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("plan")).expect("json");
+    let order = plan["drones"][0]["waypoint_order"]
+        .as_array()
+        .expect("order")[..2]
+        .to_vec();
+    plan["drones"][0]["waypoint_order"] = serde_json::Value::Array(order);
+    std::fs::write(&path, plan.to_string()).expect("write plan");
+    p
+}
+
+/// One short flight against a vehicle whose GPS is 0.5 m off (0.4 m east,
+/// 0.3 m south); the vehicle's report and guard's output.
+fn land_through_gps_error(
+    py: &std::path::Path,
+    name: &str,
+    extra: &[&str],
+) -> (serde_json::Value, std::process::Output) {
+    let port = free_port();
+    let dir = common::tempdir(name);
+    let plan = short_plan(&dir);
+    let report = dir.join("vehicle.json");
+    let report_arg = report.to_string_lossy().into_owned();
+    let sim = sim(
+        py,
+        port,
+        &[
+            "--speed",
+            "2",
+            "--gps-bias-m",
+            "0.4,-0.3",
+            "--report",
+            &report_arg,
+        ],
+    );
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let mut args = vec![
+        "--laps",
+        "1",
+        "--no-signing",
+        "--window-h",
+        "1",
+        "--time-scale",
+        "2",
+        "--plan",
+        &plan,
+    ];
+    args.extend_from_slice(extra);
+    let out = fly(port, &args);
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    drop(sim);
+    (sim_report(&report), out)
+}
+
+#[test]
+fn a_precision_landing_finds_the_pad_through_a_gps_error() {
+    let Some(py) = python() else { return };
+    // On GPS alone the drone lands where its estimate says the pad is.
+    let (rep, out) = land_through_gps_error(&py, "land-gps", &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let gps_only = rep["touchdowns"][0]["from_pad_m"]
+        .as_f64()
+        .expect("a touchdown");
+    assert!(
+        gps_only > 0.3,
+        "GPS-only touchdown {gps_only} m from the pad: {rep}"
+    );
+    // With the downward camera (rendered from the vehicle's truth) it lands
+    // on the tag.
+    let (rep, out) = land_through_gps_error(&py, "land-tag", &["--sim-camera", "night"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    if err.contains("cannot render") {
+        assert!(
+            std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+            "GUARD_REQUIRE_RENDER is set but the simulated camera fails: {err}"
+        );
+        eprintln!("skipped: no renderer here: {err}");
+        return;
+    }
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("precision landing: touching down"), "{err}");
+    let tag = rep["touchdowns"][0]["from_pad_m"]
+        .as_f64()
+        .expect("a touchdown");
+    assert!(
+        tag < 0.05,
+        "tag-guided touchdown {tag} m from the pad (GPS alone: {gps_only} m): {rep}"
+    );
+    assert_eq!(rep["touchdowns"].as_array().map(Vec::len), Some(1), "{rep}");
+}

@@ -182,10 +182,14 @@ pub struct LandingController {
     /// The tag's smoothed position in the estimate's frame.
     tag_m: Option<DVec2>,
     last_fix: Option<f64>,
-    /// Height the descent is at, m (setpoints descend from here).
+    /// Height above the pad the descent is at, m (setpoints descend from
+    /// here).
     alt_m: f64,
     /// The last fix's offset (tag relative to the vehicle) and its time.
     last_offset: Option<(DVec2, f64)>,
+    /// The estimate's altitude less the camera's height at the last fix:
+    /// where the estimate puts the pad (it may be off by decimetres).
+    height_bias: f64,
     /// The tag is lost (climbing for it) since this fix's loss.
     lost: bool,
     /// Losses in this attempt.
@@ -206,6 +210,7 @@ impl LandingController {
             last_fix: None,
             alt_m: cfg.acquire_alt_m,
             last_offset: None,
+            height_bias: 0.0,
             lost: false,
             losses: 0,
         }
@@ -235,6 +240,9 @@ impl LandingController {
             });
             self.last_fix = Some(t_s);
             self.last_offset = Some((DVec2::from_array(f.offset_m), t_s));
+            if f.height_m.is_finite() {
+                self.height_bias = est.z - f.height_m;
+            }
         }
         let target = self.tag_m.unwrap_or(self.pad_m);
         let at = |xy: DVec2, z: f64| [xy.x, xy.y, z];
@@ -252,8 +260,8 @@ impl LandingController {
             Stage::Acquire { since } => {
                 if self.last_fix.is_some_and(|f| f >= since) {
                     self.stage = Stage::Descend;
-                    self.alt_m = est.z.min(self.cfg.acquire_alt_m);
-                    return Step::Setpoint(at(target, self.alt_m));
+                    self.alt_m = (est.z - self.height_bias).min(self.cfg.acquire_alt_m);
+                    return Step::Setpoint(at(target, self.alt_m + self.height_bias));
                 }
                 if t_s - since > self.cfg.acquire_timeout_s {
                     return self.abort(AbortReason::NotAcquired);
@@ -277,7 +285,7 @@ impl LandingController {
                         self.alt_m =
                             (self.alt_m + self.cfg.lost_climb_m).min(self.cfg.acquire_alt_m);
                     }
-                    return Step::Setpoint(at(target, self.alt_m));
+                    return Step::Setpoint(at(target, self.alt_m + self.height_bias));
                 }
                 self.lost = false;
                 // The camera's own offset when fresh, else the estimate's.
@@ -285,17 +293,22 @@ impl LandingController {
                     Some((o, at)) if t_s - at <= self.cfg.fresh_fix_s => o.length(),
                     _ => est.truncate().distance(target),
                 };
-                let h = est.z.max(0.0);
+                // Height above the pad: the estimate's, corrected by the
+                // camera's at the last fix (the estimate's altitude may be
+                // off by decimetres).
+                let h = (est.z - self.height_bias).max(0.0);
                 if h <= self.cfg.touchdown_alt_m && lateral <= self.cfg.touchdown_tolerance_m {
                     return Step::Touchdown(at(target, 0.0));
                 }
+                // `alt_m` is the height above the pad to be at; the setpoint
+                // puts it in the estimate's frame.
                 if lateral <= self.cfg.cone_base_m + self.cfg.cone_slope * h {
                     // Centred enough: go down a step (setpoints at 10 Hz).
                     self.alt_m = (self.alt_m - self.cfg.descend_mps * 0.1)
                         .max(self.cfg.touchdown_alt_m * 0.5)
                         .min(h + 0.2);
                 }
-                Step::Setpoint(at(target, self.alt_m))
+                Step::Setpoint(at(target, self.alt_m + self.height_bias))
             }
         }
     }

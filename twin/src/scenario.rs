@@ -152,8 +152,13 @@ impl Default for BatteryModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DockModel {
-    /// Contact resistance once settled, milliohm, mean (assumed).
+    /// Contact resistance once settled from a touchdown on the pad's
+    /// centre, milliohm, mean (assumed).
     pub contact_mohm_mean: f64,
+    /// ... from a touchdown at the envelope's edge, where the V-rails
+    /// barely seat the pins (assumed); between the two it grows with the
+    /// square of the touchdown's offset.
+    pub contact_mohm_at_edge: f64,
     /// ... 1 sigma (assumed).
     pub contact_mohm_sigma: f64,
     /// Charging needs less than this, milliohm (the paper: < 50).
@@ -164,6 +169,7 @@ impl Default for DockModel {
     fn default() -> Self {
         DockModel {
             contact_mohm_mean: 22.0,
+            contact_mohm_at_edge: 42.0,
             contact_mohm_sigma: 6.0,
             max_contact_mohm: 50.0,
         }
@@ -722,6 +728,7 @@ impl Scenario {
         for (f, x) in [
             ("max_contact_mohm", d.max_contact_mohm),
             ("contact_mohm_mean", d.contact_mohm_mean),
+            ("contact_mohm_at_edge", d.contact_mohm_at_edge),
         ] {
             check_positive("dock", f, x)?;
         }

@@ -274,6 +274,10 @@ pub struct Px4Vehicle {
     fix: Option<(Timestamp, TagFix)>,
     /// The last landing ended on the safe spot beside the dock.
     beside_dock: bool,
+    /// Tag fixes the landing under way has used.
+    fixes_used: u32,
+    /// Position estimates of the last two seconds, for dating tag fixes.
+    recent: VecDeque<(Timestamp, DVec3)>,
     /// The simulator's truth, latest, and the ground's altitude under it.
     truth: Option<TruePose>,
     truth_ground_amsl_m: Option<f64>,
@@ -340,6 +344,8 @@ impl Px4Vehicle {
             landing_clock: None,
             fix: None,
             beside_dock: false,
+            fixes_used: 0,
+            recent: VecDeque::new(),
             truth: None,
             truth_ground_amsl_m: None,
         }
@@ -836,6 +842,7 @@ impl Px4Vehicle {
                     ));
                     self.landing_clock = Some((now, now));
                     self.fix = None;
+                    self.fixes_used = 0;
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
                     self.landing_step(now);
@@ -1000,6 +1007,14 @@ impl Px4Vehicle {
             MavMessage::LOCAL_POSITION_NED(p) => {
                 let pos = ned_to_farm(self.cfg.station_m, p.x, p.y, p.z);
                 self.position = Some(pos);
+                self.recent.push_back((now, pos));
+                while self
+                    .recent
+                    .front()
+                    .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(2))
+                {
+                    self.recent.pop_front();
+                }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
                     armed: self.armed,
@@ -1219,16 +1234,33 @@ impl Px4Vehicle {
             return;
         }
         self.landing_clock = Some((start, now + Duration::from_secs_f64(0.1)));
+        if self.landing.is_none() {
+            return;
+        }
+        let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
+        // Each fix once; one from an old frame says where the tag was, not
+        // where it is. A fix is where the tag was from the vehicle when the
+        // frame was taken: it is moved into the estimate's frame with the
+        // estimate of that moment, so that the vehicle's motion since does
+        // not count twice.
+        let fix = self
+            .fix
+            .take()
+            .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.lost_hold_s / 2.0)
+            .map(|(at, f)| {
+                let then = self.estimate_at(at).unwrap_or(p);
+                let d = then - p;
+                TagFix {
+                    offset_m: [f.offset_m[0] + d.x, f.offset_m[1] + d.y],
+                    height_m: f.height_m - d.z,
+                }
+            });
+        self.fixes_used += u32::from(fix.is_some());
+        let fixes = self.fixes_used;
+        let t_s = now.since(start).as_secs_f64();
         let Some(ctl) = self.landing.as_mut() else {
             return;
         };
-        let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
-        // A fix from an old frame says where the tag was, not where it is.
-        let fix = self
-            .fix
-            .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.fresh_fix_s)
-            .map(|(_, f)| f);
-        let t_s = now.since(start).as_secs_f64();
         let step = ctl.step(t_s, p.to_array(), fix);
         let attempts = ctl.attempt();
         match step {
@@ -1236,13 +1268,13 @@ impl Px4Vehicle {
             LandingStep::Touchdown(q) => {
                 let d = DVec2::new(q[0], q[1]).distance(p.truncate());
                 self.say(format!(
-                    "precision landing: touching down {d:.2} m from the tag's estimate after {t_s:.1} s"
+                    "precision landing: touching down {d:.2} m from the tag's estimate after {t_s:.1} s ({fixes} fixes)"
                 ));
                 self.land_here(now, seq);
             }
             LandingStep::Abort { attempt, reason } => {
                 self.say(format!(
-                    "precision landing: attempt {attempt} aborted ({reason:?}): climbing to try again"
+                    "precision landing: attempt {attempt} aborted ({reason:?}) after {fixes} fixes: climbing to try again"
                 ));
             }
             LandingStep::Divert(q) => {
@@ -1259,13 +1291,24 @@ impl Px4Vehicle {
         }
     }
 
+    /// The position estimate nearest `t`, of the last two seconds' of them.
+    fn estimate_at(&self, t: Timestamp) -> Option<DVec3> {
+        self.recent
+            .iter()
+            .min_by_key(|(at, _)| (t.0 - at.0).abs())
+            .map(|(_, p)| *p)
+    }
+
     /// SITL's truth: WGS84 to farm metres, the quaternion (NED) to a heading.
     fn on_truth(&mut self, now: Timestamp, h: &HIL_STATE_QUATERNION_DATA) {
         let [w, x, y, z] = h.attitude_quaternion.map(f64::from);
         let yaw_ned = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
         let amsl = f64::from(h.alt) / 1000.0;
+        // The ground under the pad: the lowest the truth has been while the
+        // vehicle stood disarmed (armed and landed state come late, so a
+        // take-off may already have begun; it only ever reads higher).
         if !self.armed && self.landed == LandedState::OnGround {
-            self.truth_ground_amsl_m = Some(amsl);
+            self.truth_ground_amsl_m = Some(self.truth_ground_amsl_m.map_or(amsl, |g| g.min(amsl)));
         }
         let Some(ground) = self.truth_ground_amsl_m else {
             return;

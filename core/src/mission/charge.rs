@@ -62,6 +62,9 @@ pub struct ChargeConfig {
     pub max_takeoff_temperature_c: f64,
     /// Seconds to wait after a charger fault before trying again.
     pub charger_retry_s: f64,
+    /// Contacts that measure more than this are bad: no charge, the
+    /// landing is tried again, milliohm (the paper: under 50).
+    pub max_contact_mohm: f64,
 }
 
 impl Default for ChargeConfig {
@@ -72,6 +75,7 @@ impl Default for ChargeConfig {
             takeoff_soc: 0.6,
             max_takeoff_temperature_c: 45.0,
             charger_retry_s: 120.0,
+            max_contact_mohm: 50.0,
         }
     }
 }
@@ -128,6 +132,14 @@ impl ChargeManager {
     /// Parameters.
     pub fn config(&self) -> &ChargeConfig {
         &self.cfg
+    }
+
+    /// Whether the dock's contacts are good enough to charge through: closed,
+    /// and (where the dock measures it) under `max_contact_mohm`.
+    pub fn contacts_good(&self, d: &DockStatus) -> bool {
+        d.contacts_ok
+            && d.contact_resistance_mohm
+                .is_none_or(|r| r.is_finite() && r < self.cfg.max_contact_mohm)
     }
 
     /// Latest state of charge, 0..1.

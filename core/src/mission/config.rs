@@ -153,6 +153,7 @@ impl MissionConfig {
             ("deter_max_s", self.deter_max_s),
             ("command_timeout_s", self.command_timeout_s),
             ("pack.capacity_ah", self.pack.capacity_ah),
+            ("charge.max_contact_mohm", self.charge.max_contact_mohm),
             ("pack.nominal_cell_v", self.pack.nominal_cell_v),
             ("tracker.max_age_s", self.tracker.max_age_s),
             ("tracker.gate_m", self.tracker.gate_m),

@@ -1457,13 +1457,17 @@ impl<P: Policy> Mission<P> {
             }
         }
         if let Phase::Landing { touched: true } = self.phase {
-            if d.contacts_ok {
+            let why = match d.contact_resistance_mohm {
+                Some(r) if d.contacts_ok => format!("contacts at {r:.0} mOhm"),
+                _ => "contacts open".to_string(),
+            };
+            if self.charge.contacts_good(d) {
                 self.on_docked(now);
             } else if self.landing_attempt < self.cfg.landing_attempts {
                 self.landing_attempt += 1;
                 self.events.push_back(Event::Fault {
                     fault: Fault::DockContact,
-                    detail: format!("contacts open after landing {}", self.landing_attempt - 1),
+                    detail: format!("{why} after landing {}", self.landing_attempt - 1),
                 });
                 self.events.push_back(Event::LandingRetry {
                     attempt: self.landing_attempt,
@@ -1483,7 +1487,7 @@ impl<P: Policy> Mission<P> {
                 self.phase = Phase::Abandoned;
                 self.events.push_back(Event::Fault {
                     fault: Fault::DockContact,
-                    detail: format!("contacts open after {} landings", self.landing_attempt),
+                    detail: format!("{why} after {} landings", self.landing_attempt),
                 });
                 self.events.push_back(Event::DockingAbandoned {
                     attempts: self.landing_attempt,

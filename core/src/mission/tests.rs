@@ -65,6 +65,8 @@ struct Bench {
     soc: f64,
     log: Vec<Event>,
     contacts_fail: u32,
+    /// Landings after which the contacts close but measure 80 mOhm.
+    contacts_high: u32,
     charging: bool,
     /// Every command, with its time.
     cmds: Vec<(Timestamp, Command)>,
@@ -89,6 +91,7 @@ impl Bench {
             soc: 1.0,
             log: Vec::new(),
             contacts_fail: 0,
+            contacts_high: 0,
             charging: false,
             cmds: Vec::new(),
             px4_has_it: false,
@@ -194,7 +197,13 @@ impl Bench {
                 } else {
                     true
                 };
-                let i = self.dock(ok, ChargerState::Idle);
+                let mut i = self.dock(ok, ChargerState::Idle);
+                if self.contacts_high > 0 {
+                    self.contacts_high -= 1;
+                    if let Input::Dock(d) = &mut i {
+                        d.contact_resistance_mohm = Some(80.0);
+                    }
+                }
                 self.input(i);
             }
             Command::StartCharge => {
@@ -275,6 +284,31 @@ fn goes_home_before_dawn_and_stays() {
     });
     assert_eq!(last_return, Some(ReturnReason::Dawn), "{:#?}", b.log);
     assert_eq!(b.m.flight_status(), FlightStatus::Docked);
+}
+
+#[test]
+fn contacts_that_close_badly_are_not_charged_through_and_the_landing_is_retried() {
+    let mut b = Bench::new();
+    b.contacts_high = 1;
+    let end = b.now + Duration::from_secs(3 * 3600);
+    b.run(end);
+    let retry = b
+        .log
+        .iter()
+        .position(|e| matches!(e, Event::LandingRetry { attempt: 2 }))
+        .expect("a second landing");
+    assert!(
+        b.log[..retry].iter().any(|e| matches!(e, Event::Fault { fault: Fault::DockContact, detail } if detail.contains("80 mOhm"))),
+        "{:#?}",
+        b.log
+    );
+    // No charge through the bad contact: the first charge follows the retry.
+    let first_charge = b
+        .log
+        .iter()
+        .position(|e| matches!(e, Event::ChargeStarted { .. }))
+        .expect("a charge");
+    assert!(first_charge > retry, "{:#?}", b.log);
 }
 
 #[test]

@@ -366,7 +366,11 @@ impl World<'_> {
             Command::StartCharge => {
                 self.settle(d);
                 let dr = &mut self.drones[d];
-                let ok = dr.motion == VMotion::Ground && dr.contact_mohm.is_some();
+                // The charger's own check: no current through a bad contact.
+                let ok = dr.motion == VMotion::Ground
+                    && dr
+                        .contact_mohm
+                        .is_some_and(|r| r < self.sc.dock.max_contact_mohm);
                 dr.charger.start(&dr.pack, ok);
                 self.ensure_charger_ticks(d);
                 self.report_dock(d);
@@ -474,10 +478,14 @@ impl World<'_> {
                 dr.tag_hidden,
                 &mut dr.dock_rng,
             );
-            let mohm =
-                (dm.contact_mohm_mean + dm.contact_mohm_sigma * dr.dock_rng.normal()).max(5.0);
-            dr.contact_mohm =
-                (o.docked && mohm < dm.max_contact_mohm && !dr.contact_fault).then_some(mohm);
+            // Where it came down sets how well the pins seat; the dock
+            // measures it, and the core refuses to charge on a bad contact.
+            let off = glam::DVec2::from_array(o.touchdown_m).length() / landing.world.envelope_m;
+            let mohm = (dm.contact_mohm_mean
+                + (dm.contact_mohm_at_edge - dm.contact_mohm_mean) * off.min(1.0).powi(2)
+                + dm.contact_mohm_sigma * dr.dock_rng.normal())
+            .max(5.0);
+            dr.contact_mohm = (o.docked && !dr.contact_fault).then_some(mohm);
             // Docked: the V-rails settle it onto the contacts, at the centre.
             let at = if o.docked {
                 dr.station
