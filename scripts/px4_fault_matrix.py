@@ -59,7 +59,7 @@ LAND = (4 << 16) | (6 << 24)
 ROWS = {
     "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0, cause="position_loss"),
     "gps_noise": dict(what="noisy GPS for 30 s: 4 m of noise, eph 6 m (HIL_GPS from the truth, SIM_GPS_USED 0)",
-                      at=60, reengage=0, cause="position_loss"),
+                      at=60, reengage=0, cause="position_loss", or_fault="gps_degraded"),
     "gps_drift": dict(what="drifting GPS for 40 s: walks 0.5 m/s east, eph 0.8 m (HIL_GPS from the truth)",
                       at=60, reengage=0, cause=None),
     "link_loss": dict(what="GUARD-PX4 link dropped for 20 s (relay)", at=60, reengage=1, cause="link_loss"),
@@ -159,6 +159,7 @@ class Ground(threading.Thread):
         self.landed = None
         self.truth = None  # (lat, lon, alt)
         self.truth_vel = (0.0, 0.0, 0.0)  # (vn, ve, vd) m/s
+        self.track = []  # (t, lat, lon) of the truth, twice a second
         self.truth_seen = 0
         self.modes = []  # (t, mode, armed)
         self.arms = []  # (t, armed)
@@ -207,6 +208,8 @@ class Ground(threading.Thread):
                 elif typ == "HIL_STATE_QUATERNION":
                     self.truth = (m.lat / 1e7, m.lon / 1e7, m.alt / 1000.0)
                     self.truth_vel = (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0)
+                    if not self.track or self.now() - self.track[-1][0] >= 0.5:
+                        self.track.append((self.now(), self.truth[0], self.truth[1]))
                     self.truth_seen = time.time()
                 elif typ == "STATUSTEXT":
                     self.texts.append((self.now(), m.text))
@@ -468,6 +471,7 @@ def px4_event_names(rootfs):
 
 def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
     with g.lock:
+        track = list(g.track)
         px4_events = list(g.events)
         modes = list(g.modes)
         arms = list(g.arms)
@@ -532,6 +536,11 @@ def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
             gj = json.load(f)
         boundary = next(shape(ft["geometry"]) for ft in gj["features"] if ft["properties"].get("role") == "boundary")
         inside = boundary.contains(Point(truth[1], truth[0]))
+        # Inside all along, not only at the end (a drifting estimate flies
+        # the vehicle where it does not know it is).
+        outside = [t for t, lat, lon in track if not boundary.contains(Point(lon, lat))]
+        r["seconds_outside_boundary"] = round(0.5 * len(outside), 1)
+        inside = inside and not outside
         e, n = to_local((HOME[0], HOME[1]), truth[0], truth[1])
         r["final_from_pad_m"] = round(math.hypot(e, n), 2)
     r["on_ground_disarmed"] = on_ground
@@ -545,13 +554,18 @@ def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
     r["arms_after_first_landing"] = rearms
     causes = [t["cause"] for t in r["takeovers"]] + [t["cause"] for t in r["named_later"]]
     # A row with no cause: PX4 takes nothing, so GUARD records no takeover.
+    # A row may instead be answered by GUARD's own fault without a takeover
+    # (PX4 flies on; GUARD holds).
     r["cause_named"] = row["cause"] in causes if row["cause"] else not causes
+    if row.get("or_fault") and not causes:
+        r["cause_named"] = row["or_fault"] in r["guard_faults"]
     named = r["cause_named"]
     flipflop_ok = offboard_after <= row["reengage"]
     relaunch_ok = not (r["landed_away"] and rearms > 0)
     r["pass"] = bool(flew and on_ground and inside and flipflop_ok and relaunch_ok and named)
     r["summary"] = (
-        f"{'on ground' if on_ground else 'NOT on ground'}, {'inside' if inside else 'OUTSIDE'} the boundary, "
+        f"{'on ground' if on_ground else 'NOT on ground'}, {'inside' if inside else 'OUTSIDE'} the boundary"
+        f" (outside {r.get('seconds_outside_boundary', '?')} s), "
         f"{r.get('final_from_pad_m', '?')} m from the pad; OFFBOARD switches after the fault {offboard_after} "
         f"(allowed {row['reengage']}); re-arms after landing {rearms}; takeovers {r['takeovers']}; guard exit {rc}"
     )

@@ -94,6 +94,7 @@ def main():
     mode = custom_mode(PX4_MAIN["POSCTL"])
     pos = [0.0, 0.0, 0.0]  # NED
     sp = None
+    sp_vel = None  # a velocity setpoint replaces the position one
     sp_time = -1e9
     takeoff_alt = 0.0
     land_xy = [0.0, 0.0]
@@ -247,7 +248,11 @@ def main():
                 else:
                     ack(c, mav.MAV_RESULT_ACCEPTED)
             elif typ == "SET_POSITION_TARGET_LOCAL_NED":
-                sp = [msg.x, msg.y, msg.z]
+                if msg.type_mask & 0b111 == 0b111:
+                    # Position ignored: a velocity setpoint (NED, m/s).
+                    sp_vel = [msg.vx, msg.vy, msg.vz]
+                else:
+                    sp, sp_vel = [msg.x, msg.y, msg.z], None
                 sp_time = t
             elif typ == "MISSION_COUNT":
                 kind = msg.mission_type
@@ -309,6 +314,10 @@ def main():
                 owner = "hold"
                 report["takeovers"].append({"t": t, "by": "hold", "mode": mode, "text": ""})
                 write_report()
+            elif sp_vel is not None:
+                for k in range(3):
+                    pos[k] += sp_vel[k] * dt
+                pos[2] = min(pos[2], 0.0)
             elif sp is not None:
                 move_to(sp, a.cruise * 1.6, 3.0)
         elif armed and owner in ("pilot", "failsafe", "rtl") and (

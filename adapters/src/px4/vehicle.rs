@@ -278,6 +278,11 @@ pub struct Px4Vehicle {
     fixes_used: u32,
     /// Position estimates of the last two seconds, for dating tag fixes.
     recent: VecDeque<(Timestamp, DVec3)>,
+    /// The latest fix as the camera saw it, and when its frame was taken:
+    /// the visual servo steers on it.
+    seen: Option<(Timestamp, DVec2)>,
+    /// A velocity setpoint that replaces the position one, farm axes.
+    velocity: Option<DVec3>,
     /// The simulator's truth, latest, and the ground's altitude under it.
     truth: Option<TruePose>,
     truth_ground_amsl_m: Option<f64>,
@@ -291,6 +296,10 @@ struct Said {
     cause: Option<TakeoverCause>,
     weight: Weight,
 }
+
+/// The visual servo's gain, 1/s, and its largest horizontal speed, m/s.
+const SERVO_GAIN: f64 = 0.6;
+const SERVO_MAX_MPS: f64 = 0.6;
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
     [
@@ -346,6 +355,8 @@ impl Px4Vehicle {
             beside_dock: false,
             fixes_used: 0,
             recent: VecDeque::new(),
+            seen: None,
+            velocity: None,
             truth: None,
             truth_ground_amsl_m: None,
         }
@@ -708,10 +719,15 @@ impl Px4Vehicle {
 
     fn start_setpoints(&mut self, target: DVec3) {
         self.setpoint = Some(target);
+        self.velocity = None;
     }
 
     fn send_setpoint(&mut self) {
         let Some(sp) = self.setpoint else { return };
+        if let Some(v) = self.velocity {
+            self.send_velocity(v);
+            return;
+        }
         let [x, y, z] = farm_to_ned(self.cfg.station_m, sp);
         let ignore = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VX_IGNORE
             | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VY_IGNORE
@@ -731,6 +747,40 @@ impl Px4Vehicle {
                     vx: 0.0,
                     vy: 0.0,
                     vz: 0.0,
+                    afx: 0.0,
+                    afy: 0.0,
+                    afz: 0.0,
+                    yaw: 0.0,
+                    yaw_rate: 0.0,
+                    type_mask: ignore,
+                    target_system: self.cfg.target_system,
+                    target_component: self.cfg.target_component,
+                    coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                },
+            ));
+        self.setpoints_sent += 1;
+    }
+
+    /// A velocity setpoint, farm axes, m/s (position ignored).
+    fn send_velocity(&mut self, v: DVec3) {
+        let ignore = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_X_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Y_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Z_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE
+            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+        self.out
+            .push_back(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
+                SET_POSITION_TARGET_LOCAL_NED_DATA {
+                    time_boot_ms: 0,
+                    x: 0.0,
+                    y: 0.0,
+                    z: 0.0,
+                    vx: v.y as f32,
+                    vy: v.x as f32,
+                    vz: (-v.z) as f32,
                     afx: 0.0,
                     afy: 0.0,
                     afz: 0.0,
@@ -842,6 +892,7 @@ impl Px4Vehicle {
                     ));
                     self.landing_clock = Some((now, now));
                     self.fix = None;
+                    self.seen = None;
                     self.fixes_used = 0;
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
@@ -1247,6 +1298,7 @@ impl Px4Vehicle {
             .fix
             .take()
             .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.lost_hold_s / 2.0)
+            .inspect(|(at, f)| self.seen = Some((*at, DVec2::from_array(f.offset_m))))
             .map(|(at, f)| {
                 let then = self.estimate_at(at).unwrap_or(p);
                 let d = then - p;
@@ -1264,7 +1316,22 @@ impl Px4Vehicle {
         let step = ctl.step(t_s, p.to_array(), fix);
         let attempts = ctl.attempt();
         match step {
-            LandingStep::Setpoint(q) => self.start_setpoints(DVec3::from_array(q)),
+            LandingStep::Setpoint(q) => {
+                let q = DVec3::from_array(q);
+                self.start_setpoints(q);
+                // Over the tag, steer on what the camera sees: a velocity
+                // towards the tag from its latest offset (the camera's own,
+                // free of the position estimate's lag and wander), the height
+                // from the controller's setpoint.
+                if let Some((at, off)) = self.seen
+                    && now.since(at).as_secs_f64() <= pr.fresh_fix_s
+                    && p.z < pr.acquire_alt_m + 0.5
+                {
+                    let xy = (off * SERVO_GAIN).clamp_length_max(SERVO_MAX_MPS);
+                    let vz = ((q.z - p.z) * SERVO_GAIN).clamp(-pr.descend_mps, 1.0);
+                    self.velocity = Some(DVec3::new(xy.x, xy.y, vz));
+                }
+            }
             LandingStep::Touchdown(q) => {
                 let d = DVec2::new(q[0], q[1]).distance(p.truncate());
                 self.say(format!(
@@ -1827,6 +1894,20 @@ mod tests {
         MavMessage::STATUSTEXT(t)
     }
 
+    /// A vehicle in OFFBOARD at 15 m, PX4 local north `n`, east `e`.
+    fn flying(c: VehicleConfig, n: f32, e: f32) -> Px4Vehicle {
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        let mut v = Px4Vehicle::new(c, t(0.0));
+        v.handle_message(
+            t(0.0),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
+        at_15m(&mut v, n, e);
+        drain(&mut v);
+        v
+    }
+
     fn event(name: &str, args: &[u8]) -> MavMessage {
         let mut e = EVENT_DATA {
             id: super::events::event_id(name),
@@ -1849,17 +1930,9 @@ mod tests {
 
     #[test]
     fn px4s_events_name_the_cause_even_after_the_mode_change() {
-        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
         let hold = (4 << 16) | (3 << 24);
         let rtl = (4 << 16) | (5 << 24);
-        let mut v = Px4Vehicle::new(cfg(), t(0.0));
-        v.handle_message(
-            t(0.0),
-            1,
-            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
-        );
-        at_15m(&mut v, 20.0, 10.0);
-        drain(&mut v);
+        let mut v = flying(cfg(), 20.0, 10.0);
         // A geofence breach: a generic failsafe into Hold, and the health
         // report naming the fence only after the heartbeat shows Hold.
         v.handle_message(
@@ -1919,22 +1992,14 @@ mod tests {
     /// finds the tag. Returns the NAV_LANDs sent, where the vehicle was
     /// when the last one went, and the adapter's log.
     fn precision_landing(see: impl Fn(f64) -> bool) -> (usize, DVec3, Vec<String>) {
-        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
         let mut c = cfg();
         c.precision = Some(Precision {
             landing: LandingConfig::default(),
             divert_offset_m: DVec2::new(3.0, 0.0),
         });
         let tag = c.station_m + DVec2::new(0.3, 0.0);
-        let mut v = Px4Vehicle::new(c, t(0.0));
-        v.handle_message(
-            t(0.0),
-            1,
-            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
-        );
         // Over the pad at 15 m (PX4 local: north 0, east 0).
-        at_15m(&mut v, 0.0, 0.0);
-        drain(&mut v);
+        let mut v = flying(c, 0.0, 0.0);
         v.handle_command(t(0.0), &Command::Land { seq: 9 });
         let mut p = DVec3::new(100.0, 50.0, 15.0);
         let (mut lands, mut at_land) = (0, p);
@@ -2047,14 +2112,7 @@ mod tests {
         let offboard = u32::from(px4_mode::OFFBOARD) << 16;
         let land = (4 << 16) | (6 << 24);
         let hold = (4 << 16) | (3 << 24);
-        let mut v = Px4Vehicle::new(cfg(), t(0.0));
-        v.handle_message(
-            t(0.0),
-            1,
-            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
-        );
-        at_15m(&mut v, 20.0, 10.0);
-        drain(&mut v);
+        let mut v = flying(cfg(), 20.0, 10.0);
         // PX4's failsafe: "Failsafe activated", then AUTO.LAND, CRITICAL.
         v.handle_message(t(1.0), 1, &statustext("Failsafe activated"));
         v.handle_message(t(1.1), 1, &heartbeat_in(land, MavState::MAV_STATE_CRITICAL));
