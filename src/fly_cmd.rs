@@ -639,7 +639,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                     if vehicle.wants_tag()
                         && let Some(t) = vehicle.true_pose()
                     {
-                        cam.request(t.at, t.position_m, t.yaw_rad);
+                        let _ = cam.request(t.at, t.position_m, t.yaw_rad);
                     }
                     while let Some(r) = cam.poll() {
                         busy = true;

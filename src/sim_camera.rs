@@ -136,13 +136,14 @@ impl SimCamera {
 
     /// Asks for a frame from the vehicle's true position (farm metres, z
     /// above the pad's top) and heading, unless one is being drawn or the
-    /// last was asked for less than a tenth of a second ago.
-    pub fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) {
+    /// last was asked for less than a tenth of a second ago; says whether
+    /// it was taken.
+    pub fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) -> bool {
         let soon = self
             .last
             .is_some_and(|t| t.elapsed().as_secs_f64() < 1.0 / MAX_FPS);
         if self.busy || soon {
-            return;
+            return false;
         }
         self.last = Some(std::time::Instant::now());
         let pose = CameraPose {
@@ -155,6 +156,7 @@ impl SimCamera {
             pitch_rad: -std::f64::consts::FRAC_PI_2,
         };
         self.busy = self.tx.try_send((taken, pose)).is_ok();
+        self.busy
     }
 
     /// The next frame's result, if one is done.
@@ -227,11 +229,15 @@ mod tests {
             ] {
                 let p = DVec3::new(pad.x - off[0], pad.y - off[1], h);
                 let yaw = f64::to_radians(yaw_deg);
-                cam.request(Timestamp(0), p, yaw);
+                let t0 = std::time::Instant::now();
+                while !cam.request(Timestamp(0), p, yaw) {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
                 let seen = loop {
                     if let Some(r) = cam.poll() {
                         break r.expect("a frame");
                     }
+                    assert!(t0.elapsed().as_secs() < 30, "no frame in 30 s");
                     std::thread::sleep(std::time::Duration::from_millis(5));
                 };
                 let tag = seen
