@@ -17,7 +17,10 @@
 //! `scripts/test.sh` is the suite this test is part of. A trailing `&`
 //! runs a command in the background until its block ends. The Python
 //! commands need `.venv` (scripts/setup.sh); without it they are skipped,
-//! saying so, unless GUARD_REQUIRE_PYMAVLINK is set.
+//! saying so, unless GUARD_REQUIRE_PYMAVLINK is set. UDP port 14540 in a
+//! command (PX4's offboard link, which the docs use for the test vehicle)
+//! becomes a free port, the same for the whole run, so that a PX4 SITL on
+//! the same machine does not clash with it.
 
 mod common;
 
@@ -156,6 +159,17 @@ enum Kind {
     Other,
 }
 
+/// The free UDP port that stands for 14540 in this run.
+fn link_port() -> &'static str {
+    static PORT: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    PORT.get_or_init(|| {
+        std::net::UdpSocket::bind("127.0.0.1:0")
+            .and_then(|s| s.local_addr())
+            .map(|a| a.port().to_string())
+            .expect("a free port")
+    })
+}
+
 fn kind(ws: &[String], vars: &BTreeMap<String, String>) -> Kind {
     let ws: Vec<String> = ws
         .iter()
@@ -164,7 +178,7 @@ fn kind(ws: &[String], vars: &BTreeMap<String, String>) -> Kind {
             for (k, v) in vars {
                 w = w.replace(&format!("${k}"), v);
             }
-            w
+            w.replace("14540", link_port())
         })
         .collect();
     let Some(first) = ws.first() else {
