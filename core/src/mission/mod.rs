@@ -1200,8 +1200,12 @@ impl<P: Policy> Mission<P> {
                     || !matches!(s.mode, M::TakeOff | M::Hold)
                     || (self.engaged && s.mode != M::Guided)
             }
-            // Its own landing is what GUARD asked for.
-            Phase::Landing { touched: false } => s.mode != M::Land,
+            // Its own landing is what GUARD asked for; a take-off mode is
+            // the hop's own take-off (a retried landing), its heartbeat
+            // late.
+            Phase::Landing { touched: false } => {
+                s.failsafe || !matches!(s.mode, M::Land | M::TakeOff)
+            }
             _ => false,
         };
         if taken {

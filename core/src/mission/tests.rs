@@ -67,6 +67,9 @@ struct Bench {
     contacts_fail: u32,
     /// Landings after which the contacts close but measure 80 mOhm.
     contacts_high: u32,
+    /// Landings that end before the vehicle stops answering them (the
+    /// next is left under way).
+    lands_before_hang: Option<u32>,
     charging: bool,
     /// Every command, with its time.
     cmds: Vec<(Timestamp, Command)>,
@@ -92,6 +95,7 @@ impl Bench {
             log: Vec::new(),
             contacts_fail: 0,
             contacts_high: 0,
+            lands_before_hang: None,
             charging: false,
             cmds: Vec::new(),
             px4_has_it: false,
@@ -187,7 +191,11 @@ impl Bench {
                 self.input(Input::Battery(battery(self.soc)));
                 self.input(Input::Reached { seq });
             }
+            Command::Land { .. } if self.lands_before_hang == Some(0) => {}
             Command::Land { seq } => {
+                if let Some(n) = &mut self.lands_before_hang {
+                    *n -= 1;
+                }
                 self.now = self.now + Duration::from_secs(15);
                 self.soc -= 7.0 / 599.4;
                 self.input(Input::Reached { seq });
@@ -732,4 +740,39 @@ fn a_cause_named_after_the_mode_change_renames_the_takeover_once() {
         .filter(|e| matches!(e, Event::TookOff { .. }))
         .count();
     assert_eq!(took_off, 1);
+}
+
+#[test]
+fn the_hops_own_take_off_heard_late_is_no_takeover() {
+    let retried = || {
+        let mut b = Bench::new();
+        b.contacts_fail = 1;
+        b.lands_before_hang = Some(1);
+        let end = b.now + Duration::from_secs(3 * 3600);
+        b.run(end);
+        assert!(
+            b.log
+                .iter()
+                .any(|e| matches!(e, Event::LandingRetry { attempt: 2 })),
+            "{:#?}",
+            b.log
+        );
+        assert_eq!(b.m.flight_status(), FlightStatus::Landing);
+        b
+    };
+    // PX4's heartbeat still shows the hop's take-off, then its landing.
+    let mut b = retried();
+    b.input(autopilot(AutopilotMode::TakeOff, false));
+    b.input(autopilot(AutopilotMode::Land, false));
+    b.run(b.now + Duration::from_secs(1));
+    assert!(b.takeovers().is_empty(), "{:#?}", b.log);
+    // A ground station's hold in that landing is still a takeover.
+    let mut b = retried();
+    b.px4_has_it = true;
+    b.input(autopilot(AutopilotMode::Hold, false));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::Operator, TakeoverAnswer::Yield)]
+    );
 }
