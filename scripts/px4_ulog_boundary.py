@@ -35,6 +35,9 @@ def main():
     if not a.rootfs:
         print("px4_ulog_boundary: skipped: PX4_SITL_ROOTFS is not set")
         return 0
+    if not os.path.isdir(os.path.join(a.rootfs, "log")):
+        print(f"px4_ulog_boundary: --rootfs {a.rootfs}: not a PX4 SITL rootfs (no log folder)", file=sys.stderr)
+        return 2
     with open(FARM) as f:
         gj = json.load(f)
     boundary = next(shape(ft["geometry"]) for ft in gj["features"] if ft["properties"].get("role") == "boundary")
@@ -71,6 +74,9 @@ def main():
                "ended_inside": bool(last is not None and boundary.contains(last))}
         rows.append(row)
         print(json.dumps(row), flush=True)
+    if not rows:
+        print("px4_ulog_boundary: no flight log could be read", file=sys.stderr)
+        return 2
     bad = [r for r in rows if r["seconds_outside"] > 0 or not r["ended_inside"]]
     print(f"{len(rows) - len(bad)} of {len(rows)} flights inside the boundary all along (PX4's own log, SIH's truth)")
     return 0 if not bad else 1
