@@ -11,12 +11,21 @@
 //!
 //! PX4 has the last word. Every change of PX4's mode or failsafe flag
 //! (HEARTBEAT custom_mode and system_status CRITICAL) goes to the core as
-//! `Input::Autopilot`, with the cause PX4's recent STATUSTEXT names. The
+//! `Input::Autopilot`, with the cause PX4's recent events and STATUSTEXT
+//! name (and again when a cause is named after the change). The
 //! adapter asks for OFFBOARD only with a grant, and a grant is used up by
 //! the switch: one after each take-off and one for each `Engage`. So when
 //! PX4 leaves OFFBOARD on its own, no later command of the core's can
 //! switch it back; only the core's `Engage` can, once. `Release` stops the
 //! setpoints and drops whatever was under way.
+//!
+//! With [`Precision`], a landing is flown by the core's landing controller
+//! on the dock's tag: the caller feeds it tag fixes ([`Px4Vehicle::tag_fix`],
+//! from a camera), the controller's setpoints go out as offboard
+//! setpoints, the last metres as velocities towards what the camera sees,
+//! and its touchdown is one NAV_LAND. PX4 SITL's truth
+//! (HIL_STATE_QUATERNION) is kept for a simulated camera only
+//! ([`Px4Vehicle::true_pose`]); nothing here flies by it.
 
 use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
@@ -417,10 +426,11 @@ impl Px4Vehicle {
     fn report_autopilot(&mut self, now: Timestamp) {
         let cause = self.named_cause(now);
         let state = (self.custom_mode, self.failsafe, self.armed);
-        if let Some((m, f, a, c)) = self.reported {
-            if (m, f, a) == state && (cause.is_none() || cause == c) {
-                return;
-            }
+        if let Some((m, f, a, c)) = self.reported
+            && (m, f, a) == state
+            && (cause.is_none() || cause == c)
+        {
+            return;
         }
         self.reported = Some((state.0, state.1, state.2, cause));
         let mut detail = mode_name(self.custom_mode);
