@@ -11,7 +11,7 @@
 //! (exit 3, see [`Stopped`]).
 
 use crate::season_cmd::read_scenario;
-use crate::sim_camera::{Seen, SimCamera};
+use crate::sim_camera::SimCamera;
 use anyhow::{Context, Result, bail};
 use glam::DVec2;
 use guard_adapters::camera::{CameraThread, Polled, Source};
@@ -479,7 +479,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     let camera_pitch_deg = mission_cfg.camera_pitch_deg;
     let intrinsics = mission_cfg.camera;
     let mut frames_seen = 0u64;
-    let mut sim_frames: Vec<Seen> = Vec::new();
+    // The simulated camera's frames: how many, with the tag, milliseconds.
+    let mut sim_frames = (0u64, 0u64, 0.0f64);
     // A dry run's word on the dock's tag, from the first frame.
     let mut dry_tag: Option<String> = None;
     let mut last_alive: Option<Timestamp> = None;
@@ -650,7 +651,9 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                                 {
                                     vehicle.tag_fix(seen.taken, cam.fix(tag, yaw));
                                 }
-                                sim_frames.push(seen);
+                                sim_frames.0 += 1;
+                                sim_frames.1 += u64::from(seen.tag_in_camera_m.is_some());
+                                sim_frames.2 += seen.took_ms;
                             }
                             Err(e) => eprintln!("{} simulated camera: {e}", stamp(&clock, now)),
                         }
@@ -880,13 +883,9 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         Ok(())
     };
     let flown = flight();
-    if !sim_frames.is_empty() {
-        let n = sim_frames.len();
-        let found = sim_frames
-            .iter()
-            .filter(|f| f.tag_in_camera_m.is_some())
-            .count();
-        let ms = sim_frames.iter().map(|f| f.took_ms).sum::<f64>() / n as f64;
+    if sim_frames.0 > 0 {
+        let (n, found, total_ms) = sim_frames;
+        let ms = total_ms / n as f64;
         eprintln!(
             "simulated camera: {n} frame(s), the tag found in {found}, {ms:.0} ms a frame to render and search"
         );
