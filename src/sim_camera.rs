@@ -12,18 +12,16 @@
 
 use anyhow::{Context, Result};
 use glam::DVec3;
+use guard_adapters::camera::find_tags;
+use guard_adapters::onnx::RgbImage;
 use guard_core::camera::{Camera, CameraPose, Intrinsics};
 use guard_core::farm::Farm;
 use guard_core::landing::TagFix;
 use guard_core::time::Timestamp;
 use guard_core::vision::aruco::pose::{CameraMatrix, estimate_pose};
-use guard_core::vision::aruco::{GreyImage, Params, detect, grey_from_rgb};
+use guard_render::scene::DOCK_TAG_HEIGHT_M;
 use guard_render::{Light, LightKind, Marker, Renderer, Style};
 use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
-
-/// Height of the pad's top above the ground, where the tag lies (the
-/// renderer's dock: 0.15 m of pad, the marker 3 mm above it).
-const TAG_Z_M: f64 = 0.153;
 
 /// The camera's auto-exposure at night: the renderer's infrared
 /// illuminator falls off with the square of the distance and is set for the
@@ -99,11 +97,12 @@ impl SimCamera {
                     let t0 = std::time::Instant::now();
                     let light = exposed(nominal, pose.position_m[2]);
                     let seen = r.render(&model, &[], &pose, &light).map(|f| {
-                        let grey = grey_from_rgb(&f.rgb);
-                        let found = GreyImage::new(f.width as usize, f.height as usize, &grey)
-                            .map(|g| detect(&g, marker.dictionary, &Params::default()))
-                            .unwrap_or_default();
-                        let tag = found
+                        let img = RgbImage {
+                            width: f.width,
+                            height: f.height,
+                            data: f.rgb,
+                        };
+                        let tag = find_tags(&img, marker.dictionary)
                             .iter()
                             .find(|d| d.id == marker.id)
                             .and_then(|d| estimate_pose(&d.corners, marker.side_m, &k))
@@ -150,7 +149,7 @@ impl SimCamera {
             position_m: [
                 position_m.x,
                 position_m.y,
-                position_m.z + TAG_Z_M + self.mount_m,
+                position_m.z + DOCK_TAG_HEIGHT_M + self.mount_m,
             ],
             yaw_rad,
             pitch_rad: -std::f64::consts::FRAC_PI_2,

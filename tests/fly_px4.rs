@@ -211,12 +211,7 @@ fn a_dry_run_says_whether_the_camera_sees_the_docks_tag() {
             "--out",
             &dir.join("frame0.png").to_string_lossy(),
         ]);
-        if !out.status.success() {
-            assert!(
-                std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-                "no renderer"
-            );
-            eprintln!("skipped: no renderer");
+        if !common::rendered(&out) {
             return;
         }
         let port = free_port();
@@ -348,12 +343,7 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
             "--out",
             &png.to_string_lossy(),
         ]);
-        if !out.status.success() {
-            assert!(
-                std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-                "no renderer"
-            );
-            eprintln!("skipped: no renderer");
+        if !common::rendered(&out) {
             return;
         }
     }

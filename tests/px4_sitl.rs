@@ -28,9 +28,27 @@ fn rootfs() -> Option<String> {
     }
 }
 
-fn script(py: &std::path::Path, args: &[&str]) -> (bool, String) {
+/// Runs one of the SITL scripts against PX4 (one at a time) with the
+/// `guard` under test, writing under a scratch folder; `None` when it
+/// skips. Its exit status and its output.
+fn sitl_script(script: &str, name: &str, args: &[&str]) -> Option<(bool, String)> {
+    let root = rootfs()?;
+    let _px4 = ONE_PX4.lock().unwrap_or_else(|e| e.into_inner());
+    let py = common::venv_python("pymavlink", "PX4_SITL_ROOTFS")?;
+    let out_dir = common::tempdir(name);
+    let path = common::fixture(&format!("../scripts/{script}"));
+    let mut all = vec![
+        path.to_str().expect("utf8"),
+        "--rootfs",
+        &root,
+        "--guard",
+        env!("CARGO_BIN_EXE_guard"),
+        "--out",
+        out_dir.to_str().expect("utf8"),
+    ];
+    all.extend_from_slice(args);
     let out = std::process::Command::new(py)
-        .args(args)
+        .args(&all)
         .output()
         .expect("the script runs");
     let text = format!(
@@ -38,65 +56,27 @@ fn script(py: &std::path::Path, args: &[&str]) -> (bool, String) {
         String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
-    (out.status.success(), text)
+    Some((out.status.success(), text))
 }
 
 #[test]
 fn px4s_blind_landing_after_gps_loss_is_never_undone() {
-    let Some(root) = rootfs() else { return };
-    let _px4 = ONE_PX4.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(py) = common::venv_python("pymavlink", "PX4_SITL_ROOTFS") else {
+    let Some((ok, text)) = sitl_script(
+        "px4_fault_matrix.py",
+        "px4-sitl-gps",
+        &["--rows", "gps_loss"],
+    ) else {
         return;
     };
-    let dir = common::tempdir("px4-sitl-gps");
-    let guard = env!("CARGO_BIN_EXE_guard");
-    let matrix = common::fixture("../scripts/px4_fault_matrix.py");
-    let out = dir.join("matrix");
-    let (ok, text) = script(
-        &py,
-        &[
-            matrix.to_str().expect("utf8"),
-            "--rootfs",
-            &root,
-            "--guard",
-            guard,
-            "--rows",
-            "gps_loss",
-            "--out",
-            out.to_str().expect("utf8"),
-        ],
-    );
     assert!(ok, "{text}");
     assert!(text.contains("position_loss: yield"), "{text}");
 }
 
 #[test]
 fn a_tag_guided_landing_touches_down_within_10_cm() {
-    let Some(root) = rootfs() else { return };
-    let _px4 = ONE_PX4.lock().unwrap_or_else(|e| e.into_inner());
-    let Some(py) = common::venv_python("pymavlink", "PX4_SITL_ROOTFS") else {
+    let args = ["--runs", "1", "--short-tour", "--sim-camera", "night"];
+    let Some((ok, text)) = sitl_script("px4_landing.py", "px4-sitl-landing", &args) else {
         return;
     };
-    let dir = common::tempdir("px4-sitl-landing");
-    let guard = env!("CARGO_BIN_EXE_guard");
-    let landing = common::fixture("../scripts/px4_landing.py");
-    let out = dir.join("landing");
-    let (ok, text) = script(
-        &py,
-        &[
-            landing.to_str().expect("utf8"),
-            "--rootfs",
-            &root,
-            "--guard",
-            guard,
-            "--runs",
-            "1",
-            "--short-tour",
-            "--sim-camera",
-            "night",
-            "--out",
-            out.to_str().expect("utf8"),
-        ],
-    );
     assert!(ok, "{text}");
 }

@@ -17,9 +17,8 @@ use std::path::Path;
 
 /// The paper farm's station S1, where the dock is.
 const DOCK: [f64; 2] = [105.0, 150.0];
-/// Height of the marker's black cells above the ground (pad 0.15 m, white
-/// 2 mm above it, black 1 mm above the white).
-const MARKER_Z: f64 = 0.153;
+/// Height of the marker's black cells above the ground.
+const MARKER_Z: f64 = guard_render::scene::DOCK_TAG_HEIGHT_M;
 /// Half the marker's side.
 const HALF: f64 = 0.08;
 

@@ -32,6 +32,9 @@ impl Default for Marker {
     }
 }
 
+/// How far a marker's black cells are drawn above its white, metres.
+pub(crate) const BLACK_LIFT_M: f32 = 0.001;
+
 impl Marker {
     /// Checks the id against the dictionary and the size.
     pub fn validate(&self) -> Result<(), String> {
@@ -99,7 +102,7 @@ impl Marker {
         let cells = self.cells();
         let x0 = -(self.side_m as f32) / 2.0;
         let y0 = self.side_m as f32 / 2.0;
-        let zb = z + 0.001;
+        let zb = z + BLACK_LIFT_M;
         for r in 0..n {
             for c in 0..n {
                 if cells[r * n + c] {

@@ -25,6 +25,13 @@ const MARGIN_M: f64 = 300.0;
 /// Dock pad side and height, metres.
 const PAD_SIDE_M: f32 = 1.2;
 const PAD_HEIGHT_M: f32 = 0.15;
+/// The dock marker's white above the pad's top, metres.
+const MARKER_LIFT_M: f32 = 0.002;
+/// Height of the dock tag's black cells above the ground, metres: the
+/// pad, the marker's white above it, the black above that. What a camera
+/// measures its distance to.
+pub const DOCK_TAG_HEIGHT_M: f64 =
+    (PAD_HEIGHT_M + MARKER_LIFT_M + crate::aruco::BLACK_LIFT_M) as f64;
 
 /// How the farm should look.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -489,7 +496,7 @@ fn dock(at: Vec2, marker: &Marker, mesh: &mut Mesh) {
         ];
         mesh.prism(&rail, &r, PAD_HEIGHT_M, PAD_HEIGHT_M + 0.06);
     }
-    mesh.append(&marker.mesh(at, Vec2::Y, PAD_HEIGHT_M + 0.002));
+    mesh.append(&marker.mesh(at, Vec2::Y, PAD_HEIGHT_M + MARKER_LIFT_M));
 }
 
 #[cfg(test)]

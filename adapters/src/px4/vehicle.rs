@@ -222,6 +222,20 @@ enum Task {
     },
 }
 
+impl Task {
+    /// A landing under way, under the core's new number for it (the core
+    /// repeats a landing it has not heard finish); `None` for other tasks.
+    fn landing_renumbered(self, seq: u32) -> Option<Task> {
+        Some(match self {
+            Task::LandApproach { .. } => Task::LandApproach { seq },
+            Task::LandPrecise { .. } => Task::LandPrecise { seq },
+            Task::LandBeside { spot, .. } => Task::LandBeside { seq, spot },
+            Task::Land { .. } => Task::Land { seq },
+            _ => return None,
+        })
+    }
+}
+
 #[derive(Debug, Clone)]
 struct PendingCommand {
     cmd: COMMAND_LONG_DATA,
@@ -275,26 +289,43 @@ pub struct Px4Vehicle {
     texts: VecDeque<Said>,
     /// A STATUSTEXT being put together from its chunks: its id and text.
     chunks: Option<(u16, String)>,
-    /// The landing controller of the landing under way.
-    landing: Option<LandingController>,
-    /// When the landing started, and when it next steps.
-    landing_clock: Option<(Timestamp, Timestamp)>,
-    /// The latest fix of the tag, and when its frame was taken.
-    fix: Option<(Timestamp, TagFix)>,
+    /// The precision landing under way.
+    landing: Option<PreciseLanding>,
     /// The last landing ended on the safe spot beside the dock.
     beside_dock: bool,
-    /// Tag fixes the landing under way has used.
-    fixes_used: u32,
-    /// Position estimates of the last two seconds, for dating tag fixes.
-    recent: VecDeque<(Timestamp, DVec3)>,
-    /// The latest fix as the camera saw it, and when its frame was taken:
-    /// the visual servo steers on it.
-    seen: Option<(Timestamp, DVec2)>,
     /// A velocity setpoint that replaces the position one, farm axes.
     velocity: Option<DVec3>,
     /// The simulator's truth, latest, and the ground's altitude under it.
     truth: Option<TruePose>,
     truth_ground_amsl_m: Option<f64>,
+}
+
+/// A precision landing under way: the core's controller and what feeds it.
+#[derive(Debug, Clone)]
+struct PreciseLanding {
+    ctl: LandingController,
+    /// When it started, and when the controller next steps (10 a second).
+    start: Timestamp,
+    next: Timestamp,
+    /// The latest fix of the tag, and when its frame was taken.
+    fix: Option<(Timestamp, TagFix)>,
+    /// The latest fix as the camera saw it, and when: the visual servo
+    /// steers on it.
+    seen: Option<(Timestamp, DVec2)>,
+    /// Fixes used so far.
+    fixes: u32,
+    /// Position estimates of the last two seconds, for dating fixes.
+    recent: VecDeque<(Timestamp, DVec3)>,
+}
+
+impl PreciseLanding {
+    /// The position estimate nearest `t`.
+    fn estimate_at(&self, t: Timestamp) -> Option<DVec3> {
+        self.recent
+            .iter()
+            .min_by_key(|(at, _)| (t.0 - at.0).abs())
+            .map(|(_, p)| *p)
+    }
 }
 
 /// Something PX4 said, and the cause it names.
@@ -316,6 +347,11 @@ fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
         (p.x - station.x) as f32,
         (-p.z) as f32,
     ]
+}
+
+/// A farm velocity (east, north, up) as PX4's (north, east, down).
+fn farm_velocity_to_ned(v: DVec3) -> [f32; 3] {
+    [v.y as f32, v.x as f32, (-v.z) as f32]
 }
 
 fn ned_to_farm(station: DVec2, n: f32, e: f32, d: f32) -> DVec3 {
@@ -359,12 +395,7 @@ impl Px4Vehicle {
             texts: VecDeque::new(),
             chunks: None,
             landing: None,
-            landing_clock: None,
-            fix: None,
             beside_dock: false,
-            fixes_used: 0,
-            recent: VecDeque::new(),
-            seen: None,
             velocity: None,
             truth: None,
             truth_ground_amsl_m: None,
@@ -384,8 +415,8 @@ impl Px4Vehicle {
     /// A fix of the dock's tag from a frame taken at `taken`: where the tag
     /// is from the vehicle, farm metres.
     pub fn tag_fix(&mut self, taken: Timestamp, fix: TagFix) {
-        if self.wants_tag() {
-            self.fix = Some((taken, fix));
+        if let Some(l) = &mut self.landing {
+            l.fix = Some((taken, fix));
         }
     }
 
@@ -732,65 +763,43 @@ impl Px4Vehicle {
         self.velocity = None;
     }
 
+    /// The setpoint under way: a velocity where one replaces the position,
+    /// else the position.
     fn send_setpoint(&mut self) {
+        use PositionTargetTypemask as M;
         let Some(sp) = self.setpoint else { return };
-        if let Some(v) = self.velocity {
-            self.send_velocity(v);
-            return;
-        }
-        let [x, y, z] = farm_to_ned(self.cfg.station_m, sp);
-        let ignore = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VX_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VY_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_VZ_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
+        let (pos, vel, free) = match self.velocity {
+            Some(v) => (
+                [0.0; 3],
+                farm_velocity_to_ned(v),
+                M::POSITION_TARGET_TYPEMASK_X_IGNORE
+                    | M::POSITION_TARGET_TYPEMASK_Y_IGNORE
+                    | M::POSITION_TARGET_TYPEMASK_Z_IGNORE,
+            ),
+            None => (
+                farm_to_ned(self.cfg.station_m, sp),
+                [0.0; 3],
+                M::POSITION_TARGET_TYPEMASK_VX_IGNORE
+                    | M::POSITION_TARGET_TYPEMASK_VY_IGNORE
+                    | M::POSITION_TARGET_TYPEMASK_VZ_IGNORE,
+            ),
+        };
+        let ignore = free
+            | M::POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_AY_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_YAW_IGNORE
+            | M::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
         self.out
             .push_back(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
                 SET_POSITION_TARGET_LOCAL_NED_DATA {
                     time_boot_ms: 0,
-                    x,
-                    y,
-                    z,
-                    vx: 0.0,
-                    vy: 0.0,
-                    vz: 0.0,
-                    afx: 0.0,
-                    afy: 0.0,
-                    afz: 0.0,
-                    yaw: 0.0,
-                    yaw_rate: 0.0,
-                    type_mask: ignore,
-                    target_system: self.cfg.target_system,
-                    target_component: self.cfg.target_component,
-                    coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
-                },
-            ));
-        self.setpoints_sent += 1;
-    }
-
-    /// A velocity setpoint, farm axes, m/s (position ignored).
-    fn send_velocity(&mut self, v: DVec3) {
-        let ignore = PositionTargetTypemask::POSITION_TARGET_TYPEMASK_X_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Y_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_Z_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AX_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AY_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_AZ_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_IGNORE
-            | PositionTargetTypemask::POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE;
-        self.out
-            .push_back(MavMessage::SET_POSITION_TARGET_LOCAL_NED(
-                SET_POSITION_TARGET_LOCAL_NED_DATA {
-                    time_boot_ms: 0,
-                    x: 0.0,
-                    y: 0.0,
-                    z: 0.0,
-                    vx: v.y as f32,
-                    vy: v.x as f32,
-                    vz: (-v.z) as f32,
+                    x: pos[0],
+                    y: pos[1],
+                    z: pos[2],
+                    vx: vel[0],
+                    vy: vel[1],
+                    vz: vel[2],
                     afx: 0.0,
                     afy: 0.0,
                     afz: 0.0,
@@ -871,39 +880,24 @@ impl Px4Vehicle {
                 // The core repeats a landing it has not heard finish; one
                 // under way goes on under the new number (no second
                 // settling, no second NAV_LAND).
-                match self.task {
-                    Task::LandApproach { .. } => {
-                        self.task = Task::LandApproach { seq };
-                        return;
-                    }
-                    Task::LandPrecise { .. } => {
-                        self.task = Task::LandPrecise { seq };
-                        return;
-                    }
-                    Task::LandBeside { spot, .. } => {
-                        self.task = Task::LandBeside { seq, spot };
-                        return;
-                    }
-                    Task::Land { .. } => {
-                        self.task = Task::Land { seq };
-                        self.check_land_done();
-                        return;
-                    }
-                    _ => {}
+                if let Some(task) = self.task.landing_renumbered(seq) {
+                    self.task = task;
+                    self.check_land_done();
+                    return;
                 }
                 self.beside_dock = false;
                 if let Some(pr) = self.cfg.precision {
                     let pad = self.cfg.station_m;
                     let spot = pad + pr.divert_offset_m;
-                    self.landing = Some(LandingController::new(
-                        pr.landing,
-                        pad.to_array(),
-                        spot.to_array(),
-                    ));
-                    self.landing_clock = Some((now, now));
-                    self.fix = None;
-                    self.seen = None;
-                    self.fixes_used = 0;
+                    self.landing = Some(PreciseLanding {
+                        ctl: LandingController::new(pr.landing, pad.to_array(), spot.to_array()),
+                        start: now,
+                        next: now,
+                        fix: None,
+                        seen: None,
+                        fixes: 0,
+                        recent: VecDeque::new(),
+                    });
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
                     self.landing_step(now);
@@ -939,7 +933,6 @@ impl Px4Vehicle {
                 self.task = Task::Idle;
                 self.setpoint = None;
                 self.landing = None;
-                self.landing_clock = None;
                 self.pending = None;
                 self.offboard_grant = false;
                 self.say(format!("released: PX4 has the vehicle ({})", self.mode()));
@@ -1068,13 +1061,15 @@ impl Px4Vehicle {
             MavMessage::LOCAL_POSITION_NED(p) => {
                 let pos = ned_to_farm(self.cfg.station_m, p.x, p.y, p.z);
                 self.position = Some(pos);
-                self.recent.push_back((now, pos));
-                while self
-                    .recent
-                    .front()
-                    .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(2))
-                {
-                    self.recent.pop_front();
+                if let Some(l) = &mut self.landing {
+                    l.recent.push_back((now, pos));
+                    while l
+                        .recent
+                        .front()
+                        .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(2))
+                    {
+                        l.recent.pop_front();
+                    }
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
@@ -1258,7 +1253,6 @@ impl Px4Vehicle {
                 self.beside_dock = true;
                 self.land_here(now, seq);
             }
-            Task::LandPrecise { .. } => self.landing_step(now),
             // Done once PX4 has finished its own take-off (it then holds):
             // asking for OFFBOARD before would race its switch to hold.
             Task::TakeOff { seq, altitude_m }
@@ -1286,45 +1280,36 @@ impl Px4Vehicle {
 
     /// One step of the landing controller (10 a second).
     fn landing_step(&mut self, now: Timestamp) {
-        let (Task::LandPrecise { seq }, Some((start, next)), Some(p)) =
-            (self.task, self.landing_clock, self.position)
-        else {
+        let (Task::LandPrecise { seq }, Some(p)) = (self.task, self.position) else {
             return;
         };
-        if now < next {
-            return;
-        }
-        self.landing_clock = Some((start, now + Duration::from_secs_f64(0.1)));
-        if self.landing.is_none() {
-            return;
-        }
         let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
+        let Some(l) = self.landing.as_mut().filter(|l| now >= l.next) else {
+            return;
+        };
+        l.next = now + Duration::from_secs_f64(0.1);
         // Each fix once; one from an old frame says where the tag was, not
         // where it is. A fix is where the tag was from the vehicle when the
         // frame was taken: it is moved into the estimate's frame with the
         // estimate of that moment, so that the vehicle's motion since does
         // not count twice.
-        let fix = self
+        let fix = l
             .fix
             .take()
             .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.lost_hold_s / 2.0)
-            .inspect(|(at, f)| self.seen = Some((*at, DVec2::from_array(f.offset_m))))
             .map(|(at, f)| {
-                let then = self.estimate_at(at).unwrap_or(p);
-                let d = then - p;
+                l.seen = Some((at, DVec2::from_array(f.offset_m)));
+                let d = l.estimate_at(at).unwrap_or(p) - p;
                 TagFix {
                     offset_m: [f.offset_m[0] + d.x, f.offset_m[1] + d.y],
                     height_m: f.height_m - d.z,
                 }
             });
-        self.fixes_used += u32::from(fix.is_some());
-        let fixes = self.fixes_used;
-        let t_s = now.since(start).as_secs_f64();
-        let Some(ctl) = self.landing.as_mut() else {
-            return;
-        };
-        let step = ctl.step(t_s, p.to_array(), fix);
-        let attempts = ctl.attempt();
+        l.fixes += u32::from(fix.is_some());
+        let (fixes, seen) = (l.fixes, l.seen);
+        let t_s = now.since(l.start).as_secs_f64();
+        let step = l.ctl.step(t_s, p.to_array(), fix);
+        let attempts = l.ctl.attempt();
         match step {
             LandingStep::Setpoint(q) => {
                 let q = DVec3::from_array(q);
@@ -1333,7 +1318,7 @@ impl Px4Vehicle {
                 // towards the tag from its latest offset (the camera's own,
                 // free of the position estimate's lag and wander), the height
                 // from the controller's setpoint.
-                if let Some((at, off)) = self.seen
+                if let Some((at, off)) = seen
                     && now.since(at).as_secs_f64() <= pr.fresh_fix_s
                     && p.z < pr.acquire_alt_m + 0.5
                 {
@@ -1366,14 +1351,6 @@ impl Px4Vehicle {
                 self.start_setpoints(spot);
             }
         }
-    }
-
-    /// The position estimate nearest `t`, of the last two seconds' of them.
-    fn estimate_at(&self, t: Timestamp) -> Option<DVec3> {
-        self.recent
-            .iter()
-            .min_by_key(|(at, _)| (t.0 - at.0).abs())
-            .map(|(_, p)| *p)
     }
 
     /// SITL's truth: WGS84 to farm metres, the quaternion (NED) to a heading.
@@ -1409,7 +1386,6 @@ impl Px4Vehicle {
         self.task = Task::Land { seq };
         self.setpoint = None;
         self.landing = None;
-        self.landing_clock = None;
         self.say("landing".into());
         self.command(
             now,
@@ -1438,8 +1414,8 @@ impl Px4Vehicle {
         if self.setpoint.is_some() {
             t = t.min(self.next_setpoint);
         }
-        if let Some((_, next)) = self.landing_clock {
-            t = t.min(next);
+        if let Some(l) = &self.landing {
+            t = t.min(l.next);
         }
         if let Some(p) = &self.pending {
             t = t.min(p.sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s));
