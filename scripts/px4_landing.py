@@ -99,23 +99,28 @@ def one(a, k):
         r["touchdown_from_pad_m"] = round(math.hypot(e, n), 3)
         r["nav_land_commands"] = len(relay.land_commands)
         # Arrival over the pad: the last time the truth came within 1.5 m of
-        # the pad while still above 5 m, before the first NAV_LAND.
+        # the pad while still above 5 m, before the first NAV_LAND (GPS-only
+        # landings) or before touchdown (tag landings touch down under
+        # offboard control); touchdown: the truth first below 0.2 m after.
         first_land = relay.land_commands[0] if relay.land_commands else None
         arrive = None
         for w, x, y, z in track:
-            if first_land and w > first_land:
+            if (first_land and w > first_land) or (arrive and z - m.HOME[2] < 0.2):
                 break
             if math.hypot(x, y) < 1.5 and z - m.HOME[2] > 5:
                 arrive = arrive or w
             elif arrive and math.hypot(x, y) >= 1.5:
                 arrive = None
-        down = next((w for w, x, y, z in track if first_land and w > first_land and z - m.HOME[2] < 0.2), None)
+        down = next((w for w, x, y, z in track if arrive and w > arrive and z - m.HOME[2] < 0.2), None)
         if arrive and down:
             r["landing_s_from_arrival"] = round((down - arrive) * a.speed, 1)
         r["pass"] = bool(airborne and on_ground and r["nav_land_commands"] == 1)
         if a.sim_camera:
-            # A tag-guided landing must touch down within 10 cm, in 30 s.
-            r["pass"] = bool(r["pass"] and r["touchdown_from_pad_m"] <= 0.10
+            # A tag-guided landing touches down under offboard control (a
+            # NAV_LAND only when PX4 has not landed it in time): within
+            # 10 cm, in 30 s.
+            r["pass"] = bool(airborne and on_ground and r["nav_land_commands"] <= 1
+                             and r["touchdown_from_pad_m"] <= 0.10
                              and r.get("landing_s_from_arrival", 1e9) <= 30.0)
     except Exception as ex:
         r["error"] = str(ex)
@@ -163,7 +168,7 @@ def main():
     with open(os.path.join(a.out, "landings.json"), "w") as f:
         json.dump(results, f, indent=2)
     ok = sum(1 for r in results if r.get("pass"))
-    what = "within 10 cm in 30 s, with one NAV_LAND" if a.sim_camera else "on the ground with one NAV_LAND"
+    what = "within 10 cm in 30 s" if a.sim_camera else "on the ground with one NAV_LAND"
     print(f"{ok} of {len(results)} landings {what}; written to {a.out}/landings.json")
     return 0 if ok == len(results) else 1
 

@@ -30,6 +30,12 @@ companion that asks for it (MAV_CMD_SET_MESSAGE_INTERVAL, id 115).
 --gps-bias-m E,N puts its position estimate (what it flies by and reports)
 that far off the truth, growing in over the first 20 s of flight: a precision landing must find the pad anyway. The
 report's "touchdowns" say where every landing ended, by the truth.
+--velocity-bias-mps A biases its velocity estimate against the truth by a
+slow swing of A m/s (as PX4 SITL's EKF2 is, by up to 0.9 m/s): velocity
+setpoints are flown in that estimate, so the truth moves at the setpoint
+minus the bias, while the position estimate follows the truth. Told to go
+down (0.55 m/s or faster) while on the ground, it disarms a second later, as
+PX4's land detector does in OFFBOARD.
 
 Time runs --speed times faster than the wall clock, as PX4 SITL's speed
 factor; `guard fly --time-scale` must be the same.
@@ -74,6 +80,8 @@ def main():
     ap.add_argument("--pilot-at", type=float, default=-1.0)
     ap.add_argument("--report", default="")
     ap.add_argument("--gps-bias-m", default="0,0", help="estimate minus truth, east,north metres")
+    ap.add_argument("--velocity-bias-mps", type=float, default=0.0,
+                    help="the velocity estimate's swing against the truth, m/s")
     ap.add_argument("--dock-port", type=int, default=0, help="also be the dock controller (line protocol) on this TCP port")
     a = ap.parse_args()
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
@@ -96,6 +104,8 @@ def main():
     sp = None
     sp_vel = None  # a velocity setpoint replaces the position one
     sp_time = -1e9
+    est_vel = [0.0, 0.0, 0.0]  # the velocity estimate, NED
+    pushing_s = 0.0  # told to go down while on the ground, seconds
     takeoff_alt = 0.0
     land_xy = [0.0, 0.0]
     battery = 100.0
@@ -292,6 +302,9 @@ def main():
         # Kinematics.
         main_mode = (mode >> 16) & 0xFF
         sub = (mode >> 24) & 0xFF
+        vel_bias = (a.velocity_bias_mps * math.sin(t / 1.3), a.velocity_bias_mps * math.cos(t / 1.7))
+        before = list(pos)
+        flew_velocity = False
         def move_to(target, vmax_xy, vmax_z):
             dx, dy, dz = target[0] - pos[0], target[1] - pos[1], target[2] - pos[2]
             dxy = math.hypot(dx, dy)
@@ -315,9 +328,16 @@ def main():
                 report["takeovers"].append({"t": t, "by": "hold", "mode": mode, "text": ""})
                 write_report()
             elif sp_vel is not None:
-                for k in range(3):
-                    pos[k] += sp_vel[k] * dt
-                pos[2] = min(pos[2], 0.0)
+                # Flown in the biased velocity estimate.
+                pos[0] += (sp_vel[0] - vel_bias[0]) * dt
+                pos[1] += (sp_vel[1] - vel_bias[1]) * dt
+                pos[2] = min(pos[2] + sp_vel[2] * dt, 0.0)
+                est_vel, flew_velocity = list(sp_vel), True
+                # PX4's land detector: pushed down on the ground, it disarms.
+                pushing_s = pushing_s + dt if (pos[2] >= -0.01 and sp_vel[2] >= 0.55) else 0.0
+                if pushing_s >= 1.0:
+                    armed, pushing_s = False, 0.0
+                    print(f"sim t={t:.1f}: landed under offboard control", flush=True)
             elif sp is not None:
                 move_to(sp, a.cruise * 1.6, 3.0)
         elif armed and owner in ("pilot", "failsafe", "rtl") and (
@@ -336,6 +356,9 @@ def main():
                 pos[2] = 0.0
                 armed = False
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
+        if not flew_velocity and dt > 0:
+            est_vel = [(pos[0] - before[0]) / dt + vel_bias[0], (pos[1] - before[1]) / dt + vel_bias[1],
+                       (pos[2] - before[2]) / dt]
         if owner is not None and not armed and pos[2] >= -0.01:
             where = math.hypot(pos[0], pos[1])
             report["landed"].append({"t": t, "by": owner, "from_home_m": where})
@@ -408,7 +431,7 @@ def main():
                 next_hb = t + 1.0
             if t >= next_pos:
                 tb = int(t * 1000) & 0xFFFFFFFF
-                m.local_position_ned_send(tb, pos[0], pos[1], pos[2], 0, 0, 0)
+                m.local_position_ned_send(tb, pos[0], pos[1], pos[2], *est_vel)
                 lat = lat0 + pos[0] / m_per_deg_lat
                 lon = lon0 + pos[1] / m_per_deg_lon
                 m.global_position_int_send(tb, int(lat * 1e7), int(lon * 1e7), int((alt0 - pos[2]) * 1000), int(-pos[2] * 1000), 0, 0, 0, 0)

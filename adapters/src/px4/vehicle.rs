@@ -30,7 +30,7 @@
 use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
-use guard_core::landing::{LandingConfig, LandingController, Step as LandingStep, TagFix};
+use guard_core::landing::{LandingConfig, LandingController, Step as LandingStep, TagFix, TagServo};
 use guard_core::mission::{
     AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
     TakeoverCause, Telemetry,
@@ -207,6 +207,13 @@ enum Task {
     LandPrecise {
         seq: u32,
     },
+    /// The precision landing's last few decimetres: down under offboard
+    /// control at the touchdown speed, the servo still steering, until
+    /// PX4's land detector disarms (NAV_LAND if it has not by `until`).
+    Touchdown {
+        seq: u32,
+        until: Timestamp,
+    },
     /// Flying to the safe spot beside the dock, then landing there.
     LandBeside {
         seq: u32,
@@ -229,6 +236,7 @@ impl Task {
         Some(match self {
             Task::LandApproach { .. } => Task::LandApproach { seq },
             Task::LandPrecise { .. } => Task::LandPrecise { seq },
+            Task::Touchdown { until, .. } => Task::Touchdown { seq, until },
             Task::LandBeside { spot, .. } => Task::LandBeside { seq, spot },
             Task::Land { .. } => Task::Land { seq },
             _ => return None,
@@ -309,9 +317,9 @@ struct PreciseLanding {
     next: Timestamp,
     /// The latest fix of the tag, and when its frame was taken.
     fix: Option<(Timestamp, TagFix)>,
-    /// The latest fix as the camera saw it, and when: the visual servo
-    /// steers on it.
-    seen: Option<(Timestamp, DVec2)>,
+    /// The visual servo, fed the camera's fixes and PX4's velocity
+    /// estimate, on the landing's clock (seconds from `start`).
+    servo: TagServo,
     /// Fixes used so far.
     fixes: u32,
     /// Position estimates of the last two seconds, for dating fixes.
@@ -337,9 +345,9 @@ struct Said {
     weight: Weight,
 }
 
-/// The visual servo's gain, 1/s, and its largest horizontal speed, m/s.
-const SERVO_GAIN: f64 = 0.6;
-const SERVO_MAX_MPS: f64 = 0.6;
+/// How long the offboard touchdown may take before PX4's own landing
+/// (NAV_LAND) finishes it, s.
+const TOUCHDOWN_TIMEOUT_S: f64 = 8.0;
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
     [
@@ -409,7 +417,7 @@ impl Px4Vehicle {
 
     /// Whether a precision landing is under way and wants tag fixes.
     pub fn wants_tag(&self) -> bool {
-        matches!(self.task, Task::LandPrecise { .. })
+        matches!(self.task, Task::LandPrecise { .. } | Task::Touchdown { .. })
     }
 
     /// A fix of the dock's tag from a frame taken at `taken`: where the tag
@@ -417,6 +425,9 @@ impl Px4Vehicle {
     pub fn tag_fix(&mut self, taken: Timestamp, fix: TagFix) {
         if let Some(l) = &mut self.landing {
             l.fix = Some((taken, fix));
+            let t = taken.since(l.start).as_secs_f64();
+            l.servo
+                .fix(t, DVec2::from_array(fix.offset_m), fix.height_m);
         }
     }
 
@@ -894,7 +905,7 @@ impl Px4Vehicle {
                         start: now,
                         next: now,
                         fix: None,
-                        seen: None,
+                        servo: TagServo::new(pr.landing.servo),
                         fixes: 0,
                         recent: VecDeque::new(),
                     });
@@ -1062,6 +1073,8 @@ impl Px4Vehicle {
                 let pos = ned_to_farm(self.cfg.station_m, p.x, p.y, p.z);
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
+                    let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
+                    l.servo.velocity(now.since(l.start).as_secs_f64(), v);
                     l.recent.push_back((now, pos));
                     while l
                         .recent
@@ -1280,10 +1293,14 @@ impl Px4Vehicle {
 
     /// One step of the landing controller (10 a second).
     fn landing_step(&mut self, now: Timestamp) {
+        let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
+        if let Task::Touchdown { seq, until } = self.task {
+            self.touchdown_step(now, seq, until, &pr);
+            return;
+        }
         let (Task::LandPrecise { seq }, Some(p)) = (self.task, self.position) else {
             return;
         };
-        let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
         let Some(l) = self.landing.as_mut().filter(|l| now >= l.next) else {
             return;
         };
@@ -1298,7 +1315,6 @@ impl Px4Vehicle {
             .take()
             .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.lost_hold_s / 2.0)
             .map(|(at, f)| {
-                l.seen = Some((at, DVec2::from_array(f.offset_m)));
                 let d = l.estimate_at(at).unwrap_or(p) - p;
                 TagFix {
                     offset_m: [f.offset_m[0] + d.x, f.offset_m[1] + d.y],
@@ -1306,33 +1322,39 @@ impl Px4Vehicle {
                 }
             });
         l.fixes += u32::from(fix.is_some());
-        let (fixes, seen) = (l.fixes, l.seen);
+        let fixes = l.fixes;
         let t_s = now.since(l.start).as_secs_f64();
         let step = l.ctl.step(t_s, p.to_array(), fix);
         let attempts = l.ctl.attempt();
+        let servo = l
+            .servo
+            .command(t_s, l.ctl.height_setpoint(), pr.descend_mps);
         match step {
             LandingStep::Setpoint(q) => {
                 let q = DVec3::from_array(q);
                 self.start_setpoints(q);
-                // Over the tag, steer on what the camera sees: a velocity
-                // towards the tag from its latest offset (the camera's own,
-                // free of the position estimate's lag and wander), the height
-                // from the controller's setpoint.
-                if let Some((at, off)) = seen
-                    && now.since(at).as_secs_f64() <= pr.fresh_fix_s
-                    && p.z < pr.acquire_alt_m + 0.5
-                {
-                    let xy = (off * SERVO_GAIN).clamp_length_max(SERVO_MAX_MPS);
-                    let vz = ((q.z - p.z) * SERVO_GAIN).clamp(-pr.descend_mps, 1.0);
-                    self.velocity = Some(DVec3::new(xy.x, xy.y, vz));
+                // Over the tag, steer on what the camera sees: the servo's
+                // velocity (towards the tag, to the controller's height,
+                // with PX4's velocity bias taken out), free of the position
+                // estimate's wander.
+                if let Some(c) = servo {
+                    self.velocity = Some(c.velocity_mps);
                 }
             }
-            LandingStep::Touchdown(q) => {
-                let d = DVec2::new(q[0], q[1]).distance(p.truncate());
+            LandingStep::Touchdown(_) => {
+                let by_camera = match (servo, l.servo.latest_fix_s()) {
+                    (Some(c), _) => format!("{:.2} m from the tag", c.from_tag_m.truncate().length()),
+                    (None, Some(f)) => format!("its last fix {:.2} s old", t_s - f),
+                    (None, None) => "no fix".into(),
+                };
                 self.say(format!(
-                    "precision landing: touching down {d:.2} m from the tag's estimate after {t_s:.1} s ({fixes} fixes)"
+                    "precision landing: touching down {by_camera} by the camera after {t_s:.1} s ({fixes} fixes)"
                 ));
-                self.land_here(now, seq);
+                self.task = Task::Touchdown {
+                    seq,
+                    until: now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
+                };
+                self.touchdown_step(now, seq, now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S), &pr);
             }
             LandingStep::Abort { attempt, reason } => {
                 self.say(format!(
@@ -1395,14 +1417,41 @@ impl Px4Vehicle {
         );
     }
 
+    /// The offboard touchdown: down at the touchdown speed, the servo
+    /// steering while it has fresh fixes and its last horizontal velocity
+    /// held after (the tag fills the view near the pad), until PX4's land
+    /// detector disarms; PX4's own landing finishes it after `until`.
+    fn touchdown_step(&mut self, now: Timestamp, seq: u32, until: Timestamp, pr: &LandingConfig) {
+        if now >= until {
+            self.say("precision landing: PX4 has not landed it; NAV_LAND".into());
+            self.land_here(now, seq);
+            return;
+        }
+        let Some(l) = self.landing.as_mut().filter(|l| now >= l.next) else {
+            return;
+        };
+        l.next = now + Duration::from_secs_f64(0.1);
+        let t_s = now.since(l.start).as_secs_f64();
+        let xy = match l.servo.command(t_s, 0.0, pr.touchdown_mps) {
+            Some(c) => c.velocity_mps.truncate(),
+            None => self.velocity.map_or(DVec2::ZERO, |v| v.truncate()),
+        };
+        if let Some(p) = self.position {
+            self.start_setpoints(p);
+        }
+        self.velocity = Some(DVec3::new(xy.x, xy.y, -pr.touchdown_mps));
+        self.check_land_done();
+    }
+
     fn check_land_done(&mut self) {
-        if let Task::Land { seq } = self.task
+        if let Task::Land { seq } | Task::Touchdown { seq, .. } = self.task
             && self.pending.is_none()
             && self.landed == LandedState::OnGround
             && !self.armed
         {
             self.task = Task::Idle;
             self.setpoint = None;
+            self.landing = None;
             self.say("landed and disarmed".into());
             self.inputs.push_back(Input::Reached { seq });
         }
@@ -1973,11 +2022,25 @@ mod tests {
         assert!(autopilot_inputs(&mut v).is_empty());
     }
 
-    /// A vehicle that follows setpoints exactly, landed on a tag 0.3 m east
-    /// of where its GPS puts the pad: `see(height)` says whether the camera
-    /// finds the tag. Returns the NAV_LANDs sent, where the vehicle was
-    /// when the last one went, and the adapter's log.
-    fn precision_landing(see: impl Fn(f64) -> bool) -> (usize, DVec3, Vec<String>) {
+    /// How a simulated precision landing ended.
+    struct Landed {
+        /// NAV_LANDs sent.
+        lands: usize,
+        /// Where the vehicle came down (or was when NAV_LAND went).
+        at: DVec3,
+        /// The core was told the landing is done.
+        reached: bool,
+        log: Vec<String>,
+    }
+
+    /// A vehicle landed on a tag 0.3 m east of where its GPS puts the pad:
+    /// it follows position setpoints at up to 1 m/s, and velocity setpoints
+    /// in an estimate whose velocity is biased against the truth by a slow
+    /// swing of `bias_mps` (as PX4 SITL's is), its position estimate the
+    /// truth; on the ground, told to go down, it disarms a second later
+    /// (PX4's land detector). `see(height)` says whether the camera finds
+    /// the tag.
+    fn precision_landing(see: impl Fn(f64) -> bool, bias_mps: f64) -> Landed {
         let mut c = cfg();
         c.precision = Some(Precision {
             landing: LandingConfig::default(),
@@ -1988,16 +2051,33 @@ mod tests {
         let mut v = flying(c, 0.0, 0.0);
         v.handle_command(t(0.0), &Command::Land { seq: 9 });
         let mut p = DVec3::new(100.0, 50.0, 15.0);
-        let (mut lands, mut at_land) = (0, p);
-        let mut log = Vec::new();
-        for k in 1..3000 {
-            let now = t(f64::from(k) * 0.05);
-            // The vehicle moves at most 1 m/s towards the setpoint.
-            if let Some(sp) = v.setpoint {
-                let d = sp - p;
-                p += d.clamp_length_max(0.05);
+        let mut out = Landed {
+            lands: 0,
+            at: p,
+            reached: false,
+            log: Vec::new(),
+        };
+        let mut est_v = DVec3::ZERO;
+        let mut pushing_since = None;
+        for k in 1..4000 {
+            let secs = f64::from(k) * 0.05;
+            let now = t(secs);
+            let bias = DVec3::new((secs / 1.3).sin(), (secs / 1.7).cos(), 0.0) * bias_mps;
+            match (v.velocity, v.setpoint) {
+                (Some(cmd), _) => {
+                    est_v += (cmd - est_v) * 0.2;
+                    p += (est_v - bias) * 0.05;
+                }
+                (None, Some(sp)) => {
+                    let step = (sp - p).clamp_length_max(0.05);
+                    p += step;
+                    est_v = step / 0.05 + bias;
+                }
+                _ => est_v = bias,
             }
+            p.z = p.z.max(0.0);
             let [n, e, dn] = farm_to_ned(DVec2::new(100.0, 50.0), p);
+            let [vn, ve, vd] = farm_velocity_to_ned(est_v);
             v.handle_message(
                 now,
                 1,
@@ -2005,13 +2085,17 @@ mod tests {
                     x: n,
                     y: e,
                     z: dn,
+                    vx: vn,
+                    vy: ve,
+                    vz: vd,
                     ..Default::default()
                 }),
             );
-            if v.wants_tag() && see(p.z) {
+            // 0.1 s late, as a rendered frame's fix is.
+            if v.wants_tag() && see(p.z) && k % 2 == 0 {
                 let o = tag - p.truncate();
                 v.tag_fix(
-                    now,
+                    t(secs - 0.1),
                     TagFix {
                         offset_m: [o.x, o.y],
                         height_m: p.z,
@@ -2019,52 +2103,71 @@ mod tests {
                 );
             }
             v.handle_timeout(now);
-            for m in drain(&mut v).0 {
+            let (msgs, inputs) = drain(&mut v);
+            for m in msgs {
                 if matches!(&m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND && c.confirmation == 0)
                 {
-                    lands += 1;
-                    at_land = p;
+                    out.lands += 1;
+                    out.at = p;
                 }
             }
-            log.extend(std::iter::from_fn(|| v.poll_log()));
-            if lands > 0 {
+            out.log.extend(std::iter::from_fn(|| v.poll_log()));
+            if out.lands > 0 {
                 break;
             }
+            if inputs.iter().any(|i| matches!(i, Input::Reached { seq: 9 })) {
+                out.reached = true;
+                break;
+            }
+            let pushing = p.z <= 0.0 && v.velocity.is_some_and(|c| c.z < -0.5);
+            pushing_since = if pushing { pushing_since.or(Some(secs)) } else { None };
+            if pushing_since.is_some_and(|s0| secs - s0 >= 1.0) {
+                out.at = p;
+                v.handle_message(now, 1, &heartbeat(u32::from(px4_mode::OFFBOARD) << 16, false));
+                v.handle_message(
+                    now,
+                    1,
+                    &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                        vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                        landed_state: MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                    }),
+                );
+            }
         }
-        (lands, at_land, log)
+        out
     }
 
     #[test]
-    fn a_precision_landing_steers_onto_the_tag_then_lands_once() {
-        let (lands, at, log) = precision_landing(|h| h < 4.0);
-        assert_eq!(lands, 1, "{log:?}");
-        let tag = DVec2::new(100.3, 50.0);
-        assert!(
-            at.truncate().distance(tag) < 0.03,
-            "NAV_LAND at {at:?}; {log:?}"
-        );
-        assert!(
-            at.z <= LandingConfig::default().touchdown_alt_m + 1e-9,
-            "{at:?}"
-        );
-        assert!(log.iter().any(|l| l.contains("touching down")), "{log:?}");
+    fn a_precision_landing_steers_onto_the_tag_and_touches_down_under_offboard() {
+        for bias in [0.0, 0.4] {
+            let l = precision_landing(|h| h < 4.0, bias);
+            assert!(l.reached, "bias {bias}: {:?}", l.log);
+            assert_eq!(l.lands, 0, "no NAV_LAND: {:?}", l.log);
+            let tag = DVec2::new(100.3, 50.0);
+            let off = l.at.truncate().distance(tag);
+            assert!(off < 0.05, "bias {bias}: down {off:.3} m from the tag; {:?}", l.log);
+            assert!(l.log.iter().any(|x| x.contains("touching down 0.0")), "{:?}", l.log);
+        }
     }
 
     #[test]
     fn a_tag_never_seen_ends_on_the_safe_spot_beside_the_dock() {
-        let (lands, at, log) = precision_landing(|_| false);
-        assert_eq!(lands, 1, "{log:?}");
+        let l = precision_landing(|_| false, 0.0);
+        assert_eq!(l.lands, 1, "{:?}", l.log);
         assert!(
-            at.truncate().distance(DVec2::new(103.0, 50.0)) < 0.31,
-            "{at:?}"
+            l.at.truncate().distance(DVec2::new(103.0, 50.0)) < 0.31,
+            "{:?}",
+            l.at
         );
         assert!(
-            log.iter().any(|l| l.contains("safe spot beside the dock")),
-            "{log:?}"
+            l.log.iter().any(|x| x.contains("safe spot beside the dock")),
+            "{:?}",
+            l.log
         );
         assert!(
-            log.iter().filter(|l| l.contains("aborted")).count() >= 2,
-            "{log:?}"
+            l.log.iter().filter(|x| x.contains("aborted")).count() >= 2,
+            "{:?}",
+            l.log
         );
     }
 

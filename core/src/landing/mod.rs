@@ -12,8 +12,12 @@
 //! bias moves the vehicle and the tag's estimate together, so it cancels)
 //! and smoothed over fixes. Pure: time comes in with each step; no I/O.
 
+pub mod servo;
+
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
+
+pub use servo::{ServoCommand, ServoConfig, TagServo};
 
 /// The controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -53,6 +57,9 @@ pub struct LandingConfig {
     pub max_attempts: u32,
     /// Weight of a new fix in the smoothed tag position (0..1].
     pub fix_gain: f64,
+    /// The visual servo, for autopilots flown by velocity (PX4): the twin's
+    /// flight follows position setpoints and does not use it.
+    pub servo: ServoConfig,
 }
 
 impl Default for LandingConfig {
@@ -73,6 +80,7 @@ impl Default for LandingConfig {
             max_losses: 2,
             max_attempts: 3,
             fix_gain: 0.5,
+            servo: ServoConfig::default(),
         }
     }
 }
@@ -115,6 +123,7 @@ impl LandingConfig {
         if self.lost_abort_s <= self.lost_hold_s {
             return Err("landing.lost_abort_s must exceed lost_hold_s".into());
         }
+        self.servo.validate()?;
         if self.max_attempts == 0 || self.max_losses == 0 {
             return Err("landing.max_attempts and max_losses must be at least 1".into());
         }
@@ -219,6 +228,11 @@ impl LandingController {
     /// The attempt under way, from 1.
     pub fn attempt(&self) -> u32 {
         self.attempt
+    }
+
+    /// The height above the pad the controller wants now, m.
+    pub fn height_setpoint(&self) -> f64 {
+        self.alt_m
     }
 
     /// Where the controller believes the pad is, in the estimate's frame.
