@@ -1074,7 +1074,7 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    l.servo.velocity(now.since(l.start).as_secs_f64(), v);
+                    l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
                     l.recent.push_back((now, pos));
                     while l
                         .recent
@@ -1319,6 +1319,7 @@ impl Px4Vehicle {
                 TagFix {
                     offset_m: [f.offset_m[0] + d.x, f.offset_m[1] + d.y],
                     height_m: f.height_m - d.z,
+                    age_s: now.since(at).as_secs_f64(),
                 }
             });
         l.fixes += u32::from(fix.is_some());
@@ -2099,6 +2100,7 @@ mod tests {
                     TagFix {
                         offset_m: [o.x, o.y],
                         height_m: p.z,
+                        age_s: 0.0,
                     },
                 );
             }

@@ -51,6 +51,9 @@ pub struct LandingConfig {
     pub lost_climb_m: f64,
     /// Seconds without a fix before aborting the attempt.
     pub lost_abort_s: f64,
+    /// Seconds of descent from the acquisition height before the attempt
+    /// is given up.
+    pub descend_timeout_s: f64,
     /// Losses of the tag within one attempt before it is given up.
     pub max_losses: u32,
     /// Attempts before diverting to the safe spot.
@@ -77,6 +80,7 @@ impl Default for LandingConfig {
             lost_hold_s: 1.0,
             lost_climb_m: 1.0,
             lost_abort_s: 6.0,
+            descend_timeout_s: 60.0,
             max_losses: 2,
             max_attempts: 3,
             fix_gain: 0.5,
@@ -98,6 +102,7 @@ impl LandingConfig {
             ("touchdown_tolerance_m", self.touchdown_tolerance_m),
             ("lost_hold_s", self.lost_hold_s),
             ("lost_abort_s", self.lost_abort_s),
+            ("descend_timeout_s", self.descend_timeout_s),
             ("fix_gain", self.fix_gain),
         ];
         for (name, v) in positive {
@@ -140,6 +145,10 @@ pub struct TagFix {
     pub offset_m: [f64; 2],
     /// Height of the camera above the tag, metres.
     pub height_m: f64,
+    /// How old its frame was when the fix reached the controller, s (the
+    /// fix counts as fresh, or the tag as lost, from the frame's time).
+    #[serde(default)]
+    pub age_s: f64,
 }
 
 /// What the controller asks for.
@@ -168,13 +177,16 @@ pub enum AbortReason {
     NotAcquired,
     /// The fix was lost for `lost_abort_s`.
     Lost,
+    /// The descent took longer than `descend_timeout_s` (fixes kept coming
+    /// but never let it touch down: too late, or never centred).
+    TooSlow,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Stage {
     Approach,
     Acquire { since: f64 },
-    Descend,
+    Descend { since: f64 },
     Done,
 }
 
@@ -252,8 +264,9 @@ impl LandingController {
                 Some(old) => old + (seen - old) * self.cfg.fix_gain,
                 None => seen,
             });
-            self.last_fix = Some(t_s);
-            self.last_offset = Some((DVec2::from_array(f.offset_m), t_s));
+            let seen_at = t_s - f.age_s.max(0.0);
+            self.last_fix = Some(self.last_fix.map_or(seen_at, |l| l.max(seen_at)));
+            self.last_offset = Some((DVec2::from_array(f.offset_m), seen_at));
             if f.height_m.is_finite() {
                 self.height_bias = est.z - f.height_m;
             }
@@ -273,7 +286,7 @@ impl LandingController {
             }
             Stage::Acquire { since } => {
                 if self.last_fix.is_some_and(|f| f >= since) {
-                    self.stage = Stage::Descend;
+                    self.stage = Stage::Descend { since: t_s };
                     self.alt_m = (est.z - self.height_bias).min(self.cfg.acquire_alt_m);
                     return Step::Setpoint(at(target, self.alt_m + self.height_bias));
                 }
@@ -282,7 +295,10 @@ impl LandingController {
                 }
                 Step::Setpoint(at(target, self.cfg.acquire_alt_m))
             }
-            Stage::Descend => {
+            Stage::Descend { since } => {
+                if t_s - since > self.cfg.descend_timeout_s {
+                    return self.abort(AbortReason::TooSlow);
+                }
                 let since_fix = t_s - self.last_fix.unwrap_or(f64::NEG_INFINITY);
                 if since_fix > self.cfg.lost_abort_s {
                     return self.abort(AbortReason::Lost);
@@ -302,16 +318,20 @@ impl LandingController {
                     return Step::Setpoint(at(target, self.alt_m + self.height_bias));
                 }
                 self.lost = false;
-                // The camera's own offset when fresh, else the estimate's.
-                let lateral = match self.last_offset {
-                    Some((o, at)) if t_s - at <= self.cfg.fresh_fix_s => o.length(),
-                    _ => est.truncate().distance(target),
+                // The camera's own offset when fresh (touchdown needs one),
+                // else the estimate's.
+                let seen = match self.last_offset {
+                    Some((o, at)) if t_s - at <= self.cfg.fresh_fix_s => Some(o.length()),
+                    _ => None,
                 };
+                let lateral = seen.unwrap_or_else(|| est.truncate().distance(target));
                 // Height above the pad: the estimate's, corrected by the
                 // camera's at the last fix (the estimate's altitude may be
                 // off by decimetres).
                 let h = (est.z - self.height_bias).max(0.0);
-                if h <= self.cfg.touchdown_alt_m && lateral <= self.cfg.touchdown_tolerance_m {
+                if h <= self.cfg.touchdown_alt_m
+                    && seen.is_some_and(|l| l <= self.cfg.touchdown_tolerance_m)
+                {
                     return Step::Touchdown(at(target, 0.0));
                 }
                 // `alt_m` is the height above the pad to be at; the setpoint
@@ -358,6 +378,7 @@ mod tests {
             let fix = see(p[2]).then(|| TagFix {
                 offset_m: [bias[0] - p[0], bias[1] - p[1]],
                 height_m: p[2],
+                age_s: 0.0,
             });
             let s = c.step(t, p, fix);
             steps.push(s);
@@ -382,6 +403,54 @@ mod tests {
             (end[0] - 0.4).abs() < 1e-6 && (end[1] - 0.1).abs() < 1e-6,
             "{end:?}"
         );
+    }
+
+    #[test]
+    fn late_fixes_never_touch_down_and_the_attempt_is_given_up() {
+        let cfg = LandingConfig::default();
+        let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
+        let mut p = [0.0, 0.0, 3.0];
+        let (mut aborts, mut diverted) = (Vec::new(), false);
+        for k in 0..2500 {
+            let t = k as f64 * 0.1;
+            // Centred, but every frame 0.35 s old when its fix comes.
+            let fix = TagFix {
+                offset_m: [-p[0], -p[1]],
+                height_m: p[2],
+                age_s: cfg.fresh_fix_s + 0.05,
+            };
+            match c.step(t, p, Some(fix)) {
+                Step::Setpoint(q) => p = q,
+                Step::Touchdown(_) => panic!("touched down on a stale fix at {t:.1} s"),
+                Step::Abort { reason, .. } => aborts.push((t, reason)),
+                Step::Divert(_) => {
+                    diverted = true;
+                    break;
+                }
+            }
+        }
+        assert!(diverted, "{aborts:?}");
+        assert_eq!(aborts.len(), 2, "{aborts:?}");
+        assert!(aborts.iter().all(|(_, r)| *r == AbortReason::TooSlow), "{aborts:?}");
+        assert!(aborts[0].0 > cfg.descend_timeout_s, "{aborts:?}");
+        // The same fixes on time touch down.
+        let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
+        let mut p = [0.0, 0.0, 3.0];
+        let down = (0..1000).any(|k| {
+            let fix = TagFix {
+                offset_m: [-p[0], -p[1]],
+                height_m: p[2],
+                age_s: 0.05,
+            };
+            match c.step(k as f64 * 0.1, p, Some(fix)) {
+                Step::Setpoint(q) => {
+                    p = q;
+                    false
+                }
+                s => matches!(s, Step::Touchdown(_)),
+            }
+        });
+        assert!(down);
     }
 
     #[test]

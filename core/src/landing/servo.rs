@@ -1,19 +1,23 @@
 //! The visual servo for the last metres of a landing on an autopilot flown
 //! by velocity commands: from the camera's fixes of the tag and the
-//! autopilot's own velocity estimate, the velocity to command so that the
-//! vehicle closes on the tag.
+//! autopilot's own position and velocity estimates, the velocity to
+//! command so that the vehicle closes on the tag and holds over it.
 //!
 //! Why it is more than a gain on the camera's offset: an autopilot flies a
-//! velocity command in its own estimate, and that estimate's velocity can be
-//! biased against the truth by decimetres a second (PX4 SITL's EKF2 by up to
-//! 0.9 m/s over a few seconds, while its GPS velocity was within 0.1 m/s). A
-//! proportional servo on the camera alone then settles `bias / gain` away
-//! from the tag. This one integrates the estimate's velocity (`q`) and fits
-//! a line through `c = r - q` at the frames' times, where `r` is where the
-//! camera saw the vehicle from the tag: `c` changes only by the bias (its
-//! slope is minus the bias), so the fit gives the bias, and `q` now plus
-//! the fit now gives where the vehicle is from the tag now, free of the
-//! camera's latency. The command is the true velocity wanted plus the bias.
+//! velocity command in its own estimate, and that estimate's velocity can
+//! disagree with the truth, and even with its own position estimate, by
+//! decimetres a second. PX4 SITL's EKF2 did, by up to 0.9 m/s over a few
+//! seconds, while its GPS velocity was within 0.1 m/s of the truth: a
+//! proportional servo on the camera alone then settles `bias / gain` from
+//! the tag, and PX4's own position hold `bias / MPC_XY_P` from its setpoint.
+//! The servo's command is the true velocity wanted plus two corrections:
+//! - the estimate's inconsistency: its velocity minus the rate of its own
+//!   position, fitted over the last `bias_window_s` (PX4's data alone);
+//! - the drift of the tag in the estimate's frame (the position estimate's
+//!   error changing), fitted over the camera's fixes of the last `window_s`.
+//!
+//! Where the vehicle is from the tag comes from the estimate now and that
+//! fit, so the camera's latency does not enter the loop.
 //!
 //! Pure: time comes in with every call; no I/O, no clock.
 
@@ -27,28 +31,35 @@ use std::collections::VecDeque;
 pub struct ServoConfig {
     /// Gain from the offset to the tag to the velocity towards it, 1/s.
     pub gain: f64,
-    /// The fixes the bias is fitted over: the last this many seconds.
+    /// The camera's fixes the tag's drift is fitted over: the last this
+    /// many seconds.
     pub window_s: f64,
+    /// The estimates the inconsistency is fitted over, s.
+    pub bias_window_s: f64,
     /// The largest true horizontal speed it asks for, m/s.
     pub max_mps: f64,
+    /// The largest correction it adds, m/s a component.
+    pub max_correction_mps: f64,
     /// The servo steers only while its latest fix is at most this old, s.
     pub fresh_s: f64,
+    /// How far ahead the inconsistency is taken, s: about the time the
+    /// autopilot takes to follow a velocity command.
+    pub lead_s: f64,
     /// Below this height above the pad the servo steers, m.
     pub below_m: f64,
-    /// How far ahead the bias is taken, s: about the autopilot's time to
-    /// answer a velocity command.
-    pub lead_s: f64,
 }
 
 impl Default for ServoConfig {
     fn default() -> Self {
         ServoConfig {
-            gain: 3.0,
+            gain: 1.5,
             window_s: 0.8,
+            bias_window_s: 0.3,
             max_mps: 0.8,
+            max_correction_mps: 1.5,
             fresh_s: 0.4,
+            lead_s: 0.6,
             below_m: 3.5,
-            lead_s: 0.25,
         }
     }
 }
@@ -59,7 +70,9 @@ impl ServoConfig {
         for (name, v) in [
             ("gain", self.gain),
             ("window_s", self.window_s),
+            ("bias_window_s", self.bias_window_s),
             ("max_mps", self.max_mps),
+            ("max_correction_mps", self.max_correction_mps),
             ("fresh_s", self.fresh_s),
             ("below_m", self.below_m),
         ] {
@@ -79,17 +92,23 @@ impl ServoConfig {
     }
 }
 
-/// The servo's state: the integrated velocity estimate and recent fixes.
+/// How far apart the two fits are that give the inconsistency's rate, s.
+const LEAD_BASE_S: f64 = 0.2;
+
+/// The servo's state: recent estimates and fixes.
 #[derive(Debug, Clone)]
 pub struct TagServo {
     cfg: ServoConfig,
-    /// The latest velocity estimate and its time.
-    last_v: Option<(f64, DVec3)>,
-    /// The integral of the velocity estimate, and its recent values.
+    /// The integral of the velocity estimate so far.
     q: DVec3,
-    q_at: VecDeque<(f64, DVec3)>,
-    /// `r - q` at the frames' times, newest last.
-    c: VecDeque<(f64, DVec3)>,
+    /// Recent estimates: time, position, and the integral of the velocity
+    /// estimate minus the position (its slope is the inconsistency).
+    est: VecDeque<(f64, DVec3, DVec3)>,
+    /// The latest velocity estimate.
+    last_v: Option<DVec3>,
+    /// The tag's position in the estimate's frame at the frames' times
+    /// (z: the pad's height in it), newest last.
+    tags: VecDeque<(f64, DVec3)>,
 }
 
 /// What the servo asks for, and what it made of the fixes.
@@ -99,155 +118,155 @@ pub struct ServoCommand {
     /// z up), m/s.
     pub velocity_mps: DVec3,
     /// Where the vehicle is now from the tag (x, y; z the height above
-    /// it), by the camera and the estimate's velocity since.
+    /// it).
     pub from_tag_m: DVec3,
-    /// The estimate's velocity bias: estimate minus truth, m/s.
-    pub bias_mps: DVec3,
+    /// The corrections added, m/s.
+    pub correction_mps: DVec3,
 }
 
 impl TagServo {
-    /// A servo with no velocity and no fix yet.
+    /// A servo with no estimate and no fix yet.
     pub fn new(cfg: ServoConfig) -> Self {
         TagServo {
             cfg,
-            last_v: None,
             q: DVec3::ZERO,
-            q_at: VecDeque::new(),
-            c: VecDeque::new(),
+            est: VecDeque::new(),
+            last_v: None,
+            tags: VecDeque::new(),
         }
     }
 
-    /// The autopilot's velocity estimate at `t_s` (farm axes, z up).
-    pub fn velocity(&mut self, t_s: f64, v: DVec3) {
-        if !v.is_finite() {
+    /// The autopilot's position and velocity estimates at `t_s` (farm
+    /// axes, z up).
+    pub fn estimate(&mut self, t_s: f64, position_m: DVec3, velocity_mps: DVec3) {
+        if !(position_m.is_finite() && velocity_mps.is_finite()) {
             return;
         }
-        if let Some((t0, v0)) = self.last_v {
+        if let (Some(&(t0, _, _)), Some(v0)) = (self.est.back(), self.last_v) {
             if t_s <= t0 {
                 return;
             }
-            self.q += (v0 + v) * 0.5 * (t_s - t0);
+            self.q += (v0 + velocity_mps) * 0.5 * (t_s - t0);
         }
-        self.last_v = Some((t_s, v));
-        self.q_at.push_back((t_s, self.q));
-        while self
-            .q_at
-            .front()
-            .is_some_and(|(t, _)| t_s - t > self.cfg.window_s + 2.0)
-        {
-            self.q_at.pop_front();
+        self.last_v = Some(velocity_mps);
+        self.est.push_back((t_s, position_m, self.q - position_m));
+        let keep = self.cfg.window_s.max(self.cfg.bias_window_s) + 2.0;
+        while self.est.front().is_some_and(|(t, _, _)| t_s - t > keep) {
+            self.est.pop_front();
         }
     }
 
     /// A fix from a frame taken at `t_s`: the tag's offset from the vehicle
     /// (x, y) and the vehicle's height above it, both by the camera.
     pub fn fix(&mut self, t_s: f64, offset_m: DVec2, height_m: f64) {
-        let Some(q) = self.q_when(t_s) else { return };
         if !(offset_m.is_finite() && height_m.is_finite()) {
             return;
         }
-        let r = DVec3::new(-offset_m.x, -offset_m.y, height_m);
-        self.c.push_back((t_s, r - q));
-        let newest = self.c.back().map_or(t_s, |(t, _)| *t);
+        let Some(p) = self.position_at(t_s) else {
+            return;
+        };
+        self.tags
+            .push_back((t_s, p + DVec3::new(offset_m.x, offset_m.y, -height_m)));
+        let newest = self.tags.back().map_or(t_s, |(t, _)| *t);
         while self
-            .c
+            .tags
             .front()
             .is_some_and(|(t, _)| newest - t > self.cfg.window_s)
         {
-            self.c.pop_front();
+            self.tags.pop_front();
         }
     }
 
     /// When the latest fix's frame was taken, s.
     pub fn latest_fix_s(&self) -> Option<f64> {
-        self.c.back().map(|(t, _)| *t)
+        self.tags.back().map(|(t, _)| *t)
     }
 
     /// The velocity to command at `now_s` to close on the tag and hold
-    /// `height_m` above it; `None` without a fresh fix, or above the
-    /// height it steers from. `max_descent_mps` bounds the true descent.
+    /// `height_m` above it; `None` without a fresh fix or an estimate, or
+    /// above the height it steers from. `max_descent_mps` bounds the true
+    /// descent.
     pub fn command(
         &self,
         now_s: f64,
         height_m: f64,
         max_descent_mps: f64,
     ) -> Option<ServoCommand> {
-        let &(newest, _) = self.c.back()?;
+        let &(newest, _) = self.tags.back()?;
         if now_s - newest > self.cfg.fresh_s {
             return None;
         }
-        let (c_now, slope) = self.fit(now_s, self.cfg.lead_s);
-        let from_tag = self.q + c_now;
+        let &(_, p, _) = self.est.back()?;
+        let (tag, _) = fit(self.tags.iter().copied(), now_s, 3, 0.3);
+        let from_tag = p - tag;
         if from_tag.z > self.cfg.below_m {
             return None;
         }
-        let bias = -slope;
+        // The correction now and a fifth of a second ago: the autopilot
+        // follows a command late, so the correction is led by its rate.
+        let correction_at = |end: f64| {
+            let recent = self
+                .est
+                .iter()
+                .filter(|(t, _, _)| *t >= end - self.cfg.bias_window_s && *t <= end)
+                .map(|&(t, _, d)| (t, d));
+            let tags = self.tags.iter().copied().filter(|(t, _)| *t <= end);
+            fit(recent, end, 3, 0.1).1 + fit(tags, end, 3, 0.3).1
+        };
+        let (now_c, before_c) = (correction_at(now_s), correction_at(now_s - LEAD_BASE_S));
+        let led = now_c + (now_c - before_c) * (self.cfg.lead_s / LEAD_BASE_S);
+        let m = self.cfg.max_correction_mps;
+        let correction = led.clamp(DVec3::splat(-m), DVec3::splat(m));
         let xy = (-from_tag.truncate() * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
         let z = ((height_m - from_tag.z) * self.cfg.gain).clamp(-max_descent_mps, 1.0);
         Some(ServoCommand {
-            velocity_mps: DVec3::new(xy.x, xy.y, z) + bias,
+            velocity_mps: DVec3::new(xy.x, xy.y, z) + correction,
             from_tag_m: from_tag,
-            bias_mps: bias,
+            correction_mps: correction,
         })
     }
 
-    /// The least-squares quadratic through the recent `c` (a line from
-    /// fewer than five fixes or under half a second, a constant from fewer
-    /// than three or under a fifth of a second, when more would fit noise):
-    /// its value at `t` and its slope at `t + lead`.
-    fn fit(&self, t: f64, lead: f64) -> (DVec3, DVec3) {
-        let t0 = self.c.back().map_or(t, |b| b.0);
-        let span = t0 - self.c.front().map_or(t0, |f| f.0);
-        let latest = self.c.back().map_or(DVec3::ZERO, |(_, c)| *c);
-        if self.c.len() < 3 || span < 0.2 {
-            return (latest, DVec3::ZERO);
-        }
-        // Normal equations in u = time from the newest fix, per axis.
-        let deg = if self.c.len() >= 5 && span >= 0.5 { 2 } else { 1 };
-        let mut a = nalgebra::Matrix3::<f64>::zeros();
-        let mut b = [nalgebra::Vector3::<f64>::zeros(); 3];
-        for (tk, ck) in &self.c {
-            let u = tk - t0;
-            let basis = nalgebra::Vector3::new(1.0, u, if deg == 2 { u * u } else { 0.0 });
-            a += basis * basis.transpose();
-            for (axis, v) in ck.to_array().into_iter().enumerate() {
-                b[axis] += basis * v;
-            }
-        }
-        if deg == 1 {
-            a[(2, 2)] = 1.0;
-        }
-        let Some(inv) = a.try_inverse() else {
-            return (latest, DVec3::ZERO);
-        };
-        let (u, ul) = (t - t0, t + lead - t0);
-        let mut value = [0.0; 3];
-        let mut slope = [0.0; 3];
-        for axis in 0..3 {
-            let k = inv * b[axis];
-            value[axis] = k[0] + k[1] * u + k[2] * u * u;
-            slope[axis] = k[1] + 2.0 * k[2] * ul;
-        }
-        (DVec3::from_array(value), DVec3::from_array(slope))
-    }
-
-    /// The integrated velocity at `t_s`, interpolated; the latest for a
-    /// time after it; `None` before any velocity came.
-    fn q_when(&self, t_s: f64) -> Option<DVec3> {
-        let &(t1, q1) = self.q_at.back()?;
+    /// The position estimate at `t_s`, interpolated; `None` outside the
+    /// estimates kept (a frame older than them, or before any came).
+    fn position_at(&self, t_s: f64) -> Option<DVec3> {
+        let &(t1, p1, _) = self.est.back()?;
         if t_s >= t1 {
-            // Carried on with the latest velocity.
-            let v = self.last_v.map_or(DVec3::ZERO, |(_, v)| v);
-            return Some(q1 + v * (t_s - t1));
+            return Some(p1 + self.last_v.unwrap_or(DVec3::ZERO) * (t_s - t1).min(0.2));
         }
-        let k = self.q_at.iter().position(|(t, _)| *t >= t_s)?;
+        let k = self.est.iter().position(|(t, _, _)| *t >= t_s)?;
         if k == 0 {
-            return Some(self.q_at[0].1);
+            return None;
         }
-        let (ta, qa) = self.q_at[k - 1];
-        let (tb, qb) = self.q_at[k];
-        Some(qa + (qb - qa) * ((t_s - ta) / (tb - ta)))
+        let (ta, pa, _) = self.est[k - 1];
+        let (tb, pb, _) = self.est[k];
+        Some(pa + (pb - pa) * ((t_s - ta) / (tb - ta)))
     }
+}
+
+/// The least-squares line through `(t, value)` samples: its value at `at`
+/// and its slope; the latest value and no slope from fewer than `min_n`
+/// samples or a span under `min_span_s`, when a slope would be noise.
+fn fit(
+    samples: impl Iterator<Item = (f64, DVec3)> + Clone,
+    at: f64,
+    min_n: usize,
+    min_span_s: f64,
+) -> (DVec3, DVec3) {
+    let n = samples.clone().count();
+    let Some((t_last, latest)) = samples.clone().last() else {
+        return (DVec3::ZERO, DVec3::ZERO);
+    };
+    let t_first = samples.clone().next().map_or(t_last, |(t, _)| t);
+    if n < min_n || t_last - t_first < min_span_s {
+        return (latest, DVec3::ZERO);
+    }
+    let nf = n as f64;
+    let mean_t = samples.clone().map(|(t, _)| t).sum::<f64>() / nf;
+    let mean_v = samples.clone().map(|(_, v)| v).sum::<DVec3>() / nf;
+    let stt: f64 = samples.clone().map(|(t, _)| (t - mean_t).powi(2)).sum();
+    let stv: DVec3 = samples.map(|(t, v)| (v - mean_v) * (t - mean_t)).sum();
+    let slope = stv / stt;
+    (mean_v + slope * (at - mean_t), slope)
 }
 
 #[cfg(test)]
@@ -255,47 +274,49 @@ mod tests {
     use super::*;
     use crate::rng::Rand;
 
-    /// A vehicle over the tag whose autopilot tracks velocity commands in an
-    /// estimate biased against the truth (a slow swing of `bias_amp` m/s),
-    /// with a first-order lag; camera fixes at 8 Hz, 0.1 s late, 1 cm of
-    /// noise. Returns the largest horizontal distance from the tag over the
-    /// last 20 of 30 s, the servo's bias correction on or off.
-    fn hold(bias_amp: f64, correct: bool) -> f64 {
-        hold_with(ServoConfig::default(), bias_amp, correct)
+    /// A vehicle over a tag at the origin whose autopilot is as PX4 SITL's
+    /// was: the position estimate off the truth by a slow swing of 0.3 m,
+    /// its velocity estimate off the rate of that position by a faster
+    /// swing of `inconsistency` m/s, velocity commands followed in the
+    /// estimate with a 0.5 s lag; estimates at 50 Hz, commands at 10 Hz,
+    /// camera fixes at 8 Hz, 0.1 s late, with 1 cm of noise. The largest
+    /// horizontal distance from the tag over the last 20 of 30 s, the
+    /// servo's corrections on or off.
+    fn hold(inconsistency: f64, correct: bool) -> f64 {
+        hold_with(ServoConfig::default(), inconsistency, correct)
     }
 
-    fn hold_with(cfg: ServoConfig, bias_amp: f64, correct: bool) -> f64 {
+    fn hold_with(cfg: ServoConfig, inconsistency: f64, correct: bool) -> f64 {
         let mut s = TagServo::new(cfg);
         let mut rng = Rand::new(7, 0);
         let dt = 0.02;
-        let (mut truth, mut est_v) = (DVec3::new(0.4, -0.3, 1.5), DVec3::ZERO);
-        let mut cmd = DVec3::ZERO;
+        let mut truth = DVec3::new(0.4, -0.3, 1.5);
+        let (mut est_v, mut cmd) = (DVec3::ZERO, DVec3::ZERO);
         let mut frames: VecDeque<(f64, DVec3)> = VecDeque::new();
         let mut worst: f64 = 0.0;
         for k in 0..1500 {
             let t = k as f64 * dt;
-            let bias = DVec3::new(
-                (t * std::f64::consts::TAU / 8.0).sin(),
-                (t * std::f64::consts::TAU / 11.0).cos(),
-                0.0,
-            ) * bias_amp;
-            // The autopilot: its estimate's velocity follows the command.
-            est_v += (cmd - est_v) * (dt / 0.25);
-            truth += (est_v - bias) * dt;
-            s.velocity(t, est_v);
+            let e = DVec3::new((0.6 * t).sin(), (0.5 * t).cos(), 0.0) * 0.3;
+            let e_rate = DVec3::new(0.6 * (0.6 * t).cos(), -0.5 * (0.5 * t).sin(), 0.0) * 0.3;
+            let odd = DVec3::new((t / 1.3).sin(), (t / 1.7).cos(), 0.0) * inconsistency;
+            est_v += (cmd - est_v) * (dt / 0.5);
+            truth += (est_v - e_rate - odd) * dt;
+            s.estimate(t, truth + e, est_v);
             if k % 6 == 0 {
                 frames.push_back((t, truth));
             }
             while frames.front().is_some_and(|(at, _)| t - at >= 0.1) {
-                let (at, p) = frames.pop_front().unwrap();
+                let (at, p) = frames.pop_front().expect("a frame");
                 let noise = DVec2::new(rng.normal(), rng.normal()) * 0.01;
                 s.fix(at, -p.truncate() + noise, p.z);
             }
-            if let Some(c) = s.command(t, 1.5, 0.5) {
+            if k % 5 == 0
+                && let Some(c) = s.command(t, 1.5, 0.5)
+            {
                 cmd = if correct {
                     c.velocity_mps
                 } else {
-                    c.velocity_mps - c.bias_mps
+                    c.velocity_mps - c.correction_mps
                 };
             }
             if t > 10.0 {
@@ -306,29 +327,34 @@ mod tests {
     }
 
     #[test]
-    fn holds_over_the_tag_through_the_estimates_velocity_bias() {
+    fn holds_over_the_tag_through_the_estimates_errors() {
         let corrected = hold(0.6, true);
         let plain = hold(0.6, false);
-        // Seeded: these are the figures of one flight (0.075, 0.329 m).
-        assert!(corrected < 0.09, "corrected: {corrected:.3} m");
-        assert!(plain > 0.25, "plain: {plain:.3} m");
-        // Without a bias it holds within the camera's noise (0.051 m).
-        let none = hold(0.0, true);
-        assert!(none < 0.06, "no bias: {none:.3} m");
+        // Seeded: the figures of one flight (0.139, 1.152 and 0.102 m).
+        assert!(corrected < 0.16, "corrected: {corrected:.3} m");
+        assert!(plain > 0.6, "plain: {plain:.3} m");
+        let consistent = hold(0.0, true);
+        assert!(consistent < 0.12, "a consistent estimate: {consistent:.3} m");
     }
 
     #[test]
     fn no_command_without_a_fresh_fix_or_above_its_height() {
         let mut s = TagServo::new(ServoConfig::default());
         assert_eq!(s.command(0.0, 1.0, 0.5), None);
-        s.velocity(0.0, DVec3::ZERO);
-        s.velocity(1.0, DVec3::ZERO);
-        s.fix(1.0, DVec2::new(0.1, 0.0), 2.0);
-        let c = s.command(1.1, 2.0, 0.5).expect("fresh");
+        s.estimate(0.0, DVec3::new(0.0, 0.0, 2.0), DVec3::ZERO);
+        s.estimate(1.0, DVec3::new(0.0, 0.0, 2.0), DVec3::ZERO);
+        s.fix(0.9, DVec2::new(0.1, 0.0), 2.0);
+        let c = s.command(1.0, 2.0, 0.5).expect("fresh");
         assert!(c.velocity_mps.x > 0.0, "{c:?}");
+        assert!((c.from_tag_m - DVec3::new(-0.1, 0.0, 2.0)).length() < 1e-9, "{c:?}");
         assert_eq!(s.command(2.0, 2.0, 0.5), None, "stale");
-        s.fix(1.05, DVec2::ZERO, 5.0);
-        assert_eq!(s.command(1.1, 2.0, 0.5), None, "too high");
+        s.fix(0.95, DVec2::ZERO, 5.0);
+        assert_eq!(s.command(1.0, 2.0, 0.5), None, "too high");
+        // A frame older than every estimate kept is not placed.
+        let mut s = TagServo::new(ServoConfig::default());
+        s.estimate(1.0, DVec3::ZERO, DVec3::ZERO);
+        s.fix(0.5, DVec2::ZERO, 1.0);
+        assert_eq!(s.latest_fix_s(), None);
     }
 
     #[test]
