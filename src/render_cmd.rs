@@ -57,6 +57,11 @@ pub struct CameraArgs {
     /// Horizontal field of view, degrees.
     #[arg(long, default_value_t = 90.0)]
     hfov_deg: f64,
+    /// Draw each frame N x N times larger and give each pixel the mean
+    /// light of its samples, as a camera's pixel integrates light over its
+    /// area (edges fall between pixels where they are); 1: off.
+    #[arg(long, default_value_t = 1)]
+    supersample: u32,
 }
 
 #[derive(Args, Debug)]
@@ -163,8 +168,12 @@ impl CameraArgs {
     }
 }
 
-fn renderer(intr: Intrinsics) -> Result<Renderer> {
-    let r = Renderer::new(intr).context("cannot start the renderer")?;
+fn renderer(camera: &CameraArgs) -> Result<Renderer> {
+    let intr = camera.intrinsics()?;
+    let r = Renderer::supersampled(intr, camera.supersample).map_err(|e| match e {
+        guard_render::RenderError::Supersample { .. } => anyhow::anyhow!("--supersample: {e}"),
+        e => anyhow::Error::new(e).context("cannot start the renderer"),
+    })?;
     eprintln!("rendering on {}", r.adapter());
     Ok(r)
 }
@@ -229,7 +238,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         bail!("--n 0: nothing to render");
     }
     let marker = a.marker.marker()?;
-    let r = renderer(a.camera.intrinsics()?)?;
+    let r = renderer(&a.camera)?;
     let mut spec = Spec::new(a.n, a.seed, lights);
     spec.views = View::parse_list(&a.view).map_err(|e| anyhow::anyhow!("--view: {e}"))?;
     spec.val_every = a.val_every;
@@ -300,7 +309,7 @@ fn frame(a: FrameArgs) -> Result<()> {
         marker: a.marker.marker()?,
         ..Style::default()
     };
-    let r = renderer(a.camera.intrinsics()?)?;
+    let r = renderer(&a.camera)?;
     let model = r.load_farm(&farm, &style);
     let pose = CameraPose {
         position_m: [a.x, a.y, a.alt],

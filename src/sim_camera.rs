@@ -190,6 +190,7 @@ impl SimCamera {
         TagFix {
             offset_m: [o.x, o.y],
             height_m: z - self.mount_m,
+            age_s: 0.0,
         }
     }
 }

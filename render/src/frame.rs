@@ -246,6 +246,76 @@ impl Frame {
     }
 }
 
+/// sRGB byte to linear light.
+fn srgb_to_linear(v: u8) -> f32 {
+    let c = f32::from(v) / 255.0;
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Linear light (0..1) to an sRGB byte.
+fn linear_to_srgb(l: f32) -> u8 {
+    let l = l.clamp(0.0, 1.0);
+    let c = if l <= 0.003_130_8 {
+        l * 12.92
+    } else {
+        1.055 * l.powf(1.0 / 2.4) - 0.055
+    };
+    (c * 255.0).round() as u8
+}
+
+/// A frame drawn `factor` times larger, brought to its size: each pixel's
+/// colour the mean light of its `factor` x `factor` block (in linear light,
+/// as a sensor integrates it), ids and depth the block's centre sample's.
+/// `factor` 1 returns the frame as it is.
+pub(crate) fn downsample(raw: crate::gpu::RawFrame, factor: u32) -> crate::gpu::RawFrame {
+    if factor <= 1 {
+        return raw;
+    }
+    let (w, h) = (raw.width / factor, raw.height / factor);
+    let (f, big_w) = (factor as usize, raw.width as usize);
+    let to_linear: Vec<f32> = (0..=255u8).map(srgb_to_linear).collect();
+    let n = (f * f) as f32;
+    let mut rgb = vec![0u8; (w * h * 3) as usize];
+    let mut ids = vec![0u32; (w * h) as usize];
+    let mut ids_alone = vec![0u32; (w * h) as usize];
+    let mut depth = vec![0f32; (w * h) as usize];
+    for y in 0..h as usize {
+        for x in 0..w as usize {
+            let mut sum = [0f32; 3];
+            for dy in 0..f {
+                let row = (y * f + dy) * big_w;
+                for dx in 0..f {
+                    let k = (row + x * f + dx) * 3;
+                    for c in 0..3 {
+                        sum[c] += to_linear[usize::from(raw.rgb[k + c])];
+                    }
+                }
+            }
+            let o = y * w as usize + x;
+            for c in 0..3 {
+                rgb[o * 3 + c] = linear_to_srgb(sum[c] / n);
+            }
+            let centre = (y * f + f / 2) * big_w + x * f + f / 2;
+            ids[o] = raw.ids[centre];
+            ids_alone[o] = raw.ids_alone[centre];
+            depth[o] = raw.depth[centre];
+        }
+    }
+    crate::gpu::RawFrame {
+        width: w,
+        height: h,
+        rgb,
+        ids,
+        depth,
+        ids_alone,
+    }
+}
+
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,5 +341,35 @@ mod tests {
         assert_eq!(l[0].visible_px, 3);
         assert!((l[0].visible_fraction - 0.25).abs() < 1e-12);
         assert!(l[0].ignore);
+    }
+
+    #[test]
+    fn a_half_covered_pixel_gets_half_the_light() {
+        // 4 x 4 drawn at 2x: the left half of the left output pixel's block
+        // white, the rest black; ids from the block's centre.
+        let mut rgb = vec![0u8; 4 * 4 * 3];
+        for y in 0..4 {
+            for c in 0..3 {
+                rgb[(y * 4) * 3 + c] = 255;
+            }
+        }
+        let raw = crate::gpu::RawFrame {
+            width: 4,
+            height: 4,
+            rgb,
+            ids: (0..16).collect(),
+            depth: (0..16).map(|v| v as f32).collect(),
+            ids_alone: vec![0; 16],
+        };
+        let d = downsample(raw, 2);
+        assert_eq!((d.width, d.height), (2, 2));
+        // Half the light is sRGB 188, not 128.
+        assert_eq!(&d.rgb[0..3], &[188, 188, 188]);
+        assert_eq!(&d.rgb[3..6], &[0, 0, 0]);
+        assert_eq!(d.ids, vec![5, 7, 13, 15]);
+        assert_eq!(d.depth[3], 15.0);
+        for v in [0u8, 1, 10, 50, 128, 200, 254, 255] {
+            assert_eq!(linear_to_srgb(srgb_to_linear(v)), v);
+        }
     }
 }

@@ -35,8 +35,20 @@ pub enum RenderError {
     #[error("reading the frame back failed: {0}")]
     Readback(String),
     /// A size the renderer cannot make.
-    #[error("image size {0} x {1} is out of range (16..=4096 pixels a side)")]
+    #[error("image size {0} x {1} is out of range (16..=8192 pixels a side)")]
     Size(u32, u32),
+    /// A supersampling factor the renderer cannot draw.
+    #[error(
+        "supersampling {factor} x {factor} would draw {side_px} pixels a side; at most {max_px} (a factor of 1 or more, smaller for large frames)"
+    )]
+    Supersample {
+        /// The factor asked for.
+        factor: u32,
+        /// The side it would draw.
+        side_px: u32,
+        /// The largest side drawn.
+        max_px: u32,
+    },
     /// A field of view the renderer cannot make.
     #[error("horizontal field of view {0} degrees is out of range (1..170)")]
     FieldOfView(f64),
@@ -259,7 +271,9 @@ impl Gpu {
     /// A renderer for `width` x `height` frames on the first adapter found
     /// (Vulkan, then GL).
     pub fn new(width: u32, height: u32) -> Result<Gpu, RenderError> {
-        if !(16..=4096).contains(&width) || !(16..=4096).contains(&height) {
+        if !(16..=crate::MAX_DRAWN_SIDE_PX).contains(&width)
+            || !(16..=crate::MAX_DRAWN_SIDE_PX).contains(&height)
+        {
             return Err(RenderError::Size(width, height));
         }
         pollster::block_on(Self::new_async(width, height))

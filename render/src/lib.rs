@@ -45,7 +45,12 @@ impl FarmModel {
 pub struct Renderer {
     gpu: gpu::Gpu,
     intr: Intrinsics,
+    /// Each pixel is the mean of this many by this many samples.
+    factor: u32,
 }
+
+/// The largest side, pixels, a supersampled frame is drawn at.
+pub const MAX_DRAWN_SIDE_PX: u32 = 8192;
 
 impl Renderer {
     /// A renderer for frames with these intrinsics, on the first graphics
@@ -57,7 +62,34 @@ impl Renderer {
         Ok(Renderer {
             gpu: gpu::Gpu::new(intr.width_px, intr.height_px)?,
             intr,
+            factor: 1,
         })
+    }
+
+    /// A renderer that draws each frame `factor` times wider and higher and
+    /// gives each pixel the mean light of its `factor` x `factor` samples,
+    /// as a camera's pixel integrates the light falling on its area: edges
+    /// land between pixels where they are, not snapped to whole pixels.
+    /// Ids and depth are the block's centre sample's. `factor` 1 is
+    /// [`Renderer::new`].
+    pub fn supersampled(intr: Intrinsics, factor: u32) -> Result<Renderer, RenderError> {
+        let side = intr.width_px.max(intr.height_px).saturating_mul(factor);
+        if factor == 0 || side > MAX_DRAWN_SIDE_PX {
+            return Err(RenderError::Supersample {
+                factor,
+                side_px: side,
+                max_px: MAX_DRAWN_SIDE_PX,
+            });
+        }
+        let drawn = Intrinsics {
+            width_px: intr.width_px * factor,
+            height_px: intr.height_px * factor,
+            hfov_deg: intr.hfov_deg,
+        };
+        let mut r = Renderer::new(drawn)?;
+        r.intr = intr;
+        r.factor = factor;
+        Ok(r)
     }
 
     /// The adapter's name, e.g. llvmpipe on Mesa's software Vulkan.
@@ -106,6 +138,14 @@ impl Renderer {
         light: &Light,
     ) -> Result<Frame, RenderError> {
         let cam = Camera::new(self.intr, pose);
+        let drawn = Camera::new(
+            Intrinsics {
+                width_px: self.intr.width_px * self.factor,
+                height_px: self.intr.height_px * self.factor,
+                hfov_deg: self.intr.hfov_deg,
+            },
+            pose,
+        );
         let mut other_mesh = mesh::Mesh::new();
         for (i, o) in others.iter().enumerate() {
             other_mesh.append(&o.mesh(i as u32));
@@ -117,13 +157,16 @@ impl Renderer {
         }
         let c = cam.centre().as_vec3().to_array();
         let f = cam.axes().2.as_vec3().to_array();
-        let raw = self.gpu.render(
-            &[&farm.mesh, &others_static],
-            &deer_mesh,
-            &cam,
-            light.globals(c, f),
-            light.sky(),
-        )?;
+        let raw = frame::downsample(
+            self.gpu.render(
+                &[&farm.mesh, &others_static],
+                &deer_mesh,
+                &drawn,
+                light.globals(c, f),
+                light.sky(),
+            )?,
+            self.factor,
+        );
         let labels = frame::labels(&raw.ids, &raw.ids_alone, raw.width, deer.len(), |i| {
             let d = &deer[i];
             let mid = glam::DVec3::new(d.position_m[0], d.position_m[1], d.height_m() * 0.5);

@@ -192,6 +192,7 @@ pub fn fly(
             TagFix {
                 offset_m: [-truth[0] + s * rng.normal(), -truth[1] + s * rng.normal()],
                 height_m: h,
+                age_s: 0.0,
             }
         });
         let step = c.step(t, est, fix);

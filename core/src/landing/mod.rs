@@ -19,6 +19,15 @@ use serde::{Deserialize, Serialize};
 
 pub use servo::{ServoCommand, ServoConfig, TagServo};
 
+use std::collections::VecDeque;
+
+/// The fixes a touchdown's trend is taken over, s.
+const TREND_S: f64 = 0.5;
+
+/// After the drop's own time, until the vehicle sits (the autopilot's
+/// answer and the ground's), s.
+const DROP_SETTLE_S: f64 = 0.3;
+
 /// The controller's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -206,8 +215,9 @@ pub struct LandingController {
     /// Height above the pad the descent is at, m (setpoints descend from
     /// here).
     alt_m: f64,
-    /// The last fix's offset (tag relative to the vehicle) and its time.
-    last_offset: Option<(DVec2, f64)>,
+    /// The fixes' offsets (tag relative to the vehicle) of the last
+    /// `TREND_S`, with their frames' times, newest last.
+    offsets: VecDeque<(f64, DVec2)>,
     /// The estimate's altitude less the camera's height at the last fix:
     /// where the estimate puts the pad (it may be off by decimetres).
     height_bias: f64,
@@ -230,7 +240,7 @@ impl LandingController {
             tag_m: None,
             last_fix: None,
             alt_m: cfg.acquire_alt_m,
-            last_offset: None,
+            offsets: VecDeque::new(),
             height_bias: 0.0,
             lost: false,
             losses: 0,
@@ -266,7 +276,10 @@ impl LandingController {
             });
             let seen_at = t_s - f.age_s.max(0.0);
             self.last_fix = Some(self.last_fix.map_or(seen_at, |l| l.max(seen_at)));
-            self.last_offset = Some((DVec2::from_array(f.offset_m), seen_at));
+            self.offsets.push_back((seen_at, DVec2::from_array(f.offset_m)));
+            while self.offsets.front().is_some_and(|(t, _)| t_s - t > TREND_S) {
+                self.offsets.pop_front();
+            }
             if f.height_m.is_finite() {
                 self.height_bias = est.z - f.height_m;
             }
@@ -320,8 +333,8 @@ impl LandingController {
                 self.lost = false;
                 // The camera's own offset when fresh (touchdown needs one),
                 // else the estimate's.
-                let seen = match self.last_offset {
-                    Some((o, at)) if t_s - at <= self.cfg.fresh_fix_s => Some(o.length()),
+                let seen = match self.offsets.back() {
+                    Some(&(at, o)) if t_s - at <= self.cfg.fresh_fix_s => Some(o.length()),
                     _ => None,
                 };
                 let lateral = seen.unwrap_or_else(|| est.truncate().distance(target));
@@ -329,8 +342,15 @@ impl LandingController {
                 // camera's at the last fix (the estimate's altitude may be
                 // off by decimetres).
                 let h = (est.z - self.height_bias).max(0.0);
+                // Where the fixes' trend puts the tag when the drop ends:
+                // a vehicle still drifting touches down where it drifts to.
+                let drop_s = self.cfg.touchdown_alt_m / self.cfg.touchdown_mps + DROP_SETTLE_S;
+                let pts = self.offsets.iter().map(|&(t, o)| (t, o.extend(0.0)));
+                let (now, rate) = servo::fit(pts, t_s, 3, 0.2);
+                let after_drop = (now + rate * drop_s).truncate().length();
                 if h <= self.cfg.touchdown_alt_m
                     && seen.is_some_and(|l| l <= self.cfg.touchdown_tolerance_m)
+                    && after_drop <= self.cfg.touchdown_tolerance_m
                 {
                     return Step::Touchdown(at(target, 0.0));
                 }

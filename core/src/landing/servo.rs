@@ -246,7 +246,7 @@ impl TagServo {
 /// The least-squares line through `(t, value)` samples: its value at `at`
 /// and its slope; the latest value and no slope from fewer than `min_n`
 /// samples or a span under `min_span_s`, when a slope would be noise.
-fn fit(
+pub(super) fn fit(
     samples: impl Iterator<Item = (f64, DVec3)> + Clone,
     at: f64,
     min_n: usize,
