@@ -17,7 +17,8 @@ landing controller steers PX4 with offboard setpoints down to touchdown.
   .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 3
   .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 10 --short-tour --sim-camera night
 
-Writes OUT/landings.json. PX4 is never part of GUARD; build it with
+Writes OUT/landings.json, and each run's truth (wall time, east, north,
+altitude) to OUT/runK/truth.json. PX4 is never part of GUARD; build it with
 scripts/px4_sitl_build.sh. Without PX4_SITL_ROOTFS it says so and stops.
 """
 import argparse
@@ -93,6 +94,8 @@ def one(a, k):
             t = ground.truth
             on_ground = not ground.armed and ground.landed == m.mav.MAV_LANDED_STATE_ON_GROUND
         e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1]) if t else (float("nan"),) * 2
+        with open(os.path.join(out, "truth.json"), "w") as f:
+            json.dump({"home": m.HOME, "track": track}, f)
         r["flew"] = airborne
         r["guard_exit"] = guard.returncode
         r["on_ground_disarmed"] = on_ground
@@ -111,7 +114,14 @@ def one(a, k):
                 arrive = arrive or w
             elif arrive and math.hypot(x, y) >= 1.5:
                 arrive = None
-        down = next((w for w, x, y, z in track if arrive and w > arrive and z - m.HOME[2] < 0.2), None)
+        # Touchdown: from when the truth stays below 0.2 m to the end (an
+        # attempt that went that low and climbed again does not count).
+        down = None
+        for w, x, y, z in track:
+            if arrive and w > arrive and z - m.HOME[2] < 0.2:
+                down = down or w
+            else:
+                down = None
         if arrive and down:
             r["landing_s_from_arrival"] = round((down - arrive) * a.speed, 1)
         r["pass"] = bool(airborne and on_ground and r["nav_land_commands"] == 1)

@@ -322,18 +322,6 @@ struct PreciseLanding {
     servo: TagServo,
     /// Fixes used so far.
     fixes: u32,
-    /// Position estimates of the last two seconds, for dating fixes.
-    recent: VecDeque<(Timestamp, DVec3)>,
-}
-
-impl PreciseLanding {
-    /// The position estimate nearest `t`.
-    fn estimate_at(&self, t: Timestamp) -> Option<DVec3> {
-        self.recent
-            .iter()
-            .min_by_key(|(at, _)| (t.0 - at.0).abs())
-            .map(|(_, p)| *p)
-    }
 }
 
 /// Something PX4 said, and the cause it names.
@@ -907,7 +895,6 @@ impl Px4Vehicle {
                         fix: None,
                         servo: TagServo::new(pr.landing.servo),
                         fixes: 0,
-                        recent: VecDeque::new(),
                     });
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
@@ -1075,14 +1062,6 @@ impl Px4Vehicle {
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
                     l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
-                    l.recent.push_back((now, pos));
-                    while l
-                        .recent
-                        .front()
-                        .is_some_and(|(t, _)| now.since(*t) > Duration::from_secs(2))
-                    {
-                        l.recent.pop_front();
-                    }
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
@@ -1305,22 +1284,16 @@ impl Px4Vehicle {
             return;
         };
         l.next = now + Duration::from_secs_f64(0.1);
-        // Each fix once; one from an old frame says where the tag was, not
-        // where it is. A fix is where the tag was from the vehicle when the
-        // frame was taken: it is moved into the estimate's frame with the
-        // estimate of that moment, so that the vehicle's motion since does
-        // not count twice.
+        // Each fix once, as its frame saw it, with the frame's age (the
+        // controller places it with the estimate of that moment); one from
+        // a frame too old says where the tag was, not where it is.
         let fix = l
             .fix
             .take()
             .filter(|(at, _)| now.since(*at).as_secs_f64() <= pr.lost_hold_s / 2.0)
-            .map(|(at, f)| {
-                let d = l.estimate_at(at).unwrap_or(p) - p;
-                TagFix {
-                    offset_m: [f.offset_m[0] + d.x, f.offset_m[1] + d.y],
-                    height_m: f.height_m - d.z,
-                    age_s: now.since(at).as_secs_f64(),
-                }
+            .map(|(at, f)| TagFix {
+                age_s: now.since(at).as_secs_f64(),
+                ..f
             });
         l.fixes += u32::from(fix.is_some());
         let fixes = l.fixes;

@@ -21,8 +21,14 @@ pub use servo::{ServoCommand, ServoConfig, TagServo};
 
 use std::collections::VecDeque;
 
+/// Estimates kept for placing late fixes, s.
+const RECENT_S: f64 = 2.0;
+
 /// The fixes a touchdown's trend is taken over, s.
 const TREND_S: f64 = 0.5;
+
+/// The descent waits for the touchdown at this fraction of its height.
+const WAIT_BELOW_TOUCHDOWN: f64 = 0.8;
 
 /// After the drop's own time, until the vehicle sits (the autopilot's
 /// answer and the ground's), s.
@@ -154,8 +160,9 @@ pub struct TagFix {
     pub offset_m: [f64; 2],
     /// Height of the camera above the tag, metres.
     pub height_m: f64,
-    /// How old its frame was when the fix reached the controller, s (the
-    /// fix counts as fresh, or the tag as lost, from the frame's time).
+    /// How old its frame was when the fix reached the controller, s: the
+    /// offset and height are as the frame saw them, placed with the
+    /// estimate of that moment; freshness and loss count from it too.
     #[serde(default)]
     pub age_s: f64,
 }
@@ -218,6 +225,8 @@ pub struct LandingController {
     /// The fixes' offsets (tag relative to the vehicle) of the last
     /// `TREND_S`, with their frames' times, newest last.
     offsets: VecDeque<(f64, DVec2)>,
+    /// The estimates of the last `RECENT_S`, for placing late fixes.
+    recent: VecDeque<(f64, DVec3)>,
     /// The estimate's altitude less the camera's height at the last fix:
     /// where the estimate puts the pad (it may be off by decimetres).
     height_bias: f64,
@@ -241,6 +250,7 @@ impl LandingController {
             last_fix: None,
             alt_m: cfg.acquire_alt_m,
             offsets: VecDeque::new(),
+            recent: VecDeque::new(),
             height_bias: 0.0,
             lost: false,
             losses: 0,
@@ -257,6 +267,21 @@ impl LandingController {
         self.alt_m
     }
 
+    /// The estimate at `t_s`, interpolated between the steps' (the
+    /// earliest kept for a time before them); `None` before the first step.
+    fn estimate_at(&self, t_s: f64) -> Option<DVec3> {
+        let k = self.recent.iter().position(|(t, _)| *t >= t_s);
+        match k {
+            None => self.recent.back().map(|(_, e)| *e),
+            Some(0) => self.recent.front().map(|(_, e)| *e),
+            Some(k) => {
+                let (ta, a) = self.recent[k - 1];
+                let (tb, b) = self.recent[k];
+                Some(a + (b - a) * ((t_s - ta) / (tb - ta)))
+            }
+        }
+    }
+
     /// Where the controller believes the pad is, in the estimate's frame.
     pub fn pad_estimate(&self) -> [f64; 2] {
         self.tag_m.unwrap_or(self.pad_m).to_array()
@@ -266,22 +291,30 @@ impl LandingController {
     /// height above the pad) and this step's fix, if any.
     pub fn step(&mut self, t_s: f64, estimate_m: [f64; 3], fix: Option<TagFix>) -> Step {
         let est = DVec3::from_array(estimate_m);
+        self.recent.push_back((t_s, est));
+        while self.recent.front().is_some_and(|(t, _)| t_s - t > RECENT_S) {
+            self.recent.pop_front();
+        }
         if let Some(f) = fix
             && f.offset_m.iter().all(|v| v.is_finite())
         {
-            let seen = est.truncate() + DVec2::from_array(f.offset_m);
+            // The fix is where the tag was from the vehicle when its frame
+            // was taken: placed with the estimate of that moment, so the
+            // vehicle's motion since does not count.
+            let seen_at = t_s - f.age_s.max(0.0);
+            let then = self.estimate_at(seen_at).unwrap_or(est);
+            let seen = then.truncate() + DVec2::from_array(f.offset_m);
             self.tag_m = Some(match self.tag_m {
                 Some(old) => old + (seen - old) * self.cfg.fix_gain,
                 None => seen,
             });
-            let seen_at = t_s - f.age_s.max(0.0);
             self.last_fix = Some(self.last_fix.map_or(seen_at, |l| l.max(seen_at)));
             self.offsets.push_back((seen_at, DVec2::from_array(f.offset_m)));
             while self.offsets.front().is_some_and(|(t, _)| t_s - t > TREND_S) {
                 self.offsets.pop_front();
             }
             if f.height_m.is_finite() {
-                self.height_bias = est.z - f.height_m;
+                self.height_bias = then.z - f.height_m;
             }
         }
         let target = self.tag_m.unwrap_or(self.pad_m);
@@ -358,8 +391,11 @@ impl LandingController {
                 // puts it in the estimate's frame.
                 if lateral <= self.cfg.cone_base_m + self.cfg.cone_slope * h {
                     // Centred enough: go down a step (setpoints at 10 Hz).
+                    // No lower than a little under the touchdown height:
+                    // the wait for a still, centred moment happens where
+                    // the camera still sees the whole tag with margin.
                     self.alt_m = (self.alt_m - self.cfg.descend_mps * 0.1)
-                        .max(self.cfg.touchdown_alt_m * 0.5)
+                        .max(self.cfg.touchdown_alt_m * WAIT_BELOW_TOUCHDOWN)
                         .min(h + 0.2);
                 }
                 Step::Setpoint(at(target, self.alt_m + self.height_bias))
@@ -423,6 +459,22 @@ mod tests {
             (end[0] - 0.4).abs() < 1e-6 && (end[1] - 0.1).abs() < 1e-6,
             "{end:?}"
         );
+    }
+
+    #[test]
+    fn a_late_fix_is_placed_where_the_vehicle_was_when_its_frame_was_taken() {
+        let mut c = LandingController::new(LandingConfig::default(), [0.0, 0.0], [2.0, 0.0]);
+        c.step(0.0, [0.0, 0.0, 3.0], None);
+        c.step(0.1, [0.1, 0.0, 3.0], None);
+        // Taken at 0.05 s (x = 0.05), the tag 0.5 m east of the vehicle.
+        let fix = TagFix {
+            offset_m: [0.5, 0.0],
+            height_m: 2.9,
+            age_s: 0.15,
+        };
+        c.step(0.2, [0.2, 0.0, 3.0], Some(fix));
+        let [x, y] = c.pad_estimate();
+        assert!((x - 0.55).abs() < 1e-9 && y.abs() < 1e-9, "{x} {y}");
     }
 
     #[test]
