@@ -24,8 +24,11 @@ use std::collections::VecDeque;
 /// Estimates kept for placing late fixes, s.
 const RECENT_S: f64 = 2.0;
 
-/// The fixes a touchdown's trend is taken over, s.
-const TREND_S: f64 = 0.5;
+/// The fixes a touchdown's trend is taken over, s, and the fewest fixes
+/// and shortest span that make one.
+const TREND_S: f64 = 0.6;
+const TREND_MIN_FIXES: usize = 3;
+const TREND_MIN_SPAN_S: f64 = 0.2;
 
 /// The descent waits for the touchdown at this fraction of its height.
 const WAIT_BELOW_TOUCHDOWN: f64 = 0.8;
@@ -378,11 +381,19 @@ impl LandingController {
                 // Where the fixes' trend puts the tag when the drop ends:
                 // a vehicle still drifting touches down where it drifts to.
                 let drop_s = self.cfg.touchdown_alt_m / self.cfg.touchdown_mps + DROP_SETTLE_S;
+                // Too few fixes for a trend (the tag half out of view, say)
+                // is no leave to touch down.
+                let span = match (self.offsets.front(), self.offsets.back()) {
+                    (Some(a), Some(b)) => b.0 - a.0,
+                    _ => 0.0,
+                };
+                let trend = self.offsets.len() >= TREND_MIN_FIXES && span >= TREND_MIN_SPAN_S;
                 let pts = self.offsets.iter().map(|&(t, o)| (t, o.extend(0.0)));
-                let (now, rate) = servo::fit(pts, t_s, 3, 0.2);
+                let (now, rate) = servo::fit(pts, t_s, TREND_MIN_FIXES, TREND_MIN_SPAN_S);
                 let after_drop = (now + rate * drop_s).truncate().length();
                 if h <= self.cfg.touchdown_alt_m
                     && seen.is_some_and(|l| l <= self.cfg.touchdown_tolerance_m)
+                    && trend
                     && after_drop <= self.cfg.touchdown_tolerance_m
                 {
                     return Step::Touchdown(at(target, 0.0));
