@@ -22,11 +22,12 @@ const MARKER_Z: f64 = guard_render::scene::DOCK_TAG_HEIGHT_M;
 /// Half the marker's side.
 const HALF: f64 = 0.08;
 
-/// One rendered view: (file stem, height, yaw degrees, light, size, hfov).
-type View = (String, f64, f64, &'static str, u32, f64);
+/// One rendered view: (file stem, height, yaw degrees, light, size, hfov,
+/// supersampling factor).
+type View = (String, f64, f64, &'static str, u32, f64, u32);
 
 fn render(dir: &Path, v: &View) -> bool {
-    let (stem, h, yaw, light, size, hfov) = v;
+    let (stem, h, yaw, light, size, hfov, ss) = v;
     let out = run(&[
         "render",
         "frame",
@@ -48,6 +49,8 @@ fn render(dir: &Path, v: &View) -> bool {
         &size.to_string(),
         "--hfov-deg",
         &hfov.to_string(),
+        "--supersample",
+        &ss.to_string(),
         "--out",
         dir.join(format!("{stem}.png")).to_str().expect("utf8"),
     ]);
@@ -57,7 +60,7 @@ fn render(dir: &Path, v: &View) -> bool {
 /// The marker's corners (top-left first, clockwise in the image) where the
 /// renderer's camera puts them, in OpenCV's pixel convention.
 fn truth(v: &View) -> [[f64; 2]; 4] {
-    let (_, h, yaw, _, size, hfov) = v;
+    let (_, h, yaw, _, size, hfov, _) = v;
     let cam = Camera::new(
         Intrinsics {
             width_px: *size,
@@ -114,21 +117,26 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
     let mut views: Vec<View> = Vec::new();
     for h in [0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0] {
         for yaw in [0.0, 35.0] {
-            views.push((format!("h{h}-y{yaw}-day-sharp"), h, yaw, "day", 640, 90.0));
+            views.push((format!("h{h}-y{yaw}-day-sharp"), h, yaw, "day", 640, 90.0, 1));
         }
-        views.push((format!("h{h}-dusk"), h, 10.0, "dusk", 640, 90.0));
-        views.push((format!("h{h}-night"), h, 20.0, "night", 640, 90.0));
+        views.push((format!("h{h}-dusk"), h, 10.0, "dusk", 640, 90.0, 1));
+        views.push((format!("h{h}-night"), h, 20.0, "night", 640, 90.0, 1));
     }
-    // The landing camera at 2 m: 1280 px, 60 degrees.
-    for yaw in [0.0, 35.0, 80.0] {
-        views.push((
-            format!("pose2m-y{yaw}"),
-            2.0 + MARKER_Z,
-            yaw,
-            "day",
-            1280,
-            60.0,
-        ));
+    // The landing camera at 2 m: 1280 px, 60 degrees; drawn as is (edges
+    // snapped to whole pixels) and supersampled 3 x 3 (each pixel the mean
+    // light over its area, as a camera's).
+    for ss in [1, 3] {
+        for yaw in [0.0, 35.0, 80.0] {
+            views.push((
+                format!("pose2m-ss{ss}-y{yaw}"),
+                2.0 + MARKER_Z,
+                yaw,
+                "day",
+                1280,
+                60.0,
+                ss,
+            ));
+        }
     }
     for v in &views {
         if !render(&dir, v) {
@@ -157,7 +165,7 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
     let mut blurred: Vec<View> = views
         .iter()
         .filter(|v| v.0.ends_with("-sharp"))
-        .map(|v| (v.0.replace("-sharp", "-blur"), v.1, v.2, v.3, v.4, v.5))
+        .map(|v| (v.0.replace("-sharp", "-blur"), v.1, v.2, v.3, v.4, v.5, v.6))
         .collect();
     views.append(&mut blurred);
 
@@ -206,13 +214,22 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
         "too few views where both found the tag:\n{report}"
     );
 
-    // Pose at 2 m with the landing camera: within 1 cm and 1 degree. The
-    // renderer draws without anti-aliasing, so a tag whose edges run along
-    // the pixel rows (yaw 0) has them snapped to whole pixels, up to half a
-    // pixel each: 1.5 cm at 2 m measured (OpenCV: 1.9 cm); turned tags
-    // show their edges' true place in the staircase.
-    for (yaw, limit_m) in [(0.0, 0.02), (35.0, 0.01), (80.0, 0.01)] {
-        let name = format!("pose2m-y{yaw}.png");
+    // Pose at 2 m with the landing camera: within 1 cm and 1 degree. Drawn
+    // without supersampling, a tag whose edges run along the pixel rows
+    // (yaw 0) has them snapped to whole pixels, up to half a pixel each:
+    // 1.5 cm at 2 m measured (OpenCV: 1.9 cm); turned tags show their
+    // edges' true place in the staircase. Supersampled, every view is
+    // within 1 cm.
+    let mut poses = Vec::new();
+    for (ss, yaw, limit_m) in [
+        (1, 0.0, 0.02),
+        (1, 35.0, 0.01),
+        (1, 80.0, 0.01),
+        (3, 0.0, 0.01),
+        (3, 35.0, 0.01),
+        (3, 80.0, 0.01),
+    ] {
+        let name = format!("pose2m-ss{ss}-y{yaw}.png");
         let tags = pose_ours[&name]["tags"].as_array().expect("tags");
         assert_eq!(tags.len(), 1, "{name}: {tags:?}");
         let p = &tags[0]["pose"];
@@ -223,6 +240,7 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
             .map(|x| x.as_f64().expect("f64"))
             .collect();
         let dist = (tr[0] * tr[0] + tr[1] * tr[1] + tr[2] * tr[2]).sqrt();
+        poses.push(format!("{name}: {dist:.4} m"));
         assert!((dist - 2.0).abs() < limit_m, "{name}: {dist:.4} m, not 2 m");
         assert!(tr[0].hypot(tr[1]) < 0.01, "{name}: off-centre {tr:?}");
         // The tag faces the camera: its z axis is the camera's -z.
@@ -231,6 +249,7 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
         let tilt = (-zz).clamp(-1.0, 1.0).acos().to_degrees();
         assert!(tilt < 1.0, "{name}: tilted {tilt:.2} degrees");
     }
+    eprintln!("pose at 2 m: {}", poses.join(", "));
 }
 
 #[test]

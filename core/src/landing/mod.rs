@@ -63,6 +63,12 @@ pub struct LandingConfig {
     /// Lateral error allowed for the touchdown, m (inside the dock's 6 cm
     /// envelope, with margin).
     pub touchdown_tolerance_m: f64,
+    /// After this long since the attempt first came down to the touchdown
+    /// height, s, ...
+    pub touchdown_wait_s: f64,
+    /// ... a touchdown within this is taken, m (still inside the dock's
+    /// 6 cm envelope: a long wait costs energy and risks losing the tag).
+    pub touchdown_relaxed_m: f64,
     /// Seconds without a fix before climbing.
     pub lost_hold_s: f64,
     /// Climb a lost tag this far, m, at most up to the acquisition height.
@@ -95,6 +101,8 @@ impl Default for LandingConfig {
             touchdown_mps: 1.5,
             fresh_fix_s: 0.3,
             touchdown_tolerance_m: 0.03,
+            touchdown_wait_s: 5.0,
+            touchdown_relaxed_m: 0.05,
             lost_hold_s: 1.0,
             lost_climb_m: 1.0,
             lost_abort_s: 6.0,
@@ -118,6 +126,8 @@ impl LandingConfig {
             ("touchdown_mps", self.touchdown_mps),
             ("fresh_fix_s", self.fresh_fix_s),
             ("touchdown_tolerance_m", self.touchdown_tolerance_m),
+            ("touchdown_wait_s", self.touchdown_wait_s),
+            ("touchdown_relaxed_m", self.touchdown_relaxed_m),
             ("lost_hold_s", self.lost_hold_s),
             ("lost_abort_s", self.lost_abort_s),
             ("descend_timeout_s", self.descend_timeout_s),
@@ -142,6 +152,9 @@ impl LandingConfig {
         }
         if self.touchdown_alt_m >= self.acquire_alt_m {
             return Err("landing.touchdown_alt_m must be below acquire_alt_m".into());
+        }
+        if self.touchdown_relaxed_m < self.touchdown_tolerance_m {
+            return Err("landing.touchdown_relaxed_m must be at least touchdown_tolerance_m".into());
         }
         if self.lost_abort_s <= self.lost_hold_s {
             return Err("landing.lost_abort_s must exceed lost_hold_s".into());
@@ -230,6 +243,8 @@ pub struct LandingController {
     offsets: VecDeque<(f64, DVec2)>,
     /// The estimates of the last `RECENT_S`, for placing late fixes.
     recent: VecDeque<(f64, DVec3)>,
+    /// When this attempt first came down to the touchdown height.
+    low_since: Option<f64>,
     /// The estimate's altitude less the camera's height at the last fix:
     /// where the estimate puts the pad (it may be off by decimetres).
     height_bias: f64,
@@ -254,6 +269,7 @@ impl LandingController {
             alt_m: cfg.acquire_alt_m,
             offsets: VecDeque::new(),
             recent: VecDeque::new(),
+            low_since: None,
             height_bias: 0.0,
             lost: false,
             losses: 0,
@@ -391,10 +407,19 @@ impl LandingController {
                 let pts = self.offsets.iter().map(|&(t, o)| (t, o.extend(0.0)));
                 let (now, rate) = servo::fit(pts, t_s, TREND_MIN_FIXES, TREND_MIN_SPAN_S);
                 let after_drop = (now + rate * drop_s).truncate().length();
+                if h <= self.cfg.touchdown_alt_m {
+                    self.low_since.get_or_insert(t_s);
+                }
+                let tolerance = match self.low_since {
+                    Some(since) if t_s - since >= self.cfg.touchdown_wait_s => {
+                        self.cfg.touchdown_relaxed_m
+                    }
+                    _ => self.cfg.touchdown_tolerance_m,
+                };
                 if h <= self.cfg.touchdown_alt_m
-                    && seen.is_some_and(|l| l <= self.cfg.touchdown_tolerance_m)
+                    && seen.is_some_and(|l| l <= tolerance)
                     && trend
-                    && after_drop <= self.cfg.touchdown_tolerance_m
+                    && after_drop <= tolerance
                 {
                     return Step::Touchdown(at(target, 0.0));
                 }
@@ -423,6 +448,7 @@ impl LandingController {
         self.attempt += 1;
         self.stage = Stage::Approach;
         self.last_fix = None;
+        self.low_since = None;
         self.lost = false;
         self.losses = 0;
         Step::Abort { attempt, reason }
@@ -486,6 +512,37 @@ mod tests {
         c.step(0.2, [0.2, 0.0, 3.0], Some(fix));
         let [x, y] = c.pad_estimate();
         assert!((x - 0.55).abs() < 1e-9 && y.abs() < 1e-9, "{x} {y}");
+    }
+
+    #[test]
+    fn a_vehicle_held_4_cm_off_touches_down_only_after_the_wait() {
+        let cfg = LandingConfig::default();
+        let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
+        // The vehicle holds 4 cm west of every setpoint (a steady push).
+        let mut p = [-0.04, 0.0, 3.0];
+        let (mut low, mut down) = (None, None);
+        for k in 0..2000 {
+            let t = k as f64 * 0.1;
+            let fix = TagFix {
+                offset_m: [-p[0], -p[1]],
+                height_m: p[2],
+                age_s: 0.0,
+            };
+            match c.step(t, p, Some(fix)) {
+                Step::Setpoint(q) => p = [q[0] - 0.04, q[1], q[2]],
+                Step::Touchdown(_) => {
+                    down = Some(t);
+                    break;
+                }
+                s => panic!("{s:?}"),
+            }
+            if p[2] <= cfg.touchdown_alt_m {
+                low.get_or_insert(t);
+            }
+        }
+        let (low, down) = (low.expect("came down"), down.expect("touched down"));
+        assert!(down - low >= cfg.touchdown_wait_s - 0.2, "{low} {down}");
+        assert!(down - low <= cfg.touchdown_wait_s + 1.0, "{low} {down}");
     }
 
     #[test]
