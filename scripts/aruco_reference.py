@@ -4,7 +4,8 @@ that tests/tag_opencv.rs checks GUARD's ArUco detector against.
     .venv/bin/python scripts/aruco_reference.py DIR --dict DICT_4X4_50 --side-m 0.16 --hfov-deg 90
 
 First writes blurred copies of the images named `*-sharp.png` (Gaussian,
-sigma 1.2) as `*-blur.png`, then prints one JSON line an image: OpenCV's
+sigma 1.2, in linear light as a lens blurs, then encoded to sRGB again) as
+`*-blur.png`, then prints one JSON line an image: OpenCV's
 ids, corners refined with CORNER_REFINE_SUBPIX, and the pose from
 solvePnP (SOLVEPNP_IPPE_SQUARE; left out where it gives no finite pose) with the same centred pinhole camera GUARD
 assumes (principal point at w/2 - 0.5, h/2 - 0.5).
@@ -32,8 +33,11 @@ def main() -> int:
         print(f"{d}: no such folder", file=sys.stderr)
         return 2
     for p in sorted(d.glob("*-sharp.png")):
-        img = cv2.imread(str(p))
-        cv2.imwrite(str(p).replace("-sharp.png", "-blur.png"), cv2.GaussianBlur(img, (0, 0), 1.2))
+        img = cv2.imread(str(p)).astype(np.float64) / 255.0
+        lin = np.where(img <= 0.04045, img / 12.92, ((img + 0.055) / 1.055) ** 2.4)
+        lin = cv2.GaussianBlur(lin, (0, 0), 1.2)
+        out = np.where(lin <= 0.0031308, lin * 12.92, 1.055 * np.power(np.clip(lin, 0, 1), 1 / 2.4) - 0.055)
+        cv2.imwrite(str(p).replace("-sharp.png", "-blur.png"), np.clip(np.round(out * 255), 0, 255).astype(np.uint8))
     dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, a.dict))
     params = cv2.aruco.DetectorParameters()
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX

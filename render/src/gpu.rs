@@ -35,7 +35,7 @@ pub enum RenderError {
     #[error("reading the frame back failed: {0}")]
     Readback(String),
     /// A size the renderer cannot make.
-    #[error("image size {0} x {1} is out of range (16..=8192 pixels a side)")]
+    #[error("image size {0} x {1} is out of range (16..=4096 pixels a side)")]
     Size(u32, u32),
     /// A supersampling factor the renderer cannot draw.
     #[error(

@@ -49,8 +49,9 @@ pub struct Renderer {
     factor: u32,
 }
 
-/// The largest side, pixels, a supersampled frame is drawn at.
-pub const MAX_DRAWN_SIDE_PX: u32 = 8192;
+/// The largest side, pixels, a frame is drawn at, supersampled or not (the
+/// read-back buffer of a larger one passes wgpu's 256 MiB limit).
+pub const MAX_DRAWN_SIDE_PX: u32 = 4096;
 
 impl Renderer {
     /// A renderer for frames with these intrinsics, on the first graphics

@@ -1,14 +1,57 @@
 //! Subpixel corners: each side of the marker's black square is found again
-//! where the grey level climbs steepest across it (a parabola through the
-//! peak of the derivative), a line is fitted to those edge points by total
-//! least squares, and each corner is where two neighbouring lines meet.
-//! Contour pixels lie on the dark side of the edge and move by whole
-//! pixels; the fitted lines use every point along a side.
+//! where the light across it crosses halfway between the black border and
+//! the white around it (in linear light, decoded from the sRGB grey: the
+//! edge of a pixel half covered is where half the light falls, whether the
+//! camera's optics blur it or its pixels average it; for cells under
+//! `MIN_CROSSING_CELL_PX`, with no black plateau to measure, where the
+//! light climbs steepest, a parabola through the peak of its derivative),
+//! a line is fitted to
+//! those edge points by total least squares, and each corner is where two
+//! neighbouring lines meet. Contour pixels lie on the dark side of the edge
+//! and move by whole pixels; the fitted lines use every point along a side.
 
 use super::GreyImage;
 
+/// sRGB grey levels to linear light (0..1).
+fn linear_lut() -> [f64; 256] {
+    std::array::from_fn(|v| {
+        let c = v as f64 / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    })
+}
+
+/// Bilinear sample of linear light at continuous coordinates (pixel
+/// centres at integers).
+fn sample_linear(img: &GreyImage, lut: &[f64; 256], x: f64, y: f64) -> f64 {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let (xi, yi) = (x0 as isize, y0 as isize);
+    let p = |dx: isize, dy: isize| lut[usize::from(img.at(xi + dx, yi + dy))];
+    (p(0, 0) * (1.0 - fx) + p(1, 0) * fx) * (1.0 - fy)
+        + (p(0, 1) * (1.0 - fx) + p(1, 1) * fx) * fy
+}
+
+/// Cells at least this wide, pixels, are edged by the halfway crossing;
+/// narrower ones by the steepest climb.
+const MIN_CROSSING_CELL_PX: f64 = 3.0;
+
+/// Least rise in grey levels from the black border to the white around it
+/// for an edge to count.
+const MIN_CONTRAST: f64 = 4.0;
+
 /// One side's edge points.
-fn edge_points(img: &GreyImage, a: [f64; 2], b: [f64; 2], reach: f64) -> Vec<[f64; 2]> {
+fn edge_points(
+    img: &GreyImage,
+    lut: &[f64; 256],
+    a: [f64; 2],
+    b: [f64; 2],
+    reach: f64,
+    crossing: bool,
+) -> Vec<[f64; 2]> {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let len = dx.hypot(dy);
     if len < 4.0 {
@@ -24,32 +67,74 @@ fn edge_points(img: &GreyImage, a: [f64; 2], b: [f64; 2], reach: f64) -> Vec<[f6
     for i in 0..samples {
         let t = 0.15 + 0.7 * (i as f64 + 0.5) / samples as f64;
         let base = [a[0] + dx * t, a[1] + dy * t];
-        let at = |s: f64| img.sample(base[0] + out[0] * s, base[1] + out[1] * s);
-        let profile: Vec<f64> = (-k - 1..=k + 1).map(|j| at(j as f64 * step)).collect();
-        // Dark inside, light outside: the largest rise.
-        let (mut best, mut best_j) = (f64::MIN, 0usize);
-        for j in 1..profile.len() - 1 {
-            let g = profile[j + 1] - profile[j - 1];
-            if g > best {
-                best = g;
-                best_j = j;
-            }
-        }
-        if best <= 4.0 || best_j < 2 || best_j + 2 >= profile.len() {
-            continue; // no clear edge here (shadow, glare, cut off)
-        }
-        let g = |j: usize| profile[j + 1] - profile[j - 1];
-        let (gm, g0, gp) = (g(best_j - 1), g(best_j), g(best_j + 1));
-        let denom = gm - 2.0 * g0 + gp;
-        let offset = if denom.abs() > 1e-12 {
-            (0.5 * (gm - gp) / denom).clamp(-1.0, 1.0)
+        let (x, y) = (|s: f64| base[0] + out[0] * s, |s: f64| base[1] + out[1] * s);
+        let grey: Vec<f64> = (-k - 1..=k + 1)
+            .map(|j| img.sample(x(j as f64 * step), y(j as f64 * step)))
+            .collect();
+        let edge = if crossing {
+            let light: Vec<f64> = (-k - 1..=k + 1)
+                .map(|j| sample_linear(img, lut, x(j as f64 * step), y(j as f64 * step)))
+                .collect();
+            halfway(&light, &grey)
         } else {
-            0.0
+            steepest(&grey)
         };
-        let s = ((best_j as f64 + offset) - (k + 1) as f64) * step;
+        let Some(e) = edge else {
+            continue; // no clear edge here (shadow, glare, cut off)
+        };
+        let s = (e - (k + 1) as f64) * step;
         pts.push([base[0] + out[0] * s, base[1] + out[1] * s]);
     }
     pts
+}
+
+/// Where a profile of linear light (dark inside, light outside) first
+/// climbs past halfway between its darkest sample inside and its lightest
+/// outside, in samples; `None` without a clear edge in `grey`, the same
+/// profile in grey levels.
+fn halfway(profile: &[f64], grey: &[f64]) -> Option<f64> {
+    let half = profile.len() / 2;
+    let contrast = grey[half..].iter().copied().fold(f64::MIN, f64::max)
+        - grey[..half].iter().copied().fold(f64::MAX, f64::min);
+    if contrast < MIN_CONTRAST {
+        return None;
+    }
+    let (dark_j, dark) = profile[..half]
+        .iter()
+        .copied()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let light = profile[half..].iter().copied().fold(f64::MIN, f64::max);
+    let mid = 0.5 * (dark + light);
+    let j = (dark_j + 1..profile.len()).find(|&j| profile[j] >= mid)?;
+    let (lo, hi) = (profile[j - 1], profile[j]);
+    let frac = if hi > lo { (mid - lo) / (hi - lo) } else { 0.0 };
+    Some((j - 1) as f64 + frac)
+}
+
+/// Where a profile of grey levels climbs steepest, in samples (a parabola
+/// through the peak of its derivative); `None` without a clear edge.
+fn steepest(profile: &[f64]) -> Option<f64> {
+    let (mut best, mut best_j) = (f64::MIN, 0usize);
+    for j in 1..profile.len() - 1 {
+        let g = profile[j + 1] - profile[j - 1];
+        if g > best {
+            best = g;
+            best_j = j;
+        }
+    }
+    if best <= MIN_CONTRAST || best_j < 2 || best_j + 2 >= profile.len() {
+        return None;
+    }
+    let g = |j: usize| profile[j + 1] - profile[j - 1];
+    let (gm, g0, gp) = (g(best_j - 1), g(best_j), g(best_j + 1));
+    let denom = gm - 2.0 * g0 + gp;
+    let offset = if denom.abs() > 1e-12 {
+        (0.5 * (gm - gp) / denom).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    Some(best_j as f64 + offset)
 }
 
 /// A line through points: (a point on it, its unit direction).
@@ -88,6 +173,7 @@ fn intersect(l1: ([f64; 2], [f64; 2]), l2: ([f64; 2], [f64; 2])) -> Option<[f64;
 /// lines cannot be fitted, or that would move by more than half a cell,
 /// stays as it was. `cells` is the marker's side in cells, border included.
 pub fn corners(img: &GreyImage, c: &[[f64; 2]; 4], cells: usize) -> [[f64; 2]; 4] {
+    let lut = linear_lut();
     let mut cur = *c;
     for _ in 0..2 {
         let side = (0..4)
@@ -97,7 +183,10 @@ pub fn corners(img: &GreyImage, c: &[[f64; 2]; 4], cells: usize) -> [[f64; 2]; 4
         let cell = side / cells as f64;
         let reach = (cell * 0.6).clamp(1.0, 4.0);
         let lines: Vec<Option<([f64; 2], [f64; 2])>> = (0..4)
-            .map(|i| fit_line(&edge_points(img, cur[i], cur[(i + 1) % 4], reach)))
+            .map(|i| {
+                let (a, b) = (cur[i], cur[(i + 1) % 4]);
+                fit_line(&edge_points(img, &lut, a, b, reach, cell >= MIN_CROSSING_CELL_PX))
+            })
             .collect();
         let mut next = cur;
         for i in 0..4 {
