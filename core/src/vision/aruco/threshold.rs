@@ -102,4 +102,23 @@ mod tests {
         assert!(m[5 * w + 5] && m[10 * w + 5]);
         assert!(!m[2 * w + 2] && !m[4 * w + 10]);
     }
+
+    #[test]
+    fn the_mask_is_the_windows_mean_less_c_everywhere_edges_included() {
+        let (w, h) = (37, 23);
+        let mut rng = crate::rng::Rand::new(3, 0);
+        let data: Vec<u8> = (0..w * h).map(|_| (rng.uniform() * 256.0) as u8).collect();
+        let img = GreyImage::new(w, h, &data).expect("image");
+        let integral = Integral::new(&img);
+        for win in [3, 13, 23, 41] {
+            let m = dark_mask(&img, &integral, win, 7.0);
+            for y in 0..h {
+                for x in 0..w {
+                    let (sum, area) = integral.window(x, y, win);
+                    let want = (f64::from(data[y * w + x]) + 7.0) * area as f64 <= sum as f64;
+                    assert_eq!(m[y * w + x], want, "window {win} at ({x}, {y})");
+                }
+            }
+        }
+    }
 }
