@@ -32,8 +32,9 @@ that far off the truth, growing in over the first 20 s of flight: a precision la
 report's "touchdowns" say where every landing ended, by the truth.
 --velocity-bias-mps A biases its velocity estimate against the truth by a
 slow swing of A m/s (as PX4 SITL's EKF2 is, by up to 0.9 m/s): velocity
-setpoints are flown in that estimate, so the truth moves at the setpoint
-minus the bias, while the position estimate follows the truth. Told to go
+setpoints are flown in that estimate (followed with a 0.4 s lag, as PX4
+does), so the truth moves at the estimate's velocity minus the bias, while
+the position estimate follows the truth. Told to go
 down (0.55 m/s or faster) while on the ground, it disarms a second later, as
 PX4's land detector does in OFFBOARD.
 
@@ -328,11 +329,16 @@ def main():
                 report["takeovers"].append({"t": t, "by": "hold", "mode": mode, "text": ""})
                 write_report()
             elif sp_vel is not None:
-                # Flown in the biased velocity estimate.
-                pos[0] += (sp_vel[0] - vel_bias[0]) * dt
-                pos[1] += (sp_vel[1] - vel_bias[1]) * dt
-                pos[2] = min(pos[2] + sp_vel[2] * dt, 0.0)
-                est_vel, flew_velocity = list(sp_vel), True
+                # Flown in the biased velocity estimate, which follows the
+                # setpoint with PX4's lag (about 0.4 s); on the ground the
+                # vehicle does not slide.
+                k = min(1.0, dt / 0.4)
+                est_vel = [est_vel[i] + (sp_vel[i] - est_vel[i]) * k for i in range(3)]
+                if pos[2] < -0.01:
+                    pos[0] += (est_vel[0] - vel_bias[0]) * dt
+                    pos[1] += (est_vel[1] - vel_bias[1]) * dt
+                pos[2] = min(pos[2] + est_vel[2] * dt, 0.0)
+                flew_velocity = True
                 # PX4's land detector: pushed down on the ground, it disarms.
                 pushing_s = pushing_s + dt if (pos[2] >= -0.01 and sp_vel[2] >= 0.55) else 0.0
                 if pushing_s >= 1.0:

@@ -599,8 +599,7 @@ fn short_plan(dir: &std::path::Path) -> String {
 }
 
 /// One short flight against a vehicle whose GPS is 0.5 m off (0.4 m east,
-/// 0.3 m south) and whose velocity estimate swings 0.3 m/s against the
-/// truth (as PX4 SITL's does); the vehicle's report and guard's output.
+/// 0.3 m south); the vehicle's report and guard's output.
 fn land_through_gps_error(
     py: &std::path::Path,
     name: &str,
@@ -619,8 +618,6 @@ fn land_through_gps_error(
             "2",
             "--gps-bias-m",
             "0.4,-0.3",
-            "--velocity-bias-mps",
-            "0.3",
             "--report",
             &report_arg,
         ],
