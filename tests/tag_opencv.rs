@@ -117,7 +117,15 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
     let mut views: Vec<View> = Vec::new();
     for h in [0.5, 1.0, 2.0, 3.0, 5.0, 7.0, 10.0] {
         for yaw in [0.0, 35.0] {
-            views.push((format!("h{h}-y{yaw}-day-sharp"), h, yaw, "day", 640, 90.0, 1));
+            views.push((
+                format!("h{h}-y{yaw}-day-sharp"),
+                h,
+                yaw,
+                "day",
+                640,
+                90.0,
+                1,
+            ));
         }
         views.push((format!("h{h}-dusk"), h, 10.0, "dusk", 640, 90.0, 1));
         views.push((format!("h{h}-night"), h, 20.0, "night", 640, 90.0, 1));

@@ -246,27 +246,6 @@ impl Frame {
     }
 }
 
-/// sRGB byte to linear light.
-fn srgb_to_linear(v: u8) -> f32 {
-    let c = f32::from(v) / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-/// Linear light (0..1) to an sRGB byte.
-fn linear_to_srgb(l: f32) -> u8 {
-    let l = l.clamp(0.0, 1.0);
-    let c = if l <= 0.003_130_8 {
-        l * 12.92
-    } else {
-        1.055 * l.powf(1.0 / 2.4) - 0.055
-    };
-    (c * 255.0).round() as u8
-}
-
 /// A frame drawn `factor` times larger, brought to its size: each pixel's
 /// colour the mean light of its `factor` x `factor` block (in linear light,
 /// as a sensor integrates it), ids and depth the block's centre sample's.
@@ -277,15 +256,15 @@ pub(crate) fn downsample(raw: crate::gpu::RawFrame, factor: u32) -> crate::gpu::
     }
     let (w, h) = (raw.width / factor, raw.height / factor);
     let (f, big_w) = (factor as usize, raw.width as usize);
-    let to_linear: Vec<f32> = (0..=255u8).map(srgb_to_linear).collect();
-    let n = (f * f) as f32;
+    let to_linear = guard_core::vision::srgb::linear_table();
+    let n = (f * f) as f64;
     let mut rgb = vec![0u8; (w * h * 3) as usize];
     let mut ids = vec![0u32; (w * h) as usize];
     let mut ids_alone = vec![0u32; (w * h) as usize];
     let mut depth = vec![0f32; (w * h) as usize];
     for y in 0..h as usize {
         for x in 0..w as usize {
-            let mut sum = [0f32; 3];
+            let mut sum = [0f64; 3];
             for dy in 0..f {
                 let row = (y * f + dy) * big_w;
                 for dx in 0..f {
@@ -297,7 +276,7 @@ pub(crate) fn downsample(raw: crate::gpu::RawFrame, factor: u32) -> crate::gpu::
             }
             let o = y * w as usize + x;
             for c in 0..3 {
-                rgb[o * 3 + c] = linear_to_srgb(sum[c] / n);
+                rgb[o * 3 + c] = guard_core::vision::srgb::from_linear(sum[c] / n);
             }
             let centre = (y * f + f / 2) * big_w + x * f + f / 2;
             ids[o] = raw.ids[centre];
@@ -314,7 +293,6 @@ pub(crate) fn downsample(raw: crate::gpu::RawFrame, factor: u32) -> crate::gpu::
         ids_alone,
     }
 }
-
 
 #[cfg(test)]
 mod tests {
@@ -368,8 +346,5 @@ mod tests {
         assert_eq!(&d.rgb[3..6], &[0, 0, 0]);
         assert_eq!(d.ids, vec![5, 7, 13, 15]);
         assert_eq!(d.depth[3], 15.0);
-        for v in [0u8, 1, 10, 50, 128, 200, 254, 255] {
-            assert_eq!(linear_to_srgb(srgb_to_linear(v)), v);
-        }
     }
 }

@@ -30,7 +30,9 @@
 use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
-use guard_core::landing::{LandingConfig, LandingController, Step as LandingStep, TagFix, TagServo};
+use guard_core::landing::{
+    LandingConfig, LandingController, Step as LandingStep, TagFix, TagServo,
+};
 use guard_core::mission::{
     AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
     TakeoverCause, Telemetry,
@@ -1317,7 +1319,9 @@ impl Px4Vehicle {
             }
             LandingStep::Touchdown(_) => {
                 let by_camera = match (servo, l.servo.latest_fix_s()) {
-                    (Some(c), _) => format!("{:.2} m from the tag", c.from_tag_m.truncate().length()),
+                    (Some(c), _) => {
+                        format!("{:.2} m from the tag", c.from_tag_m.truncate().length())
+                    }
                     (None, Some(f)) => format!("its last fix {:.2} s old", t_s - f),
                     (None, None) => "no fix".into(),
                 };
@@ -1328,7 +1332,12 @@ impl Px4Vehicle {
                     seq,
                     until: now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
                 };
-                self.touchdown_step(now, seq, now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S), &pr);
+                self.touchdown_step(
+                    now,
+                    seq,
+                    now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
+                    &pr,
+                );
             }
             LandingStep::Abort { attempt, reason } => {
                 self.say(format!(
@@ -2090,15 +2099,26 @@ mod tests {
             if out.lands > 0 {
                 break;
             }
-            if inputs.iter().any(|i| matches!(i, Input::Reached { seq: 9 })) {
+            if inputs
+                .iter()
+                .any(|i| matches!(i, Input::Reached { seq: 9 }))
+            {
                 out.reached = true;
                 break;
             }
             let pushing = p.z <= 0.0 && v.velocity.is_some_and(|c| c.z < -0.5);
-            pushing_since = if pushing { pushing_since.or(Some(secs)) } else { None };
+            pushing_since = if pushing {
+                pushing_since.or(Some(secs))
+            } else {
+                None
+            };
             if pushing_since.is_some_and(|s0| secs - s0 >= 1.0) {
                 out.at = p;
-                v.handle_message(now, 1, &heartbeat(u32::from(px4_mode::OFFBOARD) << 16, false));
+                v.handle_message(
+                    now,
+                    1,
+                    &heartbeat(u32::from(px4_mode::OFFBOARD) << 16, false),
+                );
                 v.handle_message(
                     now,
                     1,
@@ -2120,8 +2140,16 @@ mod tests {
             assert_eq!(l.lands, 0, "no NAV_LAND: {:?}", l.log);
             let tag = DVec2::new(100.3, 50.0);
             let off = l.at.truncate().distance(tag);
-            assert!(off < 0.05, "bias {bias}: down {off:.3} m from the tag; {:?}", l.log);
-            assert!(l.log.iter().any(|x| x.contains("touching down 0.0")), "{:?}", l.log);
+            assert!(
+                off < 0.05,
+                "bias {bias}: down {off:.3} m from the tag; {:?}",
+                l.log
+            );
+            assert!(
+                l.log.iter().any(|x| x.contains("touching down 0.0")),
+                "{:?}",
+                l.log
+            );
         }
     }
 
@@ -2135,7 +2163,9 @@ mod tests {
             l.at
         );
         assert!(
-            l.log.iter().any(|x| x.contains("safe spot beside the dock")),
+            l.log
+                .iter()
+                .any(|x| x.contains("safe spot beside the dock")),
             "{:?}",
             l.log
         );

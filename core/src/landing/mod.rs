@@ -154,7 +154,9 @@ impl LandingConfig {
             return Err("landing.touchdown_alt_m must be below acquire_alt_m".into());
         }
         if self.touchdown_relaxed_m < self.touchdown_tolerance_m {
-            return Err("landing.touchdown_relaxed_m must be at least touchdown_tolerance_m".into());
+            return Err(
+                "landing.touchdown_relaxed_m must be at least touchdown_tolerance_m".into(),
+            );
         }
         if self.lost_abort_s <= self.lost_hold_s {
             return Err("landing.lost_abort_s must exceed lost_hold_s".into());
@@ -328,7 +330,8 @@ impl LandingController {
                 None => seen,
             });
             self.last_fix = Some(self.last_fix.map_or(seen_at, |l| l.max(seen_at)));
-            self.offsets.push_back((seen_at, DVec2::from_array(f.offset_m)));
+            self.offsets
+                .push_back((seen_at, DVec2::from_array(f.offset_m)));
             while self.offsets.front().is_some_and(|(t, _)| t_s - t > TREND_S) {
                 self.offsets.pop_front();
             }
@@ -571,7 +574,10 @@ mod tests {
         }
         assert!(diverted, "{aborts:?}");
         assert_eq!(aborts.len(), 2, "{aborts:?}");
-        assert!(aborts.iter().all(|(_, r)| *r == AbortReason::TooSlow), "{aborts:?}");
+        assert!(
+            aborts.iter().all(|(_, r)| *r == AbortReason::TooSlow),
+            "{aborts:?}"
+        );
         assert!(aborts[0].0 > cfg.descend_timeout_s, "{aborts:?}");
         // The same fixes on time touch down.
         let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);

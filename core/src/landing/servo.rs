@@ -186,12 +186,7 @@ impl TagServo {
     /// `height_m` above it; `None` without a fresh fix or an estimate, or
     /// above the height it steers from. `max_descent_mps` bounds the true
     /// descent.
-    pub fn command(
-        &self,
-        now_s: f64,
-        height_m: f64,
-        max_descent_mps: f64,
-    ) -> Option<ServoCommand> {
+    pub fn command(&self, now_s: f64, height_m: f64, max_descent_mps: f64) -> Option<ServoCommand> {
         let &(newest, _) = self.tags.back()?;
         if now_s - newest > self.cfg.fresh_s {
             return None;
@@ -334,7 +329,10 @@ mod tests {
         assert!(corrected < 0.16, "corrected: {corrected:.3} m");
         assert!(plain > 0.6, "plain: {plain:.3} m");
         let consistent = hold(0.0, true);
-        assert!(consistent < 0.12, "a consistent estimate: {consistent:.3} m");
+        assert!(
+            consistent < 0.12,
+            "a consistent estimate: {consistent:.3} m"
+        );
     }
 
     #[test]
@@ -346,7 +344,10 @@ mod tests {
         s.fix(0.9, DVec2::new(0.1, 0.0), 2.0);
         let c = s.command(1.0, 2.0, 0.5).expect("fresh");
         assert!(c.velocity_mps.x > 0.0, "{c:?}");
-        assert!((c.from_tag_m - DVec3::new(-0.1, 0.0, 2.0)).length() < 1e-9, "{c:?}");
+        assert!(
+            (c.from_tag_m - DVec3::new(-0.1, 0.0, 2.0)).length() < 1e-9,
+            "{c:?}"
+        );
         assert_eq!(s.command(2.0, 2.0, 0.5), None, "stale");
         s.fix(0.95, DVec2::ZERO, 5.0);
         assert_eq!(s.command(1.0, 2.0, 0.5), None, "too high");
@@ -364,7 +365,7 @@ mod tests {
             ..ServoConfig::default()
         }
         .validate()
-        .unwrap_err();
+        .expect_err("a zero gain");
         assert!(e.contains("landing.servo.gain"), "{e}");
     }
 }

@@ -11,6 +11,7 @@ pub mod ground;
 pub mod iou_track;
 pub mod metrics;
 pub mod nms;
+pub mod srgb;
 pub mod track;
 
 pub use ground::{GroundFilter, Rejection, Sighting};

@@ -12,18 +12,6 @@
 
 use super::GreyImage;
 
-/// sRGB grey levels to linear light (0..1).
-fn linear_lut() -> [f64; 256] {
-    std::array::from_fn(|v| {
-        let c = v as f64 / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    })
-}
-
 /// Bilinear sample of linear light at continuous coordinates (pixel
 /// centres at integers).
 fn sample_linear(img: &GreyImage, lut: &[f64; 256], x: f64, y: f64) -> f64 {
@@ -31,8 +19,7 @@ fn sample_linear(img: &GreyImage, lut: &[f64; 256], x: f64, y: f64) -> f64 {
     let (fx, fy) = (x - x0, y - y0);
     let (xi, yi) = (x0 as isize, y0 as isize);
     let p = |dx: isize, dy: isize| lut[usize::from(img.at(xi + dx, yi + dy))];
-    (p(0, 0) * (1.0 - fx) + p(1, 0) * fx) * (1.0 - fy)
-        + (p(0, 1) * (1.0 - fx) + p(1, 1) * fx) * fy
+    (p(0, 0) * (1.0 - fx) + p(1, 0) * fx) * (1.0 - fy) + (p(0, 1) * (1.0 - fx) + p(1, 1) * fx) * fy
 }
 
 /// Cells at least this wide, pixels, are edged by the halfway crossing;
@@ -173,7 +160,7 @@ fn intersect(l1: ([f64; 2], [f64; 2]), l2: ([f64; 2], [f64; 2])) -> Option<[f64;
 /// lines cannot be fitted, or that would move by more than half a cell,
 /// stays as it was. `cells` is the marker's side in cells, border included.
 pub fn corners(img: &GreyImage, c: &[[f64; 2]; 4], cells: usize) -> [[f64; 2]; 4] {
-    let lut = linear_lut();
+    let lut = crate::vision::srgb::linear_table();
     let mut cur = *c;
     for _ in 0..2 {
         let side = (0..4)
@@ -185,7 +172,14 @@ pub fn corners(img: &GreyImage, c: &[[f64; 2]; 4], cells: usize) -> [[f64; 2]; 4
         let lines: Vec<Option<([f64; 2], [f64; 2])>> = (0..4)
             .map(|i| {
                 let (a, b) = (cur[i], cur[(i + 1) % 4]);
-                fit_line(&edge_points(img, &lut, a, b, reach, cell >= MIN_CROSSING_CELL_PX))
+                fit_line(&edge_points(
+                    img,
+                    &lut,
+                    a,
+                    b,
+                    reach,
+                    cell >= MIN_CROSSING_CELL_PX,
+                ))
             })
             .collect();
         let mut next = cur;

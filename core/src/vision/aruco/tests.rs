@@ -35,22 +35,6 @@ fn draw(dict: Dictionary, id: usize, corners: [[f64; 2]; 4], w: usize, h: usize)
         let bit = n * n - 1 - ((row - 1) * n + col - 1);
         if (code >> bit) & 1 == 1 { 230.0 } else { 15.0 }
     };
-    let to_linear = |v: f64| {
-        let c = v / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    let to_srgb = |l: f64| {
-        let c = if l <= 0.003_130_8 {
-            l * 12.92
-        } else {
-            1.055 * l.powf(1.0 / 2.4) - 0.055
-        };
-        c * 255.0
-    };
     let mut out = vec![0u8; w * h];
     let ss = 4;
     for y in 0..h {
@@ -61,10 +45,10 @@ fn draw(dict: Dictionary, id: usize, corners: [[f64; 2]; 4], w: usize, h: usize)
                     // Pixel centres at integers: pixel x covers [x - 0.5, x + 0.5).
                     let sx = x as f64 - 0.5 + (i as f64 + 0.5) / ss as f64;
                     let sy = y as f64 - 0.5 + (j as f64 + 0.5) / ss as f64;
-                    acc += to_linear(shade(sx, sy));
+                    acc += crate::vision::srgb::to_linear(shade(sx, sy) as u8);
                 }
             }
-            out[y * w + x] = to_srgb(acc / (ss * ss) as f64).round() as u8;
+            out[y * w + x] = crate::vision::srgb::from_linear(acc / (ss * ss) as f64);
         }
     }
     out
