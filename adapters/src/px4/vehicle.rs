@@ -1328,16 +1328,11 @@ impl Px4Vehicle {
                 self.say(format!(
                     "precision landing: touching down {by_camera} by the camera after {t_s:.1} s ({fixes} fixes)"
                 ));
+                // Down from the next step (a tenth of a second).
                 self.task = Task::Touchdown {
                     seq,
                     until: now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
                 };
-                self.touchdown_step(
-                    now,
-                    seq,
-                    now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
-                    &pr,
-                );
             }
             LandingStep::Abort { attempt, reason } => {
                 self.say(format!(
