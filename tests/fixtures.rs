@@ -69,8 +69,11 @@ fn default_scenario_fixture_is_the_default() {
         let text = header.to_string() + &toml::to_string(&def).expect("serialise");
         std::fs::write(&path, text).expect("write fixture");
     }
-    let read =
-        guard_twin::Scenario::parse(&std::fs::read_to_string(&path).expect("fixture exists"))
-            .expect("fixture parses");
+    let text = std::fs::read_to_string(&path).expect("fixture exists");
+    let read = guard_twin::Scenario::parse(&text).expect("fixture parses");
     assert_eq!(read, def);
+    // Every field spelled out, none left to its default.
+    let spelled: toml::Value = toml::from_str(&text).expect("toml");
+    let full: toml::Value = toml::Value::try_from(&def).expect("serialise");
+    assert_eq!(spelled, full, "fields missing from or extra in {}", path.display());
 }

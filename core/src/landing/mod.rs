@@ -10,7 +10,11 @@
 //! try again; after the last attempt, land on the safe spot beside the dock
 //! and say so. The tag's position is kept in the estimate's frame (a GPS
 //! bias moves the vehicle and the tag's estimate together, so it cancels)
-//! and smoothed over fixes. Pure: time comes in with each step; no I/O.
+//! and smoothed over fixes; each fix comes with its frame's age and is
+//! placed with the estimate of that moment. The touchdown waits for a fresh
+//! fix and for the fixes' trend to keep the tag within tolerance through
+//! the drop. For autopilots flown by velocity, [`servo`] steers the last
+//! metres. Pure: time comes in with each step; no I/O.
 
 pub mod servo;
 
