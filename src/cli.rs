@@ -156,7 +156,7 @@ struct FlyCmd {
     /// Connect, upload the geofence, check home, print what would happen; never arm.
     #[arg(long)]
     dry_run: bool,
-    /// Scenario file (its [plan] and [mission] sections are used).
+    /// Scenario file (its [plan], [mission] and [landing] sections are used).
     #[arg(long)]
     scenario: Option<PathBuf>,
     /// Which drone of the plan, from 1.
