@@ -75,5 +75,10 @@ fn default_scenario_fixture_is_the_default() {
     // Every field spelled out, none left to its default.
     let spelled: toml::Value = toml::from_str(&text).expect("toml");
     let full: toml::Value = toml::Value::try_from(&def).expect("serialise");
-    assert_eq!(spelled, full, "fields missing from or extra in {}", path.display());
+    assert_eq!(
+        spelled,
+        full,
+        "fields missing from or extra in {}",
+        path.display()
+    );
 }
