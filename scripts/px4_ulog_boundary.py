@@ -21,6 +21,19 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 FARM = os.path.join(os.path.dirname(HERE), "fixtures", "farms", "guard-paper.geojson")
 
 
+def ulog_of(run, rootfs):
+    """The path of the flight log a run folder's px4.log names, or None
+    with the reason."""
+    try:
+        with open(os.path.join(run, "px4.log")) as f:
+            m = re.search(r"Opened full log file: \./(\S+\.ulg)", f.read())
+    except OSError as e:
+        return None, f"{run}: {e}"
+    if not m:
+        return None, f"{run}: px4.log names no flight log"
+    return os.path.join(rootfs, m.group(1)), None
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rootfs", default=os.environ.get("PX4_SITL_ROOTFS"))
@@ -43,17 +56,10 @@ def main():
     boundary = next(shape(ft["geometry"]) for ft in gj["features"] if ft["properties"].get("role") == "boundary")
     rows = []
     for run in a.runs:
-        log = os.path.join(run, "px4.log")
-        try:
-            with open(log) as f:
-                m = re.search(r"Opened full log file: \./(\S+\.ulg)", f.read())
-        except OSError as e:
-            print(f"{run}: {e}", file=sys.stderr)
+        path, why = ulog_of(run, a.rootfs)
+        if path is None:
+            print(why, file=sys.stderr)
             continue
-        if not m:
-            print(f"{run}: px4.log names no flight log", file=sys.stderr)
-            continue
-        path = os.path.join(a.rootfs, m.group(1))
         try:
             u = ULog(path, ["vehicle_global_position_groundtruth"])
         except Exception as e:  # a log cut off mid-write still says why

@@ -19,11 +19,11 @@ import argparse
 import json
 import math
 import os
-import re
 import sys
 
-# S1 of fixtures/farms/guard-paper.geojson, where PX4 SITL's home is put.
-PAD = (44.85534978360412, -92.81667167329292)
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from px4_fault_matrix import HOME as PAD  # noqa: E402  (S1, where PX4 SITL's home is put)
+from px4_ulog_boundary import ulog_of  # noqa: E402
 
 
 def topic(ulog, name):
@@ -44,18 +44,19 @@ def main():
     if not a.rootfs:
         print("px4_ulog_landing: skipped: PX4_SITL_ROOTFS is not set")
         return 0
-    rows = []
+    if not os.path.isdir(os.path.join(a.rootfs, "log")):
+        print(f"px4_ulog_landing: --rootfs {a.rootfs}: not a PX4 SITL rootfs (no log folder)", file=sys.stderr)
+        return 2
     for run in a.runs:
+        path, why = ulog_of(run, a.rootfs)
+        if path is None:
+            print(why, file=sys.stderr)
+            continue
         try:
-            with open(os.path.join(run, "px4.log")) as f:
-                m = re.search(r"Opened full log file: \./(\S+\.ulg)", f.read())
-        except OSError as e:
-            print(f"px4_ulog_landing: {run}: {e}", file=sys.stderr)
-            return 2
-        if not m:
-            print(f"px4_ulog_landing: {run}/px4.log names no flight log", file=sys.stderr)
-            return 2
-        u = ULog(os.path.join(a.rootfs, m.group(1)))
+            u = ULog(path, ["vehicle_local_position_groundtruth", "vehicle_local_position"])
+        except Exception as e:  # a log cut off mid-write still says why
+            print(f"{run}: {path}: {e}", file=sys.stderr)
+            continue
         gt, lp = topic(u, "vehicle_local_position_groundtruth"), topic(u, "vehicle_local_position")
         tg, te = gt["timestamp"].astype(float), lp["timestamp"].astype(float)
         # The pad in the truth's local frame.
@@ -88,7 +89,6 @@ def main():
                 "max": round(float(np.max(mag(error))), 3),
             },
         }
-        rows.append(row)
         print(json.dumps(row), flush=True)
     return 0
 
