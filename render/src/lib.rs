@@ -53,6 +53,15 @@ pub struct Renderer {
 /// read-back buffer of a larger one passes wgpu's 256 MiB limit).
 pub const MAX_DRAWN_SIDE_PX: u32 = 4096;
 
+/// `intr` drawn `factor` times wider and higher, the same field of view.
+fn scaled(intr: Intrinsics, factor: u32) -> Intrinsics {
+    Intrinsics {
+        width_px: intr.width_px * factor,
+        height_px: intr.height_px * factor,
+        hfov_deg: intr.hfov_deg,
+    }
+}
+
 impl Renderer {
     /// A renderer for frames with these intrinsics, on the first graphics
     /// adapter found (a clear error says how to install one if none is).
@@ -82,12 +91,7 @@ impl Renderer {
                 max_px: MAX_DRAWN_SIDE_PX,
             });
         }
-        let drawn = Intrinsics {
-            width_px: intr.width_px * factor,
-            height_px: intr.height_px * factor,
-            hfov_deg: intr.hfov_deg,
-        };
-        let mut r = Renderer::new(drawn)?;
+        let mut r = Renderer::new(scaled(intr, factor))?;
         r.intr = intr;
         r.factor = factor;
         Ok(r)
@@ -139,14 +143,7 @@ impl Renderer {
         light: &Light,
     ) -> Result<Frame, RenderError> {
         let cam = Camera::new(self.intr, pose);
-        let drawn = Camera::new(
-            Intrinsics {
-                width_px: self.intr.width_px * self.factor,
-                height_px: self.intr.height_px * self.factor,
-                hfov_deg: self.intr.hfov_deg,
-            },
-            pose,
-        );
+        let drawn = Camera::new(scaled(self.intr, self.factor), pose);
         let mut other_mesh = mesh::Mesh::new();
         for (i, o) in others.iter().enumerate() {
             other_mesh.append(&o.mesh(i as u32));
