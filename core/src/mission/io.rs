@@ -218,8 +218,14 @@ pub enum Input {
     /// The operator asks to stop flying (land at the dock and stay).
     OperatorStop,
     /// The operator allows flying again (and, for a drone that was put
-    /// down away from the dock, says it is back on the pad).
+    /// down away from the dock, says it is back on the pad); a paused
+    /// patrol goes on.
     OperatorResume,
+    /// The operator asks the drone to stop where it is and hover (it
+    /// finishes the segment it is on). The safety rules still send it
+    /// home (battery, weather, dawn, faults); deer are not chased until
+    /// `OperatorResume`.
+    OperatorPause,
     /// The flight controller's mode or failsafe changed.
     Autopilot(AutopilotStatus),
 }
@@ -337,6 +343,8 @@ pub enum Declined {
     Energy,
     /// The herd is in another drone's sub-area.
     OtherDrone,
+    /// The operator paused the patrol.
+    Paused,
     /// The policy chose not to.
     Policy,
 }
@@ -501,6 +509,11 @@ pub enum Event {
         /// Why.
         fault: Fault,
     },
+    /// The operator paused the patrol: the drone hovers where its segment
+    /// ends.
+    Paused,
+    /// The operator resumed a paused patrol.
+    Resumed,
     /// The flight controller took the vehicle from GUARD.
     Takeover {
         /// Why, as far as GUARD can tell.

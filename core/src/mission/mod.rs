@@ -28,6 +28,7 @@ pub mod config;
 pub mod io;
 pub mod policy;
 pub mod takeover;
+pub mod watch;
 
 pub use assignment::Assignment;
 pub use charge::{ChargeConfig, ChargeManager, ChargeNote, PackSpec};
@@ -35,6 +36,7 @@ pub use config::{MissionConfig, MissionError};
 pub use io::*;
 pub use policy::{Action, FlightStatus, Observation, Policy, RulePolicy};
 pub use takeover::TakeoverRules;
+pub use watch::{MissionView, TrackView};
 
 use crate::camera::Camera;
 use crate::farm::Farm;
@@ -136,6 +138,10 @@ pub struct Mission<P: Policy = RulePolicy> {
     charge_retry_at: Option<Timestamp>,
     charging_requested: bool,
     operator_stop: bool,
+    /// The operator paused the patrol: the drone hovers at the end of its
+    /// segment, and the safety rules are checked again at `pause_check`.
+    paused: bool,
+    pause_check: Option<Timestamp>,
     last_nogo: Option<String>,
     deterrent_on: bool,
     takeover: Option<Takeover>,
@@ -232,6 +238,8 @@ impl<P: Policy> Mission<P> {
             charge_retry_at: None,
             charging_requested: false,
             operator_stop: false,
+            paused: false,
+            pause_check: None,
             last_nogo: None,
             deterrent_on: false,
             takeover: None,
@@ -306,6 +314,44 @@ impl<P: Policy> Mission<P> {
     /// pad, where it waits for an operator.
     pub fn landed_away(&self) -> bool {
         self.phase == Phase::Away
+    }
+
+    /// The mission as a ground station shows it.
+    pub fn view(&self) -> MissionView {
+        let (returning, deterring) = match self.activity {
+            Activity::Return(r) => (Some(r), None),
+            Activity::Deter { track, .. } => (None, Some(track)),
+            Activity::Patrol => (None, None),
+        };
+        MissionView {
+            drone: self.a.drone,
+            status: self.flight_status(),
+            returning,
+            deterring,
+            position_m: self.last_position.map(|p| [p.x, p.y]),
+            target_m: self.target.map(|p| [p.x, p.y]),
+            station_m: [self.a.station_m.x, self.a.station_m.y],
+            soc: self.charge.soc(),
+            charger: self.charge.charger(),
+            laps: self.laps,
+            next_waypoint: self.next_wp,
+            paused: self.paused,
+            stopped: self.operator_stop,
+            link_up: self.link_up,
+            gps_ok: self.gps_bad_since.is_none(),
+            detector_ok: !self.detector_fault,
+            tracks: self
+                .tracker
+                .tracks()
+                .iter()
+                .map(|t| TrackView {
+                    id: t.id,
+                    position_m: [t.position_m.x, t.position_m.y],
+                    confidence: t.confidence(),
+                    confirmed: t.confirmed,
+                })
+                .collect(),
+        }
     }
 
     /// Next command to execute.
@@ -720,6 +766,11 @@ impl<P: Policy> Mission<P> {
             self.start_return(now, ReturnReason::Dawn);
             return;
         }
+        if self.paused {
+            // Hover here; the rules above are checked again soon.
+            self.pause_check = Some(now + Duration::from_secs_f64(PAUSE_CHECK_S));
+            return;
+        }
         match self.policy.decide(&self.observation(None, margin)) {
             Action::ReturnToDock => self.start_return(now, ReturnReason::Operator),
             Action::Continue | Action::Deter => {
@@ -785,6 +836,7 @@ impl<P: Policy> Mission<P> {
         let declined = match self.activity {
             Activity::Return(r) => Some(Declined::Returning(r)),
             Activity::Deter { .. } => Some(Declined::Busy),
+            Activity::Patrol if self.paused => Some(Declined::Paused),
             Activity::Patrol if !self.owns(t.position_m) => Some(Declined::OtherDrone),
             Activity::Patrol => None,
         };
@@ -918,6 +970,9 @@ impl<P: Policy> Mission<P> {
         if self.operator_stop {
             return Some("stopped by the operator".into());
         }
+        if self.paused {
+            return Some("patrol paused by the operator".into());
+        }
         if !self.weather_ok() {
             return Some(format!(
                 "weather: wind {:.1} m/s (limit {:.1}), rain {:.1} mm/h (limit {:.1})",
@@ -1043,8 +1098,26 @@ impl<P: Policy> Mission<P> {
                     self.start_return(now, ReturnReason::Operator);
                 }
             }
+            Input::OperatorPause => {
+                if !self.paused {
+                    self.paused = true;
+                    self.events.push_back(Event::Paused);
+                }
+            }
             Input::OperatorResume => {
                 self.operator_stop = false;
+                if self.paused {
+                    self.paused = false;
+                    self.pause_check = None;
+                    self.events.push_back(Event::Resumed);
+                    if self.phase == Phase::Airborne
+                        && self.target.is_none()
+                        && !self.holding
+                        && self.pending.is_none()
+                    {
+                        self.advance(now);
+                    }
+                }
                 if self.phase == Phase::Abandoned {
                     self.phase = Phase::Docked;
                     self.start_charge(now);
@@ -1689,6 +1762,9 @@ impl<P: Policy> Mission<P> {
                 if let Some(s) = self.gps_bad_since {
                     at(s + Duration::from_secs_f64(self.cfg.gps_hold_s));
                 }
+                if let Some(c) = self.pause_check.filter(|_| self.paused) {
+                    at(c);
+                }
                 if let Activity::Deter { since, track, .. } = self.activity {
                     at(since + Duration::from_secs_f64(self.cfg.deter_max_s));
                     // Tracks expire: check for a lost herd.
@@ -1778,6 +1854,9 @@ impl<P: Policy> Mission<P> {
         self.try_take_off(now);
     }
 }
+
+/// How often a paused drone checks the safety rules again, seconds.
+const PAUSE_CHECK_S: f64 = 5.0;
 
 #[cfg(test)]
 mod tests;

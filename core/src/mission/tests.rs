@@ -776,3 +776,52 @@ fn the_hops_own_take_off_heard_late_is_no_takeover() {
         vec![(TakeoverCause::Operator, TakeoverAnswer::Yield)]
     );
 }
+
+#[test]
+fn a_paused_patrol_hovers_until_resumed_and_still_goes_home_on_its_reserve() {
+    let cfg = MissionConfig {
+        require_detector: false,
+        ..MissionConfig::default()
+    };
+    let mut b = Bench::with(cfg, 8 * 3600);
+    b.run(b.now + Duration::from_secs(200));
+    assert_eq!(b.m.flight_status(), FlightStatus::Patrolling);
+    b.input(Input::OperatorPause);
+    // The segment under way ends; then no further go-to for ten minutes.
+    b.run(b.now + Duration::from_secs(60));
+    let n = b.cmds.len();
+    let paused_at = b.pos;
+    b.run(b.now + Duration::from_secs(600));
+    let later: Vec<_> = b.cmds[n..].iter().map(|(_, c)| c.clone()).collect();
+    assert!(later.iter().all(|c| !flies(c)), "{later:?}");
+    assert_eq!(b.pos, paused_at);
+    let v = b.m.view();
+    assert!(v.paused && v.status == FlightStatus::Patrolling, "{v:?}");
+    assert!(b.log.contains(&Event::Paused));
+    // Resumed: it flies on.
+    b.input(Input::OperatorResume);
+    b.run(b.now + Duration::from_secs(60));
+    assert!(b.log.contains(&Event::Resumed));
+    assert!(b.cmds[n..].iter().any(|(_, c)| flies(c)));
+    assert!(!b.m.view().paused);
+    // Paused again on a draining pack: the reserve still sends it home.
+    b.input(Input::OperatorPause);
+    b.run(b.now + Duration::from_secs(60));
+    b.soc = 0.2;
+    b.input(Input::Battery(battery(0.2)));
+    b.run(b.now + Duration::from_secs(30));
+    let returned = b.log.iter().rev().find_map(|e| match e {
+        Event::Returning { reason, .. } => Some(*reason),
+        _ => None,
+    });
+    assert_eq!(returned, Some(ReturnReason::Battery), "{:#?}", b.log);
+    b.run(b.now + Duration::from_secs(7200));
+    // Docked, and it does not take off again while paused.
+    assert_eq!(b.m.flight_status(), FlightStatus::Docked);
+    let take_offs = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::TookOff { .. }))
+        .count();
+    assert_eq!(take_offs, 1);
+}

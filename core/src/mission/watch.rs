@@ -1,0 +1,65 @@
+//! What a ground station shows of one drone's mission: the mission's own
+//! view of itself (where it believes it is, what it is doing, its pack, its
+//! deer tracks), as one plain, serialisable snapshot. The twin and the real
+//! driver read the same snapshot from the same `Mission`, so a station
+//! shows either the same way.
+//!
+//! Pure data: taking a view never changes the mission, and it never reads
+//! a clock (the driver stamps it).
+
+use super::io::{ChargerState, ReturnReason};
+use super::policy::FlightStatus;
+use crate::vision::TrackId;
+use serde::{Deserialize, Serialize};
+
+/// One drone's mission, as it sees itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MissionView {
+    /// Which drone (from 1).
+    pub drone: usize,
+    /// What it is doing.
+    pub status: FlightStatus,
+    /// Why it is going home, while it is.
+    pub returning: Option<ReturnReason>,
+    /// The track it is deterring, while it is.
+    pub deterring: Option<TrackId>,
+    /// Its position by the latest telemetry, local metres.
+    pub position_m: Option<[f64; 2]>,
+    /// Where it is flying to, local metres.
+    pub target_m: Option<[f64; 2]>,
+    /// Its station (the dock), local metres.
+    pub station_m: [f64; 2],
+    /// The pack's state of charge, 0..1.
+    pub soc: f64,
+    /// The charger's state.
+    pub charger: ChargerState,
+    /// Laps flown.
+    pub laps: u64,
+    /// The tour point it flies to next.
+    pub next_waypoint: usize,
+    /// The operator paused the patrol.
+    pub paused: bool,
+    /// The operator stopped flying.
+    pub stopped: bool,
+    /// The flight controller link is up.
+    pub link_up: bool,
+    /// GPS is good enough to fly on.
+    pub gps_ok: bool,
+    /// The detector is heard.
+    pub detector_ok: bool,
+    /// Deer tracks on the ground.
+    pub tracks: Vec<TrackView>,
+}
+
+/// A deer track, as a station draws it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrackView {
+    /// Id.
+    pub id: TrackId,
+    /// Latest position, local metres.
+    pub position_m: [f64; 2],
+    /// Mean confidence of its detections.
+    pub confidence: f64,
+    /// Confirmed as deer.
+    pub confirmed: bool,
+}
