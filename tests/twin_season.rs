@@ -504,3 +504,62 @@ fn px4s_battery_failsafe_returns_and_guard_yields() {
     assert!(ev.iter().any(|e| e["event"] == "docked"));
     assert_eq!(s.summary.landed_away, 0);
 }
+
+/// A world paced in pieces (a ground station's twin) runs exactly the
+/// night `World::run` runs, and an operator's pause is heard and logged.
+#[test]
+fn a_paced_world_is_the_same_world_and_hears_the_operator() {
+    use guard_core::mission::{FlightStatus, Input};
+    use guard_core::time::Duration;
+    use guard_twin::{RunConfig, World};
+    let f = farm("guard-paper");
+    let sc = Scenario::default();
+    let plan = guard_core::plan::plan(&f, &sc.plan).expect("plan");
+    let cfg = RunConfig {
+        from: date("2025-07-01"),
+        to: date("2025-07-01"),
+        seed: 4,
+        with_drones: true,
+        trace_night: None,
+        keep_log: true,
+    };
+    let whole = World::new(&f, &plan, &sc, cfg.clone()).expect("world").run();
+    let mut w = World::new(&f, &plan, &sc, cfg.clone()).expect("world");
+    let mut text = Vec::new();
+    let mut t = w.now();
+    while w.run_until(t) {
+        text.extend(w.take_log());
+        t = t + Duration::from_secs(97);
+    }
+    text.extend(w.take_log());
+    let paced = w.into_outcome();
+    assert_eq!(paced.log_sha256, whole.log_sha256);
+    assert_eq!(Some(text), whole.log);
+
+    // Paused an hour after dusk: it hovers, the log says so, the view too.
+    let mut w = World::new(&f, &plan, &sc, cfg).expect("world");
+    let mut t = w.now();
+    while w.patrol_window().is_none() {
+        t = t + Duration::from_secs(600);
+        assert!(w.run_until(t));
+    }
+    let (dusk, _) = w.patrol_window().expect("window");
+    assert!(w.run_until(dusk + Duration::from_secs(1800)));
+    while w.view().drones[0].mission.status != FlightStatus::Patrolling {
+        let t = w.now() + Duration::from_secs(10);
+        assert!(w.run_until(t));
+    }
+    w.operator(1, Input::OperatorPause).expect("pause");
+    assert!(w.operator(2, Input::OperatorPause).is_err());
+    assert!(w.operator(1, Input::LinkLost).is_err());
+    let then = w.now();
+    assert!(w.run_until(then + Duration::from_secs(120)));
+    let a = w.view().drones[0].position_m;
+    assert!(w.run_until(then + Duration::from_secs(240)));
+    let v = w.view();
+    let b = v.drones[0].position_m;
+    assert!(v.drones[0].mission.paused);
+    assert!((a[0] - b[0]).hypot(a[1] - b[1]) < 0.01, "{a:?} -> {b:?}");
+    let log = String::from_utf8(w.take_log()).expect("utf-8");
+    assert!(log.contains("\"event\":\"paused\""));
+}

@@ -242,14 +242,11 @@ impl World<'_> {
                 tap(m);
             }
             self.drones[d].frames += 1;
-            self.deliver(
-                d,
-                Input::Frame(Frame {
+            self.deliver_frame(d, Frame {
                     taken_at: now,
                     camera: pose,
                     detections: dets,
-                }),
-            );
+                });
         }
         // Flee checks: deer near an airborne drone.
         for h in 0..self.herds.len() {

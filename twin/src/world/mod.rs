@@ -146,6 +146,8 @@ struct Drone {
     gps: Rand,
     sensing: Rand,
     dock_rng: Rand,
+    /// The latest frame handed to the mission (for a station to show).
+    last_frame: Option<Frame>,
 }
 
 /// The outcome of a run.
@@ -241,6 +243,49 @@ pub struct World<'a> {
     season: ((u32, u32), (u32, u32)),
     deer_buf: Vec<DVec2>,
     camera_tap: Option<CameraTap<'a>>,
+    /// The time of the latest step and the steps taken at it (a stalled
+    /// run is a bug; it ends the run with a reason).
+    stall: (Timestamp, u64),
+}
+
+/// What one step of the run did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    Done,
+    /// The next event is after the limit asked for.
+    Later,
+    Ended,
+}
+
+/// What a ground station shows of the world at one moment: each drone as
+/// its mission sees itself and as it truly is, and the deer.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WorldView {
+    /// When.
+    pub time: Timestamp,
+    /// The night's patrol window (dusk, dawn), once known.
+    pub window: Option<(Timestamp, Timestamp)>,
+    /// The drones.
+    pub drones: Vec<DroneView>,
+    /// Every deer in the field, local metres (the truth).
+    pub deer: Vec<[f64; 2]>,
+}
+
+/// One drone in a [`WorldView`].
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DroneView {
+    /// What its mission knows.
+    pub mission: guard_core::mission::MissionView,
+    /// Where it truly is, local metres (z above ground).
+    pub position_m: [f64; 3],
+    /// Motors armed.
+    pub armed: bool,
+    /// Deterrent lights and sound on.
+    pub deterrent: bool,
+    /// Charging on the dock.
+    pub charging: bool,
+    /// The detector's latest frame: when, and its boxes.
+    pub last_frame: Option<Frame>,
 }
 
 fn key(a: DVec2, b: DVec2) -> [u64; 4] {
@@ -363,6 +408,7 @@ impl<'a> World<'a> {
                     gps: Rand::new(cfg.seed, Stream::Gps.id(k)),
                     sensing: Rand::new(cfg.seed, Stream::Sensing.id(k)),
                     dock_rng: Rand::new(cfg.seed, Stream::Dock.id(k)),
+                    last_frame: None,
                 });
             }
         }
@@ -413,6 +459,7 @@ impl<'a> World<'a> {
             season: (planting, harvest),
             deer_buf: Vec::new(),
             camera_tap: None,
+            stall: (Timestamp(i64::MIN), 0),
             cfg,
         };
         // Local solar noon, near enough: 12:00 minus the longitude's hours.
@@ -440,62 +487,157 @@ impl<'a> World<'a> {
     /// Run to the end, calling `progress` with the nights begun so far.
     pub fn run_with(mut self, progress: &mut dyn FnMut(usize)) -> Outcome {
         let mut reported = 0;
-        let mut same = 0u64;
-        let mut last_t = self.now;
         loop {
-            if self.now == last_t {
-                same += 1;
-                if same == 1_000_000 {
-                    let status: Vec<_> = self
-                        .drones
-                        .iter()
-                        .map(|d| d.mission.flight_status())
-                        .collect();
-                    self.stalled = Some(format!(
-                        "the simulation stalled at t = {} us (no time passed in a million steps; drones {status:?})",
-                        self.now.0
-                    ));
-                    break;
-                }
-            } else {
-                same = 0;
-                last_t = self.now;
-            }
             if self.nights.len() != reported {
                 reported = self.nights.len();
                 progress(reported);
             }
-            let tq = self.queue.peek().map(|Reverse((t, _, _))| *t);
-            let tm = self
-                .drones
-                .iter()
-                .enumerate()
-                .filter_map(|(k, d)| d.mission.poll_timeout().map(|t| (t, k)))
-                .min();
-            match (tq, tm) {
-                (_, Some((t, k))) if tq.is_none_or(|q| t <= q) => {
-                    if t > self.end {
-                        break;
-                    }
-                    self.now = self.now.max(t);
-                    let now = self.now;
-                    self.drones[k].mission.handle_timeout(now);
-                    self.drain(k);
-                }
-                (Some(t), _) => {
-                    if t > self.end {
-                        break;
-                    }
-                    let Some(Reverse((t, _, e))) = self.queue.pop() else {
-                        break;
-                    };
-                    self.now = self.now.max(t);
-                    self.handle(e);
-                }
-                _ => break,
+            if self.step(self.end) != Step::Done {
+                break;
             }
         }
         self.finish()
+    }
+
+    /// Runs everything due up to `t` (virtual time), for a driver that
+    /// paces the run (a ground station's twin). Returns false once the run
+    /// has ended; running in pieces gives the same run as [`World::run`].
+    pub fn run_until(&mut self, t: Timestamp) -> bool {
+        let limit = t.min(self.end);
+        loop {
+            match self.step(limit) {
+                Step::Done => {}
+                Step::Later => {
+                    // Nothing until after `limit`: the world's clock stands
+                    // there (an operator's request is heard then).
+                    self.now = self.now.max(limit);
+                    return t < self.end;
+                }
+                Step::Ended => return false,
+            }
+        }
+    }
+
+    /// The world's time.
+    pub fn now(&self) -> Timestamp {
+        self.now
+    }
+
+    /// The patrol window of the night under way or next, once its noon
+    /// has passed.
+    pub fn patrol_window(&self) -> Option<(Timestamp, Timestamp)> {
+        self.night.map(|(_, dusk, dawn)| (dusk, dawn))
+    }
+
+    /// An operator's request to drone `drone` (from 1), delivered now:
+    /// `OperatorStop`, `OperatorPause` or `OperatorResume`, nothing else.
+    pub fn operator(&mut self, drone: usize, input: Input) -> Result<(), String> {
+        if !matches!(
+            input,
+            Input::OperatorStop | Input::OperatorPause | Input::OperatorResume
+        ) {
+            return Err(format!("{input:?} is not an operator's request"));
+        }
+        if drone == 0 || drone > self.drones.len() {
+            return Err(format!(
+                "no drone {drone}: this world has {}",
+                self.drones.len()
+            ));
+        }
+        self.deliver(drone - 1, input);
+        Ok(())
+    }
+
+    /// The event log's lines written since the last call (the log must
+    /// be kept: `RunConfig::keep_log`).
+    pub fn take_log(&mut self) -> Vec<u8> {
+        self.log.take_kept()
+    }
+
+    /// What a ground station shows now.
+    pub fn view(&self) -> WorldView {
+        let now = self.now;
+        let mut deer = Vec::new();
+        let mut buf = Vec::new();
+        for h in &self.herds {
+            h.deer(now, &mut buf);
+            deer.extend(buf.iter().map(|p| p.to_array()));
+        }
+        WorldView {
+            time: now,
+            window: self.patrol_window(),
+            drones: (0..self.drones.len())
+                .map(|d| {
+                    let dr = &self.drones[d];
+                    DroneView {
+                        mission: dr.mission.view(),
+                        position_m: self.position(d, now).to_array(),
+                        armed: dr.armed,
+                        deterrent: dr.deterrent,
+                        charging: dr.charger.active(),
+                        last_frame: dr.last_frame.clone(),
+                    }
+                })
+                .collect(),
+            deer,
+        }
+    }
+
+    /// The outcome so far, ending the run (after [`World::run_until`]).
+    pub fn into_outcome(self) -> Outcome {
+        self.finish()
+    }
+
+    /// One event, if one is due at or before `limit`.
+    fn step(&mut self, limit: Timestamp) -> Step {
+        if self.now == self.stall.0 {
+            self.stall.1 += 1;
+            if self.stall.1 == 1_000_000 {
+                let status: Vec<_> = self
+                    .drones
+                    .iter()
+                    .map(|d| d.mission.flight_status())
+                    .collect();
+                self.stalled = Some(format!(
+                    "the simulation stalled at t = {} us (no time passed in a million steps; drones {status:?})",
+                    self.now.0
+                ));
+                return Step::Ended;
+            }
+        } else {
+            self.stall = (self.now, 0);
+        }
+        let tq = self.queue.peek().map(|Reverse((t, _, _))| *t);
+        let tm = self
+            .drones
+            .iter()
+            .enumerate()
+            .filter_map(|(k, d)| d.mission.poll_timeout().map(|t| (t, k)))
+            .min();
+        match (tq, tm) {
+            (_, Some((t, k))) if tq.is_none_or(|q| t <= q) => {
+                if t > limit {
+                    return if t > self.end { Step::Ended } else { Step::Later };
+                }
+                self.now = self.now.max(t);
+                let now = self.now;
+                self.drones[k].mission.handle_timeout(now);
+                self.drain(k);
+                Step::Done
+            }
+            (Some(t), _) => {
+                if t > limit {
+                    return if t > self.end { Step::Ended } else { Step::Later };
+                }
+                let Some(Reverse((t, _, e))) = self.queue.pop() else {
+                    return Step::Ended;
+                };
+                self.now = self.now.max(t);
+                self.handle(e);
+                Step::Done
+            }
+            _ => Step::Ended,
+        }
     }
 
     fn finish(mut self) -> Outcome {
@@ -534,6 +676,15 @@ impl<'a> World<'a> {
         let now = self.now;
         self.drones[d].mission.handle_input(now, input);
         self.drain(d);
+    }
+
+    /// A detector frame to the mission; one with boxes is also kept for
+    /// [`World::view`].
+    fn deliver_frame(&mut self, d: usize, f: Frame) {
+        if !f.detections.is_empty() {
+            self.drones[d].last_frame = Some(f.clone());
+        }
+        self.deliver(d, Input::Frame(f));
     }
 
     fn drain(&mut self, d: usize) {
@@ -683,14 +834,11 @@ impl<'a> World<'a> {
                     let fp = sensing::false_positive(&cam, &mut self.drones[d].sensing);
                     self.drones[d].frames += 1;
                     let now = self.now;
-                    self.deliver(
-                        d,
-                        Input::Frame(Frame {
+                    self.deliver_frame(d, Frame {
                             taken_at: now,
                             camera: pose,
                             detections: vec![fp],
-                        }),
-                    );
+                        });
                 }
                 self.schedule_fp(d, g);
             }
