@@ -25,4 +25,4 @@ pub mod world;
 
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
-pub use world::{CameraMoment, CameraTap, DroneView, MomentDeer, RunConfig, World, WorldView};
+pub use world::{CameraMoment, CameraTap, MomentDeer, RunConfig, World};

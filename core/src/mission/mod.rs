@@ -36,7 +36,7 @@ pub use config::{MissionConfig, MissionError};
 pub use io::*;
 pub use policy::{Action, FlightStatus, Observation, Policy, RulePolicy};
 pub use takeover::TakeoverRules;
-pub use watch::{MissionView, TrackView};
+pub use watch::{DroneSnapshot, MissionView, Snapshot, TrackView};
 
 use crate::camera::Camera;
 use crate::farm::Farm;

@@ -7,7 +7,8 @@
 //! Pure data: taking a view never changes the mission, and it never reads
 //! a clock (the driver stamps it).
 
-use super::io::{ChargerState, ReturnReason};
+use super::io::{ChargerState, Frame, ReturnReason};
+use crate::time::Timestamp;
 use super::policy::FlightStatus;
 use crate::vision::TrackId;
 use serde::{Deserialize, Serialize};
@@ -62,4 +63,38 @@ pub struct TrackView {
     pub confidence: f64,
     /// Confirmed as deer.
     pub confirmed: bool,
+}
+
+/// What a ground station shows at one moment, from either driver: each
+/// drone as its mission sees itself and as the driver sees it, and (in the
+/// twin only) where the deer truly are.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Snapshot {
+    /// When (the driver's clock: virtual in the twin, real in flight).
+    pub time: Timestamp,
+    /// The night's patrol window (dusk, dawn), once known.
+    pub window: Option<(Timestamp, Timestamp)>,
+    /// The drones.
+    pub drones: Vec<DroneSnapshot>,
+    /// Every deer in the field, local metres: the twin's truth (empty in
+    /// flight, where only the tracks say where deer are).
+    pub deer_truth: Vec<[f64; 2]>,
+}
+
+/// One drone in a [`Snapshot`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DroneSnapshot {
+    /// What its mission knows.
+    pub mission: MissionView,
+    /// Where it is, local metres (z above ground): the twin's truth, or
+    /// the flight controller's estimate in flight.
+    pub position_m: [f64; 3],
+    /// Motors armed.
+    pub armed: bool,
+    /// Deterrent lights and sound on.
+    pub deterrent: bool,
+    /// Charging on the dock.
+    pub charging: bool,
+    /// The detector's latest frame with boxes: when, and its boxes.
+    pub last_frame: Option<Frame>,
 }

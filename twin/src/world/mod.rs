@@ -24,6 +24,7 @@ use crate::weather::WeatherSource;
 use glam::{DVec2, DVec3};
 use guard_core::camera::{Camera, CameraPose};
 use guard_core::farm::Farm;
+use guard_core::mission::watch::{DroneSnapshot, Snapshot};
 use guard_core::mission::{
     Assignment, BatteryStatus, ChargerState, Command, DockStatus, Event, Frame, GpsStatus, Input,
     LandedState, Mission, Telemetry,
@@ -255,37 +256,6 @@ enum Step {
     /// The next event is after the limit asked for.
     Later,
     Ended,
-}
-
-/// What a ground station shows of the world at one moment: each drone as
-/// its mission sees itself and as it truly is, and the deer.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct WorldView {
-    /// When.
-    pub time: Timestamp,
-    /// The night's patrol window (dusk, dawn), once known.
-    pub window: Option<(Timestamp, Timestamp)>,
-    /// The drones.
-    pub drones: Vec<DroneView>,
-    /// Every deer in the field, local metres (the truth).
-    pub deer: Vec<[f64; 2]>,
-}
-
-/// One drone in a [`WorldView`].
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct DroneView {
-    /// What its mission knows.
-    pub mission: guard_core::mission::MissionView,
-    /// Where it truly is, local metres (z above ground).
-    pub position_m: [f64; 3],
-    /// Motors armed.
-    pub armed: bool,
-    /// Deterrent lights and sound on.
-    pub deterrent: bool,
-    /// Charging on the dock.
-    pub charging: bool,
-    /// The detector's latest frame: when, and its boxes.
-    pub last_frame: Option<Frame>,
 }
 
 fn key(a: DVec2, b: DVec2) -> [u64; 4] {
@@ -555,7 +525,7 @@ impl<'a> World<'a> {
     }
 
     /// What a ground station shows now.
-    pub fn view(&self) -> WorldView {
+    pub fn view(&self) -> Snapshot {
         let now = self.now;
         let mut deer = Vec::new();
         let mut buf = Vec::new();
@@ -563,13 +533,13 @@ impl<'a> World<'a> {
             h.deer(now, &mut buf);
             deer.extend(buf.iter().map(|p| p.to_array()));
         }
-        WorldView {
+        Snapshot {
             time: now,
             window: self.patrol_window(),
             drones: (0..self.drones.len())
                 .map(|d| {
                     let dr = &self.drones[d];
-                    DroneView {
+                    DroneSnapshot {
                         mission: dr.mission.view(),
                         position_m: self.position(d, now).to_array(),
                         armed: dr.armed,
@@ -579,7 +549,7 @@ impl<'a> World<'a> {
                     }
                 })
                 .collect(),
-            deer,
+            deer_truth: deer,
         }
     }
 
