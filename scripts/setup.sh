@@ -4,8 +4,9 @@
 # is no GPU, libclang for the V4L2 bindings (generated at build time), and
 # a local Python environment (.venv) with shapely, used to check plans,
 # pymavlink, for the PX4 test vehicle, OpenCV, to decode the rendered dock
-# marker and check camera frames, and onnxruntime==1.31.1, whose
-# libonnxruntime.so the detector loads.
+# marker and check camera frames, onnxruntime==1.31.1, whose
+# libonnxruntime.so the detector loads, and Playwright, which drives
+# Debian's Chromium (also installed here) in the ground station's test.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,6 +30,11 @@ fi
 if ! ldconfig -p 2>/dev/null | grep -q 'libclang[-.0-9]*\.so'; then
   apt_install "building the V4L2 camera adapter" libclang-dev
 fi
+# Chromium, for the ground station's browser test (Debian's; Playwright
+# drives it, and never downloads a browser of its own).
+if [ ! -x /usr/bin/chromium ]; then
+  apt_install "the ground station's browser test" chromium
+fi
 if [ ! -x .venv/bin/python ]; then
   python3 -m venv .venv
 fi
@@ -47,4 +53,8 @@ fi
 # the tests compare with its Python API).
 if ! .venv/bin/python -c "import onnxruntime" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "onnxruntime==1.31.1"
+fi
+# Playwright for Python: drives Debian's Chromium in the station's test.
+if ! .venv/bin/python -c "import playwright" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "playwright>=1.40,<2"
 fi

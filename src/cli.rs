@@ -24,6 +24,9 @@ enum Command {
     Night(Box<NightCmd>),
     /// Fly a real drone: the mission core against PX4 over MAVLink 2.
     Fly(Box<FlyCmd>),
+    /// The ground station: a web page over a twin night (or a season's
+    /// report), live, with the operator's commands.
+    Serve(Box<ServeCmd>),
     /// Find deer in images with the ONNX detector (JSON, annotated PNGs).
     Detect(Box<crate::detect_cmd::DetectArgs>),
     /// Find the dock's ArUco tag in images (ids, subpixel corners, pose).
@@ -127,6 +130,72 @@ struct NightCmd {
     /// The evening, YYYY-MM-DD.
     #[arg(long)]
     date: String,
+}
+
+/// Where the station listens and who may command.
+#[derive(Args, Debug)]
+struct StationOpts {
+    /// The operator's token for commands (at least 16 characters; default:
+    /// a fresh one, printed once). Also read from GUARD_STATION_TOKEN.
+    #[arg(long, env = "GUARD_STATION_TOKEN", hide_env_values = true)]
+    token: Option<String>,
+    /// Live page clients at most.
+    #[arg(long, default_value_t = 200)]
+    max_clients: usize,
+}
+
+impl StationOpts {
+    fn args(self, listen: &str) -> Result<crate::serve_cmd::StationArgs> {
+        Ok(crate::serve_cmd::StationArgs {
+            listen: listen
+                .parse()
+                .map_err(|e| anyhow::anyhow!("listen address {listen}: {e} (e.g. 127.0.0.1:8780)"))?,
+            token: self.token,
+            max_clients: self.max_clients,
+        })
+    }
+}
+
+#[derive(Args, Debug)]
+struct ServeCmd {
+    /// The farm map (GeoJSON).
+    #[arg(long)]
+    farm: PathBuf,
+    /// Run a twin night and show it live.
+    #[arg(long)]
+    twin: bool,
+    /// The evening, YYYY-MM-DD.
+    #[arg(long, default_value = "2025-07-01")]
+    date: String,
+    /// Number of drones (one station each).
+    #[arg(long, default_value_t = 1)]
+    drones: usize,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scenario file (TOML).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Speed-up: seconds of the twin's night per second of wall time.
+    #[arg(long, default_value_t = 30.0)]
+    speed: f64,
+    /// Address to listen on (loopback unless told otherwise).
+    #[arg(long, default_value = "127.0.0.1:8780")]
+    listen: String,
+    #[command(flatten)]
+    station: StationOpts,
+    /// Write the event log, the command log and the night's summary here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Show this `guard season --out` folder's summary and plots.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Exit when the night is over, instead of serving on.
+    #[arg(long)]
+    exit_when_done: bool,
+    /// Do not render the camera's frames (the page shows the boxes only).
+    #[arg(long)]
+    no_frames: bool,
 }
 
 #[derive(Args, Debug)]
@@ -350,6 +419,26 @@ pub fn run(cli: Cli) -> Result<()> {
                 full_trace: true,
             };
             crate::season_cmd::run(&f, &args)
+        }
+        Command::Serve(c) => {
+            let c = *c;
+            let f = read_farm(&c.farm)?;
+            crate::serve_cmd::run(
+                &f,
+                &crate::serve_cmd::ServeArgs {
+                    station: c.station.args(&c.listen)?,
+                    twin: c.twin,
+                    drones: c.drones,
+                    seed: c.seed,
+                    scenario: c.scenario,
+                    date: parse_date("date", &c.date)?,
+                    speed: c.speed,
+                    out: c.out,
+                    report: c.report,
+                    exit_when_done: c.exit_when_done,
+                    frames: !c.no_frames,
+                },
+            )
         }
         Command::Fly(c) => {
             let f = read_farm(&c.farm)?;

@@ -15,6 +15,7 @@ mod plan_opts;
 mod render_cmd;
 mod runtime_dir;
 mod season_cmd;
+mod serve_cmd;
 mod sim_camera;
 mod svg;
 mod tag_cmd;

@@ -127,7 +127,31 @@ pub fn write_png(
     data: &[u8],
 ) -> Result<(), crate::RenderError> {
     let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
-    let mut enc = png::Encoder::new(std::io::BufWriter::new(file), width, height);
+    png_to(std::io::BufWriter::new(file), width, height, channels, data)
+        .map_err(|e| io_err(path, e))
+}
+
+/// 8-bit RGB or grey pixels (`channels` 3 or 1) as PNG bytes.
+pub fn encode_png(
+    width: u32,
+    height: u32,
+    channels: u8,
+    data: &[u8],
+) -> Result<Vec<u8>, crate::RenderError> {
+    let mut out = Vec::new();
+    png_to(&mut out, width, height, channels, data)
+        .map_err(|e| io_err(Path::new("(PNG in memory)"), e))?;
+    Ok(out)
+}
+
+fn png_to(
+    w: impl std::io::Write,
+    width: u32,
+    height: u32,
+    channels: u8,
+    data: &[u8],
+) -> Result<(), png::EncodingError> {
+    let mut enc = png::Encoder::new(w, width, height);
     enc.set_color(if channels == 1 {
         png::ColorType::Grayscale
     } else {
@@ -135,9 +159,9 @@ pub fn write_png(
     });
     enc.set_depth(png::BitDepth::Eight);
     enc.set_compression(png::Compression::Fast);
-    let mut w = enc.write_header().map_err(|e| io_err(path, e))?;
-    w.write_image_data(data).map_err(|e| io_err(path, e))?;
-    w.finish().map_err(|e| io_err(path, e))
+    let mut w = enc.write_header()?;
+    w.write_image_data(data)?;
+    w.finish()
 }
 
 /// Writes 16-bit grey pixels as PNG.

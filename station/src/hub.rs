@@ -35,7 +35,7 @@ struct Shared {
     setup: Option<Arc<str>>,
     state: Option<Arc<str>>,
     timeline: VecDeque<Arc<str>>,
-    frame: Option<(u64, Arc<Vec<u8>>)>,
+    frame: Option<(u64, Arc<Vec<u8>>, Value)>,
     report: Option<Arc<str>>,
     report_files: BTreeMap<String, ReportFile>,
     drones: usize,
@@ -148,10 +148,11 @@ impl Hub {
     /// The latest camera frame (PNG) with what was seen in it.
     pub fn publish_frame(&self, png: Vec<u8>, meta: Value) {
         let mut s = self.lock();
-        let n = s.frame.as_ref().map_or(1, |(k, _)| k + 1);
-        s.frame = Some((n, Arc::new(png)));
+        let n = s.frame.as_ref().map_or(1, |(k, _, _)| k + 1);
+        let msg = text(&json!({ "type": "frame", "n": n, "meta": meta }));
+        s.frame = Some((n, Arc::new(png), meta));
         drop(s);
-        self.send(text(&json!({ "type": "frame", "n": n, "meta": meta })));
+        self.send(msg);
     }
 
     /// The report (a night's or a season's summary) and its plots.
@@ -173,8 +174,8 @@ impl Hub {
         v.extend(s.report.iter().cloned());
         v.extend(s.timeline.iter().cloned());
         v.extend(s.state.iter().cloned());
-        if let Some((n, _)) = &s.frame {
-            v.push(text(&json!({ "type": "frame", "n": n })));
+        if let Some((n, _, meta)) = &s.frame {
+            v.push(text(&json!({ "type": "frame", "n": n, "meta": meta })));
         }
         v
     }
@@ -191,7 +192,7 @@ impl Hub {
 
     /// The latest frame's PNG.
     pub fn frame(&self) -> Option<Arc<Vec<u8>>> {
-        self.lock().frame.as_ref().map(|(_, b)| b.clone())
+        self.lock().frame.as_ref().map(|(_, b, _)| b.clone())
     }
 
     /// A report file by name.

@@ -13,6 +13,7 @@ use crate::hub::{Hub, wall_ms};
 use axum::Router;
 use axum::body::Bytes;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::rejection::BytesRejection;
 use axum::extract::{ConnectInfo, DefaultBodyLimit, Path, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -399,7 +400,7 @@ async fn command(
     State(a): State<Arc<App>>,
     ConnectInfo(peer): ConnectInfo<SocketAddr>,
     headers: HeaderMap,
-    body: Bytes,
+    body: Result<Bytes, BytesRejection>,
 ) -> Response {
     let agent = headers
         .get(header::USER_AGENT)
@@ -437,6 +438,16 @@ async fn command(
         }
         Some(_) => {}
     }
+    let body = match body {
+        Ok(b) => b,
+        Err(e) => {
+            return refused(
+                e.status(),
+                format!("the body could not be read (at most {MAX_BODY_BYTES} bytes): {e}"),
+                json!(null),
+            );
+        }
+    };
     let body: CommandBody = match serde_json::from_slice(&body) {
         Ok(b) => b,
         Err(e) => {

@@ -8,7 +8,7 @@
 
 const $ = (id) => document.getElementById(id);
 // What a test (or a curious operator) can read of the page's state.
-const seen = { states: 0, events: 0, detections: 0, drones: {}, lastCommand: null, frames: 0 };
+const seen = { states: 0, events: 0, detections: 0, confirmed: 0, drones: {}, lastCommand: null, frames: 0, image: false };
 window.guardStation = seen;
 
 const map = L.map("map", { crs: L.CRS.Simple, minZoom: -4, maxZoom: 4, zoomSnap: 0.25, attributionControl: false });
@@ -109,28 +109,59 @@ function drawState(msg) {
   $("drones").innerHTML = "<h2>Drones</h2>" + cards.join("");
 }
 
+// Recent frames with boxes, by the time they were taken, so a rendered
+// image (drawn at most once a second) gets the boxes of its own moment.
+const boxesAt = new Map();
+
+function cameraSize() {
+  const c = setup && setup.map && setup.map.camera;
+  return c ? [c.width_px, c.height_px] : [640, 480];
+}
+
+function drawBoxes(g, f, sx, sy) {
+  g.lineWidth = 3;
+  g.font = "16px sans-serif";
+  for (const d of f.detections) {
+    const [x0, y0, x1, y1] = d.bbox_px;
+    g.strokeStyle = "#ff4040";
+    g.strokeRect(x0 * sx, y0 * sy, (x1 - x0) * sx, (y1 - y0) * sy);
+    g.fillStyle = "#ff4040";
+    g.fillText(`deer ${(d.confidence * 100).toFixed(0)} %`, x0 * sx, Math.max(16, y0 * sy - 4));
+  }
+}
+
+// Boxes alone, until an image of that moment arrives.
 function drawFrame(f, drone) {
+  boxesAt.set(f.taken_at, f);
+  if (boxesAt.size > 60) boxesAt.delete(boxesAt.keys().next().value);
   const c = $("frame");
+  const [w, h] = cameraSize();
+  c.height = Math.round(c.width * h / w);
   const g = c.getContext("2d");
-  const img = new Image();
-  const boxes = () => {
-    g.lineWidth = 3;
-    for (const d of f.detections) {
-      const [x0, y0, x1, y1] = d.bbox_px;
-      g.strokeStyle = "#ff4040";
-      g.strokeRect(x0, y0, x1 - x0, y1 - y0);
-      g.fillStyle = "#ff4040";
-      g.font = "16px sans-serif";
-      g.fillText(`deer ${(d.confidence * 100).toFixed(0)} %`, x0, Math.max(16, y0 - 4));
-    }
-  };
-  g.fillStyle = "#0a0f0d";
-  g.fillRect(0, 0, c.width, c.height);
-  img.onload = () => { g.drawImage(img, 0, 0, c.width, c.height); boxes(); };
-  img.onerror = boxes;
-  img.src = `/api/frame.png?t=${f.taken_at}`;
+  if (!seen.image) {
+    g.fillStyle = "#0a0f0d";
+    g.fillRect(0, 0, c.width, c.height);
+    drawBoxes(g, f, c.width / w, c.height / h);
+  }
   $("frame-info").textContent = `drone ${drone}, ${fmtTime(f.taken_at)}: ${f.detections.length} detection(s)`;
-  seen.frames++;
+}
+
+// A rendered or captured image, with the boxes of its moment when known.
+function drawImage(msg) {
+  const img = new Image();
+  img.onload = () => {
+    const c = $("frame");
+    const [w, h] = cameraSize();
+    c.height = Math.round(c.width * h / w);
+    const g = c.getContext("2d");
+    g.drawImage(img, 0, 0, c.width, c.height);
+    const f = msg.meta && boxesAt.get(msg.meta.taken_at);
+    if (f) drawBoxes(g, f, c.width / w, c.height / h);
+    seen.image = true;
+    seen.frames++;
+    if (msg.meta) $("frame-info").textContent = `drone ${msg.meta.drone}, ${fmtTime(msg.meta.taken_at)}: ${f ? f.detections.length : 0} detection(s)`;
+  };
+  img.src = `/api/frame.png?n=${msg.n}`;
 }
 
 const ALERTS = {
@@ -163,10 +194,11 @@ function addLine(kind, l) {
   const li = document.createElement("li");
   if (kind === "command") {
     li.className = "command";
-    li.textContent = `${new Date(l.wall_ms).toISOString().slice(11, 19)}Z command ${JSON.stringify(l.command)} from ${l.from}: ${l.outcome}`;
+    li.textContent = `(wall ${new Date(l.wall_ms).toISOString().slice(11, 19)}Z) command ${JSON.stringify(l.command)} from ${l.from}: ${l.outcome}`;
   } else {
     seen.events++;
     const k = l.event || l.world;
+    if (k === "deer_confirmed") seen.confirmed++;
     if (k === "weather" || k === "no_go" && /^weather/.test(l.reason || "")) addAlert(`weather no-go: ${l.reason}`);
     if (ALERTS[k]) { li.className = "fault"; addAlert(`${fmtTime(l.t_us)} drone ${l.drone}: ${ALERTS[k](l)}`); }
     li.textContent = `${fmtTime(l.t_us)} ${l.drone ? "drone " + l.drone + " " : ""}${describe(l)}`;
@@ -194,6 +226,7 @@ function connect() {
     else if (msg.type === "state") drawState(msg);
     else if (msg.type === "event" || msg.type === "command") addLine(msg.type, msg.line);
     else if (msg.type === "report") drawReport(msg);
+    else if (msg.type === "frame") drawImage(msg);
   };
 }
 

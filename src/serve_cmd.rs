@@ -1,0 +1,442 @@
+//! `guard serve`: the ground station (`guard-station`) over a twin night
+//! run at a chosen speed-up, or over a finished season's report. (A real
+//! flight is watched with `guard fly --serve`, the station attached to
+//! the flight's own driver.)
+//!
+//! The twin night here is the very night `guard night` runs: the world is
+//! paced in pieces (`World::run_until`), which gives the same run, so
+//! watching changes nothing; only an operator's command does, and the
+//! event log says when it was heard.
+
+use crate::files::write_file;
+use anyhow::{Context, Result, bail};
+use guard_core::farm::Farm;
+use guard_core::mission::{Assignment, Input};
+use guard_core::time::{Date, Duration, Timestamp};
+use guard_station::hub::ReportFile;
+use guard_station::{Hub, Order, Request, Station, StationConfig, Token};
+use guard_twin::{RunConfig, World};
+use serde_json::{Value, json};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Where and how the station listens.
+pub struct StationArgs {
+    /// Address to listen on.
+    pub listen: SocketAddr,
+    /// The operator's token (else one is generated and printed).
+    pub token: Option<String>,
+    /// Live clients at most.
+    pub max_clients: usize,
+}
+
+/// What `guard serve` was asked.
+pub struct ServeArgs {
+    /// The station.
+    pub station: StationArgs,
+    /// Run a twin night.
+    pub twin: bool,
+    /// Drones.
+    pub drones: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Scenario file.
+    pub scenario: Option<PathBuf>,
+    /// The evening.
+    pub date: Date,
+    /// Virtual seconds per wall second.
+    pub speed: f64,
+    /// Write the event log, the command log and the night's summary here.
+    pub out: Option<PathBuf>,
+    /// A `guard season` output folder to show as the report.
+    pub report: Option<PathBuf>,
+    /// Exit once the night is over (else keep serving until killed).
+    pub exit_when_done: bool,
+    /// Render the camera's frames (with deer) for the page.
+    pub frames: bool,
+}
+
+/// Starts the station: the token given or a fresh one (printed once).
+pub fn start_station(
+    a: &StationArgs,
+    hub: Arc<Hub>,
+    command_log: Option<PathBuf>,
+) -> Result<(Station, std::sync::mpsc::Receiver<Order>)> {
+    let token = match &a.token {
+        Some(t) => Token::new(t).map_err(|e| anyhow::anyhow!("--token: {e}"))?,
+        None => {
+            let (t, text) = Token::generate().context("generating a token")?;
+            eprintln!("station token (give it to the page; it is not shown again): {text}");
+            t
+        }
+    };
+    if !a.listen.ip().is_loopback() {
+        eprintln!(
+            "station: listening on {}, beyond this machine: anyone who can reach it sees the farm; commands still need the token",
+            a.listen
+        );
+    }
+    let (station, orders) = Station::start(
+        StationConfig {
+            listen: a.listen,
+            token,
+            command_log,
+            max_clients: a.max_clients,
+        },
+        hub,
+    )?;
+    eprintln!("station: http://{}/", station.addr());
+    Ok((station, orders))
+}
+
+/// The farm and the tours, in local metres, as the page draws them.
+pub fn station_map(farm: &Farm, tours: &[Assignment]) -> Value {
+    let pts = |v: &[glam::DVec2]| v.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>();
+    json!({
+        "name": farm.name,
+        "origin": { "lat_deg": farm.frame.origin.lat_deg, "lon_deg": farm.frame.origin.lon_deg },
+        "boundary": pts(&farm.boundary.outer),
+        "holes": farm.boundary.holes.iter().map(|h| pts(h)).collect::<Vec<_>>(),
+        "obstacles": farm.obstacles.iter().map(|o| json!({
+            "name": o.name, "kind": o.kind, "height_m": o.height_m,
+            "outline": pts(&o.footprint.outline()),
+        })).collect::<Vec<_>>(),
+        "no_fly": farm.no_fly.iter().map(|z| pts(&z.footprint.outline())).collect::<Vec<_>>(),
+        "non_observable": farm.non_observable.iter().map(|z| pts(&z.footprint.outline())).collect::<Vec<_>>(),
+        "stations": farm.stations.iter().map(|s| json!({ "id": s.id.0, "at": [s.position.x, s.position.y] })).collect::<Vec<_>>(),
+        "tours": tours.iter().map(|a| {
+            let mut t = vec![[a.station_m.x, a.station_m.y]];
+            t.extend(pts(&a.tour_m));
+            t.push([a.station_m.x, a.station_m.y]);
+            t
+        }).collect::<Vec<_>>(),
+    })
+}
+
+/// The core's input for an operator's request.
+pub fn operator_input(r: Request) -> Input {
+    match r {
+        Request::ReturnHome => Input::OperatorStop,
+        Request::Pause => Input::OperatorPause,
+        Request::Resume => Input::OperatorResume,
+    }
+}
+
+/// A season folder's summary and plots, as the report.
+fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, ReportFile>)> {
+    let path = dir.join("summary.json");
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "--report {}: no summary.json (is it a `guard season --out` folder?)",
+            dir.display()
+        )
+    })?;
+    let summary: Value = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not JSON", path.display()))?;
+    let mut files = BTreeMap::new();
+    let entries =
+        std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if name.ends_with(".svg") {
+            let bytes = std::fs::read(e.path())
+                .with_context(|| format!("cannot read {}", e.path().display()))?;
+            files.insert(
+                name,
+                ReportFile {
+                    content_type: "image/svg+xml",
+                    bytes: Arc::new(bytes),
+                },
+            );
+        }
+    }
+    Ok((summary, files))
+}
+
+/// Run `guard serve`.
+pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
+    if !a.twin && a.report.is_none() {
+        bail!(
+            "guard serve needs --twin (a simulated night) or --report DIR (a finished season); to watch a real flight, run `guard fly --serve ADDR`"
+        );
+    }
+    if !(a.speed.is_finite() && a.speed > 0.0 && a.speed <= 100_000.0) {
+        bail!("--speed {}: expected a speed-up in (0, 100000]", a.speed);
+    }
+    let hub = Hub::new();
+    let report = a.report.as_deref().map(read_report).transpose()?;
+    if let Some(out) = &a.out {
+        std::fs::create_dir_all(out)
+            .with_context(|| format!("cannot create folder {}", out.display()))?;
+    }
+    let command_log = a.out.as_ref().map(|o| o.join("commands.jsonl"));
+    if !a.twin {
+        let (summary, files) = report.unwrap_or_default();
+        hub.set_setup("report", 0, station_map(farm, &[]));
+        hub.publish_report(summary, files);
+        let (_station, _orders) = start_station(&a.station, hub, command_log)?;
+        eprintln!("station: showing the report; Ctrl-C to stop");
+        loop {
+            std::thread::park();
+        }
+    }
+    let (sc, weather) = crate::season_cmd::read_scenario(a.scenario.as_deref())?;
+    if weather.is_some() {
+        bail!("guard serve --twin runs the scenario's seeded weather; a weather.csv is not supported here");
+    }
+    if a.drones == 0 {
+        bail!("--drones must be at least 1");
+    }
+    let mut pc = sc.plan.clone();
+    pc.drones = a.drones;
+    let plan = guard_core::plan::plan(farm, &pc).context("planning the farm")?;
+    let tours: Vec<Assignment> = (0..plan.drones.len())
+        .filter_map(|i| Assignment::from_plan(&plan, farm, i))
+        .collect();
+    let mut map = station_map(farm, &tours);
+    map["camera"] = json!(sc.mission.camera);
+    hub.set_setup("twin", tours.len(), map);
+    if let Some((summary, files)) = report {
+        hub.publish_report(summary, files);
+    }
+    let cfg = RunConfig {
+        from: a.date,
+        to: a.date,
+        seed: a.seed,
+        with_drones: true,
+        trace_night: None,
+        keep_log: true,
+    };
+    // The latest camera moments with deer in the field, so the one whose
+    // frame gave the mission boxes can be drawn.
+    type Moments = std::collections::VecDeque<guard_twin::CameraMoment>;
+    let moments: std::rc::Rc<std::cell::RefCell<Moments>> = Default::default();
+    let tap = moments.clone();
+    let mut world = World::new(farm, &plan, &sc, cfg)
+        .map_err(anyhow::Error::msg)?
+        .on_camera_frame(move |m| {
+            if !m.deer.is_empty() {
+                let mut q = tap.borrow_mut();
+                q.push_back(m.clone());
+                if q.len() > 64 {
+                    q.pop_front();
+                }
+            }
+        });
+    let mut painter = if a.frames {
+        FramePainter::spawn(farm, sc.mission.camera, hub.clone())
+    } else {
+        None
+    };
+    let mut log_file = match &a.out {
+        Some(o) => {
+            let p = o.join("events.jsonl");
+            Some(
+                std::fs::File::create(&p)
+                    .with_context(|| format!("cannot write the event log {}", p.display()))?,
+            )
+        }
+        None => None,
+    };
+    let (station, orders) = start_station(&a.station, hub.clone(), command_log)?;
+    let mut flush = |world: &mut World, hub: &Hub| -> Result<()> {
+        let bytes = world.take_log();
+        if bytes.is_empty() {
+            return Ok(());
+        }
+        if let Some(f) = &mut log_file {
+            f.write_all(&bytes)
+                .and_then(|()| f.flush())
+                .context("writing the event log")?;
+        }
+        hub.publish_log(&bytes);
+        Ok(())
+    };
+    // Noon to just before dusk at full speed: nothing flies by day.
+    let mut t = world.now();
+    while world.patrol_window().is_none() {
+        t = t + Duration::from_secs(3600);
+        if !world.run_until(t) {
+            bail!("the twin ended before the night began");
+        }
+    }
+    let (dusk, dawn) = world.patrol_window().unwrap_or((t, t));
+    let start = dusk - Duration::from_secs(30);
+    world.run_until(start);
+    flush(&mut world, &hub)?;
+    let end = dawn + Duration::from_secs(15 * 60);
+    eprintln!(
+        "twin: {} drone(s), {} seed {}, dusk {} to dawn {}, at {}x: {:.1} min of wall time",
+        tours.len(),
+        a.date,
+        a.seed,
+        clock(dusk),
+        clock(dawn),
+        a.speed,
+        end.since(start).as_secs_f64() / a.speed / 60.0
+    );
+    let wall0 = Instant::now();
+    let mut last_state = Instant::now() - std::time::Duration::from_secs(1);
+    let mut running = true;
+    while running {
+        let target = start + Duration::from_secs_f64(wall0.elapsed().as_secs_f64() * a.speed);
+        let target = if target > end { end } else { target };
+        running = world.run_until(target) && target < end;
+        while let Ok(o) = orders.try_recv() {
+            let at = world.now();
+            match world.operator(o.drone, operator_input(o.request)) {
+                Ok(()) => eprintln!(
+                    "[{}] operator #{} from {}: {:?} to drone {}",
+                    clock(at),
+                    o.id,
+                    o.from,
+                    o.request,
+                    o.drone
+                ),
+                Err(e) => eprintln!("operator #{}: {e}", o.id),
+            }
+        }
+        flush(&mut world, &hub)?;
+        if last_state.elapsed() >= std::time::Duration::from_millis(200) || !running {
+            last_state = Instant::now();
+            let view = world.view();
+            if let Some(p) = &mut painter {
+                let mut q = moments.borrow_mut();
+                for (d, dr) in view.drones.iter().enumerate() {
+                    if let Some(f) = &dr.last_frame
+                        && let Some(k) = q.iter().position(|m| m.drone == d && m.time == f.taken_at)
+                        && let Some(m) = q.remove(k)
+                    {
+                        p.offer(m);
+                    }
+                }
+                q.clear();
+            }
+            hub.publish_state(&view);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    flush(&mut world, &hub)?;
+    let outcome = world.into_outcome();
+    // The night's row of `guard night`'s nights.csv, with the log's hash.
+    let mut summary = match outcome.nights.first() {
+        Some(n) => serde_json::to_value(n)?,
+        None => json!({}),
+    };
+    if let Value::Object(m) = &mut summary {
+        if let Some(Value::Object(v)) = m.remove("violations") {
+            for (k, x) in v {
+                m.insert(format!("violations_{k}"), x);
+            }
+        }
+        m.insert("seed".into(), json!(a.seed));
+        m.insert("drones".into(), json!(tours.len()));
+        m.insert("event_log_lines".into(), json!(outcome.log_lines));
+        m.insert("event_log_sha256".into(), json!(outcome.log_sha256));
+    }
+    eprintln!("twin: the night is over: {summary}");
+    if let Some(o) = &a.out {
+        write_file(
+            &o.join("summary.json"),
+            &(serde_json::to_string_pretty(&summary)? + "\n"),
+        )?;
+    }
+    hub.publish_report(summary, BTreeMap::new());
+    if a.exit_when_done {
+        drop(station);
+        return Ok(());
+    }
+    eprintln!("station: the night is over; still serving, Ctrl-C to stop");
+    loop {
+        std::thread::park();
+    }
+}
+
+/// Draws the twin camera's frames for the station: the latest sensing
+/// moment with deer, at most one a second, on a thread of its own (a
+/// lavapipe frame takes tens of milliseconds), published with the boxes
+/// the twin's sensing gave the mission.
+struct FramePainter {
+    tx: std::sync::mpsc::SyncSender<guard_twin::CameraMoment>,
+    last: Instant,
+}
+
+impl FramePainter {
+    /// Starts the renderer; `None` (said on stderr) when it cannot draw.
+    fn spawn(farm: &Farm, intr: guard_core::camera::Intrinsics, hub: Arc<Hub>) -> Option<FramePainter> {
+        use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
+        let r = match Renderer::new(intr) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("station: no camera images (the renderer cannot start: {e}); boxes only");
+                return None;
+            }
+        };
+        let (tx, rx) = std::sync::mpsc::sync_channel::<guard_twin::CameraMoment>(1);
+        let farm = farm.clone();
+        std::thread::Builder::new()
+            .name("station-frames".into())
+            .spawn(move || {
+                let model = r.load_farm(&farm, &Style::default());
+                while let Ok(m) = rx.recv() {
+                    let deer: Vec<Deer> = m
+                        .deer
+                        .iter()
+                        .map(|d| Deer {
+                            position_m: d.position_m,
+                            heading_rad: d.heading_rad,
+                            pose: if d.fleeing {
+                                DeerPose::Running
+                            } else if d.moving {
+                                DeerPose::Walking
+                            } else {
+                                DeerPose::Grazing
+                            },
+                            scale: 1.0,
+                            coat: 0.3,
+                            shade: 1.0,
+                            stride: 0.3,
+                        })
+                        .collect();
+                    let light = Light::nominal(match m.light {
+                        guard_twin::sensing::Light::Day => LightKind::Day,
+                        guard_twin::sensing::Light::Dusk => LightKind::Dusk,
+                        guard_twin::sensing::Light::Night => LightKind::Night,
+                    });
+                    let png = r.render(&model, &deer, &m.pose, &light).map_err(|e| e.to_string()).and_then(|f| {
+                        guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb).map_err(|e| e.to_string())
+                    });
+                    match png {
+                        Ok(png) => hub.publish_frame(
+                            png,
+                            json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),
+                        ),
+                        Err(e) => eprintln!("station: a camera frame failed: {e}"),
+                    }
+                }
+            })
+            .ok()?;
+        Some(FramePainter {
+            tx,
+            last: Instant::now() - std::time::Duration::from_secs(2),
+        })
+    }
+
+    /// Hands over a moment unless one was drawn less than a second ago or
+    /// the painter is busy.
+    fn offer(&mut self, m: guard_twin::CameraMoment) {
+        if self.last.elapsed() >= std::time::Duration::from_secs(1) && self.tx.try_send(m).is_ok() {
+            self.last = Instant::now();
+        }
+    }
+}
+
+/// A time of day, UTC.
+fn clock(t: Timestamp) -> String {
+    let s = t.0.div_euclid(1_000_000).rem_euclid(86_400);
+    format!("{:02}:{:02}:{:02}Z", s / 3600, (s / 60) % 60, s % 60)
+}

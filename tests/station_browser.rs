@@ -1,0 +1,58 @@
+//! The ground station in a real browser: `guard serve --twin` driven in
+//! headless Chromium (Debian's, through Playwright for Python) as an
+//! operator would, by `scripts/station_browser.py`: the drone's marker
+//! moves, a deer is detected, "return home" without the token is refused
+//! and with it brings the drone back (the event log says so), and the page
+//! fetches nothing from beyond the station.
+//!
+//! Needs Playwright in .venv and /usr/bin/chromium (scripts/setup.sh
+//! installs both); skips, saying so, without them, unless
+//! GUARD_REQUIRE_BROWSER is set (scripts/test.sh sets it).
+
+mod common;
+
+#[test]
+fn the_station_page_shows_the_night_and_obeys_only_the_token() {
+    let Some(py) = common::venv_python("playwright", "GUARD_REQUIRE_BROWSER") else {
+        return;
+    };
+    if !std::path::Path::new("/usr/bin/chromium").exists() {
+        assert!(
+            std::env::var("GUARD_REQUIRE_BROWSER").is_err(),
+            "GUARD_REQUIRE_BROWSER is set but /usr/bin/chromium is missing: run scripts/setup.sh"
+        );
+        eprintln!("skipped: no /usr/bin/chromium (scripts/setup.sh installs it)");
+        return;
+    }
+    let dir = common::tempdir("station-browser");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut cmd = std::process::Command::new(py);
+    cmd.arg(root.join("scripts/station_browser.py"))
+        .arg("--guard")
+        .arg(common::guard_bin())
+        .arg("--farm")
+        .arg(common::fixture("farms/guard-paper.geojson"))
+        .arg("--out")
+        .arg(dir.join("out"))
+        .arg("--shots")
+        .arg(dir.join("shots"));
+    if std::env::var("GUARD_REQUIRE_RENDER").is_ok() {
+        cmd.arg("--require-image");
+    }
+    let out = cmd.output().expect("python runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "the station check failed:\n{text}");
+    assert!(text.contains("station check passed"), "{text}");
+    for shot in ["station-live.png", "station-deer.png", "station-docked.png"] {
+        let p = dir.join("shots").join(shot);
+        assert!(
+            std::fs::metadata(&p).is_ok_and(|m| m.len() > 10_000),
+            "no screenshot {}",
+            p.display()
+        );
+    }
+}
