@@ -1,0 +1,179 @@
+//! The ground station under load: 50 browser-like WebSocket clients watch
+//! a whole twin night served by `guard serve --twin` for about a minute.
+//! Every client is kept up to date within a second, the server's memory
+//! stays flat, and the night's event log is byte for byte the one the
+//! same night gives with nobody watching, and the start of `guard
+//! night`'s log (watching changes nothing; pacing changes nothing).
+
+mod common;
+
+use futures_util::StreamExt;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+const CLIENTS: usize = 50;
+/// Virtual seconds per wall second: the night (8.7 h served) in about 63 s.
+const SPEED: &str = "500";
+const TOKEN: &str = "load-test-token-0123456789";
+
+/// Starts `guard serve --twin` and gives its address.
+fn serve(out: &std::path::Path) -> (Child, String) {
+    let mut child = Command::new(common::guard_bin())
+        .args(["serve", "--twin", "--no-frames", "--exit-when-done", "--seed", "7"])
+        .args(["--speed", SPEED, "--listen", "127.0.0.1:0", "--token", TOKEN])
+        .arg("--farm")
+        .arg(common::fixture("farms/guard-paper.geojson"))
+        .arg("--out")
+        .arg(out)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("guard serve starts");
+    let mut err = BufReader::new(child.stderr.take().expect("stderr"));
+    let mut line = String::new();
+    loop {
+        line.clear();
+        assert!(
+            err.read_line(&mut line).expect("stderr") > 0,
+            "guard serve ended before it listened"
+        );
+        if let Some(rest) = line.trim().strip_prefix("station: http://") {
+            let addr = rest.trim_end_matches('/').to_string();
+            std::thread::spawn(move || for _ in err.lines() {});
+            return (child, addr);
+        }
+    }
+}
+
+fn rss_kib(pid: u32) -> Option<u64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    s.lines()
+        .find(|l| l.starts_with("VmRSS:"))?
+        .split_whitespace()
+        .nth(1)?
+        .parse()
+        .ok()
+}
+
+fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis() as i64)
+        .unwrap_or(0)
+}
+
+/// What one client saw: state messages, the worst lag from the server's
+/// stamp, the longest wait between two states (after the first).
+#[derive(Debug, Default, Clone, Copy)]
+struct Seen {
+    states: u64,
+    worst_lag_ms: i64,
+    worst_gap_ms: u128,
+}
+
+async fn client(addr: String) -> Result<Seen, String> {
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/live"))
+        .await
+        .map_err(|e| format!("connect: {e}"))?;
+    let mut seen = Seen::default();
+    let mut last: Option<Instant> = None;
+    while let Some(m) = ws.next().await {
+        let Ok(m) = m else { break };
+        let Ok(text) = m.to_text() else { continue };
+        let v: serde_json::Value =
+            serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
+        if v["type"] == "state" {
+            let sent = v["sent_ms"].as_i64().ok_or("a state without sent_ms")?;
+            seen.states += 1;
+            // The first states are the catch-up; from then on, live.
+            if seen.states > 1 {
+                seen.worst_lag_ms = seen.worst_lag_ms.max(now_ms() - sent);
+                if let Some(t) = last {
+                    seen.worst_gap_ms = seen.worst_gap_ms.max(t.elapsed().as_millis());
+                }
+            }
+            last = Some(Instant::now());
+        }
+    }
+    Ok(seen)
+}
+
+#[test]
+fn fifty_clients_watch_a_night_and_change_nothing() {
+    let dir = common::tempdir("station-load");
+    // The same night, nobody watching.
+    let (mut alone, _) = serve(&dir.join("alone"));
+    // Watched by 50 clients.
+    let (mut watched, addr) = serve(&dir.join("watched"));
+    let pid = watched.id();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let started = Instant::now();
+    let tasks: Vec<_> = (0..CLIENTS)
+        .map(|_| rt.spawn(client(addr.clone())))
+        .collect();
+    // Memory after the clients joined, then through the night.
+    std::thread::sleep(Duration::from_secs(10));
+    let rss_start = rss_kib(pid).expect("server RSS");
+    let mut rss_max = rss_start;
+    while watched.try_wait().expect("wait").is_none() {
+        assert!(
+            started.elapsed() < Duration::from_secs(240),
+            "the watched night did not end"
+        );
+        if let Some(r) = rss_kib(pid) {
+            rss_max = rss_max.max(r);
+        }
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    let seen: Vec<Seen> = rt.block_on(async {
+        let mut v = Vec::new();
+        for t in tasks {
+            v.push(t.await.expect("client task").expect("client"));
+        }
+        v
+    });
+    assert!(alone.wait().expect("alone").success());
+    let wall = started.elapsed().as_secs_f64();
+    let worst_lag = seen.iter().map(|s| s.worst_lag_ms).max().unwrap_or(0);
+    let worst_gap = seen.iter().map(|s| s.worst_gap_ms).max().unwrap_or(0);
+    let least = seen.iter().map(|s| s.states).min().unwrap_or(0);
+    eprintln!(
+        "{CLIENTS} clients for {wall:.0} s: at least {least} states each, worst lag {worst_lag} ms, worst gap {worst_gap} ms; server RSS {rss_start} KiB after 10 s, at most {rss_max} KiB"
+    );
+    assert_eq!(seen.len(), CLIENTS);
+    assert!(least > 100, "a client got only {least} states");
+    assert!(worst_lag <= 1000, "a client was {worst_lag} ms behind");
+    assert!(worst_gap <= 1000, "a client waited {worst_gap} ms for a state");
+    assert!(
+        rss_max <= rss_start + 16 * 1024,
+        "the server grew from {rss_start} KiB to {rss_max} KiB"
+    );
+    let a = std::fs::read(dir.join("alone/events.jsonl")).expect("log");
+    let w = std::fs::read(dir.join("watched/events.jsonl")).expect("log");
+    assert!(a.len() > 1000, "a night with {} bytes of log", a.len());
+    assert!(a == w, "watching changed the event log");
+    // And it is `guard night`'s night, up to where the station stops.
+    let night = dir.join("night");
+    common::run_ok(&[
+        "night",
+        "--farm",
+        common::fixture("farms/guard-paper.geojson")
+            .to_str()
+            .expect("path"),
+        "--date",
+        "2025-07-01",
+        "--seed",
+        "7",
+        "--out",
+        night.to_str().expect("path"),
+    ]);
+    let n = std::fs::read(night.join("events.jsonl")).expect("night log");
+    assert!(
+        n.starts_with(&w),
+        "the served night differs from guard night's"
+    );
+}
