@@ -1,14 +1,11 @@
 //! `guard detect`: the ONNX detector on image files, detections as JSON,
 //! optionally annotated PNGs.
-//!
-//! Also home of the model card (`MODEL.json` beside `MODEL.onnx`), which
-//! stores the F1-optimal threshold with the model.
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage};
+use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage, read_card};
 use guard_core::vision::Detection;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -35,37 +32,6 @@ pub struct DetectArgs {
     /// 5 misses).
     #[arg(long)]
     track: bool,
-}
-
-/// What is stored beside a model: where it came from, how it scored, and
-/// the threshold to use.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ModelCard {
-    /// The F1-optimal confidence threshold.
-    pub threshold: f64,
-    /// Anything else (training data, metrics), kept as written.
-    #[serde(flatten)]
-    pub rest: serde_json::Map<String, serde_json::Value>,
-}
-
-/// The card of `model` (`MODEL.json`), if there is one.
-pub fn read_card(model: &Path) -> Result<Option<ModelCard>> {
-    let p = model.with_extension("json");
-    if !p.is_file() {
-        return Ok(None);
-    }
-    let text =
-        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let card: ModelCard = serde_json::from_str(&text)
-        .with_context(|| format!("model card {} is not valid", p.display()))?;
-    if !(card.threshold.is_finite() && (0.0..=1.0).contains(&card.threshold)) {
-        bail!(
-            "model card {}: threshold {} is not in 0..=1",
-            p.display(),
-            card.threshold
-        );
-    }
-    Ok(Some(card))
 }
 
 /// Loads a detector with a confidence floor.

@@ -6,7 +6,8 @@
 //! The arithmetic is the core's (`guard_core::vision::metrics`); this file
 //! reads the dataset, runs the detector and writes JSON, SVG and TOML.
 
-use crate::detect_cmd::{load, read_card, walk};
+use crate::detect_cmd::{load, walk};
+use guard_adapters::onnx::read_card;
 use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;

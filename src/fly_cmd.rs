@@ -162,7 +162,7 @@ fn start_camera(
         return Ok(None);
     };
     let threshold =
-        crate::detect_cmd::read_card(&a.model)?.map_or(cfg.confidence_threshold, |c| c.threshold);
+        guard_adapters::onnx::read_card(&a.model)?.map_or(cfg.confidence_threshold, |c| c.threshold);
     cfg.confidence_threshold = threshold;
     let det = crate::detect_cmd::load(&a.model, 2, threshold)
         .with_context(|| format!("--model {}", a.model.display()))?;

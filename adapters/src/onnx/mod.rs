@@ -4,9 +4,11 @@
 //! ([`detector`]). Never downloads anything; never decides what a
 //! detection means (the core does).
 
+pub mod card;
 pub mod detector;
 pub mod image;
 pub mod runtime;
 
+pub use card::{CardError, ModelCard, read_card};
 pub use detector::{Detector, DetectorConfig, DetectorError, Layout, Timings};
 pub use image::{ImageError, RgbImage};
