@@ -147,9 +147,9 @@ struct StationOpts {
 impl StationOpts {
     fn args(self, listen: &str) -> Result<crate::serve_cmd::StationArgs> {
         Ok(crate::serve_cmd::StationArgs {
-            listen: listen
-                .parse()
-                .map_err(|e| anyhow::anyhow!("listen address {listen}: {e} (e.g. 127.0.0.1:8780)"))?,
+            listen: listen.parse().map_err(|e| {
+                anyhow::anyhow!("listen address {listen}: {e} (e.g. 127.0.0.1:8780)")
+            })?,
             token: self.token,
             max_clients: self.max_clients,
         })
@@ -275,6 +275,12 @@ struct FlyCmd {
     /// The detector model (ONNX); its card beside it gives the threshold.
     #[arg(long, default_value = "fixtures/models/deer-yolov8n.onnx")]
     model: PathBuf,
+    /// Attach the ground station: serve its page at this address (e.g.
+    /// 127.0.0.1:8780) while flying; commands need the token.
+    #[arg(long)]
+    serve: Option<String>,
+    #[command(flatten)]
+    station: StationOpts,
 }
 
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
@@ -441,7 +447,12 @@ pub fn run(cli: Cli) -> Result<()> {
             )
         }
         Command::Fly(c) => {
+            let c = *c;
             let f = read_farm(&c.farm)?;
+            let serve = match &c.serve {
+                Some(addr) => Some(c.station.args(addr)?),
+                None => None,
+            };
             crate::fly_cmd::run(
                 &f,
                 &crate::fly_cmd::FlyArgs {
@@ -467,6 +478,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     sim_camera: c.sim_camera,
                     fps: c.fps,
                     model: c.model,
+                    serve,
                 },
             )
         }

@@ -7,11 +7,11 @@
 //! reads the dataset, runs the detector and writes JSON, SVG and TOML.
 
 use crate::detect_cmd::{load, walk};
-use guard_adapters::onnx::read_card;
 use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use guard_adapters::onnx::RgbImage;
+use guard_adapters::onnx::read_card;
 use guard_core::vision::DEER_CLASS;
 use guard_core::vision::metrics::{Scored, Truth, at_threshold, evaluate, found};
 use guard_core::vision::nms::area;

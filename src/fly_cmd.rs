@@ -1,35 +1,34 @@
-//! `guard fly`: the mission core in real time against PX4 over MAVLink 2,
-//! with the dock controller when there is one. This file owns the clock
-//! and the sockets; every decision is the core's, every translation the
-//! adapters'. Each decision is logged on stderr as it happens, and the
-//! event log (`--log`) is written however the flight ends.
+//! `guard fly`: the real-time driver (`guard_adapters::flight`) against
+//! PX4 over MAVLink 2, with the dock controller when there is one, and the
+//! ground station attached on request (`--serve`). This file parses and
+//! prints: it reads the plan, the key and the scenario, opens the camera,
+//! logs each decision on stderr as it happens, and writes the event log
+//! (`--log`) line by line, so it is whole however the flight ends.
 //!
-//! When PX4 takes the vehicle (the core's takeover rules), `guard fly`
-//! keeps running while PX4 flies; it stops once the drone is down and the
-//! core will not fly again by itself: after a pilot's or a ground
-//! station's takeover (exit 0, on the pad) or a landing away from the pad
-//! (exit 3, see [`Stopped`]).
+//! Exits 3 when PX4 put the drone down away from its pad (see
+//! [`Stopped`]): only a person can go on from there.
 
 use crate::season_cmd::read_scenario;
+use crate::serve_cmd::{StationArgs, operator_input, start_station, station_map};
 use crate::sim_camera::SimCamera;
 use anyhow::{Context, Result, bail};
 use glam::DVec2;
-use guard_adapters::camera::{CameraThread, Polled, Source};
-use guard_adapters::dock::DockCodec;
-use guard_adapters::px4::codec::Codec;
-use guard_adapters::px4::link::Link;
-use guard_adapters::px4::vehicle::{Precision, Px4Vehicle, VehicleConfig};
+use guard_adapters::camera::{CameraThread, Source};
+use guard_adapters::flight::{
+    DOCK_TAG_DICT, FlightConfig, FlightEnd, FlightError, TagCamera, Watch, fly, lap_length_m,
+};
+use guard_adapters::px4::vehicle::Precision;
 use guard_core::camera::Intrinsics;
 use guard_core::farm::Farm;
-use guard_core::mission::{
-    Assignment, ChargerState, Command, DockStatus, Event, Input, Mission, TakeoverCause, takeover,
-};
+use guard_core::mission::{Assignment, Event, Input, Snapshot};
 use guard_core::plan::airspace::Clearance;
 use guard_core::plan::energy::LinearEnergyModel;
-use guard_core::time::{Duration, Timestamp};
+use guard_core::time::Timestamp;
 use guard_render::{LightKind, Marker};
+use guard_station::{Hub, Order};
+use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
+use std::sync::Arc;
 
 /// What `guard fly` was asked.
 pub struct FlyArgs {
@@ -79,6 +78,8 @@ pub struct FlyArgs {
     pub fps: f64,
     /// Detector model.
     pub model: PathBuf,
+    /// Attach the ground station: serve it here while flying.
+    pub serve: Option<StationArgs>,
 }
 
 /// The flight ended where only a person can go on: the drone is on the
@@ -98,21 +99,6 @@ impl std::fmt::Display for Stopped {
 }
 
 impl std::error::Error for Stopped {}
-
-struct Clock {
-    t0: Timestamp,
-    i0: Instant,
-    scale: f64,
-}
-
-impl Clock {
-    fn now(&self) -> Timestamp {
-        self.t0 + Duration::from_secs_f64(self.i0.elapsed().as_secs_f64() * self.scale)
-    }
-    fn wall(&self, d: Duration) -> std::time::Duration {
-        std::time::Duration::from_secs_f64((d.as_secs_f64() / self.scale).clamp(0.0, 0.05))
-    }
-}
 
 /// Opens a V4L2 camera before flight, so that a bad device is refused on
 /// the ground; gives the source and its description for the log.
@@ -161,8 +147,8 @@ fn start_camera(
         eprintln!("no camera: flying without the detector; no deer will be seen");
         return Ok(None);
     };
-    let threshold =
-        guard_adapters::onnx::read_card(&a.model)?.map_or(cfg.confidence_threshold, |c| c.threshold);
+    let threshold = guard_adapters::onnx::read_card(&a.model)?
+        .map_or(cfg.confidence_threshold, |c| c.threshold);
     cfg.confidence_threshold = threshold;
     let det = crate::detect_cmd::load(&a.model, 2, threshold)
         .with_context(|| format!("--model {}", a.model.display()))?;
@@ -190,84 +176,6 @@ const SIM_CAMERA: Intrinsics = Intrinsics {
     height_px: 480,
     hfov_deg: 70.0,
 };
-
-/// The dock's ArUco dictionary (the pad's tag: `guard render` draws
-/// DICT_4X4_50 id 0 by default).
-const DOCK_TAG_DICT: guard_core::vision::aruco::Dictionary =
-    guard_core::vision::aruco::Dictionary::Dict4x4_50;
-
-/// What a dry run says of the camera's first frame: whether the dock's tag
-/// is in view.
-fn tag_report(f: &guard_adapters::camera::Detected) -> String {
-    match f.tags.first() {
-        Some(t) => {
-            let c = t.corners;
-            let side = (0..4)
-                .map(|i| (c[i][0] - c[(i + 1) % 4][0]).hypot(c[i][1] - c[(i + 1) % 4][1]))
-                .sum::<f64>()
-                / 4.0;
-            let centre = [
-                c.iter().map(|p| p[0]).sum::<f64>() / 4.0,
-                c.iter().map(|p| p[1]).sum::<f64>() / 4.0,
-            ];
-            format!(
-                "camera: the dock's tag ({} id {}) is in view in {}, {side:.0} px a side, centred at ({:.0}, {:.0}) of {} x {}",
-                DOCK_TAG_DICT.name(),
-                t.id,
-                f.name,
-                centre[0],
-                centre[1],
-                f.size_px.0,
-                f.size_px.1
-            )
-        }
-        None => format!(
-            "camera: no dock tag ({}) in {}: is the camera over the pad, looking down, and lit?",
-            DOCK_TAG_DICT.name(),
-            f.name
-        ),
-    }
-}
-
-/// Recent positions from telemetry, for the camera pose at a frame's time:
-/// the position then, PX4's heading (ATTITUDE; the direction of motion
-/// until one arrives), the gimbal's pitch.
-#[derive(Default)]
-struct PoseHistory {
-    points: std::collections::VecDeque<(Timestamp, [f64; 3])>,
-    heading_rad: f64,
-}
-
-impl PoseHistory {
-    fn push(&mut self, t: Timestamp, p: [f64; 3], yaw_rad: Option<f64>) {
-        if let Some(y) = yaw_rad {
-            self.heading_rad = y;
-        } else if let Some((_, q)) = self.points.back() {
-            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
-            if dx.hypot(dy) > 0.05 {
-                self.heading_rad = dy.atan2(dx);
-            }
-        }
-        self.points.push_back((t, p));
-        while self.points.len() > 200 {
-            self.points.pop_front();
-        }
-    }
-
-    fn camera_at(&self, t: Timestamp, pitch_deg: f64) -> Option<guard_core::camera::CameraPose> {
-        let (_, p) = self
-            .points
-            .iter()
-            .rev()
-            .find(|(s, _)| *s <= t)
-            .or(self.points.front())?;
-        Some(guard_core::camera::CameraPose {
-            position_m: *p,
-            yaw_rad: self.heading_rad,
-            pitch_rad: pitch_deg.to_radians(),
-        })
-    }
-}
 
 fn read_key(path: &PathBuf) -> Result<[u8; 32]> {
     let bytes = std::fs::read(path)
@@ -354,8 +262,47 @@ fn assignment_from_plan_json(farm: &Farm, path: &PathBuf, drone: usize) -> Resul
     })
 }
 
-fn stamp(clock: &Clock, now: Timestamp) -> String {
-    format!("[{:9.2} s]", now.since(clock.t0).as_secs_f64())
+/// What `guard fly` shows of the flight: each line on stderr with its
+/// time, the event log to its file, and the station's hub when attached.
+struct CliWatch {
+    log: guard_twin::log::EventLog,
+    log_file: Option<std::fs::File>,
+    station: Option<(Arc<Hub>, std::sync::mpsc::Receiver<Order>)>,
+}
+
+impl Watch for CliWatch {
+    fn note(&mut self, at_s: f64, text: &str) {
+        eprintln!("[{at_s:9.2} s] {text}");
+    }
+
+    fn event(&mut self, now: Timestamp, drone: usize, e: &Event) {
+        self.log.mission(now, drone, e);
+        let bytes = self.log.take_kept();
+        if let Some(f) = &mut self.log_file
+            && let Err(err) = f.write_all(&bytes).and_then(|()| f.flush())
+        {
+            eprintln!("event log: {err}");
+        }
+        if let Some((hub, _)) = &self.station {
+            hub.publish_log(&bytes);
+        }
+    }
+
+    fn snapshot(&mut self, s: &Snapshot) {
+        if let Some((hub, _)) = &self.station {
+            hub.publish_state(s);
+        }
+    }
+
+    fn operator(&mut self) -> Option<Input> {
+        let (_, orders) = self.station.as_ref()?;
+        let o = orders.try_recv().ok()?;
+        eprintln!(
+            "station: operator #{} from {}: {:?}",
+            o.id, o.from, o.request
+        );
+        Some(operator_input(o.request))
+    }
 }
 
 /// Run `guard fly`.
@@ -404,64 +351,6 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         }
         None => None,
     };
-    let mut link = Link::open(&a.link)?;
-    let mut codec = Codec::new(245, 191, key);
-    let clock = Clock {
-        t0: Timestamp(
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_micros() as i64)
-                .unwrap_or(0),
-        ),
-        i0: Instant::now(),
-        scale: a.time_scale,
-    };
-    let now = clock.now();
-    let exclusions = farm
-        .no_fly
-        .iter()
-        .map(|z| z.footprint.outline())
-        .chain(farm.boundary.holes.iter().cloned())
-        .collect();
-    let mut vehicle = Px4Vehicle::new(
-        VehicleConfig {
-            target_system: 1,
-            target_component: 1,
-            heartbeat_timeout_s: 3.0,
-            ack_timeout_s: 1.5,
-            retries: 3,
-            setpoint_hz: 20.0,
-            acceptance_m: 1.0,
-            altitude_tolerance_m: 0.6,
-            pad_tolerance_m: 0.05,
-            station_m: assignment.station_m,
-            frame: farm.frame,
-            max_home_offset_m: a.max_home_offset_m,
-            fence_inclusion: farm.boundary.outer.clone(),
-            fence_exclusions: exclusions,
-            mission_tour: a.upload_mission.then(|| assignment.tour_m.clone()),
-            mission_altitude_m: assignment.altitude_m,
-            precision: sim_light.map(|_| Precision {
-                landing: sc.landing.controller,
-                divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
-            }),
-            ask_truth: sim_light.is_some(),
-        },
-        now,
-    );
-    let tour_len: f64 = {
-        let mut p = assignment.station_m;
-        let mut l = 0.0;
-        for q in assignment
-            .tour_m
-            .iter()
-            .chain(std::iter::once(&assignment.station_m))
-        {
-            l += p.distance(*q);
-            p = *q;
-        }
-        l
-    };
     eprintln!(
         "guard fly: drone {} from ({:.1}, {:.1}) at {:.0} m, {} waypoints, {:.0} m a lap; link {}; signing {}",
         assignment.drone,
@@ -469,31 +358,15 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         assignment.station_m.y,
         assignment.altitude_m,
         assignment.tour_m.len(),
-        tour_len,
+        lap_length_m(&assignment),
         a.link,
         if key.is_some() { "on" } else { "OFF" }
     );
     let mut mission_cfg = sc.mission.clone();
-    let mut camera = start_camera(a, &mut mission_cfg)?;
-    let mut poses = PoseHistory::default();
-    let camera_pitch_deg = mission_cfg.camera_pitch_deg;
-    let intrinsics = mission_cfg.camera;
-    let mut frames_seen = 0u64;
-    // The simulated camera's frames: how many, with the tag, milliseconds.
-    let mut sim_frames = (0u64, 0u64, 0.0f64);
-    // A dry run's word on the dock's tag, from the first frame.
-    let mut dry_tag: Option<String> = None;
-    let mut last_alive: Option<Timestamp> = None;
-    let mut mission =
-        Mission::new(farm, assignment, mission_cfg).context("setting up the mission")?;
-    let mut dock = match &a.dock {
-        Some(url) => Some((Link::open(url)?, DockCodec::new())),
-        None => None,
-    };
-    let mut log = guard_twin::log::EventLog::new(a.log.is_some());
+    let camera = start_camera(a, &mut mission_cfg)?;
     // The event log goes to its file line by line, flushed, so that a
     // killed flight keeps its record.
-    let mut log_file = match &a.log {
+    let log_file = match &a.log {
         Some(path) => {
             if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir)
@@ -506,393 +379,67 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         }
         None => None,
     };
-    let tonight = |t: Timestamp| -> Result<(Timestamp, Timestamp)> {
-        let o = farm.frame.origin;
-        let n = guard_core::sun::current_or_next_night(t, o.lat_deg, o.lon_deg)
-            .ok_or_else(|| anyhow::anyhow!("the sun neither sets nor rises here these days"))?;
-        Ok((n.dusk, n.dawn))
-    };
-    let (mut dusk, mut dawn) = match a.window_h {
-        Some(h) => (now, now + Duration::from_secs_f64(h * 3600.0)),
-        None => tonight(now)?,
-    };
-    // The patrol window is given once PX4 is heard and has the geofence.
-    let mut window_sent = false;
-    if dusk > now {
-        eprintln!(
-            "{} patrol window opens at dusk, in {:.0} min",
-            stamp(&clock, now),
-            dusk.since(now).as_secs_f64() / 60.0
-        );
-    }
-    let mut laps = 0u64;
-    let mut stopping = false;
-    let mut frame_errors = 0u64;
-    let started = Instant::now();
-    let mut heard = false;
-    let mut taken: Option<TakeoverCause> = None;
-    let mut flight = || -> Result<()> {
-        loop {
-            let now = clock.now();
-            vehicle.handle_timeout(now);
-            mission.handle_timeout(now);
-            // Pump until quiet.
-            let mut finished = false;
-            loop {
-                let mut busy = false;
-                while let Some(m) = vehicle.poll_transmit() {
-                    busy = true;
-                    let bytes = codec.encode(&m);
-                    if let Err(e) = link.send(&bytes) {
-                        eprintln!("{} link send failed: {e}", stamp(&clock, now));
-                    }
-                }
-                while let Some(l) = vehicle.poll_log() {
-                    eprintln!("{} px4: {l}", stamp(&clock, now));
-                }
-                while let Some(i) = vehicle.poll_input() {
-                    busy = true;
-                    if a.dry_run {
-                        continue;
-                    }
-                    if let Input::Telemetry(t) = &i {
-                        poses.push(now, t.position_m, vehicle.yaw_rad());
-                    }
-                    mission.handle_input(now, i);
-                }
-                // Camera: detections with the pose at the moment of the frame.
-                let mut ended = false;
-                while let Some(cam) = &camera {
-                    let r = match cam.poll() {
-                        Polled::Frame(r) => r,
-                        Polled::Empty => break,
-                        Polled::Ended => {
-                            // No more frames: DetectorAlive stops with them,
-                            // and the core's detector watchdog decides.
-                            eprintln!(
-                                "{} camera: no more frames (the recording ended or the camera failed)",
-                                stamp(&clock, now)
-                            );
-                            ended = true;
-                            break;
-                        }
-                    };
-                    busy = true;
-                    match r {
-                        Ok(f) if !a.dry_run => {
-                            frames_seen += 1;
-                            let taken_at = now
-                                - Duration::from_secs_f64(f.latency.as_secs_f64() * a.time_scale);
-                            let Some(pose) = poses.camera_at(taken_at, camera_pitch_deg) else {
-                                continue;
-                            };
-                            if !f.detections.is_empty() {
-                                eprintln!(
-                                    "{} camera: {} deer detection(s) in {} ({:.0} ms)",
-                                    stamp(&clock, now),
-                                    f.detections.len(),
-                                    f.name,
-                                    f.latency.as_secs_f64() * 1e3
-                                );
-                            }
-                            // Boxes in the pixels of the camera model the core
-                            // projects with, whatever the frame's resolution.
-                            let (sx, sy) = (
-                                f64::from(intrinsics.width_px) / f64::from(f.size_px.0),
-                                f64::from(intrinsics.height_px) / f64::from(f.size_px.1),
-                            );
-                            let detections = f
-                                .detections
-                                .into_iter()
-                                .map(|mut d| {
-                                    d.bbox_px = [
-                                        d.bbox_px[0] * sx,
-                                        d.bbox_px[1] * sy,
-                                        d.bbox_px[2] * sx,
-                                        d.bbox_px[3] * sy,
-                                    ];
-                                    d
-                                })
-                                .collect();
-                            mission.handle_input(
-                                now,
-                                Input::Frame(guard_core::mission::Frame {
-                                    taken_at,
-                                    camera: pose,
-                                    detections,
-                                }),
-                            );
-                        }
-                        Ok(f) => {
-                            if dry_tag.is_none() {
-                                dry_tag = Some(tag_report(&f));
-                            }
-                        }
-                        Err(e) => eprintln!("{} camera: {e}", stamp(&clock, now)),
-                    }
-                }
-                if ended {
-                    camera = None;
-                }
-                // The simulated downward camera, while a precision landing
-                // wants the tag.
-                if let Some(cam) = &mut sim_camera {
-                    if vehicle.wants_tag()
-                        && let Some(t) = vehicle.true_pose()
-                    {
-                        let _ = cam.request(t.at, t.position_m, t.yaw_rad);
-                    }
-                    while let Some(r) = cam.poll() {
-                        busy = true;
-                        match r {
-                            Ok(seen) => {
-                                if let (Some(tag), Some(yaw)) =
-                                    (seen.tag_in_camera_m, vehicle.yaw_estimate())
-                                {
-                                    vehicle.tag_fix(seen.taken, cam.fix(tag, yaw));
-                                }
-                                sim_frames.0 += 1;
-                                sim_frames.1 += u64::from(seen.tag_in_camera_m.is_some());
-                                sim_frames.2 += seen.took_ms;
-                            }
-                            Err(e) => eprintln!("{} simulated camera: {e}", stamp(&clock, now)),
-                        }
-                    }
-                }
-                if camera.is_some()
-                    && !a.dry_run
-                    && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
-                {
-                    last_alive = Some(now);
-                    mission.handle_input(
-                        now,
-                        Input::DetectorAlive {
-                            frames: frames_seen,
-                        },
-                    );
-                }
-                while let Some(c) = mission.poll_command() {
-                    busy = true;
-                    eprintln!(
-                        "{} core: {}",
-                        stamp(&clock, now),
-                        serde_json::to_string(&c).unwrap_or_default()
-                    );
-                    match (&c, &mut dock) {
-                        (Command::StartCharge | Command::StopCharge, Some((l, _))) => {
-                            if let Some(b) = DockCodec::encode(&c)
-                                && let Err(e) = l.send(b)
-                            {
-                                eprintln!("{} dock send failed: {e}", stamp(&clock, now));
-                            }
-                        }
-                        (Command::StartCharge, None) => {
-                            eprintln!("{} no dock: not charging", stamp(&clock, now))
-                        }
-                        _ => vehicle.handle_command(now, &c),
-                    }
-                }
-                while let Some(e) = mission.poll_event() {
-                    busy = true;
-                    eprintln!(
-                        "{} event: {}",
-                        stamp(&clock, now),
-                        serde_json::to_string(&e).unwrap_or_default()
-                    );
-                    log.mission(now, mission.drone(), &e);
-                    if let Some(f) = &mut log_file {
-                        use std::io::Write;
-                        if let Err(err) = f.write_all(&log.take_kept()).and_then(|()| f.flush()) {
-                            eprintln!("{} event log: {err}", stamp(&clock, now));
-                        }
-                    }
-                    match e {
-                        Event::LapComplete { .. } => {
-                            laps += 1;
-                            if a.laps.is_some_and(|n| laps >= n) && !stopping {
-                                stopping = true;
-                                eprintln!("{} {laps} lap(s) flown: going home", stamp(&clock, now));
-                                mission.handle_input(now, Input::OperatorStop);
-                            }
-                        }
-                        Event::Landed { .. } if dock.is_none() => {
-                            // No dock controller: the pad is taken as the
-                            // pad, unless the landing went beside it.
-                            mission.handle_input(
-                                now,
-                                Input::Dock(DockStatus {
-                                    contacts_ok: !vehicle.landed_beside_dock(),
-                                    contact_resistance_mohm: None,
-                                    charger: ChargerState::Idle,
-                                    pack_temperature_c: 20.0,
-                                    thermal_fuse_open: false,
-                                    session_ah: 0.0,
-                                }),
-                            );
-                        }
-                        Event::Docked if stopping => finished = true,
-                        Event::Takeover { cause, .. } | Event::TakeoverNamed { cause, .. } => {
-                            taken = Some(cause);
-                        }
-                        Event::Docked if taken.is_some_and(takeover::stops_flying) => {
-                            eprintln!(
-                                "{} PX4 had the vehicle ({:?}) and it is on the pad: GUARD stays on the ground until started again",
-                                stamp(&clock, now),
-                                taken.unwrap_or(TakeoverCause::Operator)
-                            );
-                            return Ok(());
-                        }
-                        Event::LandedAway {
-                            position_m,
-                            distance_m,
-                        } => {
-                            return Err(Stopped {
-                            code: 3,
-                            message: format!(
-                                "PX4 ({}) put the drone down at ({:.1}, {:.1}), {distance_m:.1} m from its pad; it stays there, disarmed: bring it to the pad, then start guard fly again",
-                                taken.map_or("its own landing".to_string(), |c| format!("{c:?}")),
-                                position_m[0],
-                                position_m[1]
-                            ),
-                        }
-                        .into());
-                        }
-                        Event::DockingAbandoned { .. } => {
-                            bail!(
-                                "docking abandoned: the drone is on the pad, disarmed, not charging; an operator must look at the contacts"
-                            )
-                        }
-                        _ => {}
-                    }
-                }
-                if !busy {
-                    break;
-                }
-            }
-            if finished {
-                eprintln!("{} done: {laps} lap(s), on the pad", stamp(&clock, now));
-                break;
-            }
-            heard |= vehicle.link_up();
-            if !window_sent
-                && !a.dry_run
-                && vehicle.link_up()
-                && vehicle.fence_accepted()
-                && vehicle.home_offset_m().is_some()
-            {
-                window_sent = true;
-                mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
-            }
-            // Dusk to dawn, night after night.
-            if window_sent && a.window_h.is_none() && now >= dawn {
-                (dusk, dawn) = tonight(now)?;
-                eprintln!(
-                    "{} next patrol window opens at dusk, in {:.0} min",
-                    stamp(&clock, now),
-                    dusk.since(now).as_secs_f64() / 60.0
-                );
-                mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
-            }
-            if !heard && started.elapsed().as_secs_f64() > a.connect_timeout_s {
-                bail!(
-                    "no heartbeat from PX4 on {} within {:.0} s",
-                    a.link,
-                    a.connect_timeout_s
-                );
-            }
-            if a.dry_run && vehicle.fence_accepted() && vehicle.home_offset_m().is_some() {
-                let off = vehicle.home_offset_m().unwrap_or(f64::NAN);
-                println!(
-                    "dry run: PX4 in {} ({}), geofence accepted, home {:.1} m from the station (limit {:.1} m)",
-                    vehicle.mode(),
-                    if vehicle.armed() { "armed" } else { "disarmed" },
-                    off,
-                    a.max_home_offset_m
-                );
-                if off > a.max_home_offset_m {
-                    bail!("PX4's home is {off:.1} m from the station: refusing to fly");
-                }
-                if camera.is_some() || dry_tag.is_some() {
-                    // Give the camera a moment for its first frame.
-                    let waited = std::time::Instant::now();
-                    while dry_tag.is_none() && waited.elapsed() < std::time::Duration::from_secs(5)
-                    {
-                        match camera.as_ref().map(|c| c.poll()) {
-                            Some(Polled::Frame(Ok(f))) => dry_tag = Some(tag_report(&f)),
-                            Some(Polled::Frame(Err(e))) => dry_tag = Some(format!("camera: {e}")),
-                            Some(Polled::Empty) => {
-                                std::thread::sleep(std::time::Duration::from_millis(20))
-                            }
-                            Some(Polled::Ended) | None => break,
-                        }
-                    }
-                    println!(
-                        "{}",
-                        dry_tag.as_deref().unwrap_or("camera: no frame within 5 s")
-                    );
-                }
-                println!(
-                    "would take off at {} and fly {} of the {:.0} m tour at {:.0} m, then land on the pad; nothing was armed",
-                    if dusk > now { "dusk" } else { "once" },
-                    a.laps
-                        .map_or("laps until dawn".to_string(), |n| format!("{n} lap(s)")),
-                    tour_len,
-                    mission.assignment().altitude_m
-                );
-                break;
-            }
-            // Wait for bytes or the next deadline.
-            let next = vehicle
-                .poll_timeout()
-                .min(mission.poll_timeout().unwrap_or(vehicle.poll_timeout()));
-            let wait = clock.wall(next.since(clock.now()));
-            if let Some(bytes) = link.recv(wait) {
-                let now = clock.now();
-                if bytes.is_empty() {
-                    bail!("link {} closed", a.link);
-                }
-                codec.push(&bytes);
-                while let Some(r) = codec.next_frame() {
-                    match r {
-                        Ok((h, m)) => vehicle.handle_message(now, h.system_id, &m),
-                        Err(e) => {
-                            frame_errors += 1;
-                            if frame_errors <= 5 || frame_errors.is_multiple_of(100) {
-                                eprintln!(
-                                    "{} link: {e} ({frame_errors} so far)",
-                                    stamp(&clock, now)
-                                );
-                            }
-                        }
-                    }
-                }
-            }
-            if let Some((l, codec)) = &mut dock
-                && let Some(bytes) = l.recv(std::time::Duration::ZERO)
-            {
-                let now = clock.now();
-                for r in codec.push(&bytes) {
-                    match r {
-                        Ok(i) if !a.dry_run => mission.handle_input(now, i),
-                        Ok(_) => {}
-                        Err(e) => eprintln!("{} dock: {e}", stamp(&clock, now)),
-                    }
-                }
-            }
+    let station = match &a.serve {
+        Some(s) => {
+            let hub = Hub::new();
+            let mut map = station_map(farm, std::slice::from_ref(&assignment));
+            map["camera"] = serde_json::json!(mission_cfg.camera);
+            hub.set_setup("fly", 1, map);
+            let (station, orders) = start_station(s, hub.clone(), None)?;
+            Some((station, hub, orders))
         }
-        Ok(())
+        None => None,
     };
-    let flown = flight();
-    if sim_frames.0 > 0 {
-        let (n, found, total_ms) = sim_frames;
-        let ms = total_ms / n as f64;
-        eprintln!(
-            "simulated camera: {n} frame(s), the tag found in {found}, {ms:.0} ms a frame to render and search"
-        );
-    }
+    let (station, station_feed) = match station {
+        Some((st, hub, orders)) => (Some(st), Some((hub, orders))),
+        None => (None, None),
+    };
+    let mut watch = CliWatch {
+        log: guard_twin::log::EventLog::new(a.log.is_some() || station_feed.is_some()),
+        log_file,
+        station: station_feed,
+    };
+    let cfg = FlightConfig {
+        link: a.link.clone(),
+        signing_key: key,
+        dock: a.dock.clone(),
+        laps: a.laps,
+        window_h: a.window_h,
+        time_scale: a.time_scale,
+        dry_run: a.dry_run,
+        max_home_offset_m: a.max_home_offset_m,
+        connect_timeout_s: a.connect_timeout_s,
+        upload_mission: a.upload_mission,
+        precision: sim_light.map(|_| Precision {
+            landing: sc.landing.controller,
+            divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
+        }),
+        ask_truth: sim_light.is_some(),
+    };
+    let tag_camera = sim_camera.as_mut().map(|c| c as &mut dyn TagCamera);
+    let flown = fly(
+        farm,
+        assignment,
+        mission_cfg,
+        &cfg,
+        camera,
+        tag_camera,
+        &mut watch,
+    );
     if let Some(path) = &a.log {
-        let (hash, _) = log.finish();
+        let (hash, _) = watch.log.finish();
         eprintln!("event log {} (sha256 {hash})", path.display());
     }
-    flown
+    drop(station);
+    match flown {
+        Ok(FlightEnd::DryRun { lines }) => {
+            for l in lines {
+                println!("{l}");
+            }
+            Ok(())
+        }
+        Ok(FlightEnd::Done { .. } | FlightEnd::HandedOver { .. }) => Ok(()),
+        Err(FlightError::LandedAway(message)) => Err(Stopped { code: 3, message }.into()),
+        Err(e) => Err(e.into()),
+    }
 }

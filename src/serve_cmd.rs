@@ -135,8 +135,8 @@ fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, ReportFile>)> {
             dir.display()
         )
     })?;
-    let summary: Value = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not JSON", path.display()))?;
+    let summary: Value =
+        serde_json::from_str(&text).with_context(|| format!("{} is not JSON", path.display()))?;
     let mut files = BTreeMap::new();
     let entries =
         std::fs::read_dir(dir).with_context(|| format!("cannot list {}", dir.display()))?;
@@ -186,7 +186,9 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     }
     let (sc, weather) = crate::season_cmd::read_scenario(a.scenario.as_deref())?;
     if weather.is_some() {
-        bail!("guard serve --twin runs the scenario's seeded weather; a weather.csv is not supported here");
+        bail!(
+            "guard serve --twin runs the scenario's seeded weather; a weather.csv is not supported here"
+        );
     }
     if a.drones == 0 {
         bail!("--drones must be at least 1");
@@ -367,7 +369,11 @@ struct FramePainter {
 
 impl FramePainter {
     /// Starts the renderer; `None` (said on stderr) when it cannot draw.
-    fn spawn(farm: &Farm, intr: guard_core::camera::Intrinsics, hub: Arc<Hub>) -> Option<FramePainter> {
+    fn spawn(
+        farm: &Farm,
+        intr: guard_core::camera::Intrinsics,
+        hub: Arc<Hub>,
+    ) -> Option<FramePainter> {
         use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
         let r = match Renderer::new(intr) {
             Ok(r) => r,

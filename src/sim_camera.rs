@@ -13,6 +13,7 @@
 use anyhow::{Context, Result};
 use glam::DVec3;
 use guard_adapters::camera::find_tags;
+use guard_adapters::flight::{TagCamera, TagSeen};
 use guard_adapters::onnx::RgbImage;
 use guard_core::camera::{Camera, CameraPose, Intrinsics};
 use guard_core::farm::Farm;
@@ -34,22 +35,10 @@ fn exposed(mut light: Light, height_m: f64) -> Light {
     light
 }
 
-/// What one frame showed.
-#[derive(Debug, Clone, Copy)]
-pub struct Seen {
-    /// When the pose it was drawn from came.
-    pub taken: Timestamp,
-    /// The tag's centre in the camera frame (x right, y down, z forward),
-    /// metres, if the tag was found.
-    pub tag_in_camera_m: Option<[f64; 3]>,
-    /// Milliseconds the frame took to render and search.
-    pub took_ms: f64,
-}
-
 /// The camera's thread.
 pub struct SimCamera {
     tx: SyncSender<(Timestamp, CameraPose)>,
-    rx: Receiver<Result<Seen, String>>,
+    rx: Receiver<Result<TagSeen, String>>,
     busy: bool,
     intr: Intrinsics,
     mount_m: f64,
@@ -107,7 +96,7 @@ impl SimCamera {
                             .find(|d| d.id == marker.id)
                             .and_then(|d| estimate_pose(&d.corners, marker.side_m, &k))
                             .map(|p| p.translation);
-                        Seen {
+                        TagSeen {
                             taken,
                             tag_in_camera_m: tag,
                             took_ms: t0.elapsed().as_secs_f64() * 1e3,
@@ -132,12 +121,14 @@ impl SimCamera {
             Err(_) => anyhow::bail!("the simulated camera's thread ended at start"),
         }
     }
+}
 
+impl TagCamera for SimCamera {
     /// Asks for a frame from the vehicle's true position (farm metres, z
     /// above the pad's top) and heading, unless one is being drawn or the
     /// last was asked for less than a tenth of a second ago; says whether
     /// it was taken.
-    pub fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) -> bool {
+    fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) -> bool {
         let soon = self
             .last
             .is_some_and(|t| t.elapsed().as_secs_f64() < 1.0 / MAX_FPS);
@@ -159,7 +150,7 @@ impl SimCamera {
     }
 
     /// The next frame's result, if one is done.
-    pub fn poll(&mut self) -> Option<Result<Seen, String>> {
+    fn poll(&mut self) -> Option<Result<TagSeen, String>> {
         match self.rx.try_recv() {
             Ok(r) => {
                 self.busy = false;
@@ -175,7 +166,7 @@ impl SimCamera {
 
     /// The tag's offset from the vehicle in farm metres, from where the
     /// camera saw it and PX4's heading estimate (what a real camera has).
-    pub fn fix(&self, tag_in_camera_m: [f64; 3], yaw_estimate_rad: f64) -> TagFix {
+    fn fix(&self, tag_in_camera_m: [f64; 3], yaw_estimate_rad: f64) -> TagFix {
         let cam = Camera::new(
             self.intr,
             &CameraPose {

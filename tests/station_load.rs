@@ -20,8 +20,22 @@ const TOKEN: &str = "load-test-token-0123456789";
 /// Starts `guard serve --twin` and gives its address.
 fn serve(out: &std::path::Path) -> (Child, String) {
     let mut child = Command::new(common::guard_bin())
-        .args(["serve", "--twin", "--no-frames", "--exit-when-done", "--seed", "7"])
-        .args(["--speed", SPEED, "--listen", "127.0.0.1:0", "--token", TOKEN])
+        .args([
+            "serve",
+            "--twin",
+            "--no-frames",
+            "--exit-when-done",
+            "--seed",
+            "7",
+        ])
+        .args([
+            "--speed",
+            SPEED,
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            TOKEN,
+        ])
         .arg("--farm")
         .arg(common::fixture("farms/guard-paper.geojson"))
         .arg("--out")
@@ -147,7 +161,10 @@ fn fifty_clients_watch_a_night_and_change_nothing() {
     assert_eq!(seen.len(), CLIENTS);
     assert!(least > 100, "a client got only {least} states");
     assert!(worst_lag <= 1000, "a client was {worst_lag} ms behind");
-    assert!(worst_gap <= 1000, "a client waited {worst_gap} ms for a state");
+    assert!(
+        worst_gap <= 1000,
+        "a client waited {worst_gap} ms for a state"
+    );
     assert!(
         rss_max <= rss_start + 16 * 1024,
         "the server grew from {rss_start} KiB to {rss_max} KiB"

@@ -523,7 +523,9 @@ fn a_paced_world_is_the_same_world_and_hears_the_operator() {
         trace_night: None,
         keep_log: true,
     };
-    let whole = World::new(&f, &plan, &sc, cfg.clone()).expect("world").run();
+    let whole = World::new(&f, &plan, &sc, cfg.clone())
+        .expect("world")
+        .run();
     let mut w = World::new(&f, &plan, &sc, cfg.clone()).expect("world");
     let mut text = Vec::new();
     let mut t = w.now();

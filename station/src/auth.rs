@@ -37,7 +37,10 @@ impl Token {
     /// Whether `offered` is the token (constant time in its content).
     pub fn matches(&self, offered: &str) -> bool {
         let h = hash(offered.trim());
-        h.iter().zip(self.hash.iter()).fold(0u8, |a, (x, y)| a | (x ^ y)) == 0
+        h.iter()
+            .zip(self.hash.iter())
+            .fold(0u8, |a, (x, y)| a | (x ^ y))
+            == 0
     }
 }
 
@@ -64,9 +67,7 @@ impl NonceGuard {
 
     /// Accepts a fresh nonce of 8 to 64 letters, digits or `-`, once.
     pub fn check(&mut self, nonce: &str) -> Result<(), String> {
-        let ok_chars = nonce
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '-');
+        let ok_chars = nonce.chars().all(|c| c.is_ascii_alphanumeric() || c == '-');
         if !(8..=64).contains(&nonce.len()) || !ok_chars {
             return Err("the nonce must be 8 to 64 letters, digits or '-'".into());
         }

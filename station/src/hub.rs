@@ -230,6 +230,10 @@ mod tests {
         assert!(c.last().is_some_and(|m| m.contains("\"state\"")));
         hub.publish_log(b"{\"t_us\":1}\nnot json\n\n{\"t_us\":2}\n");
         assert_eq!(hub.timeline().len(), TIMELINE_LEN);
-        assert!(hub.timeline().last().is_some_and(|l| l.contains("\"t_us\":2")));
+        assert!(
+            hub.timeline()
+                .last()
+                .is_some_and(|l| l.contains("\"t_us\":2"))
+        );
     }
 }

@@ -12,8 +12,8 @@ use crate::auth::{NonceGuard, Token};
 use crate::hub::{Hub, wall_ms};
 use axum::Router;
 use axum::body::Bytes;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::rejection::BytesRejection;
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{ConnectInfo, DefaultBodyLimit, Path, State};
 use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
@@ -127,12 +127,11 @@ impl Station {
         cfg: StationConfig,
         hub: Arc<Hub>,
     ) -> Result<(Station, mpsc::Receiver<Order>), StationError> {
-        let listener = std::net::TcpListener::bind(cfg.listen).map_err(|source| {
-            StationError::Bind {
+        let listener =
+            std::net::TcpListener::bind(cfg.listen).map_err(|source| StationError::Bind {
                 addr: cfg.listen,
                 source,
-            }
-        })?;
+            })?;
         let addr = listener.local_addr().map_err(|source| StationError::Bind {
             addr: cfg.listen,
             source,
@@ -242,11 +241,7 @@ fn asset(body: &'static str, content_type: &'static str) -> Response {
 
 fn json_text(body: Option<Arc<str>>) -> Response {
     match body {
-        Some(b) => (
-            [(header::CONTENT_TYPE, "application/json")],
-            b.to_string(),
-        )
-            .into_response(),
+        Some(b) => ([(header::CONTENT_TYPE, "application/json")], b.to_string()).into_response(),
         None => refuse(StatusCode::NOT_FOUND, "nothing published yet"),
     }
 }
@@ -430,11 +425,7 @@ async fn command(
             );
         }
         Some(t) if !a.token.matches(t) => {
-            return refused(
-                StatusCode::UNAUTHORIZED,
-                "wrong token".into(),
-                json!(null),
-            );
+            return refused(StatusCode::UNAUTHORIZED, "wrong token".into(), json!(null));
         }
         Some(_) => {}
     }

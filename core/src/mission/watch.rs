@@ -8,8 +8,8 @@
 //! a clock (the driver stamps it).
 
 use super::io::{ChargerState, Frame, ReturnReason};
-use crate::time::Timestamp;
 use super::policy::FlightStatus;
+use crate::time::Timestamp;
 use crate::vision::TrackId;
 use serde::{Deserialize, Serialize};
 

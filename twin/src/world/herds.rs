@@ -242,11 +242,14 @@ impl World<'_> {
                 tap(m);
             }
             self.drones[d].frames += 1;
-            self.deliver_frame(d, Frame {
+            self.deliver_frame(
+                d,
+                Frame {
                     taken_at: now,
                     camera: pose,
                     detections: dets,
-                });
+                },
+            );
         }
         // Flee checks: deer near an airborne drone.
         for h in 0..self.herds.len() {

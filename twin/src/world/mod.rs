@@ -587,7 +587,11 @@ impl<'a> World<'a> {
         match (tq, tm) {
             (_, Some((t, k))) if tq.is_none_or(|q| t <= q) => {
                 if t > limit {
-                    return if t > self.end { Step::Ended } else { Step::Later };
+                    return if t > self.end {
+                        Step::Ended
+                    } else {
+                        Step::Later
+                    };
                 }
                 self.now = self.now.max(t);
                 let now = self.now;
@@ -597,7 +601,11 @@ impl<'a> World<'a> {
             }
             (Some(t), _) => {
                 if t > limit {
-                    return if t > self.end { Step::Ended } else { Step::Later };
+                    return if t > self.end {
+                        Step::Ended
+                    } else {
+                        Step::Later
+                    };
                 }
                 let Some(Reverse((t, _, e))) = self.queue.pop() else {
                     return Step::Ended;
@@ -804,11 +812,14 @@ impl<'a> World<'a> {
                     let fp = sensing::false_positive(&cam, &mut self.drones[d].sensing);
                     self.drones[d].frames += 1;
                     let now = self.now;
-                    self.deliver_frame(d, Frame {
+                    self.deliver_frame(
+                        d,
+                        Frame {
                             taken_at: now,
                             camera: pose,
                             detections: vec![fp],
-                        });
+                        },
+                    );
                 }
                 self.schedule_fp(d, g);
             }
