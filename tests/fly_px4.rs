@@ -681,3 +681,81 @@ fn a_precision_landing_finds_the_pad_through_a_gps_error() {
     );
     assert_eq!(rep["touchdowns"].as_array().map(Vec::len), Some(1), "{rep}");
 }
+
+/// The ground station attached to a real-time flight (`guard fly
+/// --serve`): it shows the drone as the driver sees it, refuses a command
+/// without the token, and "return home" with it brings the drone back to
+/// the pad (the event log says so).
+#[test]
+fn the_station_watches_a_flight_and_its_return_home_brings_the_drone_back() {
+    let Some(py) = python() else { return };
+    let port = free_port();
+    let _sim = sim(&py, port, &["--speed", "8"]);
+    let dir = common::tempdir("fly-station");
+    let log = dir.join("events.jsonl");
+    let station = format!("127.0.0.1:{}", free_tcp_port());
+    let token = "fly-station-token-0123456789";
+    let link = format!("udpin:127.0.0.1:{port}");
+    let mut fly = Sim(Command::new(common::guard_bin())
+        .args(["fly", "--link", &link, "--farm", &paper(), "--no-signing"])
+        .args(["--window-h", "2", "--time-scale", "8", "--token", token])
+        .args(["--serve", &station, "--log"])
+        .arg(&log)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("guard fly starts"));
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let state = |what: &str| -> Option<serde_json::Value> {
+        let (code, body) = common::http(&station, "GET", "/api/state", &[], "");
+        if code != 200 {
+            return None;
+        }
+        let v: serde_json::Value = serde_json::from_str(&body).ok()?;
+        Some(v["state"]["drones"][0][what].clone())
+    };
+    // Patrolling, and moving on the station's snapshots.
+    let mut first: Option<[f64; 2]> = None;
+    loop {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the station never showed the drone patrolling and moving"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let (Some(m), Some(p)) = (state("mission"), state("position_m")) else {
+            continue;
+        };
+        if m["status"] != "patrolling" {
+            continue;
+        }
+        let p = [p[0].as_f64().unwrap_or(0.0), p[1].as_f64().unwrap_or(0.0)];
+        match first {
+            None => first = Some(p),
+            Some(q) if (p[0] - q[0]).hypot(p[1] - q[1]) > 3.0 => break,
+            Some(_) => {}
+        }
+    }
+    let body = r#"{"drone":1,"request":"return_home","nonce":"fly-station-1"}"#;
+    let (code, answer) = common::http(&station, "POST", "/api/command", &[], body);
+    assert_eq!(code, 401, "{answer}");
+    let auth = format!("Authorization: Bearer {token}");
+    let (code, answer) = common::http(&station, "POST", "/api/command", &[&auth], body);
+    assert_eq!(code, 202, "{answer}");
+    let (code, answer) = common::http(&station, "POST", "/api/command", &[&auth], body);
+    assert_eq!(code, 409, "a replayed command was not refused: {answer}");
+    loop {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the event log never showed the return for the operator and the docking:\n{}",
+            std::fs::read_to_string(&log).unwrap_or_default()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        if let Some(k) = text.find("\"reason\":\"operator\"")
+            && text[k..].contains("\"event\":\"docked\"")
+        {
+            break;
+        }
+    }
+    let _ = fly.0.kill();
+}
