@@ -145,8 +145,8 @@ struct StationOpts {
 }
 
 impl StationOpts {
-    fn args(self, listen: &str) -> Result<crate::serve_cmd::StationArgs> {
-        Ok(crate::serve_cmd::StationArgs {
+    fn args(self, listen: &str) -> Result<crate::station::StationArgs> {
+        Ok(crate::station::StationArgs {
             listen: listen.parse().map_err(|e| {
                 anyhow::anyhow!("listen address {listen}: {e} (e.g. 127.0.0.1:8780)")
             })?,

@@ -9,8 +9,8 @@
 //! [`Stopped`]): only a person can go on from there.
 
 use crate::season_cmd::read_scenario;
-use crate::serve_cmd::{StationArgs, operator_input, start_station, station_map};
 use crate::sim_camera::SimCamera;
+use crate::station::{StationArgs, operator_input, start_station, station_map};
 use anyhow::{Context, Result, bail};
 use glam::DVec2;
 use guard_adapters::camera::{CameraThread, Source};

@@ -17,6 +17,7 @@ mod runtime_dir;
 mod season_cmd;
 mod serve_cmd;
 mod sim_camera;
+mod station;
 mod svg;
 mod tag_cmd;
 

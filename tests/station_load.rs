@@ -1,9 +1,11 @@
-//! The ground station under load: 50 browser-like WebSocket clients watch
-//! a whole twin night served by `guard serve --twin` for about a minute.
-//! Every client is kept up to date within a second, the server's memory
-//! stays flat, and the night's event log is byte for byte the one the
-//! same night gives with nobody watching, and the start of `guard
-//! night`'s log (watching changes nothing; pacing changes nothing).
+//! The ground station under load, its report, its arguments.
+//!
+//! 50 browser-like WebSocket clients watch a whole twin night served by
+//! `guard serve --twin` for about a minute. Every client is kept up to
+//! date within a second, the server's memory stays flat, and the night's
+//! event log is byte for byte the one the same night gives with nobody
+//! watching, and the start of `guard night`'s log (watching changes
+//! nothing; pacing changes nothing).
 
 mod common;
 
@@ -17,7 +19,9 @@ const CLIENTS: usize = 50;
 const SPEED: &str = "500";
 const TOKEN: &str = "load-test-token-0123456789";
 
-/// Starts `guard serve --twin` and gives its address.
+/// Starts `guard serve --twin` and gives its address (the caller waits
+/// for the child).
+#[allow(clippy::zombie_processes)]
 fn serve(out: &std::path::Path) -> (Child, String) {
     let mut child = Command::new(common::guard_bin())
         .args([
@@ -47,10 +51,10 @@ fn serve(out: &std::path::Path) -> (Child, String) {
     let mut line = String::new();
     loop {
         line.clear();
-        assert!(
-            err.read_line(&mut line).expect("stderr") > 0,
-            "guard serve ended before it listened"
-        );
+        if err.read_line(&mut line).unwrap_or(0) == 0 {
+            let _ = child.wait();
+            panic!("guard serve ended before it listened");
+        }
         if let Some(rest) = line.trim().strip_prefix("station: http://") {
             let addr = rest.trim_end_matches('/').to_string();
             std::thread::spawn(move || for _ in err.lines() {});
@@ -193,4 +197,126 @@ fn fifty_clients_watch_a_night_and_change_nothing() {
         n.starts_with(&w),
         "the served night differs from guard night's"
     );
+}
+
+/// A finished season's report on the page's report panel: its summary and
+/// plots, served as `guard season` wrote them.
+#[test]
+fn a_season_report_is_served_as_guard_season_wrote_it() {
+    let dir = common::tempdir("station-report");
+    let season = dir.join("season");
+    common::run_ok(&[
+        "season",
+        "--farm",
+        common::fixture("farms/guard-paper.geojson")
+            .to_str()
+            .expect("path"),
+        "--from",
+        "2025-07-01",
+        "--to",
+        "2025-07-03",
+        "--out",
+        season.to_str().expect("path"),
+    ]);
+    let mut child = Command::new(common::guard_bin())
+        .args([
+            "serve",
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            TOKEN,
+            "--report",
+        ])
+        .arg(&season)
+        .arg("--farm")
+        .arg(common::fixture("farms/guard-paper.geojson"))
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("guard serve starts");
+    let mut err = BufReader::new(child.stderr.take().expect("stderr"));
+    let mut line = String::new();
+    let addr = loop {
+        line.clear();
+        if err.read_line(&mut line).unwrap_or(0) == 0 {
+            let _ = child.wait();
+            panic!("guard serve ended before it listened");
+        }
+        if let Some(rest) = line.trim().strip_prefix("station: http://") {
+            break rest.trim_end_matches('/').to_string();
+        }
+    };
+    // The report reaches a live client.
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .expect("runtime");
+    let report: serde_json::Value = rt.block_on(async {
+        let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/live"))
+            .await
+            .expect("connect");
+        loop {
+            let m = ws.next().await.expect("a message").expect("ok");
+            let v: serde_json::Value =
+                serde_json::from_str(m.to_text().expect("text")).expect("json");
+            if v["type"] == "report" {
+                break v;
+            }
+        }
+    });
+    let written: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(season.join("summary.json")).expect("summary"),
+    )
+    .expect("json");
+    assert_eq!(report["summary"], written);
+    let files: Vec<&str> = report["files"]
+        .as_array()
+        .expect("files")
+        .iter()
+        .filter_map(|f| f.as_str())
+        .collect();
+    assert!(files.contains(&"damage.svg"), "{files:?}");
+    let (code, svg) = common::http(&addr, "GET", "/api/report/damage.svg", &[], "");
+    assert_eq!(code, 200);
+    assert_eq!(
+        svg.as_bytes(),
+        std::fs::read(season.join("damage.svg"))
+            .expect("svg")
+            .as_slice()
+    );
+    let (code, _) = common::http(&addr, "GET", "/api/report/nothing.svg", &[], "");
+    assert_eq!(code, 404);
+    let _ = child.kill();
+    let _ = child.wait();
+}
+
+/// Bad arguments get a sentence naming what is wrong, before anything
+/// listens.
+#[test]
+fn bad_station_arguments_are_refused_with_a_reason() {
+    let farm = common::fixture("farms/guard-paper.geojson");
+    let farm = farm.to_str().expect("path");
+    for (args, needle) in [
+        (vec!["serve", "--farm", farm], "needs --twin"),
+        (
+            vec!["serve", "--farm", farm, "--twin", "--speed", "0"],
+            "--speed 0",
+        ),
+        (
+            vec!["serve", "--farm", farm, "--twin", "--token", "short"],
+            "--token: a token needs at least 16 characters",
+        ),
+        (
+            vec!["serve", "--farm", farm, "--twin", "--listen", "here"],
+            "listen address here",
+        ),
+        (
+            vec!["serve", "--farm", farm, "--report", "/nonexistent"],
+            "no summary.json",
+        ),
+    ] {
+        let out = common::run_for(&args, 30);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(err.contains(needle), "{args:?}: no '{needle}' in {err}");
+    }
 }
