@@ -27,6 +27,7 @@ pub mod charge;
 pub mod config;
 pub mod io;
 pub mod policy;
+pub mod record;
 pub mod takeover;
 pub mod watch;
 
@@ -166,6 +167,8 @@ pub struct Mission<P: Policy = RulePolicy> {
     paths: RefCell<BTreeMap<[u64; 4], Option<Vec<DVec2>>>>,
     commands: VecDeque<Command>,
     events: VecDeque<Event>,
+    /// Every call and output, while a driver records ([`Mission::record`]).
+    recording: Option<VecDeque<record::Record>>,
 }
 
 impl Mission<RulePolicy> {
@@ -257,6 +260,7 @@ impl<P: Policy> Mission<P> {
             paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
             events: VecDeque::new(),
+            recording: None,
             routes,
             a,
             cfg,
@@ -356,12 +360,31 @@ impl<P: Policy> Mission<P> {
 
     /// Next command to execute.
     pub fn poll_command(&mut self) -> Option<Command> {
-        self.commands.pop_front()
+        let c = self.commands.pop_front();
+        if let (Some(r), Some(c)) = (&mut self.recording, &c) {
+            r.push_back(record::Record::Command(c.clone()));
+        }
+        c
     }
 
     /// Next event to report.
     pub fn poll_event(&mut self) -> Option<Event> {
-        self.events.pop_front()
+        let e = self.events.pop_front();
+        if let (Some(r), Some(e)) = (&mut self.recording, &e) {
+            r.push_back(record::Record::Event(e.clone()));
+        }
+        e
+    }
+
+    /// Starts (or stops) recording every call and output, for a flight
+    /// record that [`record::replay`] can check; off by default.
+    pub fn record(&mut self, on: bool) {
+        self.recording = on.then(VecDeque::new);
+    }
+
+    /// The next thing recorded, in the order it happened.
+    pub fn poll_record(&mut self) -> Option<record::Record> {
+        self.recording.as_mut()?.pop_front()
     }
 
     // ----- energy and time estimates -------------------------------------
@@ -1039,6 +1062,12 @@ impl<P: Policy> Mission<P> {
 
     /// Something happened at `now`.
     pub fn handle_input(&mut self, now: Timestamp, input: Input) {
+        if let Some(r) = &mut self.recording {
+            r.push_back(record::Record::Call(record::Call::Input {
+                t_us: now.0,
+                input: input.clone(),
+            }));
+        }
         self.last_now = self.last_now.max(now);
         match input {
             Input::PatrolWindow { dusk, dawn } => {
@@ -1788,6 +1817,9 @@ impl<P: Policy> Mission<P> {
 
     /// Time passed: act on whatever is due. Safe to call at any time.
     pub fn handle_timeout(&mut self, now: Timestamp) {
+        if let Some(r) = &mut self.recording {
+            r.push_back(record::Record::Call(record::Call::Timeout { t_us: now.0 }));
+        }
         self.last_now = self.last_now.max(now);
         if let Some(p) = &self.pending
             && now >= p.deadline

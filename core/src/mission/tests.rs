@@ -825,3 +825,55 @@ fn a_paused_patrol_hovers_until_resumed_and_still_goes_home_on_its_reserve() {
         .count();
     assert_eq!(take_offs, 1);
 }
+
+#[test]
+fn a_recorded_mission_replays_to_the_same_outputs_and_a_changed_input_is_found() {
+    use super::record::{Call, Record, replay};
+    // Recorded from its first input.
+    let mut b = Bench::new();
+    b.m = Mission::new(&farm(), assignment(), MissionConfig::default()).expect("mission");
+    b.m.record(true);
+    let dusk = b.now + Duration::from_secs(60);
+    b.input(Input::Battery(battery(1.0)));
+    b.input(Input::PatrolWindow {
+        dusk,
+        dawn: dusk + Duration::from_secs(8 * 3600),
+    });
+    b.run(b.now + Duration::from_secs(3 * 3600));
+    let mut recs = Vec::new();
+    while let Some(r) = b.m.poll_record() {
+        recs.push(r);
+    }
+    let calls = recs.iter().filter(|r| matches!(r, Record::Call(_))).count();
+    assert!(calls > 100, "{calls} calls");
+    let same = replay(&farm(), assignment(), MissionConfig::default(), &recs).expect("replay");
+    assert_eq!(same.divergence, None, "{same:?}");
+    assert_eq!(same.calls, calls);
+    assert!(same.commands > 20 && same.events > 20, "{same:?}");
+    // A pack reported much lower half way: the mission goes home sooner.
+    let k = recs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| matches!(r, Record::Call(Call::Input { input: Input::Battery(_), .. })))
+        .map(|(k, _)| k)
+        .nth(40)
+        .expect("a battery report");
+    let mut changed = recs.clone();
+    if let Record::Call(Call::Input {
+        input: Input::Battery(bat),
+        ..
+    }) = &mut changed[k]
+    {
+        bat.soc = 0.16;
+    }
+    let d = replay(&farm(), assignment(), MissionConfig::default(), &changed)
+        .expect("replay")
+        .divergence
+        .expect("the change is seen");
+    let call_k = recs[..k]
+        .iter()
+        .filter(|r| matches!(r, Record::Call(_)))
+        .count();
+    assert!(d.after_call >= call_k, "{d:?} before the change at {call_k}");
+    assert!(d.recorded.is_some() || d.replayed.is_some());
+}
