@@ -24,6 +24,7 @@ fn cfg(with_drones: bool) -> RunConfig {
         with_drones,
         trace_night: None,
         keep_log: false,
+        record_missions: false,
     }
 }
 

@@ -27,6 +27,12 @@ enum Command {
     /// The ground station: a web page over a twin night (or a season's
     /// report), live, with the operator's commands.
     Serve(Box<ServeCmd>),
+    /// Replay a flight record (MCAP) through this build of the core and
+    /// check that it decides the same.
+    Replay {
+        /// The record (`guard fly --record`, `guard serve --twin --record`).
+        record: PathBuf,
+    },
     /// Find deer in images with the ONNX detector (JSON, annotated PNGs).
     Detect(Box<crate::detect_cmd::DetectArgs>),
     /// Find the dock's ArUco tag in images (ids, subpixel corners, pose).
@@ -196,6 +202,10 @@ struct ServeCmd {
     /// Do not render the camera's frames (the page shows the boxes only).
     #[arg(long)]
     no_frames: bool,
+    /// Write the night's flight record here (MCAP, for Foxglove and
+    /// `guard replay`).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -279,8 +289,17 @@ struct FlyCmd {
     /// 127.0.0.1:8780) while flying; commands need the token.
     #[arg(long)]
     serve: Option<String>,
+    /// Write a flight record here (MCAP, for Foxglove and `guard replay`).
+    #[arg(long)]
+    record: Option<PathBuf>,
     #[command(flatten)]
     station: StationOpts,
+}
+
+/// A farm map's text, for a flight record.
+fn read_text(path: &std::path::Path) -> Result<String> {
+    std::fs::read_to_string(path)
+        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))
 }
 
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
@@ -426,6 +445,7 @@ pub fn run(cli: Cli) -> Result<()> {
             };
             crate::season_cmd::run(&f, &args)
         }
+        Command::Replay { record } => crate::replay_cmd::run(&record),
         Command::Serve(c) => {
             let c = *c;
             let f = read_farm(&c.farm)?;
@@ -443,6 +463,8 @@ pub fn run(cli: Cli) -> Result<()> {
                     report: c.report,
                     exit_when_done: c.exit_when_done,
                     frames: !c.no_frames,
+                    record: c.record,
+                    farm_geojson: read_text(&c.farm)?,
                 },
             )
         }
@@ -479,6 +501,8 @@ pub fn run(cli: Cli) -> Result<()> {
                     fps: c.fps,
                     model: c.model,
                     serve,
+                    record: c.record,
+                    farm_geojson: read_text(&c.farm)?,
                 },
             )
         }

@@ -18,6 +18,7 @@ use guard_adapters::flight::{
     DOCK_TAG_DICT, FlightConfig, FlightEnd, FlightError, TagCamera, Watch, fly, lap_length_m,
 };
 use guard_adapters::px4::vehicle::Precision;
+use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
 use guard_core::camera::Intrinsics;
 use guard_core::farm::Farm;
 use guard_core::mission::{Assignment, Event, Input, Snapshot};
@@ -80,6 +81,10 @@ pub struct FlyArgs {
     pub model: PathBuf,
     /// Attach the ground station: serve it here while flying.
     pub serve: Option<StationArgs>,
+    /// Write a flight record (MCAP) here.
+    pub record: Option<PathBuf>,
+    /// The farm map's text, for the record.
+    pub farm_geojson: String,
 }
 
 /// The flight ended where only a person can go on: the drone is on the
@@ -268,6 +273,7 @@ struct CliWatch {
     log: guard_twin::log::EventLog,
     log_file: Option<std::fs::File>,
     station: Option<(Arc<Hub>, std::sync::mpsc::Receiver<Order>)>,
+    record: Option<RecordWriter>,
 }
 
 impl Watch for CliWatch {
@@ -286,11 +292,25 @@ impl Watch for CliWatch {
         if let Some((hub, _)) = &self.station {
             hub.publish_log(&bytes);
         }
+        if let Some(r) = &mut self.record {
+            r.log_line(now, &String::from_utf8_lossy(&bytes));
+        }
     }
 
     fn snapshot(&mut self, s: &Snapshot) {
         if let Some((hub, _)) = &self.station {
             hub.publish_state(s);
+        }
+        if let Some(r) = &mut self.record {
+            for d in &s.drones {
+                r.snapshot(s.time, d);
+            }
+        }
+    }
+
+    fn record(&mut self, drone: usize, t: Timestamp, rec: &guard_core::mission::record::Record) {
+        if let Some(r) = &mut self.record {
+            r.mission_record(drone, t, rec);
         }
     }
 
@@ -394,10 +414,28 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         Some((st, hub, orders)) => (Some(st), Some((hub, orders))),
         None => (None, None),
     };
+    let record = match &a.record {
+        Some(path) => Some(RecordWriter::create(
+            path,
+            farm.frame,
+            &Setup {
+                source: "fly".into(),
+                farm_geojson: a.farm_geojson.clone(),
+                drones: vec![DroneSetup {
+                    assignment: assignment.clone(),
+                    mission: mission_cfg.clone(),
+                }],
+            },
+        )?),
+        None => None,
+    };
     let mut watch = CliWatch {
-        log: guard_twin::log::EventLog::new(a.log.is_some() || station_feed.is_some()),
+        log: guard_twin::log::EventLog::new(
+            a.log.is_some() || station_feed.is_some() || record.is_some(),
+        ),
         log_file,
         station: station_feed,
+        record,
     };
     let cfg = FlightConfig {
         link: a.link.clone(),
@@ -415,6 +453,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
             divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
         }),
         ask_truth: sim_light.is_some(),
+        record: a.record.is_some(),
     };
     let tag_camera = sim_camera.as_mut().map(|c| c as &mut dyn TagCamera);
     let flown = fly(
@@ -426,6 +465,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         tag_camera,
         &mut watch,
     );
+    if let (Some(r), Some(path)) = (watch.record.take(), &a.record) {
+        match r.finish() {
+            Ok(n) => eprintln!("flight record {} ({n} messages)", path.display()),
+            Err(e) => eprintln!("{e}"),
+        }
+    }
     if let Some(path) = &a.log {
         let (hash, _) = watch.log.finish();
         eprintln!("event log {} (sha256 {hash})", path.display());

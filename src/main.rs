@@ -13,6 +13,7 @@ mod fly_cmd;
 mod plan_cmd;
 mod plan_opts;
 mod render_cmd;
+mod replay_cmd;
 mod runtime_dir;
 mod season_cmd;
 mod serve_cmd;

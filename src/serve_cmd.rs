@@ -14,6 +14,7 @@ use anyhow::{Context, Result, bail};
 use guard_core::farm::Farm;
 use guard_core::mission::Assignment;
 use guard_core::time::{Date, Duration, Timestamp};
+use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
 use guard_station::Hub;
 use guard_station::hub::ReportFile;
 use guard_twin::{RunConfig, World};
@@ -48,6 +49,10 @@ pub struct ServeArgs {
     pub exit_when_done: bool,
     /// Render the camera's frames (with deer) for the page.
     pub frames: bool,
+    /// Write the night's flight record (MCAP) here.
+    pub record: Option<PathBuf>,
+    /// The farm map's text, for the record.
+    pub farm_geojson: String,
 }
 
 /// A season folder's summary and plots, as the report.
@@ -136,6 +141,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         with_drones: true,
         trace_night: None,
         keep_log: true,
+        record_missions: a.record.is_some(),
     };
     // The latest camera moments with deer in the field, so the one whose
     // frame gave the mission boxes can be drawn.
@@ -153,10 +159,31 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
                 }
             }
         });
+    let (frames_tx, frames_rx) = std::sync::mpsc::channel::<(Timestamp, usize, Vec<u8>)>();
     let mut painter = if a.frames {
-        FramePainter::spawn(farm, sc.mission.camera, hub.clone())
+        FramePainter::spawn(farm, sc.mission.camera, hub.clone(), frames_tx)
     } else {
         None
+    };
+    let mut record = match &a.record {
+        Some(path) => {
+            Some(RecordWriter::create(
+                path,
+                farm.frame,
+                &Setup {
+                    source: "twin".into(),
+                    farm_geojson: a.farm_geojson.clone(),
+                    drones: tours
+                        .iter()
+                        .map(|t| DroneSetup {
+                            assignment: t.clone(),
+                            mission: sc.mission.clone(),
+                        })
+                        .collect(),
+                },
+            )?)
+        }
+        None => None,
     };
     let mut log_file = match &a.out {
         Some(o) => {
@@ -169,10 +196,24 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         None => None,
     };
     let (station, orders) = start_station(&a.station, hub.clone(), command_log)?;
-    let mut flush = |world: &mut World, hub: &Hub| -> Result<()> {
+    let mut flush = |world: &mut World, hub: &Hub, record: &mut Option<RecordWriter>| -> Result<()> {
+        if let Some(r) = record {
+            for (drone, t, rec) in world.take_records() {
+                r.mission_record(drone, t, &rec);
+            }
+        }
         let bytes = world.take_log();
         if bytes.is_empty() {
             return Ok(());
+        }
+        if let Some(r) = record {
+            for line in String::from_utf8_lossy(&bytes).lines() {
+                let t = serde_json::from_str::<Value>(line)
+                    .ok()
+                    .and_then(|v| v["t_us"].as_i64())
+                    .map_or(world.now(), Timestamp);
+                r.log_line(t, line);
+            }
         }
         if let Some(f) = &mut log_file {
             f.write_all(&bytes)
@@ -193,7 +234,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     let (dusk, dawn) = world.patrol_window().unwrap_or((t, t));
     let start = dusk - Duration::from_secs(30);
     world.run_until(start);
-    flush(&mut world, &hub)?;
+    flush(&mut world, &hub, &mut record)?;
     let end = dawn + Duration::from_secs(15 * 60);
     eprintln!(
         "twin: {} drone(s), {} seed {}, dusk {} to dawn {}, at {}x: {:.1} min of wall time",
@@ -226,7 +267,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
                 Err(e) => eprintln!("operator #{}: {e}", o.id),
             }
         }
-        flush(&mut world, &hub)?;
+        flush(&mut world, &hub, &mut record)?;
         if last_state.elapsed() >= std::time::Duration::from_millis(200) || !running {
             last_state = Instant::now();
             let view = world.view();
@@ -242,12 +283,24 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
                 }
                 q.clear();
             }
+            if let Some(r) = &mut record {
+                for d in &view.drones {
+                    r.snapshot(view.time, d);
+                }
+                while let Ok((t, drone, png)) = frames_rx.try_recv() {
+                    r.camera_png(t, drone, &png);
+                }
+            }
             hub.publish_state(&view);
         }
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
-    flush(&mut world, &hub)?;
+    flush(&mut world, &hub, &mut record)?;
     let outcome = world.into_outcome();
+    if let (Some(r), Some(path)) = (record.take(), &a.record) {
+        let n = r.finish()?;
+        eprintln!("flight record {} ({n} messages)", path.display());
+    }
     // The night's row of `guard night`'s nights.csv, with the log's hash.
     let mut summary = match outcome.nights.first() {
         Some(n) => serde_json::to_value(n)?,
@@ -297,6 +350,7 @@ impl FramePainter {
         farm: &Farm,
         intr: guard_core::camera::Intrinsics,
         hub: Arc<Hub>,
+        done: std::sync::mpsc::Sender<(Timestamp, usize, Vec<u8>)>,
     ) -> Option<FramePainter> {
         use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
         let r = match Renderer::new(intr) {
@@ -341,10 +395,13 @@ impl FramePainter {
                         guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb).map_err(|e| e.to_string())
                     });
                     match png {
-                        Ok(png) => hub.publish_frame(
-                            png,
-                            json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),
-                        ),
+                        Ok(png) => {
+                            let _ = done.send((m.time, m.drone + 1, png.clone()));
+                            hub.publish_frame(
+                                png,
+                                json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),
+                            )
+                        }
                         Err(e) => eprintln!("station: a camera frame failed: {e}"),
                     }
                 }

@@ -29,6 +29,7 @@ fn night(tap: bool) -> (String, Vec<CameraMoment>) {
         with_drones: true,
         trace_night: None,
         keep_log: false,
+        record_missions: false,
     };
     let seen = RefCell::new(Vec::new());
     let mut w = World::new(&farm, &p, &sc, cfg).expect("world");

@@ -522,6 +522,7 @@ fn a_paced_world_is_the_same_world_and_hears_the_operator() {
         with_drones: true,
         trace_night: None,
         keep_log: true,
+        record_missions: false,
     };
     let whole = World::new(&f, &plan, &sc, cfg.clone())
         .expect("world")

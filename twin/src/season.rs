@@ -79,6 +79,7 @@ pub fn run_season(
                 with_drones,
                 trace_night,
                 keep_log: keep_log && with_drones,
+                record_missions: false,
             };
             let w = match &table {
                 Some(t) => World::with_weather_table(farm, &plan, sc, cfg, t.clone()),

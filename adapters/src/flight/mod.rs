@@ -61,6 +61,8 @@ pub struct FlightConfig {
     pub precision: Option<Precision>,
     /// Ask PX4 for the simulator's ground truth (SITL's simulated camera).
     pub ask_truth: bool,
+    /// Record every call into the core and its outputs ([`Watch::record`]).
+    pub record: bool,
 }
 
 /// A downward camera that finds the dock's tag: in SITL, frames rendered
@@ -101,6 +103,11 @@ pub trait Watch {
     /// A snapshot (a few a second of wall time).
     fn snapshot(&mut self, s: &Snapshot) {
         let _ = s;
+    }
+    /// One of the core's recorded calls or outputs (when
+    /// [`FlightConfig::record`] is on), stamped with its call's time.
+    fn record(&mut self, drone: usize, t: Timestamp, r: &guard_core::mission::record::Record) {
+        let _ = (drone, t, r);
     }
     /// An operator's request for the core (`OperatorStop`, `OperatorPause`,
     /// `OperatorResume`), asked for once each loop.
@@ -272,6 +279,8 @@ pub fn fly(
     let intrinsics = mission_cfg.camera;
     let mut mission = Mission::new(farm, assignment, mission_cfg)
         .map_err(|e| FlightError::Mission(e.to_string()))?;
+    mission.record(cfg.record);
+    let mut record_time = now;
     let mut dock = match &cfg.dock {
         Some(url) => Some((Link::open(url)?, DockCodec::new())),
         None => None,
@@ -554,6 +563,12 @@ pub fn fly(
                         _ => {}
                     }
                 }
+                while let Some(r) = mission.poll_record() {
+                    if let guard_core::mission::record::Record::Call(c) = &r {
+                        record_time = c.time();
+                    }
+                    watch.record(mission.drone(), record_time, &r);
+                }
                 if !busy {
                     break;
                 }
@@ -696,6 +711,13 @@ pub fn fly(
         }
     };
     let flown = flight();
+    // What the last pump left.
+    while let Some(r) = mission.poll_record() {
+        if let guard_core::mission::record::Record::Call(c) = &r {
+            record_time = c.time();
+        }
+        watch.record(mission.drone(), record_time, &r);
+    }
     if tag_frames.0 > 0 {
         let (n, found, total_ms) = tag_frames;
         let ms = total_ms / n as f64;

@@ -6,9 +6,10 @@ use crate::farm::Farm;
 use crate::plan::airspace::Clearance;
 use crate::plan::energy::LinearEnergyModel;
 use glam::DVec2;
+use serde::{Deserialize, Serialize};
 
 /// The tour one drone flies, with its surroundings.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Assignment {
     /// Drone number, from 1.
     pub drone: usize,

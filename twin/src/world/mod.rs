@@ -51,6 +51,9 @@ pub struct RunConfig {
     pub trace_night: Option<Date>,
     /// Keep the event log's text.
     pub keep_log: bool,
+    /// Record every mission's calls and outputs from the start, for a
+    /// flight record ([`World::take_records`]).
+    pub record_missions: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -149,6 +152,8 @@ struct Drone {
     dock_rng: Rand,
     /// The latest frame handed to the mission (for a station to show).
     last_frame: Option<Frame>,
+    /// The time of the latest recorded call (for [`World::take_records`]).
+    record_time: Timestamp,
 }
 
 /// The outcome of a run.
@@ -323,8 +328,9 @@ impl<'a> World<'a> {
                 let a = Assignment::from_plan(plan, farm, i).ok_or_else(|| {
                     format!("drone {} of the plan has no station on the farm", i + 1)
                 })?;
-                let mission =
+                let mut mission =
                     Mission::new(farm, a.clone(), sc.mission.clone()).map_err(|e| e.to_string())?;
+                mission.record(cfg.record_missions);
                 let airspace = Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m);
                 let k = i as u64;
                 let mut batt = Rand::new(cfg.seed, Stream::Battery.id(k));
@@ -379,6 +385,7 @@ impl<'a> World<'a> {
                     sensing: Rand::new(cfg.seed, Stream::Sensing.id(k)),
                     dock_rng: Rand::new(cfg.seed, Stream::Dock.id(k)),
                     last_frame: None,
+                    record_time: start,
                 });
             }
         }
@@ -516,6 +523,23 @@ impl<'a> World<'a> {
         }
         self.deliver(drone - 1, input);
         Ok(())
+    }
+
+    /// What the missions recorded since the last call, as (drone from 1,
+    /// time, record): an output is stamped with the time of the call before
+    /// it.
+    pub fn take_records(&mut self) -> Vec<(usize, Timestamp, guard_core::mission::record::Record)> {
+        use guard_core::mission::record::Record;
+        let mut out = Vec::new();
+        for (k, d) in self.drones.iter_mut().enumerate() {
+            while let Some(r) = d.mission.poll_record() {
+                if let Record::Call(c) = &r {
+                    d.record_time = c.time();
+                }
+                out.push((k + 1, d.record_time, r));
+            }
+        }
+        out
     }
 
     /// The event log's lines written since the last call (the log must
