@@ -5,7 +5,8 @@
 # a local Python environment (.venv) with shapely, used to check plans,
 # pymavlink, for the PX4 test vehicle, OpenCV, to decode the rendered dock
 # marker and check camera frames, onnxruntime==1.31.1, whose
-# libonnxruntime.so the detector loads, and Playwright, which drives
+# libonnxruntime.so the detector loads, mcap, which reads flight records
+# as Foxglove does, and Playwright, which drives
 # Debian's Chromium (also installed here) in the ground station's test.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
@@ -53,6 +54,10 @@ fi
 # the tests compare with its Python API).
 if ! .venv/bin/python -c "import onnxruntime" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "onnxruntime==1.31.1"
+fi
+# mcap: an independent reader of GUARD's flight records (Foxglove's own).
+if ! .venv/bin/python -c "import mcap" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "mcap>=1.1,<2"
 fi
 # Playwright for Python: drives Debian's Chromium in the station's test.
 if ! .venv/bin/python -c "import playwright" 2>/dev/null; then

@@ -11,10 +11,10 @@
 use crate::files::write_file;
 use crate::station::{StationArgs, operator_input, start_station, station_map};
 use anyhow::{Context, Result, bail};
+use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
 use guard_core::farm::Farm;
 use guard_core::mission::Assignment;
 use guard_core::time::{Date, Duration, Timestamp};
-use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
 use guard_station::Hub;
 use guard_station::hub::ReportFile;
 use guard_twin::{RunConfig, World};
@@ -166,23 +166,21 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         None
     };
     let mut record = match &a.record {
-        Some(path) => {
-            Some(RecordWriter::create(
-                path,
-                farm.frame,
-                &Setup {
-                    source: "twin".into(),
-                    farm_geojson: a.farm_geojson.clone(),
-                    drones: tours
-                        .iter()
-                        .map(|t| DroneSetup {
-                            assignment: t.clone(),
-                            mission: sc.mission.clone(),
-                        })
-                        .collect(),
-                },
-            )?)
-        }
+        Some(path) => Some(RecordWriter::create(
+            path,
+            farm.frame,
+            &Setup {
+                source: "twin".into(),
+                farm_geojson: a.farm_geojson.clone(),
+                drones: tours
+                    .iter()
+                    .map(|t| DroneSetup {
+                        assignment: t.clone(),
+                        mission: sc.mission.clone(),
+                    })
+                    .collect(),
+            },
+        )?),
         None => None,
     };
     let mut log_file = match &a.out {
@@ -196,33 +194,34 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         None => None,
     };
     let (station, orders) = start_station(&a.station, hub.clone(), command_log)?;
-    let mut flush = |world: &mut World, hub: &Hub, record: &mut Option<RecordWriter>| -> Result<()> {
-        if let Some(r) = record {
-            for (drone, t, rec) in world.take_records() {
-                r.mission_record(drone, t, &rec);
+    let mut flush =
+        |world: &mut World, hub: &Hub, record: &mut Option<RecordWriter>| -> Result<()> {
+            if let Some(r) = record {
+                for (drone, t, rec) in world.take_records() {
+                    r.mission_record(drone, t, &rec);
+                }
             }
-        }
-        let bytes = world.take_log();
-        if bytes.is_empty() {
-            return Ok(());
-        }
-        if let Some(r) = record {
-            for line in String::from_utf8_lossy(&bytes).lines() {
-                let t = serde_json::from_str::<Value>(line)
-                    .ok()
-                    .and_then(|v| v["t_us"].as_i64())
-                    .map_or(world.now(), Timestamp);
-                r.log_line(t, line);
+            let bytes = world.take_log();
+            if bytes.is_empty() {
+                return Ok(());
             }
-        }
-        if let Some(f) = &mut log_file {
-            f.write_all(&bytes)
-                .and_then(|()| f.flush())
-                .context("writing the event log")?;
-        }
-        hub.publish_log(&bytes);
-        Ok(())
-    };
+            if let Some(r) = record {
+                for line in String::from_utf8_lossy(&bytes).lines() {
+                    let t = serde_json::from_str::<Value>(line)
+                        .ok()
+                        .and_then(|v| v["t_us"].as_i64())
+                        .map_or(world.now(), Timestamp);
+                    r.log_line(t, line);
+                }
+            }
+            if let Some(f) = &mut log_file {
+                f.write_all(&bytes)
+                    .and_then(|()| f.flush())
+                    .context("writing the event log")?;
+            }
+            hub.publish_log(&bytes);
+            Ok(())
+        };
     // Noon to just before dusk at full speed: nothing flies by day.
     let mut t = world.now();
     while world.patrol_window().is_none() {
@@ -252,7 +251,21 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     while running {
         let target = start + Duration::from_secs_f64(wall0.elapsed().as_secs_f64() * a.speed);
         let target = if target > end { end } else { target };
-        running = world.run_until(target) && target < end;
+        running = match &mut record {
+            // A record gets the drones' state every second of the night.
+            Some(r) => loop {
+                let step = world.now() + Duration::from_secs(1);
+                let t = if step < target { step } else { target };
+                let more = world.run_until(t);
+                for d in &world.view().drones {
+                    r.snapshot(t, d);
+                }
+                if !more || t >= target {
+                    break more && target < end;
+                }
+            },
+            None => world.run_until(target) && target < end,
+        };
         while let Ok(o) = orders.try_recv() {
             let at = world.now();
             match world.operator(o.drone, operator_input(o.request)) {
@@ -284,9 +297,6 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
                 q.clear();
             }
             if let Some(r) = &mut record {
-                for d in &view.drones {
-                    r.snapshot(view.time, d);
-                }
                 while let Ok((t, drone, png)) = frames_rx.try_recv() {
                     r.camera_png(t, drone, &png);
                 }

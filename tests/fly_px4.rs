@@ -111,6 +111,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     std::thread::sleep(std::time::Duration::from_millis(700));
     let dir = common::tempdir("fly-lap");
     let log = dir.join("events.jsonl");
+    let record = dir.join("flight.mcap");
     let out = fly(
         port,
         &[
@@ -126,10 +127,28 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
             "8",
             "--log",
             &log.to_string_lossy(),
+            "--record",
+            &record.to_string_lossy(),
         ],
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "guard fly failed:\n{err}");
+    // The flight's record replays through the core to the same commands.
+    let replayed = common::run_ok(&["replay", &record.to_string_lossy()]);
+    let text = String::from_utf8_lossy(&replayed.stdout);
+    assert!(text.contains("calls replayed: the same"), "{text}");
+    if common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK").is_some() {
+        let check = Command::new(&py)
+            .arg(common::fixture("../scripts/check_mcap.py"))
+            .arg(&record)
+            .output()
+            .expect("python runs");
+        assert!(
+            check.status.success(),
+            "{}",
+            String::from_utf8_lossy(&check.stderr)
+        );
+    }
     for needle in [
         "geofence accepted",
         "tour mission accepted (31 items)",

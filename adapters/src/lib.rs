@@ -13,7 +13,7 @@ pub mod dock;
 pub mod flight;
 #[cfg(feature = "onnx")]
 pub mod onnx;
-#[cfg(feature = "mcap")]
-pub mod record;
 #[cfg(feature = "px4")]
 pub mod px4;
+#[cfg(feature = "mcap")]
+pub mod record;

@@ -54,6 +54,10 @@ pub enum RecordError {
     },
 }
 
+/// How often a drone's whole state is recorded, seconds of the driver's
+/// time (its fix goes in every snapshot).
+pub const STATE_EVERY_S: f64 = 10.0;
+
 /// What a record starts with: enough to build each drone's mission again.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Setup {
@@ -146,6 +150,8 @@ pub struct RecordWriter<W: Write + Seek = BufWriter<std::fs::File>> {
     last_flush: Instant,
     error: Option<String>,
     messages: u64,
+    /// When each drone's state was last written.
+    last_state: BTreeMap<usize, Timestamp>,
 }
 
 impl RecordWriter {
@@ -176,6 +182,7 @@ impl RecordWriter {
             last_flush: Instant::now(),
             error: None,
             messages: 0,
+            last_state: BTreeMap::new(),
         };
         let t = Timestamp(0);
         r.json("/guard/setup", "guard.Setup", SETUP_SCHEMA, t, setup);
@@ -285,7 +292,8 @@ impl<W: Write + Seek> RecordWriter<W> {
         self.json(&topic, "guard.Record", RECORD_SCHEMA, t, &msg);
     }
 
-    /// A drone's snapshot: its fix (WGS84) and its state.
+    /// A drone's snapshot: its fix (WGS84) each time, its state at most
+    /// every [`STATE_EVERY_S`] of the driver's time.
     pub fn snapshot(&mut self, t: Timestamp, d: &DroneSnapshot) {
         let drone = d.mission.drone;
         let p = d.position_m;
@@ -303,13 +311,19 @@ impl<W: Write + Seek> RecordWriter<W> {
             t,
             &fix,
         );
-        self.json(
-            &format!("/drone{drone}/state"),
-            "guard.DroneSnapshot",
-            SNAPSHOT_SCHEMA,
-            t,
-            d,
-        );
+        let due = self.last_state.get(&drone).is_none_or(|l| {
+            t.since(*l) >= guard_core::time::Duration::from_secs_f64(STATE_EVERY_S)
+        });
+        if due {
+            self.last_state.insert(drone, t);
+            self.json(
+                &format!("/drone{drone}/state"),
+                "guard.DroneSnapshot",
+                SNAPSHOT_SCHEMA,
+                t,
+                d,
+            );
+        }
     }
 
     /// A line of the event log (JSON text), as a Foxglove log message.

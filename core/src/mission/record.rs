@@ -109,7 +109,8 @@ pub fn replay(
     cfg: MissionConfig,
     records: &[Record],
 ) -> Result<ReplayReport, ReplayError> {
-    let mut m = Mission::new(farm, assignment, cfg).map_err(|e| ReplayError::Setup(e.to_string()))?;
+    let mut m =
+        Mission::new(farm, assignment, cfg).map_err(|e| ReplayError::Setup(e.to_string()))?;
     let want_cmds: Vec<&Command> = records
         .iter()
         .filter_map(|r| match r {

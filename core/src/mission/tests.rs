@@ -854,7 +854,15 @@ fn a_recorded_mission_replays_to_the_same_outputs_and_a_changed_input_is_found()
     let k = recs
         .iter()
         .enumerate()
-        .filter(|(_, r)| matches!(r, Record::Call(Call::Input { input: Input::Battery(_), .. })))
+        .filter(|(_, r)| {
+            matches!(
+                r,
+                Record::Call(Call::Input {
+                    input: Input::Battery(_),
+                    ..
+                })
+            )
+        })
         .map(|(k, _)| k)
         .nth(40)
         .expect("a battery report");
@@ -874,6 +882,9 @@ fn a_recorded_mission_replays_to_the_same_outputs_and_a_changed_input_is_found()
         .iter()
         .filter(|r| matches!(r, Record::Call(_)))
         .count();
-    assert!(d.after_call >= call_k, "{d:?} before the change at {call_k}");
+    assert!(
+        d.after_call >= call_k,
+        "{d:?} before the change at {call_k}"
+    );
     assert!(d.recorded.is_some() || d.replayed.is_some());
 }

@@ -1,0 +1,257 @@
+//! Flight records (MCAP) and their replay: a twin night recorded by
+//! `guard serve --twin --record` opens with the `mcap` Python library
+//! (every channel with its JSON schema) and replays through `guard replay`
+//! to the same commands and events; one changed input is reported as a
+//! divergence; and a recorder killed mid-night loses at most its last
+//! second. (`tests/fly_px4.rs` records a real-time flight and replays it.)
+//!
+//! Needs the `mcap` Python library in .venv (scripts/setup.sh); skips,
+//! saying so, without it, unless GUARD_REQUIRE_PYMAVLINK is set.
+
+mod common;
+
+use guard_adapters::record::{RecordWriter, read_record};
+use guard_core::mission::Input;
+use guard_core::mission::record::{Call, Record};
+use std::io::{BufRead, BufReader};
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+const TOKEN: &str = "record-test-token-0123456789";
+
+fn farm() -> String {
+    common::fixture("farms/guard-paper.geojson")
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// Records a whole twin night (seed 7) as fast as it runs.
+fn record_night(dir: &Path) -> std::path::PathBuf {
+    let rec = dir.join("night.mcap");
+    let out = common::run_for(
+        &[
+            "serve",
+            "--twin",
+            "--farm",
+            &farm(),
+            "--seed",
+            "7",
+            "--speed",
+            "20000",
+            "--listen",
+            "127.0.0.1:0",
+            "--token",
+            TOKEN,
+            "--exit-when-done",
+            "--no-frames",
+            "--record",
+            rec.to_str().expect("path"),
+            "--out",
+            dir.to_str().expect("path"),
+        ],
+        120,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    rec
+}
+
+fn check_mcap(py: &Path, rec: &Path, truncated_ok: bool) -> serde_json::Value {
+    let mut cmd = Command::new(py);
+    cmd.arg(common::fixture("../scripts/check_mcap.py"))
+        .arg(rec);
+    if truncated_ok {
+        cmd.arg("--truncated-ok");
+    }
+    let out = cmd.output().expect("python runs");
+    assert!(
+        out.status.success(),
+        "check_mcap.py: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON")
+}
+
+fn log_times(events: &Path) -> Vec<i64> {
+    std::fs::read_to_string(events)
+        .expect("event log")
+        .lines()
+        .map(|l| {
+            serde_json::from_str::<serde_json::Value>(l).expect("json")["t_us"]
+                .as_i64()
+                .expect("t_us")
+        })
+        .collect()
+}
+
+#[test]
+fn a_recorded_twin_night_opens_in_foxglove_s_reader_and_replays_the_same() {
+    let Some(py) = common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK") else {
+        return;
+    };
+    let dir = common::tempdir("record-night");
+    let rec = record_night(&dir);
+    let v = check_mcap(&py, &rec, false);
+    assert_eq!(v["truncated"], false);
+    for (topic, schema) in [
+        ("/map", "foxglove.GeoJSON"),
+        ("/log", "foxglove.Log"),
+        ("/drone1/fix", "foxglove.LocationFix"),
+        ("/drone1/calls", "guard.Record"),
+    ] {
+        assert_eq!(v["topics"][topic]["schema"], schema, "{topic}: {v}");
+    }
+    // The log in the record is the night's event log, line for line.
+    let logged: Vec<i64> = v["log_t_us"]
+        .as_array()
+        .expect("log")
+        .iter()
+        .filter_map(|x| x.as_i64())
+        .collect();
+    assert_eq!(logged, log_times(&dir.join("events.jsonl")));
+    let out = common::run_ok(&["replay", rec.to_str().expect("path")]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("calls replayed: the same"), "{text}");
+
+    // One input changed: the pack reported near empty half way through.
+    let read = read_record(&rec).expect("record");
+    let calls = read.drones[&1].clone();
+    let k = calls
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| {
+            matches!(
+                r,
+                Record::Call(Call::Input {
+                    input: Input::Battery(_),
+                    ..
+                })
+            )
+        })
+        .map(|(k, _)| k)
+        .nth(500)
+        .expect("a battery report");
+    let mut changed = calls.clone();
+    if let Record::Call(Call::Input {
+        input: Input::Battery(b),
+        ..
+    }) = &mut changed[k]
+    {
+        b.soc = 0.16;
+    }
+    let farm_map = guard_core::farm::geojson::parse_farm(&read.setup.farm_geojson).expect("farm");
+    let bad = dir.join("changed.mcap");
+    let mut w = RecordWriter::create(&bad, farm_map.frame, &read.setup).expect("writer");
+    for r in &changed {
+        w.mission_record(1, guard_core::time::Timestamp(0), r);
+    }
+    w.finish().expect("written");
+    let out = common::run(&["replay", bad.to_str().expect("path")]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(!out.status.success(), "a changed input replayed the same");
+    assert!(text.contains("DIVERGED"), "{text}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("decides differently"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn a_recorder_killed_mid_night_loses_at_most_its_last_second() {
+    let Some(py) = common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK") else {
+        return;
+    };
+    let dir = common::tempdir("record-kill");
+    let rec = dir.join("night.mcap");
+    let speed = 200.0;
+    let mut child = Command::new(common::guard_bin())
+        .args([
+            "serve",
+            "--twin",
+            "--seed",
+            "7",
+            "--no-frames",
+            "--listen",
+            "127.0.0.1:0",
+        ])
+        .args([
+            "--token",
+            TOKEN,
+            "--speed",
+            "200",
+            "--farm",
+            &farm(),
+            "--record",
+        ])
+        .arg(&rec)
+        .arg("--out")
+        .arg(&dir)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("guard serve starts");
+    let mut err = BufReader::new(child.stderr.take().expect("stderr"));
+    let mut line = String::new();
+    // The paced night starts when it says so.
+    let started = loop {
+        line.clear();
+        if err.read_line(&mut line).unwrap_or(0) == 0 {
+            let _ = child.wait();
+            panic!("guard serve ended before the night began");
+        }
+        if line.starts_with("twin:") {
+            break std::time::Instant::now();
+        }
+    };
+    std::thread::sleep(std::time::Duration::from_secs(8));
+    let _ = child.kill();
+    let killed_after_s = started.elapsed().as_secs_f64();
+    let _ = child.wait();
+    let v = check_mcap(&py, &rec, true);
+    assert_eq!(v["truncated"], true, "a killed recorder left a whole file?");
+    // Where the night was when killed: it starts 30 s before dusk.
+    let night: serde_json::Value = serde_json::from_str(
+        std::fs::read_to_string(dir.join("events.jsonl"))
+            .expect("event log")
+            .lines()
+            .next()
+            .expect("the night's line"),
+    )
+    .expect("json");
+    let dusk_s = night["dusk_s"].as_f64().expect("dusk");
+    let at_kill_s = dusk_s - 30.0 + killed_after_s * speed;
+    let last_s = v["last_ns"].as_f64().expect("last") / 1e9;
+    // At most the last second of wall time lost (with half a second for
+    // the kill's own timing).
+    assert!(
+        last_s >= at_kill_s - 1.5 * speed,
+        "the record ends {:.0} s of the night before the kill",
+        at_kill_s - last_s
+    );
+    // Its log is the start of the event log, and what it holds replays.
+    let logged: Vec<i64> = v["log_t_us"]
+        .as_array()
+        .expect("log")
+        .iter()
+        .filter_map(|x| x.as_i64())
+        .collect();
+    let all = log_times(&dir.join("events.jsonl"));
+    assert!(
+        all.starts_with(&logged),
+        "{logged:?} is not the start of {all:?}"
+    );
+    let out = common::run_ok(&["replay", rec.to_str().expect("path")]);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("cut short"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    eprintln!(
+        "killed after {killed_after_s:.1} s: the record ends {:.0} s of the night ({:.2} s of wall time) before the kill",
+        at_kill_s - last_s,
+        (at_kill_s - last_s) / speed
+    );
+}
