@@ -136,6 +136,10 @@ struct NightCmd {
     /// The evening, YYYY-MM-DD.
     #[arg(long)]
     date: String,
+    /// Also write the night as a flight record (MCAP, for Foxglove and
+    /// `guard replay`).
+    #[arg(long)]
+    record: Option<PathBuf>,
 }
 
 /// Where the station listens and who may command.
@@ -443,7 +447,21 @@ pub fn run(cli: Cli) -> Result<()> {
                 trace: Some(date),
                 full_trace: true,
             };
-            crate::season_cmd::run(&f, &args)
+            let scenario = args.scenario.clone();
+            crate::season_cmd::run(&f, &args)?;
+            match &c.record {
+                Some(path) => crate::twin_record::record_night(
+                    &f,
+                    &read_text(&c.twin.farm)?,
+                    scenario.as_deref(),
+                    c.twin.drones,
+                    date,
+                    c.twin.seed,
+                    path,
+                )
+                .map(|_| ()),
+                None => Ok(()),
+            }
         }
         Command::Replay { record } => crate::replay_cmd::run(&record),
         Command::Serve(c) => {

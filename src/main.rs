@@ -21,6 +21,7 @@ mod sim_camera;
 mod station;
 mod svg;
 mod tag_cmd;
+mod twin_record;
 
 fn main() -> std::process::ExitCode {
     runtime_dir::ensure();

@@ -11,7 +11,7 @@
 use crate::files::write_file;
 use crate::station::{StationArgs, operator_input, start_station, station_map};
 use anyhow::{Context, Result, bail};
-use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
+use guard_adapters::record::RecordWriter;
 use guard_core::farm::Farm;
 use guard_core::mission::Assignment;
 use guard_core::time::{Date, Duration, Timestamp};
@@ -166,20 +166,12 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         None
     };
     let mut record = match &a.record {
-        Some(path) => Some(RecordWriter::create(
+        Some(path) => Some(crate::twin_record::create(
             path,
-            farm.frame,
-            &Setup {
-                source: "twin".into(),
-                farm_geojson: a.farm_geojson.clone(),
-                drones: tours
-                    .iter()
-                    .map(|t| DroneSetup {
-                        assignment: t.clone(),
-                        mission: sc.mission.clone(),
-                    })
-                    .collect(),
-            },
+            farm,
+            &a.farm_geojson,
+            &tours,
+            &sc.mission,
         )?),
         None => None,
     };
@@ -196,23 +188,12 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     let (station, orders) = start_station(&a.station, hub.clone(), command_log)?;
     let mut flush =
         |world: &mut World, hub: &Hub, record: &mut Option<RecordWriter>| -> Result<()> {
-            if let Some(r) = record {
-                for (drone, t, rec) in world.take_records() {
-                    r.mission_record(drone, t, &rec);
-                }
-            }
-            let bytes = world.take_log();
+            let bytes = match record {
+                Some(r) => crate::twin_record::drain(world, r),
+                None => world.take_log(),
+            };
             if bytes.is_empty() {
                 return Ok(());
-            }
-            if let Some(r) = record {
-                for line in String::from_utf8_lossy(&bytes).lines() {
-                    let t = serde_json::from_str::<Value>(line)
-                        .ok()
-                        .and_then(|v| v["t_us"].as_i64())
-                        .map_or(world.now(), Timestamp);
-                    r.log_line(t, line);
-                }
             }
             if let Some(f) = &mut log_file {
                 f.write_all(&bytes)
@@ -253,19 +234,9 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         let target = if target > end { end } else { target };
         running = match &mut record {
             // A record gets the drones' state every second of the night.
-            Some(r) => loop {
-                let step = world.now() + Duration::from_secs(1);
-                let t = if step < target { step } else { target };
-                let more = world.run_until(t);
-                for d in &world.view().drones {
-                    r.snapshot(t, d);
-                }
-                if !more || t >= target {
-                    break more && target < end;
-                }
-            },
-            None => world.run_until(target) && target < end,
-        };
+            Some(r) => crate::twin_record::run_until(&mut world, target, r),
+            None => world.run_until(target),
+        } && target < end;
         while let Ok(o) = orders.try_recv() {
             let at = world.now();
             match world.operator(o.drone, operator_input(o.request)) {

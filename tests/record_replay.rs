@@ -255,3 +255,43 @@ fn a_recorder_killed_mid_night_loses_at_most_its_last_second() {
         (at_kill_s - last_s) / speed
     );
 }
+
+/// `guard night --record`: the recorded run is the very night `guard
+/// night` ran (the same event-log hash), and it replays the same.
+#[test]
+fn guard_night_records_the_night_it_ran() {
+    let dir = common::tempdir("record-guard-night");
+    let rec = dir.join("night.mcap");
+    let out = common::run_ok(&[
+        "night",
+        "--farm",
+        &farm(),
+        "--date",
+        "2025-07-01",
+        "--seed",
+        "3",
+        "--out",
+        dir.to_str().expect("path"),
+        "--record",
+        rec.to_str().expect("path"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("json");
+    let sha = summary["event_log_sha256"].as_str().expect("sha");
+    assert!(
+        err.contains(&format!("event log sha256 {sha}")),
+        "the recorded run differs from the night: {err}"
+    );
+    let out = common::run_ok(&["replay", rec.to_str().expect("path")]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("calls replayed: the same"));
+    // A file that is not a record says so.
+    let out = common::run(&["replay", dir.join("summary.json").to_str().expect("path")]);
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("not MCAP"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

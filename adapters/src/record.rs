@@ -54,9 +54,12 @@ pub enum RecordError {
     },
 }
 
-/// How often a drone's whole state is recorded, seconds of the driver's
-/// time (its fix goes in every snapshot).
+/// How often an armed drone's whole state is recorded, seconds of the
+/// driver's time (its fix goes in every snapshot).
 pub const STATE_EVERY_S: f64 = 10.0;
+
+/// How often a drone on the ground is recorded (fix and state), seconds.
+pub const GROUND_EVERY_S: f64 = 60.0;
 
 /// What a record starts with: enough to build each drone's mission again.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -152,6 +155,8 @@ pub struct RecordWriter<W: Write + Seek = BufWriter<std::fs::File>> {
     messages: u64,
     /// When each drone's state was last written.
     last_state: BTreeMap<usize, Timestamp>,
+    /// When each drone's fix was last written.
+    last_fix: BTreeMap<usize, Timestamp>,
 }
 
 impl RecordWriter {
@@ -183,6 +188,7 @@ impl RecordWriter {
             error: None,
             messages: 0,
             last_state: BTreeMap::new(),
+            last_fix: BTreeMap::new(),
         };
         let t = Timestamp(0);
         r.json("/guard/setup", "guard.Setup", SETUP_SCHEMA, t, setup);
@@ -292,10 +298,23 @@ impl<W: Write + Seek> RecordWriter<W> {
         self.json(&topic, "guard.Record", RECORD_SCHEMA, t, &msg);
     }
 
-    /// A drone's snapshot: its fix (WGS84) each time, its state at most
-    /// every [`STATE_EVERY_S`] of the driver's time.
+    /// A drone's snapshot: its fix (WGS84) each time while it is armed,
+    /// its state at most every [`STATE_EVERY_S`] of the driver's time;
+    /// both every [`GROUND_EVERY_S`] on the ground.
     pub fn snapshot(&mut self, t: Timestamp, d: &DroneSnapshot) {
         let drone = d.mission.drone;
+        let every = |last: Option<&Timestamp>, s: f64| {
+            last.is_none_or(|l| t.since(*l) >= guard_core::time::Duration::from_secs_f64(s))
+        };
+        let state_every = if d.armed {
+            STATE_EVERY_S
+        } else {
+            GROUND_EVERY_S
+        };
+        if !d.armed && !every(self.last_fix.get(&drone), GROUND_EVERY_S) {
+            return;
+        }
+        self.last_fix.insert(drone, t);
         let p = d.position_m;
         let ll = self.frame.to_wgs84(glam::DVec2::new(p[0], p[1]));
         let covariance = vec![0.0_f64; 9];
@@ -311,10 +330,7 @@ impl<W: Write + Seek> RecordWriter<W> {
             t,
             &fix,
         );
-        let due = self.last_state.get(&drone).is_none_or(|l| {
-            t.since(*l) >= guard_core::time::Duration::from_secs_f64(STATE_EVERY_S)
-        });
-        if due {
+        if every(self.last_state.get(&drone), state_every) {
             self.last_state.insert(drone, t);
             self.json(
                 &format!("/drone{drone}/state"),
@@ -398,6 +414,9 @@ pub fn read_record(path: &Path) -> Result<ReadRecord, RecordError> {
         path: path.to_path_buf(),
         reason: e.to_string(),
     })?;
+    if !bytes.starts_with(b"\x89MCAP0\r\n") {
+        return Err(bad("not MCAP (it does not start with MCAP's magic bytes)".into()));
+    }
     let mut setup = None;
     let mut drones: BTreeMap<usize, Vec<Record>> = BTreeMap::new();
     let mut truncated = false;
