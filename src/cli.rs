@@ -28,11 +28,9 @@ enum Command {
     /// report), live, with the operator's commands.
     Serve(Box<ServeCmd>),
     /// Replay a flight record (MCAP) through this build of the core and
-    /// check that it decides the same.
-    Replay {
-        /// The record (`guard fly --record`, `guard serve --twin --record`).
-        record: PathBuf,
-    },
+    /// check that it decides the same; or (`--twin`) run a twin night with
+    /// the camera rendered and the detector in the loop.
+    Replay(Box<ReplayCmd>),
     /// Find deer in images with the ONNX detector (JSON, annotated PNGs).
     Detect(Box<crate::detect_cmd::DetectArgs>),
     /// Find the dock's ArUco tag in images (ids, subpixel corners, pose).
@@ -164,6 +162,37 @@ impl StationOpts {
             max_clients: self.max_clients,
         })
     }
+}
+
+#[derive(Args, Debug)]
+struct ReplayCmd {
+    /// A flight record (`guard fly --record`, `guard night --record`).
+    record: Option<PathBuf>,
+    /// Run a twin night with the camera rendered and the ONNX detector in
+    /// place of the sensing table.
+    #[arg(long)]
+    twin: bool,
+    /// The farm map (GeoJSON), with --twin.
+    #[arg(long)]
+    farm: Option<PathBuf>,
+    /// The evening, YYYY-MM-DD.
+    #[arg(long, default_value = "2025-07-01")]
+    date: String,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Scenario file (TOML).
+    #[arg(long)]
+    scenario: Option<PathBuf>,
+    /// Hours of the night from dusk.
+    #[arg(long, default_value_t = 1.0)]
+    window_h: f64,
+    /// The detector model (ONNX); its card gives the threshold.
+    #[arg(long, default_value = "fixtures/models/deer-yolov8n.onnx")]
+    model: PathBuf,
+    /// Output folder: the video, the event log, the report.
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -463,7 +492,38 @@ pub fn run(cli: Cli) -> Result<()> {
                 None => Ok(()),
             }
         }
-        Command::Replay { record } => crate::replay_cmd::run(&record),
+        Command::Replay(c) => {
+            let c = *c;
+            match (c.record, c.twin) {
+                (Some(record), false) => crate::replay_cmd::run(&record),
+                (None, true) => {
+                    let Some(farm) = c.farm else {
+                        bail!("guard replay --twin needs --farm FARM.geojson");
+                    };
+                    let Some(out) = c.out else {
+                        bail!("guard replay --twin needs --out DIR");
+                    };
+                    let f = read_farm(&farm)?;
+                    crate::closed_loop::run(
+                        &f,
+                        &crate::closed_loop::ClosedLoopArgs {
+                            date: parse_date("date", &c.date)?,
+                            seed: c.seed,
+                            scenario: c.scenario,
+                            window_h: c.window_h,
+                            model: c.model,
+                            out,
+                        },
+                    )
+                }
+                (Some(_), true) => bail!("give a record or --twin, not both"),
+                (None, false) => {
+                    bail!(
+                        "guard replay needs a record (FILE.mcap) or --twin (a night with the camera in the loop)"
+                    )
+                }
+            }
+        }
         Command::Serve(c) => {
             let c = *c;
             let f = read_farm(&c.farm)?;

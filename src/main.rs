@@ -5,6 +5,7 @@
 //! wrong; nothing here panics on bad input.
 
 mod cli;
+mod closed_loop;
 mod compare;
 mod detect_cmd;
 mod eval_cmd;
@@ -21,6 +22,7 @@ mod sim_camera;
 mod station;
 mod svg;
 mod tag_cmd;
+mod twin_camera;
 mod twin_record;
 
 fn main() -> std::process::ExitCode {

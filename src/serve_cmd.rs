@@ -333,7 +333,7 @@ impl FramePainter {
         hub: Arc<Hub>,
         done: std::sync::mpsc::Sender<(Timestamp, usize, Vec<u8>)>,
     ) -> Option<FramePainter> {
-        use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
+        use guard_render::{Renderer, Style};
         let r = match Renderer::new(intr) {
             Ok(r) => r,
             Err(e) => {
@@ -348,30 +348,8 @@ impl FramePainter {
             .spawn(move || {
                 let model = r.load_farm(&farm, &Style::default());
                 while let Ok(m) = rx.recv() {
-                    let deer: Vec<Deer> = m
-                        .deer
-                        .iter()
-                        .map(|d| Deer {
-                            position_m: d.position_m,
-                            heading_rad: d.heading_rad,
-                            pose: if d.fleeing {
-                                DeerPose::Running
-                            } else if d.moving {
-                                DeerPose::Walking
-                            } else {
-                                DeerPose::Grazing
-                            },
-                            scale: 1.0,
-                            coat: 0.3,
-                            shade: 1.0,
-                            stride: 0.3,
-                        })
-                        .collect();
-                    let light = Light::nominal(match m.light {
-                        guard_twin::sensing::Light::Day => LightKind::Day,
-                        guard_twin::sensing::Light::Dusk => LightKind::Dusk,
-                        guard_twin::sensing::Light::Night => LightKind::Night,
-                    });
+                    let deer = crate::twin_camera::deer_of(&m);
+                    let light = crate::twin_camera::light_of(&m);
                     let png = r.render(&model, &deer, &m.pose, &light).map_err(|e| e.to_string()).and_then(|f| {
                         guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb).map_err(|e| e.to_string())
                     });

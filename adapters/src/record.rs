@@ -415,7 +415,9 @@ pub fn read_record(path: &Path) -> Result<ReadRecord, RecordError> {
         reason: e.to_string(),
     })?;
     if !bytes.starts_with(b"\x89MCAP0\r\n") {
-        return Err(bad("not MCAP (it does not start with MCAP's magic bytes)".into()));
+        return Err(bad(
+            "not MCAP (it does not start with MCAP's magic bytes)".into()
+        ));
     }
     let mut setup = None;
     let mut drones: BTreeMap<usize, Vec<Record>> = BTreeMap::new();

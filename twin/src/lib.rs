@@ -25,4 +25,4 @@ pub mod world;
 
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
-pub use world::{CameraMoment, CameraTap, MomentDeer, RunConfig, World};
+pub use world::{CameraDetector, CameraMoment, CameraTap, MomentDeer, RunConfig, World};

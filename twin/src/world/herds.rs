@@ -191,7 +191,8 @@ impl World<'_> {
             }
             let (cam, pose) = self.camera(d);
             let mut dets = Vec::new();
-            let mut moment = self.camera_tap.is_some().then(|| CameraMoment {
+            let looking = self.camera_tap.is_some() || self.camera_detector.is_some();
+            let mut moment = looking.then(|| CameraMoment {
                 time: now,
                 drone: d,
                 pose: CameraPose {
@@ -237,6 +238,10 @@ impl World<'_> {
             }
             if self.drones[d].sensing.chance(fp_rate) {
                 dets.push(sensing::false_positive(&cam, &mut self.drones[d].sensing));
+            }
+            if let (Some(m), Some(detect)) = (&moment, &mut self.camera_detector) {
+                // A closed loop: the real detector's boxes, not the table's.
+                dets = detect(m);
             }
             if let (Some(m), Some(tap)) = (&moment, &mut self.camera_tap) {
                 tap(m);

@@ -217,6 +217,11 @@ pub struct MomentDeer {
 /// A callback given every camera frame of a run.
 pub type CameraTap<'a> = Box<dyn FnMut(&CameraMoment) + 'a>;
 
+/// A detector that sees the camera's frames in place of the sensing table
+/// (a closed loop: frames rendered and run through the real detector).
+pub type CameraDetector<'a> =
+    Box<dyn FnMut(&CameraMoment) -> Vec<guard_core::vision::Detection> + 'a>;
+
 /// The world.
 pub struct World<'a> {
     farm: &'a Farm,
@@ -249,6 +254,7 @@ pub struct World<'a> {
     season: ((u32, u32), (u32, u32)),
     deer_buf: Vec<DVec2>,
     camera_tap: Option<CameraTap<'a>>,
+    camera_detector: Option<CameraDetector<'a>>,
     /// The time of the latest step and the steps taken at it (a stalled
     /// run is a bug; it ends the run with a reason).
     stall: (Timestamp, u64),
@@ -299,6 +305,19 @@ impl<'a> World<'a> {
     /// the camera sees, for rendering). Observing never changes the run.
     pub fn on_camera_frame(mut self, tap: impl FnMut(&CameraMoment) + 'a) -> Self {
         self.camera_tap = Some(Box::new(tap));
+        self
+    }
+
+    /// Puts `detect` in place of the sensing table: every sensing frame
+    /// (with deer in the field) and every frame the table would have given
+    /// a false positive (with none) goes to it as a [`CameraMoment`], and
+    /// the mission gets what it finds. The run is then as deterministic as
+    /// `detect` is.
+    pub fn with_camera_detector(
+        mut self,
+        detect: impl FnMut(&CameraMoment) -> Vec<guard_core::vision::Detection> + 'a,
+    ) -> Self {
+        self.camera_detector = Some(Box::new(detect));
         self
     }
 
@@ -436,6 +455,7 @@ impl<'a> World<'a> {
             season: (planting, harvest),
             deer_buf: Vec::new(),
             camera_tap: None,
+            camera_detector: None,
             stall: (Timestamp(i64::MIN), 0),
             cfg,
         };
@@ -831,7 +851,36 @@ impl<'a> World<'a> {
                     return;
                 }
                 let herds_in = self.herds.iter().any(|h| h.in_field());
-                if !herds_in && self.detector_working(d) {
+                if !herds_in && self.detector_working(d) && self.camera_detector.is_some() {
+                    // A closed loop: an empty frame for the real detector.
+                    let (cam, pose) = self.camera(d);
+                    let now = self.now;
+                    let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
+                    let m = CameraMoment {
+                        time: now,
+                        drone: d,
+                        pose: CameraPose {
+                            position_m: cam.centre().to_array(),
+                            ..pose
+                        },
+                        light: sensing::light(&self.sc.sensing, now, dusk, dawn),
+                        deer: Vec::new(),
+                    };
+                    let dets = self
+                        .camera_detector
+                        .as_mut()
+                        .map(|f| f(&m))
+                        .unwrap_or_default();
+                    self.drones[d].frames += 1;
+                    self.deliver_frame(
+                        d,
+                        Frame {
+                            taken_at: now,
+                            camera: pose,
+                            detections: dets,
+                        },
+                    );
+                } else if !herds_in && self.detector_working(d) {
                     let (cam, pose) = self.camera(d);
                     let fp = sensing::false_positive(&cam, &mut self.drones[d].sensing);
                     self.drones[d].frames += 1;
