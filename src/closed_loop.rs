@@ -41,6 +41,10 @@ pub struct ClosedLoopArgs {
     pub out: PathBuf,
 }
 
+/// Two frames kept as stills (JPEG): the first with a box, and the first
+/// with a box while the drone deters.
+type Stills = (Option<Vec<u8>>, Option<Vec<u8>>);
+
 /// A night's figures, for the side-by-side report.
 fn figures(o: &guard_twin::world::Outcome, wall_s: f64, sim_s: f64) -> serde_json::Value {
     let mut ttd = o.time_to_deter_s.clone();
@@ -188,7 +192,7 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
     // frames with deer in the field but none in view (not drawn); frames
     // written; the first frame with a box, and one while deterring.
     let counts = Rc::new(RefCell::new((0u64, 0u64, 0u64, 0u64)));
-    let stills: Rc<RefCell<(Option<Vec<u8>>, Option<Vec<u8>>)>> = Default::default();
+    let stills: Rc<RefCell<Stills>> = Default::default();
     let failure: Rc<RefCell<Option<String>>> = Default::default();
     let (vw, cw, dw, sw, fw) = (
         video.clone(),

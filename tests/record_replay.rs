@@ -295,3 +295,81 @@ fn guard_night_records_the_night_it_ran() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `guard replay --twin`: a night with the camera rendered and the real
+/// detector in the loop. Its video decodes frame by frame with OpenCV,
+/// the same seed gives the same event log, and the report stands beside
+/// the table's night.
+#[test]
+fn a_closed_loop_night_is_filmed_and_deterministic() {
+    let Some(py) = common::venv_python("cv2", "GUARD_REQUIRE_PYMAVLINK") else {
+        return;
+    };
+    if common::venv_python("onnxruntime", "GUARD_REQUIRE_ONNX").is_none() {
+        return;
+    }
+    let dir = common::tempdir("closed-loop");
+    let run = |name: &str| -> std::process::Output {
+        common::run_for(
+            &[
+                "replay",
+                "--twin",
+                "--farm",
+                &farm(),
+                "--seed",
+                "7",
+                "--window-h",
+                "0.2",
+                "--model",
+                common::fixture("models/deer-yolov8n.onnx")
+                    .to_str()
+                    .expect("path"),
+                "--out",
+                dir.join(name).to_str().expect("path"),
+            ],
+            600,
+        )
+    };
+    let a = run("a");
+    if !common::rendered(&a) {
+        return;
+    }
+    let text = String::from_utf8_lossy(&a.stdout);
+    assert!(text.contains("closed loop"), "{text}");
+    let b = run("b");
+    assert!(b.status.success(), "{}", String::from_utf8_lossy(&b.stderr));
+    let log_a = std::fs::read(dir.join("a/events.jsonl")).expect("log");
+    assert_eq!(
+        log_a,
+        std::fs::read(dir.join("b/events.jsonl")).expect("log"),
+        "the same seed gave another closed-loop night"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("a/report.json")).expect("report"))
+            .expect("json");
+    let frames = report["video_frames"].as_u64().expect("frames");
+    assert!(frames >= 10, "{report}");
+    assert!(
+        report["closed_loop"]["incursions_detected"].as_u64() >= Some(1),
+        "the detector in the loop found no deer: {report}"
+    );
+    assert!(report["table"]["incursions"] == report["closed_loop"]["incursions"]);
+    // OpenCV decodes every frame of the Motion JPEG.
+    let script = "import sys, cv2, numpy as np\n\
+data = open(sys.argv[1], 'rb').read()\n\
+parts = [p for p in data.split(b'\\xff\\xd8')[1:]]\n\
+ok = sum(1 for p in parts if cv2.imdecode(np.frombuffer(b'\\xff\\xd8' + p, np.uint8), cv2.IMREAD_COLOR) is not None)\n\
+print(len(parts), ok)\n";
+    let out = Command::new(&py)
+        .args(["-c", script])
+        .arg(dir.join("a/replay.mjpeg"))
+        .output()
+        .expect("python");
+    let said = String::from_utf8_lossy(&out.stdout).trim().to_string();
+    assert_eq!(
+        said,
+        format!("{frames} {frames}"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
