@@ -30,10 +30,13 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("record")
     ap.add_argument("--truncated-ok", action="store_true")
+    ap.add_argument("--images", action="store_true",
+                    help="also decode every camera frame with OpenCV (and require one)")
     a = ap.parse_args()
     schemas, channels, counts = {}, {}, {}
     first = last = None
     log_events = []
+    decoded = 0
     truncated = False
     reason = None
     with open(a.record, "rb") as f:
@@ -58,6 +61,15 @@ def main():
                     last = r.log_time if last is None else max(last, r.log_time)
                     if ch.topic == "/log":
                         log_events.append(json.loads(v["message"])["t_us"])
+                    if a.images and ch.topic.endswith("/camera"):
+                        import base64
+                        import cv2
+                        import numpy as np
+                        raw = np.frombuffer(base64.b64decode(v["data"]), np.uint8)
+                        img = cv2.imdecode(raw, cv2.IMREAD_COLOR)
+                        if img is None or v["format"] not in ("jpeg", "png"):
+                            sys.exit(f"{ch.topic}: message {r.sequence} is not a {v['format']} image")
+                        decoded += 1
         except Exception as e:  # a cut-off file ends in a broken record
             truncated = True
             reason = f"{type(e).__name__}: {e}"
@@ -79,13 +91,15 @@ def main():
         json.loads(s.data)
         if ch.message_encoding != "json":
             sys.exit(f"channel {ch.topic} is {ch.message_encoding}, not json")
+    if a.images and decoded == 0:
+        sys.exit("no camera frame in the record")
     missing = [t for t in NEEDED if t not in counts]
     if missing:
         sys.exit(f"no messages on {missing}")
     topics = {ch.topic: {"schema": schemas[ch.schema_id].name, "messages": counts.get(ch.topic, 0)}
               for ch in channels.values()}
     print(json.dumps({"topics": topics, "first_ns": first, "last_ns": last, "truncated": truncated,
-                      "truncated_reason": reason, "log_t_us": log_events}))
+                      "truncated_reason": reason, "log_t_us": log_events, "images_decoded": decoded}))
 
 
 if __name__ == "__main__":

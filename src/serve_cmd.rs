@@ -268,8 +268,8 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
                 q.clear();
             }
             if let Some(r) = &mut record {
-                while let Ok((t, drone, png)) = frames_rx.try_recv() {
-                    r.camera_png(t, drone, &png);
+                while let Ok((t, drone, jpeg)) = frames_rx.try_recv() {
+                    r.camera_image(t, drone, &jpeg, "jpeg");
                 }
             }
             hub.publish_state(&view);
@@ -278,6 +278,11 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     }
     flush(&mut world, &hub, &mut record)?;
     let outcome = world.into_outcome();
+    if let Some(r) = &mut record {
+        while let Ok((t, drone, jpeg)) = frames_rx.try_recv() {
+            r.camera_image(t, drone, &jpeg, "jpeg");
+        }
+    }
     if let (Some(r), Some(path)) = (record.take(), &a.record) {
         let n = r.finish()?;
         eprintln!("flight record {} ({n} messages)", path.display());
@@ -350,12 +355,22 @@ impl FramePainter {
                 while let Ok(m) = rx.recv() {
                     let deer = crate::twin_camera::deer_of(&m);
                     let light = crate::twin_camera::light_of(&m);
-                    let png = r.render(&model, &deer, &m.pose, &light).map_err(|e| e.to_string()).and_then(|f| {
-                        guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb).map_err(|e| e.to_string())
-                    });
-                    match png {
-                        Ok(png) => {
-                            let _ = done.send((m.time, m.drone + 1, png.clone()));
+                    let encoded = r
+                        .render(&model, &deer, &m.pose, &light)
+                        .map_err(|e| e.to_string())
+                        .and_then(|f| {
+                            let png = guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb)
+                                .map_err(|e| e.to_string())?;
+                            let mut jpeg = Vec::new();
+                            jpeg_encoder::Encoder::new(&mut jpeg, 85)
+                                .encode(&f.rgb, f.width as u16, f.height as u16, jpeg_encoder::ColorType::Rgb)
+                                .map_err(|e| e.to_string())?;
+                            Ok((png, jpeg))
+                        });
+                    match encoded {
+                        Ok((png, jpeg)) => {
+                            // The record takes JPEG (Foxglove's usual), the page PNG.
+                            let _ = done.send((m.time, m.drone + 1, jpeg));
                             hub.publish_frame(
                                 png,
                                 json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),

@@ -373,3 +373,56 @@ print(len(parts), ok)\n";
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The twin camera's rendered frames go into the record as JPEG images
+/// that OpenCV decodes.
+#[test]
+fn a_served_night_records_its_camera_frames() {
+    let Some(py) = common::venv_python("cv2", "GUARD_REQUIRE_PYMAVLINK") else {
+        return;
+    };
+    if common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK").is_none() {
+        return;
+    }
+    let dir = common::tempdir("record-frames");
+    let rec = dir.join("night.mcap");
+    // Seed 7 at 100x: a herd comes in three minutes after dusk, and is
+    // in view for minutes; the first half hour of the night, then a kill.
+    let mut child = Command::new(common::guard_bin())
+        .args([
+            "serve", "--twin", "--seed", "7", "--speed", "100", "--listen",
+        ])
+        .args([
+            "127.0.0.1:0",
+            "--token",
+            TOKEN,
+            "--farm",
+            &farm(),
+            "--record",
+        ])
+        .arg(&rec)
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("guard serve starts");
+    std::thread::sleep(std::time::Duration::from_secs(25));
+    let _ = child.kill();
+    let _ = child.wait();
+    let check = Command::new(&py)
+        .arg(common::fixture("../scripts/check_mcap.py"))
+        .arg(&rec)
+        .args(["--images", "--truncated-ok"])
+        .output()
+        .expect("python");
+    let err = String::from_utf8_lossy(&check.stderr);
+    if err.contains("no camera frame") && std::env::var("GUARD_REQUIRE_RENDER").is_err() {
+        eprintln!("skipped: no camera frames (no renderer here?): {err}");
+        return;
+    }
+    assert!(check.status.success(), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&check.stdout).expect("json");
+    assert!(v["images_decoded"].as_u64() >= Some(1), "{v}");
+    assert_eq!(
+        v["topics"]["/drone1/camera"]["schema"],
+        "foxglove.CompressedImage"
+    );
+}

@@ -15,7 +15,7 @@
 //! | `/drone{N}/fix` | `foxglove.LocationFix` | the drone's position, WGS84 |
 //! | `/drone{N}/state` | `guard.DroneSnapshot` | the mission's view, battery and dock state, tracks, the latest detections |
 //! | `/log` | `foxglove.Log` | the event log, one line a message |
-//! | `/drone{N}/camera` | `foxglove.CompressedImage` | camera frames (PNG) |
+//! | `/drone{N}/camera` | `foxglove.CompressedImage` | camera frames (JPEG) |
 //!
 //! The file survives a kill: it is written in chunks (each with its CRC)
 //! and a chunk is closed and flushed at least once a second of wall time,
@@ -356,11 +356,12 @@ impl<W: Write + Seek> RecordWriter<W> {
         self.json("/log", "foxglove.Log", &log_schema(), t, &msg);
     }
 
-    /// A camera frame of drone `drone` as PNG bytes.
-    pub fn camera_png(&mut self, t: Timestamp, drone: usize, png: &[u8]) {
+    /// A camera frame of drone `drone`, compressed as `format` says
+    /// ("jpeg" or "png").
+    pub fn camera_image(&mut self, t: Timestamp, drone: usize, bytes: &[u8], format: &str) {
         let msg = serde_json::json!({
             "timestamp": stamp(t), "frame_id": format!("drone{drone}_camera"),
-            "data": base64(png), "format": "png",
+            "data": base64(bytes), "format": format,
         });
         self.json(
             &format!("/drone{drone}/camera"),
