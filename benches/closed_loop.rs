@@ -23,7 +23,7 @@ use std::hint::black_box;
 use std::path::Path;
 use std::time::Instant;
 
-const WINDOW_S: u64 = 600;
+const WINDOW_S: i64 = 600;
 
 fn cfg() -> RunConfig {
     RunConfig {
