@@ -17,7 +17,7 @@ use guard_core::camera::Camera;
 use guard_core::farm::Farm;
 use guard_core::plan::{Plan, plan};
 use guard_core::time::{Date, Duration};
-use guard_render::{Deer, DeerPose, FarmModel, Light, LightKind, Renderer, Style};
+use guard_render::{Deer, FarmModel, Light, LightKind, Renderer, Style};
 use guard_twin::{CameraMoment, RunConfig, Scenario, World};
 use std::hint::black_box;
 use std::path::Path;
@@ -98,19 +98,7 @@ fn see(
     let deer: Vec<Deer> = m
         .deer
         .iter()
-        .map(|d| Deer {
-            position_m: d.position_m,
-            heading_rad: d.heading_rad,
-            pose: if d.moving {
-                DeerPose::Walking
-            } else {
-                DeerPose::Grazing
-            },
-            scale: 1.0,
-            coat: 0.3,
-            shade: 1.0,
-            stride: 0.3,
-        })
+        .map(|d| Deer::doe(d.position_m, d.heading_rad, d.moving, d.fleeing))
         .collect();
     let light = Light::nominal(match m.light {
         guard_twin::sensing::Light::Day => LightKind::Day,

@@ -2,28 +2,14 @@
 //! their pose, and its light, for the station's frames and the closed-loop
 //! replay alike.
 
-use guard_render::{Deer, DeerPose, Light, LightKind};
+use guard_render::{Deer, Light, LightKind};
 use guard_twin::CameraMoment;
 
 /// The renderer's deer for a twin moment.
 pub fn deer_of(m: &CameraMoment) -> Vec<Deer> {
     m.deer
         .iter()
-        .map(|d| Deer {
-            position_m: d.position_m,
-            heading_rad: d.heading_rad,
-            pose: if d.fleeing {
-                DeerPose::Running
-            } else if d.moving {
-                DeerPose::Walking
-            } else {
-                DeerPose::Grazing
-            },
-            scale: 1.0,
-            coat: 0.3,
-            shade: 1.0,
-            stride: 0.3,
-        })
+        .map(|d| Deer::doe(d.position_m, d.heading_rad, d.moving, d.fleeing))
         .collect()
 }
 

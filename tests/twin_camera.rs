@@ -13,7 +13,7 @@ use glam::DVec3;
 use guard_core::camera::Camera;
 use guard_core::plan::plan;
 use guard_core::time::Date;
-use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
+use guard_render::{Deer, Light, LightKind, Renderer, Style};
 use guard_twin::sensing::Light as TwinLight;
 use guard_twin::{CameraMoment, RunConfig, Scenario, World};
 use std::cell::RefCell;
@@ -48,21 +48,7 @@ fn night(tap: bool) -> (String, Vec<CameraMoment>) {
 fn deer_of(m: &CameraMoment) -> Vec<Deer> {
     m.deer
         .iter()
-        .map(|d| Deer {
-            position_m: d.position_m,
-            heading_rad: d.heading_rad,
-            pose: if d.fleeing {
-                DeerPose::Running
-            } else if d.moving {
-                DeerPose::Walking
-            } else {
-                DeerPose::Grazing
-            },
-            scale: 1.0,
-            coat: 0.3,
-            shade: 1.0,
-            stride: 0.3,
-        })
+        .map(|d| Deer::doe(d.position_m, d.heading_rad, d.moving, d.fleeing))
         .collect()
 }
 

@@ -57,6 +57,27 @@ pub struct Deer {
 }
 
 impl Deer {
+    /// An adult doe in her summer coat at `position_m`, heading
+    /// `heading_rad`: running when `fleeing`, walking when `moving`, else
+    /// grazing (how a replay draws the twin's deer, which carry no more).
+    pub fn doe(position_m: [f64; 2], heading_rad: f64, moving: bool, fleeing: bool) -> Deer {
+        Deer {
+            position_m,
+            heading_rad,
+            pose: if fleeing {
+                DeerPose::Running
+            } else if moving {
+                DeerPose::Walking
+            } else {
+                DeerPose::Grazing
+            },
+            scale: 1.0,
+            coat: 0.3,
+            shade: 1.0,
+            stride: 0.3,
+        }
+    }
+
     /// Nose-to-tail length of this deer, metres.
     pub fn length_m(&self) -> f64 {
         1.8 * self.scale

@@ -100,6 +100,63 @@ fn json<T: Serialize>(v: &T) -> String {
     serde_json::to_string(v).unwrap_or_else(|e| format!("(not serialisable: {e})"))
 }
 
+/// One kind of output (commands or events) checked against the record's,
+/// in order.
+struct Expect<'r, T> {
+    kind: &'static str,
+    want: Vec<&'r T>,
+    /// Outputs matched so far.
+    seen: usize,
+    /// Outputs beyond the record's last one of this kind.
+    untaken: usize,
+}
+
+impl<'r, T: PartialEq + Serialize> Expect<'r, T> {
+    fn new(kind: &'static str, want: Vec<&'r T>) -> Self {
+        Expect {
+            kind,
+            want,
+            seen: 0,
+            untaken: 0,
+        }
+    }
+
+    /// Checks one replayed output; the divergence when it differs.
+    fn check(&mut self, got: &T, after_call: usize, at: Timestamp) -> Option<Divergence> {
+        match self.want.get(self.seen) {
+            // The recorder had not taken it yet when the record ended.
+            None => {
+                self.untaken += 1;
+                None
+            }
+            Some(w) if *w == got => {
+                self.seen += 1;
+                None
+            }
+            Some(w) => Some(Divergence {
+                kind: self.kind,
+                index: self.seen,
+                after_call,
+                at,
+                recorded: Some(json(*w)),
+                replayed: Some(json(got)),
+            }),
+        }
+    }
+
+    /// The first recorded output the replay never gave, if any.
+    fn missing(&self, after_call: usize, at: Timestamp) -> Option<Divergence> {
+        self.want.get(self.seen).map(|w| Divergence {
+            kind: self.kind,
+            index: self.seen,
+            after_call,
+            at,
+            recorded: Some(json(*w)),
+            replayed: None,
+        })
+    }
+}
+
 /// Feeds `records`' calls to a fresh mission of `farm`, `assignment` and
 /// `cfg`, and compares what it gives out with `records`' commands and
 /// events, in order.
@@ -111,120 +168,61 @@ pub fn replay(
 ) -> Result<ReplayReport, ReplayError> {
     let mut m =
         Mission::new(farm, assignment, cfg).map_err(|e| ReplayError::Setup(e.to_string()))?;
-    let want_cmds: Vec<&Command> = records
-        .iter()
-        .filter_map(|r| match r {
-            Record::Command(c) => Some(c),
-            _ => None,
-        })
-        .collect();
-    let want_events: Vec<&Event> = records
-        .iter()
-        .filter_map(|r| match r {
-            Record::Event(e) => Some(e),
-            _ => None,
-        })
-        .collect();
-    let (mut cmds, mut events) = (0usize, 0usize);
-    let mut calls = 0usize;
-    let mut last_at = Timestamp(0);
-    let differs = |kind: &'static str,
-                   index: usize,
-                   after_call: usize,
-                   at: Timestamp,
-                   recorded: Option<String>,
-                   replayed: Option<String>| Divergence {
-        kind,
-        index,
-        after_call,
-        at,
-        recorded,
-        replayed,
+    let mut cmds = Expect::new(
+        "command",
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Record::Command(c) => Some(c),
+                _ => None,
+            })
+            .collect(),
+    );
+    let mut events = Expect::new(
+        "event",
+        records
+            .iter()
+            .filter_map(|r| match r {
+                Record::Event(e) => Some(e),
+                _ => None,
+            })
+            .collect(),
+    );
+    let report = |calls: usize, cmds: &Expect<Command>, events: &Expect<Event>, d| ReplayReport {
+        calls,
+        commands: cmds.seen,
+        events: events.seen,
+        untaken: cmds.untaken + events.untaken,
+        divergence: d,
     };
-    let all_calls: Vec<&Call> = records
+    let calls: Vec<&Call> = records
         .iter()
         .filter_map(|r| match r {
             Record::Call(c) => Some(c),
             _ => None,
         })
         .collect();
-    let mut untaken = 0usize;
-    for call in &all_calls {
+    let mut last_at = Timestamp(0);
+    for (k, call) in calls.iter().enumerate() {
         last_at = call.time();
         match call {
             Call::Input { t_us, input } => m.handle_input(Timestamp(*t_us), input.clone()),
             Call::Timeout { t_us } => m.handle_timeout(Timestamp(*t_us)),
         }
         while let Some(c) = m.poll_command() {
-            if cmds >= want_cmds.len() {
-                untaken += 1;
-                continue;
+            if let Some(d) = cmds.check(&c, k, last_at) {
+                return Ok(report(k + 1, &cmds, &events, Some(d)));
             }
-            if want_cmds.get(cmds) != Some(&&c) {
-                return Ok(ReplayReport {
-                    calls: calls + 1,
-                    commands: cmds,
-                    events,
-                    untaken,
-                    divergence: Some(differs(
-                        "command",
-                        cmds,
-                        calls,
-                        last_at,
-                        want_cmds.get(cmds).map(|w| json(*w)),
-                        Some(json(&c)),
-                    )),
-                });
-            }
-            cmds += 1;
         }
         while let Some(e) = m.poll_event() {
-            if events >= want_events.len() {
-                untaken += 1;
-                continue;
+            if let Some(d) = events.check(&e, k, last_at) {
+                return Ok(report(k + 1, &cmds, &events, Some(d)));
             }
-            if want_events.get(events) != Some(&&e) {
-                return Ok(ReplayReport {
-                    calls: calls + 1,
-                    commands: cmds,
-                    events,
-                    untaken,
-                    divergence: Some(differs(
-                        "event",
-                        events,
-                        calls,
-                        last_at,
-                        want_events.get(events).map(|w| json(*w)),
-                        Some(json(&e)),
-                    )),
-                });
-            }
-            events += 1;
         }
-        calls += 1;
     }
-    // Outputs the record holds that the replay never gave.
-    let missing = if cmds < want_cmds.len() {
-        Some(("command", cmds, json(want_cmds[cmds])))
-    } else if events < want_events.len() {
-        Some(("event", events, json(want_events[events])))
-    } else {
-        None
-    };
-    Ok(ReplayReport {
-        calls,
-        commands: cmds,
-        events,
-        untaken,
-        divergence: missing.map(|(kind, index, recorded)| {
-            differs(
-                kind,
-                index,
-                calls.saturating_sub(1),
-                last_at,
-                Some(recorded),
-                None,
-            )
-        }),
-    })
+    let last = calls.len().saturating_sub(1);
+    let missing = cmds
+        .missing(last, last_at)
+        .or_else(|| events.missing(last, last_at));
+    Ok(report(calls.len(), &cmds, &events, missing))
 }
