@@ -8,7 +8,10 @@ scripts/setup.sh
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="$(mktemp -d)"
 fi
-GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 GUARD_REQUIRE_ONNX=1 GUARD_REQUIRE_BROWSER=1 cargo test --workspace --release --features guard/v4l2
+# The Python bindings, built from this checkout (maturin, through pip),
+# so that their test runs the twin of this very commit.
+.venv/bin/pip install --quiet --disable-pip-version-check --force-reinstall --no-deps ./python
+GUARD_REQUIRE_PYMAVLINK=1 GUARD_REQUIRE_RENDER=1 GUARD_REQUIRE_ONNX=1 GUARD_REQUIRE_BROWSER=1 GUARD_REQUIRE_BINDINGS=1 cargo test --workspace --release --features guard/v4l2
 # The tests above leave a V4L2 build at target/release/guard; put the
 # default build back (what `cargo build --release` makes, and what the
 # README's commands run), and check that it is the one in place.
