@@ -104,14 +104,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     }
     let command_log = a.out.as_ref().map(|o| o.join("commands.jsonl"));
     if !a.twin {
-        let (summary, files) = report.unwrap_or_default();
-        hub.set_setup("report", 0, station_map(farm, &[]));
-        hub.publish_report(summary, files);
-        let (_station, _orders) = start_station(&a.station, hub, command_log)?;
-        eprintln!("station: showing the report; Ctrl-C to stop");
-        loop {
-            std::thread::park();
-        }
+        return serve_report(farm, a, hub, report.unwrap_or_default(), command_log);
     }
     let (sc, weather) = crate::season_cmd::read_scenario(a.scenario.as_deref())?;
     if weather.is_some() {
@@ -287,22 +280,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         let n = r.finish()?;
         eprintln!("flight record {} ({n} messages)", path.display());
     }
-    // The night's row of `guard night`'s nights.csv, with the log's hash.
-    let mut summary = match outcome.nights.first() {
-        Some(n) => serde_json::to_value(n)?,
-        None => json!({}),
-    };
-    if let Value::Object(m) = &mut summary {
-        if let Some(Value::Object(v)) = m.remove("violations") {
-            for (k, x) in v {
-                m.insert(format!("violations_{k}"), x);
-            }
-        }
-        m.insert("seed".into(), json!(a.seed));
-        m.insert("drones".into(), json!(tours.len()));
-        m.insert("event_log_lines".into(), json!(outcome.log_lines));
-        m.insert("event_log_sha256".into(), json!(outcome.log_sha256));
-    }
+    let summary = night_summary(&outcome, a.seed, tours.len())?;
     eprintln!("twin: the night is over: {summary}");
     if let Some(o) = &a.out {
         write_file(
@@ -319,6 +297,44 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
     loop {
         std::thread::park();
     }
+}
+
+/// Serves a finished season's report alone, until killed.
+fn serve_report(
+    farm: &Farm,
+    a: &ServeArgs,
+    hub: Arc<Hub>,
+    (summary, files): (Value, BTreeMap<String, ReportFile>),
+    command_log: Option<PathBuf>,
+) -> Result<()> {
+    hub.set_setup("report", 0, station_map(farm, &[]));
+    hub.publish_report(summary, files);
+    let (_station, _orders) = start_station(&a.station, hub, command_log)?;
+    eprintln!("station: showing the report; Ctrl-C to stop");
+    loop {
+        std::thread::park();
+    }
+}
+
+/// The night's row of `guard night`'s nights.csv (violations flattened),
+/// with the seed, the drones and the event log's hash.
+fn night_summary(outcome: &guard_twin::world::Outcome, seed: u64, drones: usize) -> Result<Value> {
+    let mut summary = match outcome.nights.first() {
+        Some(n) => serde_json::to_value(n)?,
+        None => json!({}),
+    };
+    if let Value::Object(m) = &mut summary {
+        if let Some(Value::Object(v)) = m.remove("violations") {
+            for (k, x) in v {
+                m.insert(format!("violations_{k}"), x);
+            }
+        }
+        m.insert("seed".into(), json!(seed));
+        m.insert("drones".into(), json!(drones));
+        m.insert("event_log_lines".into(), json!(outcome.log_lines));
+        m.insert("event_log_sha256".into(), json!(outcome.log_sha256));
+    }
+    Ok(summary)
 }
 
 /// Draws the twin camera's frames for the station: the latest sensing
