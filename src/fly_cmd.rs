@@ -308,6 +308,42 @@ impl Watch for CliWatch {
         }
     }
 
+    fn frame(
+        &mut self,
+        t: Timestamp,
+        drone: usize,
+        image: &guard_adapters::onnx::RgbImage,
+        detections: &[guard_core::vision::Detection],
+    ) {
+        if self.station.is_none() && self.record.is_none() {
+            return;
+        }
+        let mut jpeg = Vec::new();
+        let encoded = u16::try_from(image.width)
+            .ok()
+            .zip(u16::try_from(image.height).ok())
+            .ok_or_else(|| "the frame is too large for JPEG".to_string())
+            .and_then(|(w, h)| {
+                jpeg_encoder::Encoder::new(&mut jpeg, 85)
+                    .encode(&image.data, w, h, jpeg_encoder::ColorType::Rgb)
+                    .map_err(|e| e.to_string())
+            });
+        if let Err(e) = encoded {
+            eprintln!("camera frame for the station: {e}");
+            return;
+        }
+        if let Some(r) = &mut self.record {
+            r.camera_image(t, drone, &jpeg, "jpeg");
+        }
+        if let Some((hub, _)) = &self.station {
+            hub.publish_frame(
+                jpeg,
+                "image/jpeg",
+                serde_json::json!({ "taken_at": t, "drone": drone, "detections": detections.len() }),
+            );
+        }
+    }
+
     fn record(&mut self, drone: usize, t: Timestamp, rec: &guard_core::mission::record::Record) {
         if let Some(r) = &mut self.record {
             r.mission_record(drone, t, rec);
@@ -454,6 +490,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         }),
         ask_truth: sim_light.is_some(),
         record: a.record.is_some(),
+        keep_images: a.serve.is_some() || a.record.is_some(),
     };
     let tag_camera = sim_camera.as_mut().map(|c| c as &mut dyn TagCamera);
     let flown = fly(

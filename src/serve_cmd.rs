@@ -389,6 +389,7 @@ impl FramePainter {
                             let _ = done.send((m.time, m.drone + 1, jpeg));
                             hub.publish_frame(
                                 png,
+                                "image/png",
                                 json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),
                             )
                         }

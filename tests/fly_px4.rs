@@ -405,10 +405,29 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
             &model.to_string_lossy(),
             "--scenario",
             &scenario.to_string_lossy(),
+            "--record",
+            &frames.join("flight.mcap").to_string_lossy(),
         ],
     );
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "guard fly failed:\n{err}");
+    // The record holds camera frames with deer (JPEG, decoded by OpenCV)
+    // when the mcap library is there, and replays the same.
+    if common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK").is_some() {
+        let check = Command::new(&py)
+            .arg(common::fixture("../scripts/check_mcap.py"))
+            .arg(frames.join("flight.mcap"))
+            .arg("--images")
+            .output()
+            .expect("python runs");
+        assert!(
+            check.status.success(),
+            "{}",
+            String::from_utf8_lossy(&check.stderr)
+        );
+    }
+    let replayed = common::run_ok(&["replay", &frames.join("flight.mcap").to_string_lossy()]);
+    assert!(String::from_utf8_lossy(&replayed.stdout).contains("calls replayed: the same"));
     for needle in [
         "camera: frames from",
         "flight.mjpeg#",

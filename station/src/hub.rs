@@ -35,7 +35,7 @@ struct Shared {
     setup: Option<Arc<str>>,
     state: Option<Arc<str>>,
     timeline: VecDeque<Arc<str>>,
-    frame: Option<(u64, Arc<Vec<u8>>, Value)>,
+    frame: Option<(u64, ReportFile, Value)>,
     report: Option<Arc<str>>,
     report_files: BTreeMap<String, ReportFile>,
     drones: usize,
@@ -145,12 +145,17 @@ impl Hub {
         }
     }
 
-    /// The latest camera frame (PNG) with what was seen in it.
-    pub fn publish_frame(&self, png: Vec<u8>, meta: Value) {
+    /// The latest camera frame (`content_type` "image/png" or
+    /// "image/jpeg") with what was seen in it.
+    pub fn publish_frame(&self, bytes: Vec<u8>, content_type: &'static str, meta: Value) {
         let mut s = self.lock();
         let n = s.frame.as_ref().map_or(1, |(k, _, _)| k + 1);
         let msg = text(&json!({ "type": "frame", "n": n, "meta": meta }));
-        s.frame = Some((n, Arc::new(png), meta));
+        let file = ReportFile {
+            content_type,
+            bytes: Arc::new(bytes),
+        };
+        s.frame = Some((n, file, meta));
         drop(s);
         self.send(msg);
     }
@@ -190,9 +195,9 @@ impl Hub {
         self.lock().setup.clone()
     }
 
-    /// The latest frame's PNG.
-    pub fn frame(&self) -> Option<Arc<Vec<u8>>> {
-        self.lock().frame.as_ref().map(|(_, b, _)| b.clone())
+    /// The latest frame, with its media type.
+    pub fn frame(&self) -> Option<ReportFile> {
+        self.lock().frame.as_ref().map(|(_, f, _)| f.clone())
     }
 
     /// A report file by name.

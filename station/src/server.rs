@@ -291,7 +291,7 @@ fn router(app: Arc<App>) -> Router {
                     .into_response()
             }),
         )
-        .route("/api/frame.png", get(frame))
+        .route("/api/frame", get(frame))
         .route("/api/report/{name}", get(report_file))
         .route("/api/live", get(live))
         .route("/api/command", post(command))
@@ -301,12 +301,12 @@ fn router(app: Arc<App>) -> Router {
 
 async fn frame(State(a): State<Arc<App>>) -> Response {
     match a.hub.frame() {
-        Some(png) => (
+        Some(f) => (
             [
-                (header::CONTENT_TYPE, "image/png"),
+                (header::CONTENT_TYPE, f.content_type),
                 (header::CACHE_CONTROL, "no-store"),
             ],
-            png.as_ref().clone(),
+            f.bytes.as_ref().clone(),
         )
             .into_response(),
         None => refuse(StatusCode::NOT_FOUND, "no camera frame yet"),

@@ -161,7 +161,7 @@ function drawImage(msg) {
     seen.frames++;
     if (msg.meta) $("frame-info").textContent = `drone ${msg.meta.drone}, ${fmtTime(msg.meta.taken_at)}: ${f ? f.detections.length : 0} detection(s)`;
   };
-  img.src = `/api/frame.png?n=${msg.n}`;
+  img.src = `/api/frame?n=${msg.n}`;
 }
 
 const ALERTS = {

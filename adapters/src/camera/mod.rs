@@ -239,6 +239,10 @@ pub struct Detected {
     /// The dock's ArUco tags in the frame, when the thread was asked to
     /// look for them (`guard fly --dry-run`); empty otherwise.
     pub tags: Vec<guard_core::vision::aruco::Detected>,
+    /// The frame's pixels, for one frame with deer a second at most, when
+    /// the thread was asked to keep them ([`CameraThread::keep_images`]):
+    /// for a ground station or a flight record.
+    pub image: Option<RgbImage>,
 }
 
 /// The ArUco tags of `dict` in an RGB frame (grey as OpenCV computes it).
@@ -256,6 +260,7 @@ pub fn find_tags(
 pub struct CameraThread {
     rx: Receiver<Result<Detected, String>>,
     stop: Arc<AtomicBool>,
+    keep: Arc<AtomicBool>,
     handle: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -277,6 +282,9 @@ impl CameraThread {
         let (tx, rx) = sync_channel(4);
         let stop = Arc::new(AtomicBool::new(false));
         let flag = stop.clone();
+        let keep = Arc::new(AtomicBool::new(false));
+        let keeping = keep.clone();
+        let mut kept_at: Option<Instant> = None;
         let period = Duration::from_secs_f64(1.0 / fps.clamp(0.1, 120.0));
         let handle = std::thread::spawn(move || {
             let mut reader = match Reader::open(source) {
@@ -301,14 +309,23 @@ impl CameraThread {
                 let msg = frame.and_then(|f| {
                     let detections = detector.detect(&f.image).map_err(|e| e.to_string())?;
                     let tags = tags.map_or_else(Vec::new, |dict| find_tags(&f.image, dict));
+                    let keep_this = keeping.load(Ordering::Relaxed)
+                        && !detections.is_empty()
+                        && kept_at.is_none_or(|t| t.elapsed() >= Duration::from_secs(1));
+                    let size_px = (f.image.width, f.image.height);
+                    let image = keep_this.then(|| {
+                        kept_at = Some(Instant::now());
+                        f.image
+                    });
                     Ok(Detected {
                         frame: k,
                         taken: f.taken,
                         latency: f.taken.elapsed(),
                         detections,
-                        size_px: (f.image.width, f.image.height),
+                        size_px,
                         name: f.name,
                         tags,
+                        image,
                     })
                 });
                 k += 1;
@@ -336,8 +353,15 @@ impl CameraThread {
         CameraThread {
             rx,
             stop,
+            keep,
             handle: Some(handle),
         }
+    }
+
+    /// Keeps the pixels of one frame with deer a second at most in
+    /// [`Detected::image`] (off by default: frames are large).
+    pub fn keep_images(&self, on: bool) {
+        self.keep.store(on, Ordering::Relaxed);
     }
 
     /// The next result, without waiting.

@@ -63,6 +63,9 @@ pub struct FlightConfig {
     pub ask_truth: bool,
     /// Record every call into the core and its outputs ([`Watch::record`]).
     pub record: bool,
+    /// Hand the watcher one camera frame with deer a second at most
+    /// ([`Watch::frame`]).
+    pub keep_images: bool,
 }
 
 /// A downward camera that finds the dock's tag: in SITL, frames rendered
@@ -108,6 +111,17 @@ pub trait Watch {
     /// [`FlightConfig::record`] is on), stamped with its call's time.
     fn record(&mut self, drone: usize, t: Timestamp, r: &guard_core::mission::record::Record) {
         let _ = (drone, t, r);
+    }
+    /// A camera frame with deer (when [`FlightConfig::keep_images`] is on),
+    /// taken at `t`, with the detector's boxes in its own pixels.
+    fn frame(
+        &mut self,
+        t: Timestamp,
+        drone: usize,
+        image: &crate::onnx::RgbImage,
+        detections: &[guard_core::vision::Detection],
+    ) {
+        let _ = (t, drone, image, detections);
     }
     /// An operator's request for the core (`OperatorStop`, `OperatorPause`,
     /// `OperatorResume`), asked for once each loop.
@@ -279,6 +293,9 @@ pub fn fly(
     let intrinsics = mission_cfg.camera;
     let mut mission = Mission::new(farm, assignment, mission_cfg)
         .map_err(|e| FlightError::Mission(e.to_string()))?;
+    if let Some(c) = &camera {
+        c.keep_images(cfg.keep_images);
+    }
     mission.record(cfg.record);
     let mut record_time = now;
     let mut dock = match &cfg.dock {
@@ -382,13 +399,16 @@ pub fn fly(
                     };
                     busy = true;
                     match r {
-                        Ok(f) if !cfg.dry_run => {
+                        Ok(mut f) if !cfg.dry_run => {
                             frames_seen += 1;
                             let taken_at = now
                                 - Duration::from_secs_f64(f.latency.as_secs_f64() * clock.scale());
                             let Some(pose) = poses.camera_at(taken_at, camera_pitch_deg) else {
                                 continue;
                             };
+                            if let Some(img) = f.image.take() {
+                                watch.frame(taken_at, mission.drone(), &img, &f.detections);
+                            }
                             if !f.detections.is_empty() {
                                 note(
                                     watch,
