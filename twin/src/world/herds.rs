@@ -192,16 +192,7 @@ impl World<'_> {
             let (cam, pose) = self.camera(d);
             let mut dets = Vec::new();
             let looking = self.camera_tap.is_some() || self.camera_detector.is_some();
-            let mut moment = looking.then(|| CameraMoment {
-                time: now,
-                drone: d,
-                pose: CameraPose {
-                    position_m: cam.centre().to_array(),
-                    ..pose
-                },
-                light: l,
-                deer: Vec::new(),
-            });
+            let mut moment = looking.then(|| CameraMoment::empty(now, d, &cam, pose, l));
             for h in 0..self.herds.len() {
                 let mut buf = std::mem::take(&mut self.deer_buf);
                 self.herds[h].deer(now, &mut buf);

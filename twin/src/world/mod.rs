@@ -199,6 +199,29 @@ pub struct CameraMoment {
     pub deer: Vec<MomentDeer>,
 }
 
+impl CameraMoment {
+    /// A moment of drone `d` (from 0) with no deer yet: the camera at its
+    /// true centre, looking as `pose` says.
+    fn empty(
+        time: Timestamp,
+        d: usize,
+        cam: &Camera,
+        pose: CameraPose,
+        light: sensing::Light,
+    ) -> Self {
+        CameraMoment {
+            time,
+            drone: d,
+            pose: CameraPose {
+                position_m: cam.centre().to_array(),
+                ..pose
+            },
+            light,
+            deer: Vec::new(),
+        }
+    }
+}
+
 /// One deer at a [`CameraMoment`].
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct MomentDeer {
@@ -856,16 +879,8 @@ impl<'a> World<'a> {
                     let (cam, pose) = self.camera(d);
                     let now = self.now;
                     let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
-                    let m = CameraMoment {
-                        time: now,
-                        drone: d,
-                        pose: CameraPose {
-                            position_m: cam.centre().to_array(),
-                            ..pose
-                        },
-                        light: sensing::light(&self.sc.sensing, now, dusk, dawn),
-                        deer: Vec::new(),
-                    };
+                    let light = sensing::light(&self.sc.sensing, now, dusk, dawn);
+                    let m = CameraMoment::empty(now, d, &cam, pose, light);
                     let dets = self
                         .camera_detector
                         .as_mut()
