@@ -1,6 +1,6 @@
 //! Command-line arguments and dispatch.
 
-use crate::files::read_farm;
+use crate::files::{read_farm, read_farm_and_text};
 use crate::plan_opts::PlanOpts;
 use anyhow::{Result, bail};
 use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand};
@@ -329,12 +329,6 @@ struct FlyCmd {
     station: StationOpts,
 }
 
-/// A farm map's text, for a flight record.
-fn read_text(path: &std::path::Path) -> Result<String> {
-    std::fs::read_to_string(path)
-        .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))
-}
-
 fn parse_date(flag: &str, s: &str) -> Result<guard_core::time::Date> {
     s.parse()
         .map_err(|e: String| anyhow::anyhow!("--{flag}: {e}"))
@@ -464,7 +458,7 @@ pub fn run(cli: Cli) -> Result<()> {
             crate::season_cmd::run(&f, &args)
         }
         Command::Night(c) => {
-            let f = read_farm(&c.twin.farm)?;
+            let (f, farm_text) = read_farm_and_text(&c.twin.farm)?;
             let date = parse_date("date", &c.date)?;
             let args = crate::season_cmd::SeasonArgs {
                 drones: c.twin.drones,
@@ -481,7 +475,7 @@ pub fn run(cli: Cli) -> Result<()> {
             match &c.record {
                 Some(path) => crate::twin_record::record_night(
                     &f,
-                    &read_text(&c.twin.farm)?,
+                    &farm_text,
                     scenario.as_deref(),
                     c.twin.drones,
                     date,
@@ -526,7 +520,7 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Serve(c) => {
             let c = *c;
-            let f = read_farm(&c.farm)?;
+            let (f, farm_text) = read_farm_and_text(&c.farm)?;
             crate::serve_cmd::run(
                 &f,
                 &crate::serve_cmd::ServeArgs {
@@ -542,13 +536,13 @@ pub fn run(cli: Cli) -> Result<()> {
                     exit_when_done: c.exit_when_done,
                     frames: !c.no_frames,
                     record: c.record,
-                    farm_geojson: read_text(&c.farm)?,
+                    farm_geojson: farm_text,
                 },
             )
         }
         Command::Fly(c) => {
             let c = *c;
-            let f = read_farm(&c.farm)?;
+            let (f, farm_text) = read_farm_and_text(&c.farm)?;
             let serve = match &c.serve {
                 Some(addr) => Some(c.station.args(addr)?),
                 None => None,
@@ -580,7 +574,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     model: c.model,
                     serve,
                     record: c.record,
-                    farm_geojson: read_text(&c.farm)?,
+                    farm_geojson: farm_text,
                 },
             )
         }

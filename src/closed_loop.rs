@@ -268,17 +268,13 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
         for px in img.data[..rows * img.width as usize * 3].chunks_mut(3) {
             px.copy_from_slice(&bar);
         }
-        let mut jpeg = Vec::new();
-        let enc = jpeg_encoder::Encoder::new(&mut jpeg, 85);
-        if let Err(e) = enc.encode(
-            &img.data,
-            img.width as u16,
-            img.height as u16,
-            jpeg_encoder::ColorType::Rgb,
-        ) {
-            fw.borrow_mut().get_or_insert(e.to_string());
-            return found;
-        }
+        let jpeg = match crate::jpeg::encode(img.width, img.height, &img.data) {
+            Ok(j) => j,
+            Err(e) => {
+                fw.borrow_mut().get_or_insert(e);
+                return found;
+            }
+        };
         if let Err(e) = vw.borrow_mut().write_all(&jpeg) {
             fw.borrow_mut().get_or_insert(e.to_string());
         }
@@ -302,15 +298,14 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", log_path.display()))?;
     let mut log_err = None;
     let (loop_out, loop_wall, loop_sim) = night_of(world, &mut |w| {
-        let bytes = w.take_log();
-        for line in String::from_utf8_lossy(&bytes).lines() {
-            if line.contains("\"deterrence_started\"") {
-                deterring.set(true);
-            } else if line.contains("\"deterrence_ended\"") || line.contains("\"returning\"") {
-                deterring.set(false);
-            }
-        }
-        if let Err(e) = log.write_all(&bytes) {
+        // What the mission itself says it is doing, a second behind at most.
+        deterring.set(
+            w.view()
+                .drones
+                .iter()
+                .any(|d| d.mission.deterring.is_some()),
+        );
+        if let Err(e) = log.write_all(&w.take_log()) {
             log_err.get_or_insert(e);
         }
     });

@@ -9,9 +9,17 @@ use std::path::Path;
 
 /// Reads and validates a farm map.
 pub fn read_farm(path: &Path) -> Result<Farm> {
+    read_farm_and_text(path).map(|(farm, _)| farm)
+}
+
+/// Reads and validates a farm map, and gives its text too (for a flight
+/// record, which carries the map as it was read).
+pub fn read_farm_and_text(path: &Path) -> Result<(Farm, String)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read farm map {}", path.display()))?;
-    parse_farm(&text).with_context(|| format!("farm map {} is not valid", path.display()))
+    let farm =
+        parse_farm(&text).with_context(|| format!("farm map {} is not valid", path.display()))?;
+    Ok((farm, text))
 }
 
 /// Writes text to a file, creating its folder.

@@ -318,20 +318,13 @@ impl Watch for CliWatch {
         if self.station.is_none() && self.record.is_none() {
             return;
         }
-        let mut jpeg = Vec::new();
-        let encoded = u16::try_from(image.width)
-            .ok()
-            .zip(u16::try_from(image.height).ok())
-            .ok_or_else(|| "the frame is too large for JPEG".to_string())
-            .and_then(|(w, h)| {
-                jpeg_encoder::Encoder::new(&mut jpeg, 85)
-                    .encode(&image.data, w, h, jpeg_encoder::ColorType::Rgb)
-                    .map_err(|e| e.to_string())
-            });
-        if let Err(e) = encoded {
-            eprintln!("camera frame for the station: {e}");
-            return;
-        }
+        let jpeg = match crate::jpeg::encode(image.width, image.height, &image.data) {
+            Ok(j) => j,
+            Err(e) => {
+                eprintln!("camera frame for the station: {e}");
+                return;
+            }
+        };
         if let Some(r) = &mut self.record {
             r.camera_image(t, drone, &jpeg, "jpeg");
         }
@@ -435,19 +428,16 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         }
         None => None,
     };
-    let station = match &a.serve {
+    // The station (kept until the flight ends) and what feeds it.
+    let (station, station_feed) = match &a.serve {
         Some(s) => {
             let hub = Hub::new();
             let mut map = station_map(farm, std::slice::from_ref(&assignment));
             map["camera"] = serde_json::json!(mission_cfg.camera);
             hub.set_setup("fly", 1, map);
             let (station, orders) = start_station(s, hub.clone(), None)?;
-            Some((station, hub, orders))
+            (Some(station), Some((hub, orders)))
         }
-        None => None,
-    };
-    let (station, station_feed) = match station {
-        Some((st, hub, orders)) => (Some(st), Some((hub, orders))),
         None => (None, None),
     };
     let record = match &a.record {

@@ -11,6 +11,7 @@ mod detect_cmd;
 mod eval_cmd;
 mod files;
 mod fly_cmd;
+mod jpeg;
 mod plan_cmd;
 mod plan_opts;
 mod render_cmd;

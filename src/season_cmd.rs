@@ -32,27 +32,7 @@ pub struct SeasonArgs {
 
 /// Read a scenario file (or the defaults) and its weather CSV.
 pub fn read_scenario(path: Option<&Path>) -> Result<(Scenario, Option<String>)> {
-    let Some(path) = path else {
-        return Ok((Scenario::default(), None));
-    };
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read scenario {}", path.display()))?;
-    let sc = Scenario::parse(&text)
-        .with_context(|| format!("scenario {} is not valid", path.display()))?;
-    let weather = match &sc.weather.csv {
-        Some(csv) => {
-            let p = path.parent().unwrap_or(Path::new(".")).join(csv);
-            Some(std::fs::read_to_string(&p).with_context(|| {
-                format!(
-                    "cannot read the weather CSV {} named in {}",
-                    p.display(),
-                    path.display()
-                )
-            })?)
-        }
-        None => None,
-    };
-    Ok((sc, weather))
+    Scenario::read_file(path).map_err(anyhow::Error::msg)
 }
 
 /// Run and write every output.

@@ -16,7 +16,7 @@ use guard_core::farm::Farm;
 use guard_core::mission::Assignment;
 use guard_core::time::{Date, Duration, Timestamp};
 use guard_station::Hub;
-use guard_station::hub::ReportFile;
+use guard_station::hub::MediaFile;
 use guard_twin::{RunConfig, World};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -56,7 +56,7 @@ pub struct ServeArgs {
 }
 
 /// A season folder's summary and plots, as the report.
-fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, ReportFile>)> {
+fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, MediaFile>)> {
     let path = dir.join("summary.json");
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
@@ -76,7 +76,7 @@ fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, ReportFile>)> {
                 .with_context(|| format!("cannot read {}", e.path().display()))?;
             files.insert(
                 name,
-                ReportFile {
+                MediaFile {
                     content_type: "image/svg+xml",
                     bytes: Arc::new(bytes),
                 },
@@ -304,7 +304,7 @@ fn serve_report(
     farm: &Farm,
     a: &ServeArgs,
     hub: Arc<Hub>,
-    (summary, files): (Value, BTreeMap<String, ReportFile>),
+    (summary, files): (Value, BTreeMap<String, MediaFile>),
     command_log: Option<PathBuf>,
 ) -> Result<()> {
     hub.set_setup("report", 0, station_map(farm, &[]));
@@ -371,25 +371,17 @@ impl FramePainter {
                 while let Ok(m) = rx.recv() {
                     let deer = crate::twin_camera::deer_of(&m);
                     let light = crate::twin_camera::light_of(&m);
-                    let encoded = r
+                    let jpeg = r
                         .render(&model, &deer, &m.pose, &light)
                         .map_err(|e| e.to_string())
-                        .and_then(|f| {
-                            let png = guard_render::frame::encode_png(f.width, f.height, 3, &f.rgb)
-                                .map_err(|e| e.to_string())?;
-                            let mut jpeg = Vec::new();
-                            jpeg_encoder::Encoder::new(&mut jpeg, 85)
-                                .encode(&f.rgb, f.width as u16, f.height as u16, jpeg_encoder::ColorType::Rgb)
-                                .map_err(|e| e.to_string())?;
-                            Ok((png, jpeg))
-                        });
-                    match encoded {
-                        Ok((png, jpeg)) => {
-                            // The record takes JPEG (Foxglove's usual), the page PNG.
-                            let _ = done.send((m.time, m.drone + 1, jpeg));
+                        .and_then(|f| crate::jpeg::encode(f.width, f.height, &f.rgb));
+                    match jpeg {
+                        // One JPEG for the page and the record alike.
+                        Ok(jpeg) => {
+                            let _ = done.send((m.time, m.drone + 1, jpeg.clone()));
                             hub.publish_frame(
-                                png,
-                                "image/png",
+                                jpeg,
+                                "image/jpeg",
                                 json!({ "taken_at": m.time, "drone": m.drone + 1, "deer": m.deer.len() }),
                             )
                         }

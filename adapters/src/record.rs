@@ -29,7 +29,7 @@ use guard_core::mission::{Assignment, DroneSnapshot, MissionConfig};
 use guard_core::time::Timestamp;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::{BufWriter, Seek, Write};
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -143,8 +143,8 @@ fn base64(bytes: &[u8]) -> String {
 }
 
 /// Writes one flight record.
-pub struct RecordWriter<W: Write + Seek = BufWriter<std::fs::File>> {
-    w: Option<mcap::Writer<W>>,
+pub struct RecordWriter {
+    w: Option<mcap::Writer<BufWriter<std::fs::File>>>,
     path: PathBuf,
     frame: LocalFrame,
     schemas: BTreeMap<&'static str, u16>,
@@ -204,9 +204,7 @@ impl RecordWriter {
         }
         Ok(r)
     }
-}
 
-impl<W: Write + Seek> RecordWriter<W> {
     fn channel(&mut self, topic: &str, schema: &'static str, schema_json: &str) -> Option<u16> {
         if let Some(c) = self.channels.get(topic) {
             return Some(*c);

@@ -71,21 +71,13 @@ fn run_season_py<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let map = parse_farm(&read(farm, "the farm map")?)
         .map_err(|e| PyValueError::new_err(format!("farm map {farm}: {e}")))?;
-    let (sc, weather) = match scenario {
-        None => (Scenario::default(), None),
-        Some(p) => {
-            let sc = Scenario::parse(&read(p, "the scenario")?)
-                .map_err(|e| PyValueError::new_err(format!("scenario {p}: {e}")))?;
-            let weather = match &sc.weather.csv {
-                Some(csv) => {
-                    let path = Path::new(p).parent().unwrap_or(Path::new(".")).join(csv);
-                    Some(read(&path.to_string_lossy(), "the weather CSV")?)
-                }
-                None => None,
-            };
-            (sc, weather)
+    let (sc, weather) = Scenario::read_file(scenario.map(Path::new)).map_err(|e| {
+        if e.starts_with("cannot read") {
+            PyOSError::new_err(e)
+        } else {
+            PyValueError::new_err(e)
         }
-    };
+    })?;
     let (from, to) = (date("start", start)?, date("end", end)?);
     if to < from {
         return Err(PyValueError::new_err(format!("end {end} is before start {start}")));

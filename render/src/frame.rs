@@ -131,19 +131,6 @@ pub fn write_png(
         .map_err(|e| io_err(path, e))
 }
 
-/// 8-bit RGB or grey pixels (`channels` 3 or 1) as PNG bytes.
-pub fn encode_png(
-    width: u32,
-    height: u32,
-    channels: u8,
-    data: &[u8],
-) -> Result<Vec<u8>, crate::RenderError> {
-    let mut out = Vec::new();
-    png_to(&mut out, width, height, channels, data)
-        .map_err(|e| io_err(Path::new("(PNG in memory)"), e))?;
-    Ok(out)
-}
-
 fn png_to(
     w: impl std::io::Write,
     width: u32,

@@ -21,9 +21,9 @@ pub const TIMELINE_LEN: usize = 400;
 /// Updates buffered for a slow client before it skips to the latest.
 pub const BROADCAST_LEN: usize = 256;
 
-/// A file of the report (a plot), served as it is.
+/// A file served as it is: a plot of the report, or a camera frame.
 #[derive(Clone)]
-pub struct ReportFile {
+pub struct MediaFile {
     /// Its media type.
     pub content_type: &'static str,
     /// Its bytes.
@@ -35,9 +35,9 @@ struct Shared {
     setup: Option<Arc<str>>,
     state: Option<Arc<str>>,
     timeline: VecDeque<Arc<str>>,
-    frame: Option<(u64, ReportFile, Value)>,
+    frame: Option<(u64, MediaFile, Value)>,
     report: Option<Arc<str>>,
-    report_files: BTreeMap<String, ReportFile>,
+    report_files: BTreeMap<String, MediaFile>,
     drones: usize,
     published: u64,
 }
@@ -151,7 +151,7 @@ impl Hub {
         let mut s = self.lock();
         let n = s.frame.as_ref().map_or(1, |(k, _, _)| k + 1);
         let msg = text(&json!({ "type": "frame", "n": n, "meta": meta }));
-        let file = ReportFile {
+        let file = MediaFile {
             content_type,
             bytes: Arc::new(bytes),
         };
@@ -161,7 +161,7 @@ impl Hub {
     }
 
     /// The report (a night's or a season's summary) and its plots.
-    pub fn publish_report(&self, summary: Value, files: BTreeMap<String, ReportFile>) {
+    pub fn publish_report(&self, summary: Value, files: BTreeMap<String, MediaFile>) {
         let msg = text(&json!({ "type": "report", "summary": summary,
             "files": files.keys().collect::<Vec<_>>() }));
         let mut s = self.lock();
@@ -196,12 +196,12 @@ impl Hub {
     }
 
     /// The latest frame, with its media type.
-    pub fn frame(&self) -> Option<ReportFile> {
+    pub fn frame(&self) -> Option<MediaFile> {
         self.lock().frame.as_ref().map(|(_, f, _)| f.clone())
     }
 
     /// A report file by name.
-    pub fn report_file(&self, name: &str) -> Option<ReportFile> {
+    pub fn report_file(&self, name: &str) -> Option<MediaFile> {
         self.lock().report_files.get(name).cloned()
     }
 

@@ -647,6 +647,33 @@ pub fn parse_month_day(s: &str) -> Option<(u32, u32)> {
 }
 
 impl Scenario {
+    /// Reads a scenario file (or the defaults, without one) and the
+    /// weather CSV it names, beside it: the one way `guard` and the Python
+    /// module load a scenario. The error names the file and what is wrong.
+    pub fn read_file(path: Option<&std::path::Path>) -> Result<(Scenario, Option<String>), String> {
+        let Some(path) = path else {
+            return Ok((Scenario::default(), None));
+        };
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read scenario {}: {e}", path.display()))?;
+        let sc = Scenario::parse(&text)
+            .map_err(|e| format!("scenario {} is not valid: {e}", path.display()))?;
+        let weather = match &sc.weather.csv {
+            Some(csv) => {
+                let p = path.parent().unwrap_or(std::path::Path::new(".")).join(csv);
+                Some(std::fs::read_to_string(&p).map_err(|e| {
+                    format!(
+                        "cannot read the weather CSV {} named in {}: {e}",
+                        p.display(),
+                        path.display()
+                    )
+                })?)
+            }
+            None => None,
+        };
+        Ok((sc, weather))
+    }
+
     /// Parse a scenario file's text and check every value.
     pub fn parse(text: &str) -> Result<Scenario, ScenarioError> {
         let s: Scenario = toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))?;

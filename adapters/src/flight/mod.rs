@@ -239,6 +239,17 @@ pub fn lap_length_m(a: &Assignment) -> f64 {
     l
 }
 
+/// Hands the mission's new records to the watcher, each output stamped
+/// with the time of the call before it (`at`, kept between calls).
+fn pass_records(mission: &mut Mission, at: &mut Timestamp, watch: &mut dyn Watch) {
+    while let Some(r) = mission.poll_record() {
+        if let guard_core::mission::record::Record::Call(c) = &r {
+            *at = c.time();
+        }
+        watch.record(mission.drone(), *at, &r);
+    }
+}
+
 /// How often a watcher gets a snapshot, wall seconds.
 const SNAPSHOT_EVERY_S: f64 = 0.2;
 
@@ -583,12 +594,7 @@ pub fn fly(
                         _ => {}
                     }
                 }
-                while let Some(r) = mission.poll_record() {
-                    if let guard_core::mission::record::Record::Call(c) = &r {
-                        record_time = c.time();
-                    }
-                    watch.record(mission.drone(), record_time, &r);
-                }
+                pass_records(&mut mission, &mut record_time, watch);
                 if !busy {
                     break;
                 }
@@ -732,12 +738,7 @@ pub fn fly(
     };
     let flown = flight();
     // What the last pump left.
-    while let Some(r) = mission.poll_record() {
-        if let guard_core::mission::record::Record::Call(c) = &r {
-            record_time = c.time();
-        }
-        watch.record(mission.drone(), record_time, &r);
-    }
+    pass_records(&mut mission, &mut record_time, watch);
     if tag_frames.0 > 0 {
         let (n, found, total_ms) = tag_frames;
         let ms = total_ms / n as f64;

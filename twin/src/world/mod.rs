@@ -874,38 +874,25 @@ impl<'a> World<'a> {
                     return;
                 }
                 let herds_in = self.herds.iter().any(|h| h.in_field());
-                if !herds_in && self.detector_working(d) && self.camera_detector.is_some() {
-                    // A closed loop: an empty frame for the real detector.
+                if !herds_in && self.detector_working(d) {
                     let (cam, pose) = self.camera(d);
                     let now = self.now;
-                    let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
-                    let light = sensing::light(&self.sc.sensing, now, dusk, dawn);
-                    let m = CameraMoment::empty(now, d, &cam, pose, light);
-                    let dets = self
-                        .camera_detector
-                        .as_mut()
-                        .map(|f| f(&m))
-                        .unwrap_or_default();
+                    let detections = match &mut self.camera_detector {
+                        // A closed loop: an empty frame for the real detector.
+                        Some(detect) => {
+                            let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
+                            let light = sensing::light(&self.sc.sensing, now, dusk, dawn);
+                            detect(&CameraMoment::empty(now, d, &cam, pose, light))
+                        }
+                        None => vec![sensing::false_positive(&cam, &mut self.drones[d].sensing)],
+                    };
                     self.drones[d].frames += 1;
                     self.deliver_frame(
                         d,
                         Frame {
                             taken_at: now,
                             camera: pose,
-                            detections: dets,
-                        },
-                    );
-                } else if !herds_in && self.detector_working(d) {
-                    let (cam, pose) = self.camera(d);
-                    let fp = sensing::false_positive(&cam, &mut self.drones[d].sensing);
-                    self.drones[d].frames += 1;
-                    let now = self.now;
-                    self.deliver_frame(
-                        d,
-                        Frame {
-                            taken_at: now,
-                            camera: pose,
-                            detections: vec![fp],
+                            detections,
                         },
                     );
                 }
