@@ -15,6 +15,7 @@ pub mod charger;
 pub mod deer;
 pub mod landing;
 pub mod log;
+pub mod policy;
 pub mod report;
 pub mod rng;
 pub mod scenario;
@@ -23,6 +24,7 @@ pub mod sensing;
 pub mod weather;
 pub mod world;
 
+pub use policy::{ExternalPolicy, Ledger, PolicyKind, PolicySpec, TwinPolicy};
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
 pub use world::{CameraDetector, CameraMoment, CameraTap, MomentDeer, RunConfig, World};

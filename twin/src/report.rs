@@ -208,6 +208,12 @@ pub struct Summary {
     pub landed_beside_dock: u32,
     /// Violations.
     pub violations: Violations,
+    /// The supervisor policy that flew (`rules` or `learned`).
+    pub policy: crate::policy::PolicyKind,
+    /// Decisions asked of the policy.
+    pub policy_decisions: u64,
+    /// ... of which the safety rules overrode.
+    pub shield_overrides: u64,
     /// Lines in the event log.
     pub event_log_lines: u64,
     /// SHA-256 of `events.jsonl`.

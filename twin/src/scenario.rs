@@ -637,6 +637,8 @@ pub struct Scenario {
     pub px4: Px4Params,
     /// Injected faults.
     pub faults: Vec<FaultSpec>,
+    /// The supervisor policy.
+    pub policy: crate::policy::PolicySpec,
 }
 
 /// Parse "MM-DD".
@@ -647,20 +649,35 @@ pub fn parse_month_day(s: &str) -> Option<(u32, u32)> {
 }
 
 impl Scenario {
-    /// Reads a scenario file (or the defaults, without one) and the
-    /// weather CSV it names, beside it: the one way `guard` and the Python
-    /// module load a scenario. The error names the file and what is wrong.
+    /// Reads a scenario file (or the defaults, without one), the weather
+    /// CSV and the learned policy it names, beside it: the one way `guard`
+    /// and the Python module load a scenario. The error names the file and
+    /// what is wrong.
     pub fn read_file(path: Option<&std::path::Path>) -> Result<(Scenario, Option<String>), String> {
         let Some(path) = path else {
             return Ok((Scenario::default(), None));
         };
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read scenario {}: {e}", path.display()))?;
-        let sc = Scenario::parse(&text)
+        let mut sc = Scenario::parse(&text)
             .map_err(|e| format!("scenario {} is not valid: {e}", path.display()))?;
+        let beside = |f: &str| path.parent().unwrap_or(std::path::Path::new(".")).join(f);
+        if let Some(f) = &sc.policy.file {
+            let p = beside(f);
+            let json = std::fs::read_to_string(&p).map_err(|e| {
+                format!(
+                    "cannot read the policy {} named in {}: {e}",
+                    p.display(),
+                    path.display()
+                )
+            })?;
+            let mlp = guard_core::mission::policy::mlp::MlpPolicy::from_json(&json)
+                .map_err(|e| format!("policy {} named in {}: {e}", p.display(), path.display()))?;
+            sc.policy.learned = Some(mlp);
+        }
         let weather = match &sc.weather.csv {
             Some(csv) => {
-                let p = path.parent().unwrap_or(std::path::Path::new(".")).join(csv);
+                let p = beside(csv);
                 Some(std::fs::read_to_string(&p).map_err(|e| {
                     format!(
                         "cannot read the weather CSV {} named in {}: {e}",
@@ -894,6 +911,14 @@ impl Scenario {
                     "drones are numbered from 1",
                 ));
             }
+        }
+        if self.policy.kind == crate::policy::PolicyKind::Learned && self.policy.file.is_none() {
+            return Err(invalid(
+                "policy",
+                "file",
+                "(none)",
+                "kind = \"learned\" needs the policy's file",
+            ));
         }
         Ok(())
     }

@@ -130,6 +130,9 @@ pub fn run_season(
         landed_away: with.nights.iter().map(|n| n.landed_away).sum(),
         landed_beside_dock: with.nights.iter().map(|n| n.landed_beside_dock).sum(),
         violations: v,
+        policy: sc.policy.kind,
+        policy_decisions: with.policy_counts.0,
+        shield_overrides: with.policy_counts.1,
         event_log_lines: with.log_lines,
         event_log_sha256: with.log_sha256.clone(),
     };

@@ -55,6 +55,9 @@ pub struct MissionConfig {
     pub dawn_margin_s: f64,
     /// Don't start a sortie shorter than this before dawn, seconds.
     pub min_sortie_s: f64,
+    /// How long the drone stays on the pad when its policy chooses to
+    /// wait before it asks again, seconds (assumed).
+    pub policy_wait_s: f64,
     /// Wait this long for a vehicle command's answer beyond its expected
     /// duration, seconds.
     pub command_timeout_s: f64,
@@ -103,6 +106,7 @@ impl Default for MissionConfig {
             deter_retarget_m: 5.0,
             dawn_margin_s: 300.0,
             min_sortie_s: 600.0,
+            policy_wait_s: 300.0,
             command_timeout_s: 20.0,
             command_retries: 3,
             confidence_threshold: 0.337,
@@ -178,6 +182,7 @@ impl MissionConfig {
             ("deter_retarget_m", self.deter_retarget_m),
             ("dawn_margin_s", self.dawn_margin_s),
             ("min_sortie_s", self.min_sortie_s),
+            ("policy_wait_s", self.policy_wait_s),
             ("charge.charger_retry_s", self.charge.charger_retry_s),
             ("takeoff_retry_s", self.takeoff_retry_s),
             ("takeover.reengage_after_s", self.takeover.reengage_after_s),

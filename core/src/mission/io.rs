@@ -325,6 +325,8 @@ pub enum ReturnReason {
     Detector,
     /// The operator asked.
     Operator,
+    /// The supervisor policy chose to (the rules allowed staying out).
+    Policy,
     /// The vehicle refused commands.
     VehicleRefused,
     /// The flight controller took over, and gave the vehicle back.
@@ -413,6 +415,11 @@ pub enum Event {
     NoGo {
         /// Why.
         reason: String,
+    },
+    /// Free to take off, the policy chose to stay on the pad for now.
+    PolicyWaits {
+        /// Until it asks again, seconds.
+        wait_s: f64,
     },
     /// A tour waypoint was reached.
     Waypoint {

@@ -35,7 +35,7 @@ pub use assignment::Assignment;
 pub use charge::{ChargeConfig, ChargeManager, ChargeNote, PackSpec};
 pub use config::{MissionConfig, MissionError};
 pub use io::*;
-pub use policy::{Action, FlightStatus, Observation, Policy, RulePolicy};
+pub use policy::{Action, Actions, Decision, FlightStatus, Observation, Policy, RulePolicy};
 pub use takeover::TakeoverRules;
 pub use watch::{DroneSnapshot, MissionView, Snapshot, TrackView};
 
@@ -169,6 +169,11 @@ pub struct Mission<P: Policy = RulePolicy> {
     events: VecDeque<Event>,
     /// Every call and output, while a driver records ([`Mission::record`]).
     recording: Option<VecDeque<record::Record>>,
+    /// Deer confirmed since the last take-off.
+    deer_this_flight: u32,
+    /// Decisions asked of the policy, and those the shield overrode.
+    policy_asked: u64,
+    shield_overrides: u64,
 }
 
 impl Mission<RulePolicy> {
@@ -256,6 +261,9 @@ impl<P: Policy> Mission<P> {
             takeoff_seen: false,
             takeoff_refusals: 0,
             takeoff_retry_at: None,
+            deer_this_flight: 0,
+            policy_asked: 0,
+            shield_overrides: 0,
             last_now: Timestamp(i64::MIN),
             paths: RefCell::new(BTreeMap::new()),
             commands: VecDeque::new(),
@@ -619,8 +627,26 @@ impl<P: Policy> Mission<P> {
         }
     }
 
-    fn observation(&self, track: Option<(TrackId, f64, DVec2)>, margin_kj: f64) -> Observation {
-        Observation {
+    /// Asks the policy for `decision`, with `allowed` the actions the
+    /// safety rules leave open, and answers with its choice when allowed,
+    /// else with `rules` (the shield's), counting the override.
+    fn ask(
+        &mut self,
+        now: Timestamp,
+        decision: Decision,
+        track: Option<(TrackId, f64, DVec2)>,
+        margin_kj: f64,
+        allowed: Actions,
+        rules: Action,
+    ) -> Action {
+        let night_fraction = match self.window {
+            Some((dusk, dawn)) if dawn > dusk => {
+                (now.since(dusk).as_secs_f64() / dawn.since(dusk).as_secs_f64()).clamp(0.0, 1.0)
+            }
+            _ => 0.0,
+        };
+        let obs = Observation {
+            decision,
             detection_confidence: track.map_or(0.0, |t| t.1),
             track: track.map(|t| t.0),
             track_distance_m: track.map_or(0.0, |t| t.2.distance(self.at)),
@@ -629,7 +655,29 @@ impl<P: Policy> Mission<P> {
             energy_margin_kj: margin_kj,
             waypoint_index: self.next_wp,
             waypoints_total: self.a.tour_m.len(),
+            night_fraction,
+            deer_this_flight: self.deer_this_flight,
+            allowed,
+        };
+        self.policy_asked += 1;
+        let wanted = self.policy.decide(&obs);
+        if allowed.contains(wanted) {
+            wanted
+        } else {
+            self.shield_overrides += 1;
+            rules
         }
+    }
+
+    /// The policy, to change it between decisions.
+    pub fn policy_mut(&mut self) -> &mut P {
+        &mut self.policy
+    }
+
+    /// Decisions asked of the policy so far, and how many of its choices
+    /// the safety rules overrode.
+    pub fn policy_counts(&self) -> (u64, u64) {
+        (self.policy_asked, self.shield_overrides)
     }
 
     /// Whether a herd at `p` is far enough from the drone to follow it.
@@ -776,17 +824,22 @@ impl<P: Policy> Mission<P> {
             - home
             - self.contingency_kj()
             - self.charge.reserve_kj();
-        if margin < 0.0 {
-            self.start_return(now, ReturnReason::Battery);
-            return;
-        }
         let t_need = self.route_len(&path) / self.cfg.cruise_speed_mps
             + self.home_time_s(goal)
             + self.cfg.dawn_margin_s;
-        if let Some((_, dawn)) = self.window
+        let forced = if margin < 0.0 {
+            Some(ReturnReason::Battery)
+        } else if let Some((_, dawn)) = self.window
             && now + Duration::from_secs_f64(t_need) >= dawn
         {
-            self.start_return(now, ReturnReason::Dawn);
+            Some(ReturnReason::Dawn)
+        } else {
+            None
+        };
+        if let Some(r) = forced {
+            let home = Actions::of(&[Action::ReturnToDock]);
+            self.ask(now, Decision::Waypoint, None, margin, home, Action::ReturnToDock);
+            self.start_return(now, r);
             return;
         }
         if self.paused {
@@ -794,9 +847,10 @@ impl<P: Policy> Mission<P> {
             self.pause_check = Some(now + Duration::from_secs_f64(PAUSE_CHECK_S));
             return;
         }
-        match self.policy.decide(&self.observation(None, margin)) {
-            Action::ReturnToDock => self.start_return(now, ReturnReason::Operator),
-            Action::Continue | Action::Deter => {
+        let open = Actions::of(&[Action::Continue, Action::ReturnToDock]);
+        match self.ask(now, Decision::Waypoint, None, margin, open, Action::Continue) {
+            Action::ReturnToDock => self.start_return(now, ReturnReason::Policy),
+            _ => {
                 self.route = path.into();
                 self.advance(now);
             }
@@ -853,6 +907,7 @@ impl<P: Policy> Mission<P> {
             position_m: [t.position_m.x, t.position_m.y],
             confidence: t.confidence(),
         });
+        self.deer_this_flight = self.deer_this_flight.saturating_add(1);
         if self.phase != Phase::Airborne {
             return;
         }
@@ -868,7 +923,10 @@ impl<P: Policy> Mission<P> {
                 .push_back(Event::DeterrenceDeclined { track: id, reason });
             return;
         }
+        let offer = Some((id, t.confidence(), t.position_m));
         if let Some(r) = self.shield(now) {
+            let home = Actions::of(&[Action::ReturnToDock]);
+            self.ask(now, Decision::Deer, offer, f64::NEG_INFINITY, home, Action::ReturnToDock);
             self.events.push_back(Event::DeterrenceDeclined {
                 track: id,
                 reason: Declined::Returning(r),
@@ -886,17 +944,16 @@ impl<P: Policy> Mission<P> {
             - home
             - self.contingency_kj()
             - self.charge.reserve_kj();
-        if margin < 0.0 {
-            self.events.push_back(Event::DeterrenceDeclined {
+        let allowed = if margin < 0.0 {
+            Actions::of(&[Action::Continue, Action::ReturnToDock])
+        } else {
+            Actions::of(&[Action::Deter, Action::Continue, Action::ReturnToDock])
+        };
+        match self.ask(now, Decision::Deer, offer, margin, allowed, Action::Continue) {
+            Action::Continue if margin < 0.0 => self.events.push_back(Event::DeterrenceDeclined {
                 track: id,
                 reason: Declined::Energy,
-            });
-            return;
-        }
-        match self
-            .policy
-            .decide(&self.observation(Some((id, t.confidence(), t.position_m)), margin))
-        {
+            }),
             Action::Deter => {
                 self.events
                     .push_back(Event::DeterrenceStarted { track: id });
@@ -912,7 +969,7 @@ impl<P: Policy> Mission<P> {
                     self.advance(now);
                 }
             }
-            Action::Continue => self.events.push_back(Event::DeterrenceDeclined {
+            Action::Continue | Action::Wait => self.events.push_back(Event::DeterrenceDeclined {
                 track: id,
                 reason: Declined::Policy,
             }),
@@ -921,7 +978,7 @@ impl<P: Policy> Mission<P> {
                     track: id,
                     reason: Declined::Policy,
                 });
-                self.start_return(now, ReturnReason::Operator);
+                self.start_return(now, ReturnReason::Policy);
             }
         }
     }
@@ -938,6 +995,18 @@ impl<P: Policy> Mission<P> {
         let reason = self.no_go(now);
         match reason {
             None => {
+                let open = Actions::of(&[Action::Continue, Action::Wait]);
+                let margin = self.charge.energy_left_kj()
+                    - self.contingency_kj()
+                    - self.charge.reserve_kj();
+                let choice = self.ask(now, Decision::TakeOff, None, margin, open, Action::Continue);
+                if choice == Action::Wait {
+                    let wait_s = self.cfg.policy_wait_s;
+                    self.takeoff_retry_at = Some(now + Duration::from_secs_f64(wait_s));
+                    self.events.push_back(Event::PolicyWaits { wait_s });
+                    return;
+                }
+                self.deer_this_flight = 0;
                 if self.charging_requested {
                     self.charging_requested = false;
                     self.commands.push_back(Command::StopCharge);

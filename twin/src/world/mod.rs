@@ -16,6 +16,7 @@ use crate::battery::Pack;
 use crate::charger::Charger;
 use crate::deer::{self, Herd, Motion, Terrain, Visit};
 use crate::log::{EventLog, WorldEvent};
+use crate::policy::{ExternalPolicy, Ledger, TwinPolicy};
 use crate::report::{Incursion, NightStats, Trace};
 use crate::rng::{Rand, Stream};
 use crate::scenario::{FaultKind, Scenario, parse_month_day};
@@ -34,7 +35,9 @@ use guard_core::plan::airspace::{Airspace, Conflict};
 use guard_core::sun;
 use guard_core::time::{Date, Duration, Timestamp};
 use std::cmp::Reverse;
+use std::cell::RefCell;
 use std::collections::{BTreeMap, BinaryHeap, VecDeque};
+use std::rc::Rc;
 
 /// What to run.
 #[derive(Debug, Clone)]
@@ -96,7 +99,7 @@ enum VMotion {
 }
 
 struct Drone {
-    mission: Mission,
+    mission: Mission<TwinPolicy>,
     station: DVec2,
     altitude_m: f64,
     airspace: Airspace,
@@ -180,6 +183,8 @@ pub struct Outcome {
     pub energy_kj: f64,
     /// Why the run stopped early, if it did (a bug guard: never expected).
     pub stalled: Option<String>,
+    /// Decisions asked of the policies, and the choices the shield overrode.
+    pub policy_counts: (u64, u64),
 }
 
 /// What one drone's camera sees at one sensing frame of a run: its true
@@ -281,6 +286,9 @@ pub struct World<'a> {
     /// The time of the latest step and the steps taken at it (a stalled
     /// run is a bug; it ends the run with a reason).
     stall: (Timestamp, u64),
+    /// The ledger an external policy reads, kept current before every
+    /// call into a mission ([`World::with_external_policy`]).
+    ledger: Option<Rc<RefCell<Ledger>>>,
 }
 
 /// What one step of the run did.
@@ -331,6 +339,66 @@ impl<'a> World<'a> {
         self
     }
 
+    /// Hands every drone's decisions to `policy` in place of the
+    /// scenario's, telling it the run's ledger at each one. The mission's
+    /// shield still has the last word.
+    pub fn with_external_policy(mut self, policy: Rc<RefCell<dyn ExternalPolicy>>) -> Self {
+        let ledger = Rc::new(RefCell::new(Ledger::default()));
+        for (drone, d) in self.drones.iter_mut().enumerate() {
+            *d.mission.policy_mut() = TwinPolicy::External {
+                drone,
+                policy: policy.clone(),
+                ledger: ledger.clone(),
+            };
+        }
+        self.ledger = Some(ledger);
+        self.refresh_ledger();
+        self
+    }
+
+    /// What the run has cost and achieved so far (herds still in the
+    /// field counted to now).
+    pub fn ledger(&self) -> Ledger {
+        let now = self.now;
+        let open: f64 = self
+            .herds
+            .iter()
+            .filter_map(|h| {
+                h.incursion_start
+                    .map(|s| now.since(s).as_secs_f64() / 60.0 * f64::from(h.size))
+            })
+            .sum();
+        let deer_minutes = self.nights.iter().map(|n| n.deer_minutes).sum::<f64>() + open;
+        Ledger {
+            now_s: now.as_secs_f64(),
+            deer_minutes,
+            damage_kg: deer_minutes * self.sc.deer.damage_kg_per_deer_min,
+            energy_kj: self.energy_kj,
+            flight_s: self.nights.iter().map(|n| n.flight_s).sum(),
+            landings: self.nights.iter().map(|n| n.landings).sum(),
+            deterrence_flights: self.nights.iter().map(|n| n.deterrence_flights).sum(),
+            violations: self.nights.iter().map(|n| n.violations.total()).sum(),
+        }
+    }
+
+    /// Every mission's decisions asked of its policy, and the choices the
+    /// shield overrode, summed over the drones.
+    pub fn policy_counts(&self) -> (u64, u64) {
+        self.drones.iter().fold((0, 0), |(asked, over), d| {
+            let (a, o) = d.mission.policy_counts();
+            (asked + a, over + o)
+        })
+    }
+
+    fn refresh_ledger(&mut self) {
+        if self.ledger.is_some() {
+            let now = self.ledger();
+            if let Some(l) = &self.ledger {
+                *l.borrow_mut() = now;
+            }
+        }
+    }
+
     /// Puts `detect` in place of the sensing table: every sensing frame
     /// (with deer in the field) and every frame the table would have given
     /// a false positive (with none) goes to it as a [`CameraMoment`], and
@@ -370,8 +438,9 @@ impl<'a> World<'a> {
                 let a = Assignment::from_plan(plan, farm, i).ok_or_else(|| {
                     format!("drone {} of the plan has no station on the farm", i + 1)
                 })?;
-                let mut mission =
-                    Mission::new(farm, a.clone(), sc.mission.clone()).map_err(|e| e.to_string())?;
+                let policy = TwinPolicy::from_spec(&sc.policy)?;
+                let mut mission = Mission::with_policy(farm, a.clone(), sc.mission.clone(), policy)
+                    .map_err(|e| e.to_string())?;
                 mission.record(cfg.record_missions);
                 let airspace = Airspace::new(farm, a.altitude_m, a.clearance, a.boundary_margin_m);
                 let k = i as u64;
@@ -480,6 +549,7 @@ impl<'a> World<'a> {
             camera_tap: None,
             camera_detector: None,
             stall: (Timestamp(i64::MIN), 0),
+            ledger: None,
             cfg,
         };
         // Local solar noon, near enough: 12:00 minus the longitude's hours.
@@ -662,6 +732,7 @@ impl<'a> World<'a> {
                 }
                 self.now = self.now.max(t);
                 let now = self.now;
+                self.refresh_ledger();
                 self.drones[k].mission.handle_timeout(now);
                 self.drain(k);
                 Step::Done
@@ -699,6 +770,7 @@ impl<'a> World<'a> {
             .map(|d| d.mission.charge().cycles())
             .collect();
         let lines = self.log.lines();
+        let policy_counts = self.policy_counts();
         let (hash, log) = self.log.finish();
         Outcome {
             nights: self.nights,
@@ -712,6 +784,7 @@ impl<'a> World<'a> {
             min_in_flight_soc: self.min_soc,
             energy_kj: self.energy_kj,
             stalled: self.stalled,
+            policy_counts,
         }
     }
 
@@ -719,6 +792,7 @@ impl<'a> World<'a> {
 
     fn deliver(&mut self, d: usize, input: Input) {
         let now = self.now;
+        self.refresh_ledger();
         self.drones[d].mission.handle_input(now, input);
         self.drain(d);
     }
