@@ -13,6 +13,7 @@
 pub mod battery;
 pub mod charger;
 pub mod deer;
+pub mod episode;
 pub mod landing;
 pub mod log;
 pub mod policy;
@@ -24,7 +25,7 @@ pub mod sensing;
 pub mod weather;
 pub mod world;
 
-pub use policy::{ExternalPolicy, Ledger, PolicyKind, PolicySpec, TwinPolicy};
+pub use policy::{ExternalPolicy, Ledger, PolicyKind, PolicySpec, RewardWeights, TwinPolicy};
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
 pub use world::{CameraDetector, CameraMoment, CameraTap, MomentDeer, RunConfig, World};

@@ -59,6 +59,39 @@ pub struct Ledger {
     pub violations: u32,
 }
 
+/// Scenario `[reward]`: what a learner is paid, in kilograms of crop. The
+/// return of an episode is the damage the drones avoided (the same deer
+/// without them, less the damage with them) minus energy and flight wear
+/// at these rates. The defaults are assumptions: about 1 kg of crop a
+/// 10 MJ of charge and a 10 flight hours of wear on motors and packs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RewardWeights {
+    /// Crop kilograms a megajoule of the drones' energy costs.
+    pub energy_kg_per_mj: f64,
+    /// Crop kilograms an hour of flight costs in wear.
+    pub wear_kg_per_flight_h: f64,
+}
+
+impl Default for RewardWeights {
+    fn default() -> RewardWeights {
+        RewardWeights {
+            energy_kg_per_mj: 0.1,
+            wear_kg_per_flight_h: 0.1,
+        }
+    }
+}
+
+impl RewardWeights {
+    /// What the run has cost so far, crop kilograms: the damage, the
+    /// energy and the wear.
+    pub fn cost_kg(&self, l: &Ledger) -> f64 {
+        l.damage_kg
+            + self.energy_kg_per_mj * l.energy_kj / 1000.0
+            + self.wear_kg_per_flight_h * l.flight_s / 3600.0
+    }
+}
+
 /// A policy decided outside the twin: it also sees the ledger.
 pub trait ExternalPolicy {
     /// The action for `obs` of drone `drone` (0-based), with the run's

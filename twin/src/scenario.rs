@@ -639,6 +639,8 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
     /// The supervisor policy.
     pub policy: crate::policy::PolicySpec,
+    /// What a learner is paid.
+    pub reward: crate::policy::RewardWeights,
 }
 
 /// Parse "MM-DD".
@@ -912,6 +914,8 @@ impl Scenario {
                 ));
             }
         }
+        check_non_negative("reward", "energy_kg_per_mj", self.reward.energy_kg_per_mj)?;
+        check_non_negative("reward", "wear_kg_per_flight_h", self.reward.wear_kg_per_flight_h)?;
         if self.policy.kind == crate::policy::PolicyKind::Learned && self.policy.file.is_none() {
             return Err(invalid(
                 "policy",
