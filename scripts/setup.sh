@@ -63,3 +63,11 @@ fi
 if ! .venv/bin/python -c "import playwright" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check "playwright>=1.40,<2"
 fi
+# Gymnasium and PettingZoo, for the environments over the twin, and Ray,
+# for season sweeps (guard.env, guard.sweep; the extras of ./python).
+if ! .venv/bin/python -c "import gymnasium, pettingzoo" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "gymnasium>=1.0,<2" "pettingzoo>=1.24,<2"
+fi
+if ! .venv/bin/python -c "import ray" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "ray>=2.9,<3"
+fi

@@ -6,14 +6,19 @@
 //! docked at every dawn unless PX4 put the drone down in the field; GUARD
 //! never flies a drone PX4 put down; every confirmed deer is answered or
 //! declined for a reason the rules allow; the same seed gives the same
-//! event log.
+//! event log. The same holds whatever the supervisor policy chooses: a
+//! policy drawing random actions, or the shipped learned one, flies under
+//! the same shield.
 
 mod common;
 
 use common::random_farm::{build, spec};
 use guard_core::time::Date;
 use guard_twin::scenario::{FaultKind, FaultSpec};
-use guard_twin::{Scenario, run_season};
+use guard_core::mission::{Action, Observation};
+use guard_twin::{ExternalPolicy, Ledger, RunConfig, Scenario, World, run_season};
+use std::cell::RefCell;
+use std::rc::Rc;
 use proptest::prelude::*;
 use serde_json::Value;
 
@@ -167,5 +172,61 @@ proptest! {
         check_put_down_stays_down(&log)?;
         let b = run(seed).expect("second run");
         prop_assert_eq!(a.summary.event_log_sha256, b.summary.event_log_sha256);
+    }
+}
+
+/// A supervisor that answers every decision at random (seeded).
+struct RandomPolicy(guard_twin::rng::Rand);
+
+impl ExternalPolicy for RandomPolicy {
+    fn decide(&mut self, _: usize, _: &Observation, _: &Ledger) -> Action {
+        Action::ALL[self.0.below(Action::ALL.len())]
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_supervisor_choices_keep_every_safety_rule(
+        s in spec(),
+        seed in any::<u64>(),
+        policy_seed in any::<u64>(),
+        visits in 0.5f64..6.0,
+        faults in faults(),
+        start in 0i64..150,
+    ) {
+        let Some(farm) = build(&s) else { return Ok(()) };
+        let mut sc = Scenario::default();
+        sc.plan.grid.spacing_m = s.spacing;
+        sc.deer.visits_per_night = visits;
+        sc.faults = faults;
+        let mut pc = sc.plan.clone();
+        pc.drones = s.drones.min(farm.stations.len());
+        let Ok(plan) = guard_core::plan::plan(&farm, &pc) else { return Ok(()) };
+        if plan.drones.iter().any(|d| !d.valid) {
+            return Ok(());
+        }
+        let from = Date::from_days_since_epoch("2025-04-20".parse::<Date>().expect("date").days_since_epoch() + start);
+        let cfg = RunConfig {
+            from,
+            to: Date::from_days_since_epoch(from.days_since_epoch() + 2),
+            seed,
+            with_drones: true,
+            trace_night: None,
+            keep_log: true,
+            record_missions: false,
+        };
+        let policy = Rc::new(RefCell::new(RandomPolicy(guard_twin::rng::Rand::new(policy_seed, 7))));
+        let world = World::new(&farm, &plan, &sc, cfg).map_err(TestCaseError::fail)?;
+        let out = world.with_external_policy(policy).run();
+        prop_assert!(out.stalled.is_none(), "{:?}", out.stalled);
+        let v = out.nights.iter().fold(0, |a, n| a + n.violations.total());
+        prop_assert_eq!(v, 0, "violations {:?}", out.nights.iter().map(|n| n.violations).collect::<Vec<_>>());
+        prop_assert!(out.nights.iter().all(|n| n.closed));
+        let (asked, overridden) = out.policy_counts;
+        prop_assert!(overridden <= asked);
+        let log = String::from_utf8(out.log.expect("log")).expect("utf-8");
+        check_put_down_stays_down(&log)?;
     }
 }
