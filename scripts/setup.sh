@@ -7,7 +7,9 @@
 # marker and check camera frames, onnxruntime==1.31.1, whose
 # libonnxruntime.so the detector loads, mcap, which reads flight records
 # as Foxglove does, and Playwright, which drives
-# Debian's Chromium (also installed here) in the ground station's test.
+# Debian's Chromium (also installed here) in the ground station's test,
+# Gymnasium and PettingZoo, for the environments over the twin, and Ray,
+# for season sweeps.
 # Safe to run again; does nothing that is already done.
 set -euo pipefail
 cd "$(dirname "$0")/.."

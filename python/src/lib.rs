@@ -73,8 +73,23 @@ fn read_farm(farm: &str) -> PyResult<Farm> {
         .map_err(|e| PyValueError::new_err(format!("farm map {farm}: {e}")))
 }
 
-fn read_scenario(scenario: Option<&str>) -> PyResult<(Scenario, Option<String>)> {
-    Scenario::read_file(scenario.map(Path::new)).map_err(|e| {
+fn read_scenario(
+    scenario: Option<&str>,
+    overrides: Option<&str>,
+) -> PyResult<(Scenario, Option<String>)> {
+    let overrides = match overrides {
+        None => None,
+        Some(json) => {
+            let v: Value = serde_json::from_str(json)
+                .map_err(|e| PyValueError::new_err(format!("overrides are not JSON: {e}")))?;
+            match toml::Value::try_from(v) {
+                Ok(toml::Value::Table(t)) => Some(t),
+                Ok(_) => return Err(PyValueError::new_err("overrides must be a table of tables")),
+                Err(e) => return Err(PyValueError::new_err(format!("overrides: {e}"))),
+            }
+        }
+    };
+    Scenario::read_file_with(scenario.map(Path::new), overrides.as_ref()).map_err(|e| {
         if e.starts_with("cannot read") {
             PyOSError::new_err(e)
         } else {
@@ -86,10 +101,12 @@ fn read_scenario(scenario: Option<&str>) -> PyResult<(Scenario, Option<String>)>
 /// Runs a season in the twin, as `guard season` does: `farm` a GeoJSON
 /// map, `start` and `end` the first and last evenings (YYYY-MM-DD),
 /// `scenario` a TOML file (its `weather.csv` and learned policy read
-/// beside it). Gives a dict with `summary` (as `summary.json`), `nights`
-/// (one dict a night) and, when `keep_log`, `log` (the event log's text).
+/// beside it), `overrides` JSON text of a table of tables laid over the
+/// scenario's values (`{"mission": {"pack": {"capacity_ah": 5.0}}}`).
+/// Gives a dict with `summary` (as `summary.json`), `nights` (one dict a
+/// night) and, when `keep_log`, `log` (the event log's text).
 #[pyfunction]
-#[pyo3(signature = (farm, start, end, seed=0, drones=1, scenario=None, keep_log=false))]
+#[pyo3(signature = (farm, start, end, seed=0, drones=1, scenario=None, keep_log=false, overrides=None))]
 #[allow(clippy::too_many_arguments)]
 fn run_season_py<'py>(
     py: Python<'py>,
@@ -100,9 +117,10 @@ fn run_season_py<'py>(
     drones: usize,
     scenario: Option<&str>,
     keep_log: bool,
+    overrides: Option<&str>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let map = read_farm(farm)?;
-    let (sc, weather) = read_scenario(scenario)?;
+    let (sc, weather) = read_scenario(scenario, overrides)?;
     let (from, to) = (date("start", start)?, date("end", end)?);
     if to < from {
         return Err(PyValueError::new_err(format!("end {end} is before start {start}")));
@@ -175,13 +193,19 @@ impl Twin {
     /// `farm` a GeoJSON map; `scenario` a TOML file (or the defaults);
     /// `drones` the drones to plan for. Plans the farm once.
     #[new]
-    #[pyo3(signature = (farm, scenario=None, drones=1))]
-    fn new(py: Python<'_>, farm: &str, scenario: Option<&str>, drones: usize) -> PyResult<Twin> {
+    #[pyo3(signature = (farm, scenario=None, drones=1, overrides=None))]
+    fn new(
+        py: Python<'_>,
+        farm: &str,
+        scenario: Option<&str>,
+        drones: usize,
+        overrides: Option<&str>,
+    ) -> PyResult<Twin> {
         if drones == 0 {
             return Err(PyValueError::new_err("drones must be at least 1"));
         }
         let map = read_farm(farm)?;
-        let (sc, weather) = read_scenario(scenario)?;
+        let (sc, weather) = read_scenario(scenario, overrides)?;
         let weather = match weather {
             Some(text) => Some(Arc::new(
                 guard_twin::weather::parse_csv(&text)

@@ -643,6 +643,18 @@ pub struct Scenario {
     pub reward: crate::policy::RewardWeights,
 }
 
+/// Lays `over` onto `base`, table into table, value over value.
+fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
+
 /// Parse "MM-DD".
 pub fn parse_month_day(s: &str) -> Option<(u32, u32)> {
     let (m, d) = s.split_once('-')?;
@@ -656,13 +668,41 @@ impl Scenario {
     /// and the Python module load a scenario. The error names the file and
     /// what is wrong.
     pub fn read_file(path: Option<&std::path::Path>) -> Result<(Scenario, Option<String>), String> {
-        let Some(path) = path else {
-            return Ok((Scenario::default(), None));
+        Scenario::read_file_with(path, None)
+    }
+
+    /// [`Scenario::read_file`], with `overrides` (a table of tables, as
+    /// the scenario's TOML nests them) laid over the file's values before
+    /// they are checked: how a sweep varies one scenario. Without a file,
+    /// files named in the overrides are read from the working folder.
+    pub fn read_file_with(
+        path: Option<&std::path::Path>,
+        overrides: Option<&toml::Table>,
+    ) -> Result<(Scenario, Option<String>), String> {
+        let (text, path) = match path {
+            Some(p) => (
+                std::fs::read_to_string(p)
+                    .map_err(|e| format!("cannot read scenario {}: {e}", p.display()))?,
+                p,
+            ),
+            None if overrides.is_none() => return Ok((Scenario::default(), None)),
+            None => (String::new(), std::path::Path::new("scenario overrides")),
         };
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("cannot read scenario {}: {e}", path.display()))?;
-        let mut sc = Scenario::parse(&text)
-            .map_err(|e| format!("scenario {} is not valid: {e}", path.display()))?;
+        let invalid = |e: ScenarioError| format!("scenario {} is not valid: {e}", path.display());
+        let mut sc = match overrides {
+            // Straight from the text, so errors name their line.
+            None => Scenario::parse(&text).map_err(invalid)?,
+            Some(o) => {
+                let mut table: toml::Table = toml::from_str(&text)
+                    .map_err(|e| invalid(ScenarioError::Parse(e.to_string())))?;
+                merge(&mut table, o);
+                let sc: Scenario = toml::Value::Table(table)
+                    .try_into()
+                    .map_err(|e: toml::de::Error| invalid(ScenarioError::Parse(e.to_string())))?;
+                sc.validate().map_err(invalid)?;
+                sc
+            }
+        };
         let beside = |f: &str| path.parent().unwrap_or(std::path::Path::new(".")).join(f);
         if let Some(f) = &sc.policy.file {
             let p = beside(f);
