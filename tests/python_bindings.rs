@@ -108,3 +108,110 @@ print(s['summary']['event_log_sha256'])\n",
         );
     }
 }
+
+/// The Gymnasium and PettingZoo environments pass their own checkers, stay
+/// deterministic, and random actions break no rule
+/// (`scripts/check_env.py`).
+#[test]
+fn the_environments_pass_their_checkers_and_random_actions_break_no_rule() {
+    let Some(py) = common::venv_python("guard.env", "GUARD_REQUIRE_BINDINGS") else {
+        return;
+    };
+    let out = std::process::Command::new(&py)
+        .arg("scripts/check_env.py")
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("python runs");
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{said}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for line in [
+        "check_env: passed",
+        "0 violations",
+        "parallel_api_test: passed",
+    ] {
+        assert!(said.contains(line), "{line:?} not in {said}");
+    }
+}
+
+/// A small sweep on a local Ray: every season comes back, the two whose
+/// workers were killed on their first try are retried, the table and the
+/// plot are written, and the results are those of the same seasons run one
+/// after another; a grid that names a missing farm is refused.
+#[test]
+fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
+    let Some(py) = common::venv_python("ray", "GUARD_REQUIRE_BINDINGS") else {
+        return;
+    };
+    let dir = common::tempdir("sweep");
+    let farm = common::fixture("farms/guard-paper.geojson");
+    let grid = dir.join("grid.toml");
+    std::fs::write(
+        &grid,
+        format!(
+            "name = \"test sweep\"\nstart = \"2025-07-01\"\nend = \"2025-07-05\"\nseeds = 3\n\
+             farms = [{farm:?}]\ndrones = [1, 2]\n\
+             [packs.small]\n\"mission.pack.capacity_ah\" = 5.0\n\"battery.capacity_ah\" = 5.0\n"
+        ),
+    )
+    .expect("grid");
+    let sweep = |out: &str, extra: &[&str]| {
+        let o = std::process::Command::new(&py)
+            .args(["-m", "guard.sweep", grid.to_str().expect("path"), "--out"])
+            .arg(dir.join(out))
+            .args(extra)
+            .env_remove("RAY_ADDRESS")
+            .output()
+            .expect("python runs");
+        let said = String::from_utf8_lossy(&o.stdout).to_string();
+        assert!(
+            o.status.success(),
+            "{said}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        said
+    };
+    let said = sweep("ray", &["--kill-first", "2"]);
+    assert!(said.contains("6 of 6 seasons"), "{said}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("ray/summary.json")).expect("summary"),
+    )
+    .expect("json");
+    assert_eq!(summary["retried"], 2, "{summary}");
+    assert_eq!(summary["missing"].as_array().map(Vec::len), Some(0));
+    assert!(dir.join("ray/damage.svg").exists());
+    sweep("seq", &["--sequential"]);
+    let table = |d: &str| -> Vec<Vec<String>> {
+        let text = std::fs::read_to_string(dir.join(d).join("seasons.csv")).expect("csv");
+        let head: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+        let keep: Vec<usize> = (0..head.len())
+            .filter(|&i| !["attempts", "wall_s"].contains(&head[i]))
+            .collect();
+        text.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                keep.iter().map(|&i| f[i].to_string()).collect()
+            })
+            .collect()
+    };
+    let (ray, seq) = (table("ray"), table("seq"));
+    assert_eq!(ray.len(), 7);
+    assert_eq!(ray, seq, "Ray's seasons differ from the sequential run's");
+    assert!(ray[1..].iter().all(|r| r[7] == "ok"), "{ray:?}");
+
+    std::fs::write(&grid, "farms = [\"nowhere.geojson\"]\n").expect("grid");
+    let o = std::process::Command::new(&py)
+        .args(["-m", "guard.sweep", grid.to_str().expect("path"), "--out"])
+        .arg(dir.join("bad"))
+        .output()
+        .expect("python runs");
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("cannot read the farm") && err.contains("nowhere.geojson"),
+        "{err}"
+    );
+}

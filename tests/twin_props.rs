@@ -13,14 +13,14 @@
 mod common;
 
 use common::random_farm::{build, spec};
+use guard_core::mission::{Action, Observation};
 use guard_core::time::Date;
 use guard_twin::scenario::{FaultKind, FaultSpec};
-use guard_core::mission::{Action, Observation};
 use guard_twin::{ExternalPolicy, Ledger, RunConfig, Scenario, World, run_season};
-use std::cell::RefCell;
-use std::rc::Rc;
 use proptest::prelude::*;
 use serde_json::Value;
+use std::cell::RefCell;
+use std::rc::Rc;
 
 const KINDS: [FaultKind; 9] = [
     FaultKind::LinkLoss,

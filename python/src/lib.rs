@@ -28,8 +28,8 @@ use serde_json::Value;
 use std::cell::RefCell;
 use std::path::Path;
 use std::rc::Rc;
-use std::sync::{Arc, Mutex};
 use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::sync::{Arc, Mutex};
 
 fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
     Ok(match v {
@@ -123,14 +123,27 @@ fn run_season_py<'py>(
     let (sc, weather) = read_scenario(scenario, overrides)?;
     let (from, to) = (date("start", start)?, date("end", end)?);
     if to < from {
-        return Err(PyValueError::new_err(format!("end {end} is before start {start}")));
+        return Err(PyValueError::new_err(format!(
+            "end {end} is before start {start}"
+        )));
     }
     if drones == 0 {
         return Err(PyValueError::new_err("drones must be at least 1"));
     }
     let season = py
         .detach(|| {
-            run_season(&map, &sc, drones, from, to, seed, None, keep_log, weather.as_deref(), &mut |_| {})
+            run_season(
+                &map,
+                &sc,
+                drones,
+                from,
+                to,
+                seed,
+                None,
+                keep_log,
+                weather.as_deref(),
+                &mut |_| {},
+            )
         })
         .map_err(|e| PyValueError::new_err(e.to_string()))?;
     let mut out = serde_json::json!({
@@ -319,7 +332,9 @@ impl Twin {
                 // Nobody may be listening any more: that is fine.
                 let _ = to_py_tx.send(Msg::Done(result));
             })
-            .map_err(|e| PyRuntimeError::new_err(format!("cannot start the episode's thread: {e}")))?;
+            .map_err(|e| {
+                PyRuntimeError::new_err(format!("cannot start the episode's thread: {e}"))
+            })?;
         Ok(Episode {
             rx: Mutex::new(Some(to_py_rx)),
             tx: Mutex::new(Some(to_world_tx)),
@@ -391,14 +406,20 @@ impl Episode {
     #[pyo3(signature = (action=None))]
     fn step<'py>(&mut self, py: Python<'py>, action: Option<usize>) -> PyResult<Bound<'py, PyAny>> {
         if self.done {
-            return Err(PyRuntimeError::new_err("the episode has ended: start another"));
+            return Err(PyRuntimeError::new_err(
+                "the episode has ended: start another",
+            ));
         }
         match (self.waiting, action) {
             (Some(_), None) => {
-                return Err(PyValueError::new_err("a decision is waiting: give an action"));
+                return Err(PyValueError::new_err(
+                    "a decision is waiting: give an action",
+                ));
             }
             (None, Some(_)) => {
-                return Err(PyValueError::new_err("no decision is waiting: call step() with no action first"));
+                return Err(PyValueError::new_err(
+                    "no decision is waiting: call step() with no action first",
+                ));
             }
             (Some(_), Some(a)) if a >= Action::ALL.len() => {
                 return Err(PyValueError::new_err(format!(
@@ -464,7 +485,13 @@ fn _twin(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("run_season", wrap_pyfunction!(run_season_py, m)?)?;
     m.add_class::<Twin>()?;
     m.add_class::<Episode>()?;
-    m.add("FEATURE_NAMES", guard_core::mission::policy::mlp::FEATURE_NAMES.to_vec())?;
-    m.add("ACTIONS", vec!["continue", "deter", "return_to_dock", "wait"])?;
+    m.add(
+        "FEATURE_NAMES",
+        guard_core::mission::policy::mlp::FEATURE_NAMES.to_vec(),
+    )?;
+    m.add(
+        "ACTIONS",
+        vec!["continue", "deter", "return_to_dock", "wait"],
+    )?;
     Ok(())
 }

@@ -161,29 +161,37 @@ mod tests {
             weather: None,
         };
         let nights = Nights {
-            from: "2025-07-01".parse().unwrap(),
+            from: "2025-07-01".parse().expect("valid"),
             count: 3,
             seed: 5,
         };
-        let rules = s.run(nights, true, None, &|| false).unwrap();
+        let rules = s.run(nights, true, None, &|| false).expect("valid");
         let outside: Rc<RefCell<dyn ExternalPolicy>> = Rc::new(RefCell::new(Rules));
-        let same = s.run(nights, true, Some(outside), &|| false).unwrap();
+        let same = s.run(nights, true, Some(outside), &|| false).expect("valid");
         assert_eq!(rules.ledger, same.ledger);
         assert_eq!(rules.policy_decisions, same.policy_decisions);
         assert!(rules.policy_decisions > 100, "{}", rules.policy_decisions);
-        assert_eq!(rules.shield_overrides, 0, "the rules never ask for the forbidden");
-        let without = s.run(nights, false, None, &|| false).unwrap();
+        assert_eq!(
+            rules.shield_overrides, 0,
+            "the rules never ask for the forbidden"
+        );
+        let without = s.run(nights, false, None, &|| false).expect("valid");
         assert!(without.ledger.damage_kg > rules.ledger.damage_kg);
         assert_eq!(without.ledger.energy_kj, 0.0);
         assert!(s.episode_return(&rules.ledger, &without.ledger).is_finite());
 
         for seed in 0..4 {
             let random = Rc::new(RefCell::new(Random(crate::rng::Rand::new(seed, 99), 0)));
-            let r = s.run(nights, true, Some(random.clone()), &|| false).unwrap();
+            let r = s
+                .run(nights, true, Some(random.clone()), &|| false)
+                .expect("valid");
             assert_eq!(r.ledger.violations, 0, "seed {seed}: {:?}", r.nights);
             assert!(r.stalled.is_none());
             assert_eq!(random.borrow().1, r.policy_decisions);
-            assert!(r.shield_overrides > 0, "random actions ask for forbidden ones");
+            assert!(
+                r.shield_overrides > 0,
+                "random actions ask for forbidden ones"
+            );
         }
     }
 
@@ -199,12 +207,15 @@ mod tests {
             weather: None,
         };
         let nights = Nights {
-            from: "2025-07-01".parse().unwrap(),
+            from: "2025-07-01".parse().expect("valid"),
             count: 30,
             seed: 1,
         };
-        let r = s.run(nights, true, None, &|| true).unwrap();
+        let r = s.run(nights, true, None, &|| true).expect("valid");
         assert!(r.nights.len() <= 1);
-        assert!(s.run(Nights { count: 0, ..nights }, true, None, &|| false).is_err());
+        assert!(
+            s.run(Nights { count: 0, ..nights }, true, None, &|| false)
+                .is_err()
+        );
     }
 }

@@ -955,7 +955,11 @@ impl Scenario {
             }
         }
         check_non_negative("reward", "energy_kg_per_mj", self.reward.energy_kg_per_mj)?;
-        check_non_negative("reward", "wear_kg_per_flight_h", self.reward.wear_kg_per_flight_h)?;
+        check_non_negative(
+            "reward",
+            "wear_kg_per_flight_h",
+            self.reward.wear_kg_per_flight_h,
+        )?;
         if self.policy.kind == crate::policy::PolicyKind::Learned && self.policy.file.is_none() {
             return Err(invalid(
                 "policy",

@@ -838,7 +838,14 @@ impl<P: Policy> Mission<P> {
         };
         if let Some(r) = forced {
             let home = Actions::of(&[Action::ReturnToDock]);
-            self.ask(now, Decision::Waypoint, None, margin, home, Action::ReturnToDock);
+            self.ask(
+                now,
+                Decision::Waypoint,
+                None,
+                margin,
+                home,
+                Action::ReturnToDock,
+            );
             self.start_return(now, r);
             return;
         }
@@ -848,7 +855,14 @@ impl<P: Policy> Mission<P> {
             return;
         }
         let open = Actions::of(&[Action::Continue, Action::ReturnToDock]);
-        match self.ask(now, Decision::Waypoint, None, margin, open, Action::Continue) {
+        match self.ask(
+            now,
+            Decision::Waypoint,
+            None,
+            margin,
+            open,
+            Action::Continue,
+        ) {
             Action::ReturnToDock => self.start_return(now, ReturnReason::Policy),
             _ => {
                 self.route = path.into();
@@ -926,7 +940,14 @@ impl<P: Policy> Mission<P> {
         let offer = Some((id, t.confidence(), t.position_m));
         if let Some(r) = self.shield(now) {
             let home = Actions::of(&[Action::ReturnToDock]);
-            self.ask(now, Decision::Deer, offer, f64::NEG_INFINITY, home, Action::ReturnToDock);
+            self.ask(
+                now,
+                Decision::Deer,
+                offer,
+                f64::NEG_INFINITY,
+                home,
+                Action::ReturnToDock,
+            );
             self.events.push_back(Event::DeterrenceDeclined {
                 track: id,
                 reason: Declined::Returning(r),
@@ -949,7 +970,14 @@ impl<P: Policy> Mission<P> {
         } else {
             Actions::of(&[Action::Deter, Action::Continue, Action::ReturnToDock])
         };
-        match self.ask(now, Decision::Deer, offer, margin, allowed, Action::Continue) {
+        match self.ask(
+            now,
+            Decision::Deer,
+            offer,
+            margin,
+            allowed,
+            Action::Continue,
+        ) {
             Action::Continue if margin < 0.0 => self.events.push_back(Event::DeterrenceDeclined {
                 track: id,
                 reason: Declined::Energy,
@@ -996,9 +1024,8 @@ impl<P: Policy> Mission<P> {
         match reason {
             None => {
                 let open = Actions::of(&[Action::Continue, Action::Wait]);
-                let margin = self.charge.energy_left_kj()
-                    - self.contingency_kj()
-                    - self.charge.reserve_kj();
+                let margin =
+                    self.charge.energy_left_kj() - self.contingency_kj() - self.charge.reserve_kj();
                 let choice = self.ask(now, Decision::TakeOff, None, margin, open, Action::Continue);
                 if choice == Action::Wait {
                     let wait_s = self.cfg.policy_wait_s;

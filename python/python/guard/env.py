@@ -89,7 +89,9 @@ class _Core:
             self.episode = self.twin.episode(s, nights=self.nights, seed=seed)
             first = self.episode.step()
             if not first["done"]:
-                self.cost = self._cost(first["ledger"])
+                # Costs before the first decision fall to the first step,
+                # so an episode's rewards add up to its return.
+                self.cost = 0.0
                 self.overrides = 0
                 self.decisions = 1
                 self.last = first

@@ -34,8 +34,8 @@ use guard_core::plan::Plan;
 use guard_core::plan::airspace::{Airspace, Conflict};
 use guard_core::sun;
 use guard_core::time::{Date, Duration, Timestamp};
-use std::cmp::Reverse;
 use std::cell::RefCell;
+use std::cmp::Reverse;
 use std::collections::{BTreeMap, BinaryHeap, VecDeque};
 use std::rc::Rc;
 

@@ -167,13 +167,23 @@ impl MlpPolicy {
                     l.bias.len()
                 ));
             }
-            if let Some((r, row)) = l.weights.iter().enumerate().find(|(_, r)| r.len() != inputs) {
+            if let Some((r, row)) = l
+                .weights
+                .iter()
+                .enumerate()
+                .find(|(_, r)| r.len() != inputs)
+            {
                 return bad(format!(
                     "layer {i}: row {r} has {} weights, expected {inputs}",
                     row.len()
                 ));
             }
-            if l.weights.iter().flatten().chain(&l.bias).any(|x| !x.is_finite()) {
+            if l.weights
+                .iter()
+                .flatten()
+                .chain(&l.bias)
+                .any(|x| !x.is_finite())
+            {
                 return bad(format!("layer {i}: a weight or bias is not finite"));
             }
             inputs = l.bias.len();
@@ -278,46 +288,58 @@ mod tests {
         // Output k copies feature 18 + k (the allowed flags), plus a bias
         // that prefers deter: a policy that deters when allowed.
         let weights = (0..4)
-            .map(|k| (0..FEATURES).map(|j| if j == 18 + k { 1.0 } else { 0.0 }).collect())
+            .map(|k| {
+                (0..FEATURES)
+                    .map(|j| if j == 18 + k { 1.0 } else { 0.0 })
+                    .collect()
+            })
             .collect();
         let mut p = MlpPolicy::new(file(vec![Layer {
             weights,
             bias: vec![0.0, 0.5, 0.0, 0.0],
         }]))
-        .unwrap();
+        .expect("valid");
         let a = p.decide(&obs(Decision::Deer, &[Action::Deter, Action::Continue]));
         assert_eq!(a, Action::Deter);
         let a = p.decide(&obs(Decision::Waypoint, &[Action::Continue]));
         assert_eq!(a, Action::Continue);
         let a = p.decide(&obs(Decision::Waypoint, &[]));
         assert_eq!(a, Action::Deter, "the raw choice; the shield overrides it");
-        let text = serde_json::to_string(p.file()).unwrap();
-        assert_eq!(MlpPolicy::from_json(&text).unwrap(), p);
+        let text = serde_json::to_string(p.file()).expect("valid");
+        assert_eq!(MlpPolicy::from_json(&text).expect("valid"), p);
     }
 
     #[test]
     fn bad_files_name_what_is_wrong() {
-        let e = MlpPolicy::from_json("{}").unwrap_err().to_string();
+        let e = MlpPolicy::from_json("{}").expect_err("refused").to_string();
         assert!(e.contains("not a GUARD policy file"), "{e}");
         let e = MlpPolicy::new(file(vec![Layer {
             weights: vec![vec![0.0; 3]; 4],
             bias: vec![0.0; 4],
         }]))
-        .unwrap_err()
+        .expect_err("refused")
         .to_string();
-        assert!(e.contains("layer 0: row 0 has 3 weights, expected 22"), "{e}");
+        assert!(
+            e.contains("layer 0: row 0 has 3 weights, expected 22"),
+            "{e}"
+        );
         let mut f = file(vec![Layer {
             weights: vec![vec![0.0; FEATURES]; 3],
             bias: vec![0.0; 3],
         }]);
         assert!(
             MlpPolicy::new(f.clone())
-                .unwrap_err()
+                .expect_err("refused")
                 .to_string()
                 .contains("3 outputs for 4 actions")
         );
         f.layers[0].weights[1][2] = f64::NAN;
         f.actions.truncate(3);
-        assert!(MlpPolicy::new(f).unwrap_err().to_string().contains("not finite"));
+        assert!(
+            MlpPolicy::new(f)
+                .expect_err("refused")
+                .to_string()
+                .contains("not finite")
+        );
     }
 }
