@@ -450,6 +450,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                 drones: vec![DroneSetup {
                     assignment: assignment.clone(),
                     mission: mission_cfg.clone(),
+                    policy: None,
                 }],
             },
         )?),

@@ -7,7 +7,8 @@
 use anyhow::{Context, Result, bail};
 use guard_adapters::record::read_record;
 use guard_core::farm::geojson::parse_farm;
-use guard_core::mission::record::replay;
+use guard_core::mission::policy::mlp::MlpPolicy;
+use guard_core::mission::record::{replay, replay_with};
 use std::path::Path;
 
 /// Run `guard replay`.
@@ -26,8 +27,15 @@ pub fn run(path: &Path) -> Result<()> {
     for (k, d) in rec.setup.drones.iter().enumerate() {
         let drone = k + 1;
         let records = rec.drones.get(&drone).map(Vec::as_slice).unwrap_or(&[]);
-        let r = replay(&farm, d.assignment.clone(), d.mission.clone(), records)
-            .with_context(|| format!("drone {drone}"))?;
+        let r = match &d.policy {
+            None => replay(&farm, d.assignment.clone(), d.mission.clone(), records),
+            Some(file) => {
+                let p = MlpPolicy::new(file.clone())
+                    .with_context(|| format!("drone {drone}: the learned policy in the record"))?;
+                replay_with(&farm, d.assignment.clone(), d.mission.clone(), p, records)
+            }
+        }
+        .with_context(|| format!("drone {drone}"))?;
         match &r.divergence {
             None => println!(
                 "drone {drone}: {} calls replayed: the same {} commands and {} events{}",

@@ -164,7 +164,7 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
             farm,
             &a.farm_geojson,
             &tours,
-            &sc.mission,
+            &sc,
         )?),
         None => None,
     };

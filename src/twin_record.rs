@@ -6,9 +6,9 @@
 use anyhow::Result;
 use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
 use guard_core::farm::Farm;
-use guard_core::mission::{Assignment, MissionConfig};
+use guard_core::mission::Assignment;
 use guard_core::time::{Duration, Timestamp};
-use guard_twin::World;
+use guard_twin::{Scenario, World};
 use std::path::Path;
 
 /// Opens a record of a twin run of `tours` on `farm`.
@@ -17,7 +17,7 @@ pub fn create(
     farm: &Farm,
     farm_geojson: &str,
     tours: &[Assignment],
-    mission: &MissionConfig,
+    sc: &Scenario,
 ) -> Result<RecordWriter> {
     Ok(RecordWriter::create(
         path,
@@ -29,7 +29,8 @@ pub fn create(
                 .iter()
                 .map(|t| DroneSetup {
                     assignment: t.clone(),
-                    mission: mission.clone(),
+                    mission: sc.mission.clone(),
+                    policy: sc.policy.learned.as_ref().map(|p| p.file().clone()),
                 })
                 .collect(),
         },
@@ -103,7 +104,7 @@ pub fn record_night(
         record_missions: true,
     };
     let mut world = World::new(farm, &plan, &sc, cfg).map_err(anyhow::Error::msg)?;
-    let mut r = create(path, farm, farm_geojson, &tours, &sc.mission)?;
+    let mut r = create(path, farm, farm_geojson, &tours, &sc)?;
     let mut t = world.now();
     loop {
         t = t + Duration::from_secs(600);

@@ -286,6 +286,32 @@ fn guard_night_records_the_night_it_ran() {
     );
     let out = common::run_ok(&["replay", rec.to_str().expect("path")]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("calls replayed: the same"));
+    // A night flown by the learned supervisor carries it in its record and
+    // replays the same with it.
+    let learned = dir.join("learned.mcap");
+    common::run_ok(&[
+        "night",
+        "--farm",
+        &farm(),
+        "--date",
+        "2025-07-01",
+        "--seed",
+        "3",
+        "--scenario",
+        common::fixture("policies/supervisor.toml")
+            .to_str()
+            .expect("path"),
+        "--out",
+        dir.join("learned").to_str().expect("path"),
+        "--record",
+        learned.to_str().expect("path"),
+    ]);
+    let out = common::run_ok(&["replay", learned.to_str().expect("path")]);
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("calls replayed: the same"),
+        "{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
     // A file that is not a record says so.
     let out = common::run(&["replay", dir.join("summary.json").to_str().expect("path")]);
     assert!(!out.status.success());

@@ -188,16 +188,24 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
 
     #[test]
-    fn random_supervisor_choices_keep_every_safety_rule(
+    fn random_and_learned_supervisor_choices_keep_every_safety_rule(
         s in spec(),
         seed in any::<u64>(),
         policy_seed in any::<u64>(),
         visits in 0.5f64..6.0,
         faults in faults(),
         start in 0i64..150,
+        learned in any::<bool>(),
     ) {
         let Some(farm) = build(&s) else { return Ok(()) };
-        let mut sc = Scenario::default();
+        // The shipped learned supervisor, or a policy answering at random.
+        let mut sc = if learned {
+            Scenario::read_file(Some(&common::fixture("policies/supervisor.toml")))
+                .map_err(TestCaseError::fail)?
+                .0
+        } else {
+            Scenario::default()
+        };
         sc.plan.grid.spacing_m = s.spacing;
         sc.deer.visits_per_night = visits;
         sc.faults = faults;
@@ -217,9 +225,12 @@ proptest! {
             keep_log: true,
             record_missions: false,
         };
-        let policy = Rc::new(RefCell::new(RandomPolicy(guard_twin::rng::Rand::new(policy_seed, 7))));
-        let world = World::new(&farm, &plan, &sc, cfg).map_err(TestCaseError::fail)?;
-        let out = world.with_external_policy(policy).run();
+        let mut world = World::new(&farm, &plan, &sc, cfg).map_err(TestCaseError::fail)?;
+        if !learned {
+            let policy = Rc::new(RefCell::new(RandomPolicy(guard_twin::rng::Rand::new(policy_seed, 7))));
+            world = world.with_external_policy(policy);
+        }
+        let out = world.run();
         prop_assert!(out.stalled.is_none(), "{:?}", out.stalled);
         let v = out.nights.iter().fold(0, |a, n| a + n.violations.total());
         prop_assert_eq!(v, 0, "violations {:?}", out.nights.iter().map(|n| n.violations).collect::<Vec<_>>());

@@ -566,3 +566,70 @@ fn a_paced_world_is_the_same_world_and_hears_the_operator() {
     let log = String::from_utf8(w.take_log()).expect("utf-8");
     assert!(log.contains("\"event\":\"paused\""));
 }
+
+/// The shipped learned supervisor (`fixtures/policies/supervisor.toml`)
+/// flies a month on both farms with zero violations: the shield replaces
+/// its forbidden choices (counted), it flies fewer hours than the rules,
+/// and a policy file that is missing or broken is refused with its name.
+#[test]
+fn the_learned_supervisor_flies_safely_under_the_shield() {
+    let path = common::fixture("policies/supervisor.toml");
+    let (learned, _) = Scenario::read_file(Some(&path)).expect("the shipped policy loads");
+    assert_eq!(learned.policy.kind, guard_twin::PolicyKind::Learned);
+    for name in ["guard-paper", "creek-bend"] {
+        let season = |sc: &Scenario| {
+            run_season(
+                &farm(name),
+                sc,
+                1,
+                date("2025-07-01"),
+                date("2025-07-30"),
+                4,
+                None,
+                false,
+                None,
+                &mut |_| {},
+            )
+            .expect("season runs")
+        };
+        let (l, r) = (season(&learned), season(&Scenario::default()));
+        assert_safe(&l);
+        assert_eq!(l.summary.policy, guard_twin::PolicyKind::Learned);
+        assert!(l.summary.policy_decisions > 0);
+        assert!(l.summary.shield_overrides <= l.summary.policy_decisions);
+        assert_eq!(
+            r.summary.shield_overrides, 0,
+            "the rules never ask for the forbidden"
+        );
+        assert!(
+            l.summary.flight_hours < r.summary.flight_hours,
+            "{name}: learned {} h, rules {} h",
+            l.summary.flight_hours,
+            r.summary.flight_hours
+        );
+        assert!(
+            l.summary.deer_deterred > 0,
+            "{name}: the learned policy deters deer"
+        );
+    }
+    let dir = common::tempdir("learned-policy");
+    let sc = dir.join("s.toml");
+    std::fs::write(&sc, "[policy]\nkind = \"learned\"\nfile = \"gone.json\"\n").expect("write");
+    let e = Scenario::read_file(Some(&sc)).expect_err("missing policy");
+    assert!(
+        e.contains("cannot read the policy") && e.contains("gone.json"),
+        "{e}"
+    );
+    std::fs::write(
+        dir.join("gone.json"),
+        "{\"format\": \"guard-policy-mlp/9\"}",
+    )
+    .expect("write");
+    let e = Scenario::read_file(Some(&sc)).expect_err("broken policy");
+    assert!(
+        e.contains("gone.json") && e.contains("not a GUARD policy file"),
+        "{e}"
+    );
+    let e = Scenario::parse("[policy]\nkind = \"learned\"\n").expect_err("no file");
+    assert!(e.to_string().contains("policy"), "{e}");
+}

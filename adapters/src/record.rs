@@ -79,6 +79,10 @@ pub struct DroneSetup {
     pub assignment: Assignment,
     /// Its mission's config.
     pub mission: MissionConfig,
+    /// The learned supervisor policy it flew (`guard-policy-mlp/1`); none
+    /// for the rules (and in records older than policies).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy: Option<guard_core::mission::policy::mlp::MlpFile>,
 }
 
 /// A record message on a drone's calls, commands or events channel.

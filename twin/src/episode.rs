@@ -167,7 +167,9 @@ mod tests {
         };
         let rules = s.run(nights, true, None, &|| false).expect("valid");
         let outside: Rc<RefCell<dyn ExternalPolicy>> = Rc::new(RefCell::new(Rules));
-        let same = s.run(nights, true, Some(outside), &|| false).expect("valid");
+        let same = s
+            .run(nights, true, Some(outside), &|| false)
+            .expect("valid");
         assert_eq!(rules.ledger, same.ledger);
         assert_eq!(rules.policy_decisions, same.policy_decisions);
         assert!(rules.policy_decisions > 100, "{}", rules.policy_decisions);

@@ -11,7 +11,7 @@
 //! the mission does.
 
 use super::io::{Command, Event, Input};
-use super::{Assignment, Mission, MissionConfig};
+use super::{Assignment, Mission, MissionConfig, Policy, RulePolicy};
 use crate::farm::Farm;
 use crate::time::Timestamp;
 use serde::{Deserialize, Serialize};
@@ -166,8 +166,19 @@ pub fn replay(
     cfg: MissionConfig,
     records: &[Record],
 ) -> Result<ReplayReport, ReplayError> {
-    let mut m =
-        Mission::new(farm, assignment, cfg).map_err(|e| ReplayError::Setup(e.to_string()))?;
+    replay_with(farm, assignment, cfg, RulePolicy, records)
+}
+
+/// [`replay`] with the supervisor policy the record was flown by.
+pub fn replay_with<P: Policy>(
+    farm: &Farm,
+    assignment: Assignment,
+    cfg: MissionConfig,
+    policy: P,
+    records: &[Record],
+) -> Result<ReplayReport, ReplayError> {
+    let mut m = Mission::with_policy(farm, assignment, cfg, policy)
+        .map_err(|e| ReplayError::Setup(e.to_string()))?;
     let mut cmds = Expect::new(
         "command",
         records

@@ -82,6 +82,11 @@ class _Core:
         (weather kept the drones down all night)."""
         options = options or {}
         start = options.get("start")
+        if start and start not in self.starts:
+            raise ValueError(
+                f"start {start} is not an evening from {self.starts[0]} to {self.starts[-1]} "
+                f"(episodes of {self.nights} nights in the environment's range)"
+            )
         i = self.starts.index(start) if start else int(rng.integers(len(self.starts)))
         seed = int(options.get("twin_seed", rng.integers(2**63)))
         for k in range(len(self.starts)):

@@ -33,7 +33,11 @@ import numpy as np
 
 from ._twin import ACTIONS, FEATURE_NAMES, Twin
 
-HIDDEN = 16
+HIDDEN = 24
+#: Thresholds of the step units the network starts with: the time of
+#: night and the charge, where a supervisor's choices plausibly turn.
+NIGHT_STEPS = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9]
+CHARGE_STEPS = [0.3, 0.45, 0.6, 0.75, 0.9]
 N_IN = len(FEATURE_NAMES)
 N_OUT = len(ACTIONS)
 
@@ -55,12 +59,22 @@ def unpack(theta: np.ndarray):
     return out
 
 
-def rules_start(rng: np.random.Generator) -> np.ndarray:
+def rules_start(rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
     """Weights whose choices are the rules': hidden units 0-3 carry the
     allowed flags, unit 4 whether a deer is on offer; the outputs prefer
-    deter, then continue, then going home. The other units start small."""
+    deter, then continue, then going home. Units 5-18 are steps in the
+    time of night and in the charge, which nothing listens to yet: a band
+    of the night in which to wait or go home is then two output weights
+    away, not a coincidence of many. The last units start small."""
     w1 = rng.normal(0.0, 0.05, (HIDDEN, N_IN))
     b1 = np.zeros(HIDDEN)
+    k = 5
+    for name, steps in (("night_fraction", NIGHT_STEPS), ("battery_soc", CHARGE_STEPS)):
+        for c in steps:
+            w1[k] = 0.0
+            w1[k, FEATURE_NAMES.index(name)] = 20.0
+            b1[k] = -20.0 * c
+            k += 1
     w2 = np.zeros((N_OUT, HIDDEN))
     b2 = np.zeros(N_OUT)
     allowed0 = FEATURE_NAMES.index("allowed_continue")
@@ -70,8 +84,25 @@ def rules_start(rng: np.random.Generator) -> np.ndarray:
     w1[4] = 0.0
     w1[4, FEATURE_NAMES.index("decision_deer")] = 3.0
     c, d, r, w = (ACTIONS.index(a) for a in ("continue", "deter", "return_to_dock", "wait"))
-    w2[c, 0], w2[d, 1], w2[r, 2], w2[w, 3] = 1.0, 2.0, 0.5, 0.5
+    # ``scale`` sets the margins between the choices: smaller margins let
+    # the search's perturbations flip decisions more often.
+    w2[c, 0], w2[d, 1], w2[r, 2], w2[w, 3] = scale * 1.0, scale * 2.0, scale * 0.5, scale * 0.5
     return np.concatenate([a.ravel() for a in (w1, b1, w2, b2)])
+
+
+def centred_ranks(r: np.ndarray) -> np.ndarray:
+    """Returns as centred ranks in [-0.5, 0.5], equal returns sharing
+    their mean rank (so a tie pushes nowhere)."""
+    order = np.argsort(r, kind="stable")
+    ranks = np.empty(len(r))
+    i = 0
+    while i < len(r):
+        j = i
+        while j + 1 < len(r) and r[order[j + 1]] == r[order[i]]:
+            j += 1
+        ranks[order[i : j + 1]] = (i + j) / 2
+        i = j + 1
+    return ranks / max(len(r) - 1, 1) - 0.5
 
 
 def to_json(theta: np.ndarray, trained: dict | None = None) -> str:
@@ -101,8 +132,14 @@ def train(a) -> int:
     rng = np.random.default_rng(a.seed)
     twin = Twin(a.farm, scenario=a.scenario)
     starts = _starts(a.first, a.last, a.nights)
-    theta = rules_start(rng)
-    m, v = np.zeros_like(theta), np.zeros_like(theta)
+    theta = rules_start(rng, a.init_scale)
+    # Which weights the search moves: all, or the output layer only (the
+    # hidden units then stay the rules' flags, the steps and small random
+    # features: fewer dimensions, a search that finds more in few episodes).
+    free = np.ones(theta.size, dtype=bool)
+    if a.readout_only:
+        free[: HIDDEN * N_IN + HIDDEN] = False
+    m, v = np.zeros(free.sum()), np.zeros(free.sum())
     pool = cf.ThreadPoolExecutor(max_workers=a.threads)
     history = []
     t0 = time.perf_counter()
@@ -121,28 +158,31 @@ def train(a) -> int:
             (starts[int(rng.integers(len(starts)))], a.seed_base + int(rng.integers(1_000_000)))
             for _ in range(a.episodes)
         ]
-        eps = rng.normal(size=(a.population // 2, theta.size))
-        members = [theta + sign * a.sigma * e for e in eps for sign in (1.0, -1.0)]
+        eps = rng.normal(size=(a.population // 2, int(free.sum())))
+
+        def moved(step):
+            th = theta.copy()
+            th[free] += step
+            return th
+
+        members = [moved(sign * a.sigma * e) for e in eps for sign in (1.0, -1.0)]
         # Every (member, episode) pair at once, so the threads stay busy.
         futs = [
             [pool.submit(twin.evaluate, s, a.nights, seed, to_json(th)) for s, seed in episodes]
             for th in members
         ]
         r = np.array([np.mean([f.result()["return_kg"] for f in fs]) for fs in futs])
-        # Rank shaping: returns to centred ranks in [-0.5, 0.5].
-        ranks = np.empty_like(r)
-        ranks[np.argsort(r)] = np.arange(len(r))
-        shaped = ranks / (len(r) - 1) - 0.5
-        grad = np.zeros_like(theta)
+        shaped = centred_ranks(r)
+        grad = np.zeros(int(free.sum()))
         for k, e in enumerate(eps):
             grad += (shaped[2 * k] - shaped[2 * k + 1]) * e
         grad /= len(eps) * a.sigma
-        grad -= a.l2 * theta
+        grad -= a.l2 * theta[free]
         # Adam, ascending.
         t = gen + 1
         m = 0.9 * m + 0.1 * grad
         v = 0.999 * v + 0.001 * grad**2
-        theta = theta + a.lr * (m / (1 - 0.9**t)) / (np.sqrt(v / (1 - 0.999**t)) + 1e-8)
+        theta = moved(a.lr * (m / (1 - 0.9**t)) / (np.sqrt(v / (1 - 0.999**t)) + 1e-8))
         row = {"generation": gen, "mean_return_kg": float(r.mean()), "best_return_kg": float(r.max()),
                "elapsed_s": time.perf_counter() - t0}
         if gen % a.check_every == 0 or gen == a.generations - 1:
@@ -155,6 +195,7 @@ def train(a) -> int:
         "farm": Path(a.farm).name, "scenario": a.scenario, "nights_per_episode": a.nights,
         "evenings": [a.first, a.last], "seeds_from": a.seed_base, "generations": a.generations,
         "population": a.population, "episodes_per_generation": a.episodes, "sigma": a.sigma,
+        "init_scale": a.init_scale, "readout_only": a.readout_only,
         "lr": a.lr, "rng_seed": a.seed, "wall_s": time.perf_counter() - t0,
         "command": "python -m guard.es train " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "python -m guard.es train",
     }
@@ -174,12 +215,14 @@ def compare(a) -> int:
     policy = Path(a.policy).read_text()
     seeds = list(range(a.seeds))
     pool = cf.ThreadPoolExecutor(max_workers=a.threads)
-    rows = []
+    rows, paired = [], []
     for farm in a.farms:
         twin = Twin(farm, scenario=a.scenario)
+        returns = {}
         for name, p in (("rules", None), ("learned", policy)):
             futs = [pool.submit(_season, twin, a.first, a.last, s, p) for s in seeds]
             res = [f.result() for f in futs]
+            returns[name] = np.array([x["return_kg"] for x in res])
             def col(f):
                 xs = np.array([f(x) for x in res], dtype=float)
                 return float(xs.mean()), float(xs.std(ddof=1)) if len(xs) > 1 else 0.0
@@ -195,6 +238,11 @@ def compare(a) -> int:
                 "policy_decisions": col(lambda x: x["policy_decisions"]),
                 "violations": int(sum(x["violations"] for x in res)),
             })
+        d = returns["learned"] - returns["rules"]
+        paired.append({
+            "farm": Path(farm).stem, "learned_minus_rules_kg": (float(d.mean()), float(d.std(ddof=1)) if len(d) > 1 else 0.0),
+            "seeds_learned_better": int((d > 0).sum()), "seeds": len(d),
+        })
     def fmt(c, k=1):
         return "-" if c is None else f"{c[0]:.{k}f} ± {c[1]:.{k}f}"
     lines = ["| farm | policy | seasons | return, kg | damage reduction, % | energy, MJ | flight, h | time to deter, s | shield overrides | violations |",
@@ -203,11 +251,15 @@ def compare(a) -> int:
         lines.append(f"| {r['farm']} | {r['policy']} | {r['seasons']} | {fmt(r['return_kg'])} | {fmt(r['damage_reduction_pct'])} | "
                      f"{fmt(r['energy_mj'], 0)} | {fmt(r['flight_h'], 0)} | {fmt(r['median_time_to_deter_s'], 0)} | "
                      f"{fmt(r['shield_overrides'], 0)} | {r['violations']} |")
+    lines += ["", "| farm | return, learned minus rules, kg (same seeds) | seeds where the learned policy earns more |", "| --- | --- | --- |"]
+    for p in paired:
+        lines.append(f"| {p['farm']} | {fmt(p['learned_minus_rules_kg'])} | {p['seeds_learned_better']} of {p['seeds']} |")
     table = "\n".join(lines)
     print(table)
     if a.out:
         Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(a.out).write_text(json.dumps({"rows": rows, "seeds": seeds, "evenings": [a.first, a.last]}, indent=2) + "\n")
+        Path(a.out).write_text(json.dumps({"rows": rows, "paired": paired, "seeds": seeds, "evenings": [a.first, a.last],
+                                           "policy": a.policy, "scenario": a.scenario}, indent=2) + "\n")
         Path(a.out).with_suffix(".md").write_text(table + "\n")
     return 0
 
@@ -226,8 +278,10 @@ def main(argv=None) -> int:
     t.add_argument("--population", type=int, default=16, help="even")
     t.add_argument("--episodes", type=int, default=6, help="episodes each member is scored on")
     t.add_argument("--sigma", type=float, default=0.1)
+    t.add_argument("--init-scale", type=float, default=1.0, help="margins of the rules the network starts as")
+    t.add_argument("--readout-only", action="store_true", help="search the output layer only")
     t.add_argument("--lr", type=float, default=0.03)
-    t.add_argument("--l2", type=float, default=0.005)
+    t.add_argument("--l2", type=float, default=0.0, help="weight decay")
     t.add_argument("--seed", type=int, default=0, help="the search's own random seed")
     t.add_argument("--seed-base", type=int, default=1_000_000, help="first twin seed of training")
     t.add_argument("--check-every", type=int, default=5)
