@@ -137,7 +137,8 @@ fn the_environments_pass_their_checkers_and_random_actions_break_no_rule() {
     }
 }
 
-/// A small sweep on a local Ray: every season comes back, the two whose
+/// A small sweep on a local Ray (two dock layouts, one and two drones,
+/// three seeds): every season comes back, the two whose
 /// workers were killed on their first try are retried, the table and the
 /// plot are written, and the results are those of the same seasons run one
 /// after another; a grid that names a missing farm is refused.
@@ -154,7 +155,9 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
         format!(
             "name = \"test sweep\"\nstart = \"2025-07-01\"\nend = \"2025-07-05\"\nseeds = 3\n\
              farms = [{farm:?}]\ndrones = [1, 2]\n\
-             [packs.small]\n\"mission.pack.capacity_ah\" = 5.0\n\"battery.capacity_ah\" = 5.0\n"
+             [packs.small]\n\"mission.pack.capacity_ah\" = 5.0\n\"battery.capacity_ah\" = 5.0\n\
+             [docks]\n\"as drawn\" = []\n\
+             moved = [[-92.81657, 44.85545], [-92.81641865868205, 44.85534978360412]]\n"
         ),
     )
     .expect("grid");
@@ -175,7 +178,7 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
         said
     };
     let said = sweep("ray", &["--kill-first", "2"]);
-    assert!(said.contains("6 of 6 seasons"), "{said}");
+    assert!(said.contains("12 of 12 seasons"), "{said}");
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("ray/summary.json")).expect("summary"),
     )
@@ -198,9 +201,14 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
             .collect()
     };
     let (ray, seq) = (table("ray"), table("seq"));
-    assert_eq!(ray.len(), 7);
+    assert_eq!(ray.len(), 13);
     assert_eq!(ray, seq, "Ray's seasons differ from the sequential run's");
     assert!(ray[1..].iter().all(|r| r[7] == "ok"), "{ray:?}");
+    // The moved docks fly another season than the drawn ones.
+    let by = |docks: &str| -> Vec<&String> {
+        ray[1..].iter().filter(|r| r[2] == docks).map(|r| &r[8]).collect()
+    };
+    assert_ne!(by("as drawn"), by("moved"));
 
     std::fs::write(&grid, "farms = [\"nowhere.geojson\"]\n").expect("grid");
     let o = std::process::Command::new(&py)

@@ -10,7 +10,7 @@
 //! grasp of the rules is measured. This module never does I/O; the caller
 //! reads the file.
 
-use super::{Action, Decision, FlightStatus, Observation, Policy};
+use super::{Action, Decision, Observation, Policy};
 use serde::{Deserialize, Serialize};
 
 /// The format tag a policy file must carry.
@@ -72,7 +72,6 @@ pub fn features(obs: &Observation) -> [f64; FEATURES] {
     for (i, ok) in obs.allowed.mask().into_iter().enumerate() {
         f[18 + i] = if ok { 1.0 } else { 0.0 };
     }
-    debug_assert_eq!(FlightStatus::ALL.len(), 8);
     f
 }
 
@@ -242,7 +241,7 @@ impl Policy for MlpPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::policy::Actions;
+    use crate::mission::policy::{Actions, FlightStatus};
 
     fn obs(decision: Decision, allowed: &[Action]) -> Observation {
         Observation {
