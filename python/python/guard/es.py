@@ -144,6 +144,11 @@ def train(a) -> int:
     history = []
     t0 = time.perf_counter()
 
+    def objective(result: dict) -> float:
+        # The return, less a price on every choice the shield had to
+        # replace (a policy that leans on the shield says little).
+        return result["return_kg"] - a.override_penalty_kg * result["shield_overrides"]
+
     def score(th: np.ndarray, episodes) -> float:
         js = to_json(th)
         futs = [pool.submit(twin.evaluate, s, a.nights, seed, js) for s, seed in episodes]
@@ -171,7 +176,7 @@ def train(a) -> int:
             [pool.submit(twin.evaluate, s, a.nights, seed, to_json(th)) for s, seed in episodes]
             for th in members
         ]
-        r = np.array([np.mean([f.result()["return_kg"] for f in fs]) for fs in futs])
+        r = np.array([np.mean([objective(f.result()) for f in fs]) for fs in futs])
         shaped = centred_ranks(r)
         grad = np.zeros(int(free.sum()))
         for k, e in enumerate(eps):
@@ -196,6 +201,7 @@ def train(a) -> int:
         "evenings": [a.first, a.last], "seeds_from": a.seed_base, "generations": a.generations,
         "population": a.population, "episodes_per_generation": a.episodes, "sigma": a.sigma,
         "init_scale": a.init_scale, "readout_only": a.readout_only,
+        "override_penalty_kg": a.override_penalty_kg,
         "lr": a.lr, "rng_seed": a.seed, "wall_s": time.perf_counter() - t0,
         "command": "python -m guard.es train " + " ".join(sys.argv[2:]) if len(sys.argv) > 2 else "python -m guard.es train",
     }
@@ -280,6 +286,7 @@ def main(argv=None) -> int:
     t.add_argument("--sigma", type=float, default=0.1)
     t.add_argument("--init-scale", type=float, default=1.0, help="margins of the rules the network starts as")
     t.add_argument("--readout-only", action="store_true", help="search the output layer only")
+    t.add_argument("--override-penalty-kg", type=float, default=0.0, help="price, in the search's objective, of each choice the shield replaces")
     t.add_argument("--lr", type=float, default=0.03)
     t.add_argument("--l2", type=float, default=0.0, help="weight decay")
     t.add_argument("--seed", type=int, default=0, help="the search's own random seed")
