@@ -206,7 +206,11 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
     assert!(ray[1..].iter().all(|r| r[7] == "ok"), "{ray:?}");
     // The moved docks fly another season than the drawn ones.
     let by = |docks: &str| -> Vec<&String> {
-        ray[1..].iter().filter(|r| r[2] == docks).map(|r| &r[8]).collect()
+        ray[1..]
+            .iter()
+            .filter(|r| r[2] == docks)
+            .map(|r| &r[8])
+            .collect()
     };
     assert_ne!(by("as drawn"), by("moved"));
 
