@@ -174,8 +174,10 @@ def run_job(job: dict, marks: str | None = None, kill: bool = False) -> dict:
     """One season, from the job's own copies of its files."""
     import guard
 
-    attempt = 1
-    if marks is not None:
+    # Tries are counted in files under ``marks``, where it exists: on this
+    # machine; a node of a cluster without that folder leaves them uncounted.
+    attempt = ""
+    if marks is not None and Path(marks).is_dir():
         mark = Path(marks) / f"{job['job']}"
         with open(mark, "a") as f:
             f.write("x")
@@ -223,7 +225,7 @@ def run_sequential(jobs: list[dict]) -> list[dict]:
     rows = []
     for job in jobs:
         try:
-            rows.append(_row(job, run_job(job)))
+            rows.append(_row(job, {**run_job(job), "attempts": 1}))
         except Exception as e:  # noqa: BLE001 - recorded, never dropped
             rows.append(_row(job, {"status": "missing", "error": f"{type(e).__name__}: {e}"}))
     return rows
