@@ -50,15 +50,18 @@ pub fn candidates(img: &GreyImage, p: &Params) -> Vec<Quad> {
 /// over runs, not pixels); tracing then needs only the mask, since every
 /// dark pixel next to a region is in it.
 pub fn outer_contours(
-    mask: &[bool],
+    mask: &[u8],
     w: usize,
     h: usize,
     min_len: f64,
     max_len: f64,
 ) -> Vec<Vec<[isize; 2]>> {
-    // Runs [x0, x1) of dark pixels, row by row.
-    let mut runs: Vec<(usize, usize, usize)> = Vec::new(); // (y, x0, x1)
-    let mut parent: Vec<u32> = Vec::new();
+    // Runs [x0, x1) of dark pixels, row by row, and each region's bounding
+    // box, kept at its root (merged as regions join, so no pass over the
+    // runs is needed afterwards).
+    let mut runs: Vec<[u32; 3]> = Vec::with_capacity(w * h / 16); // y, x0, x1
+    let mut parent: Vec<u32> = Vec::with_capacity(w * h / 16);
+    let mut bbox: Vec<[u32; 4]> = Vec::with_capacity(w * h / 16); // x0, y0, x1, y1
     fn find(parent: &mut [u32], mut a: u32) -> u32 {
         while parent[a as usize] != a {
             parent[a as usize] = parent[parent[a as usize] as usize];
@@ -71,49 +74,46 @@ pub fn outer_contours(
         let row = &mask[y * w..(y + 1) * w];
         let start = runs.len();
         let mut x = 0;
-        while let Some(off) = row[x..].iter().position(|&d| d) {
-            let x0 = x + off;
-            x = x0 + row[x0..].iter().position(|&d| !d).unwrap_or(w - x0);
-            runs.push((y, x0, x));
+        loop {
+            let x0 = next(row, x, 1);
+            if x0 >= w {
+                break;
+            }
+            x = next(row, x0, 0);
+            let (yy, a, b) = (y as u32, x0 as u32, x as u32);
+            runs.push([yy, a, b]);
             parent.push((runs.len() - 1) as u32);
+            bbox.push([a, yy, b - 1, yy]);
         }
         // Join with the previous row's runs that touch, diagonals included.
         let mut j = prev.start;
         for i in start..runs.len() {
-            let (_, a0, a1) = runs[i];
-            while j < prev.end && runs[j].2 < a0 {
+            let [_, a0, a1] = runs[i];
+            while j < prev.end && runs[j][2] < a0 {
                 j += 1;
             }
             let mut k = j;
-            while k < prev.end && runs[k].1 <= a1 {
+            while k < prev.end && runs[k][1] <= a1 {
                 let (ri, rk) = (find(&mut parent, i as u32), find(&mut parent, k as u32));
                 if ri != rk {
-                    let (lo, hi) = (ri.min(rk), ri.max(rk));
-                    parent[hi as usize] = lo;
+                    // The root is the region's first run in raster order.
+                    let (lo, hi) = (ri.min(rk) as usize, ri.max(rk) as usize);
+                    parent[hi] = lo as u32;
+                    let (a, b) = (bbox[lo], bbox[hi]);
+                    bbox[lo] = [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])];
                 }
                 k += 1;
             }
         }
         prev = start..runs.len();
     }
-    // Per region (the root's index is its first run in raster order, so
-    // its first pixel): the bounding box.
     let n = runs.len();
-    let mut bbox = vec![[usize::MAX, usize::MAX, 0, 0]; n];
-    for (i, &(y, x0, x1)) in runs.iter().enumerate() {
-        let r = find(&mut parent, i as u32) as usize;
-        let b = &mut bbox[r];
-        b[0] = b[0].min(x0);
-        b[1] = b[1].min(y);
-        b[2] = b[2].max(x1 - 1);
-        b[3] = b[3].max(y);
-    }
     let inside = |x: isize, y: isize| {
         x >= 0
             && y >= 0
             && (x as usize) < w
             && (y as usize) < h
-            && mask[y as usize * w + x as usize]
+            && mask[y as usize * w + x as usize] != 0
     };
     let mut out = Vec::new();
     for r in 0..n {
@@ -121,7 +121,7 @@ pub fn outer_contours(
             continue;
         }
         let b = bbox[r];
-        let box_len = 2.0 * ((b[2] - b[0]) + (b[3] - b[1])) as f64;
+        let box_len = 2.0 * f64::from((b[2] - b[0]) + (b[3] - b[1]));
         // The outer contour of a convex region has between half its box's
         // perimeter (a square turned 45 degrees) and the whole of it (one
         // along the axes) in pixels: too small or too large a box cannot
@@ -129,7 +129,7 @@ pub fn outer_contours(
         if box_len < min_len || box_len * 0.5 > max_len {
             continue;
         }
-        let s = [runs[r].1 as isize, runs[r].0 as isize];
+        let s = [runs[r][1] as isize, runs[r][0] as isize];
         let contour = trace(s, inside, (max_len * 2.0) as usize + 8);
         let len = contour.len() as f64;
         if len >= min_len && len <= max_len {
@@ -137,6 +137,28 @@ pub fn outer_contours(
         }
     }
     out
+}
+
+/// The first pixel at or after `x` of `row` (a mask of 0 and 1 bytes)
+/// whose value is `want`, or the row's length: eight pixels at a time,
+/// since runs of either kind are often longer than a pixel or two.
+fn next(row: &[u8], mut x: usize, want: u8) -> usize {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    // Bytes equal to `want` become non-zero.
+    let flip = if want == 1 { 0 } else { ONES };
+    while x + 8 <= row.len() {
+        let mut b = [0u8; 8];
+        b.copy_from_slice(&row[x..x + 8]);
+        let v = u64::from_le_bytes(b) ^ flip;
+        if v != 0 {
+            return x + (v.trailing_zeros() / 8) as usize;
+        }
+        x += 8;
+    }
+    while x < row.len() && row[x] != want {
+        x += 1;
+    }
+    x
 }
 
 /// Moore-neighbour tracing of the region `inside` from `s`, its first
@@ -323,14 +345,30 @@ fn quad_of(contour: &[[isize; 2]], img: &GreyImage, p: &Params) -> Option<Quad> 
 mod tests {
     use super::*;
 
-    fn square_mask(w: usize, h: usize, x0: usize, y0: usize, s: usize) -> Vec<bool> {
-        let mut m = vec![false; w * h];
+    fn square_mask(w: usize, h: usize, x0: usize, y0: usize, s: usize) -> Vec<u8> {
+        let mut m = vec![0; w * h];
         for y in y0..y0 + s {
             for x in x0..x0 + s {
-                m[y * w + x] = true;
+                m[y * w + x] = 1;
             }
         }
         m
+    }
+
+    #[test]
+    fn runs_are_found_eight_pixels_at_a_time_as_one_at_a_time() {
+        let mut rng = crate::rng::Rand::new(5, 0);
+        for len in [0, 1, 7, 8, 9, 17, 64, 77] {
+            for density in [0.05, 0.5, 0.95] {
+                let row: Vec<u8> = (0..len).map(|_| u8::from(rng.uniform() < density)).collect();
+                for x in 0..=len {
+                    for want in [0, 1] {
+                        let slow = (x..len).find(|&i| row[i] == want).unwrap_or(len);
+                        assert_eq!(next(&row, x, want), slow, "{row:?} from {x} for {want}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
@@ -354,7 +392,7 @@ mod tests {
         let mut m = square_mask(w, h, 5, 5, 20);
         for y in 9..21 {
             for x in 9..21 {
-                m[y * w + x] = false;
+                m[y * w + x] = 0;
             }
         }
         let cs = outer_contours(&m, w, h, 4.0, 400.0);

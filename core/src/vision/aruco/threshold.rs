@@ -55,13 +55,14 @@ impl Integral {
     }
 }
 
-/// The dark mask for one window size: `true` where the pixel is at least
-/// `c` darker than its window's mean. Compares `(v + c) * area` with the
-/// window's sum in integers (`c` to a sixteenth of a grey level), so no
-/// division per pixel.
-pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Vec<bool> {
+/// The dark mask for one window size: 1 where the pixel is at least `c`
+/// darker than its window's mean, else 0 (bytes, so that the regions'
+/// runs are found eight pixels at a time). Compares `(v + c) * area` with
+/// the window's sum in integers (`c` to a sixteenth of a grey level), so
+/// no division per pixel.
+pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Vec<u8> {
     let (w, h) = (img.width, img.height);
-    let mut out = vec![false; w * h];
+    let mut out = vec![0u8; w * h];
     let r = win / 2;
     let w1 = w + 1;
     let c16 = (c * 16.0).round() as i64;
@@ -76,7 +77,7 @@ pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Ve
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
             let sum = (bottom[x1] + top[x0] - top[x1] - bottom[x0]) as i64;
             let area = rows * (x1 - x0) as i64;
-            *d = (16 * i64::from(v) + c16) * area <= 16 * sum;
+            *d = u8::from((16 * i64::from(v) + c16) * area <= 16 * sum);
         }
     }
     out
@@ -99,8 +100,8 @@ mod tests {
         let integral = Integral::new(&img);
         assert!((integral.mean(10, 10, 3) - 20.0).abs() < 1e-9);
         let m = dark_mask(&img, &integral, 7, 7.0);
-        assert!(m[5 * w + 5] && m[10 * w + 5]);
-        assert!(!m[2 * w + 2] && !m[4 * w + 10]);
+        assert!(m[5 * w + 5] == 1 && m[10 * w + 5] == 1);
+        assert!(m[2 * w + 2] == 0 && m[4 * w + 10] == 0);
     }
 
     #[test]
@@ -116,7 +117,7 @@ mod tests {
                 for x in 0..w {
                     let (sum, area) = integral.window(x, y, win);
                     let want = (f64::from(data[y * w + x]) + 7.0) * area as f64 <= sum as f64;
-                    assert_eq!(m[y * w + x], want, "window {win} at ({x}, {y})");
+                    assert_eq!(m[y * w + x] == 1, want, "window {win} at ({x}, {y})");
                 }
             }
         }
