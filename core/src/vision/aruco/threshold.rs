@@ -9,20 +9,23 @@ use super::GreyImage;
 pub struct Integral {
     width: usize,
     height: usize,
-    /// `(width + 1) * (height + 1)` running sums.
-    sums: Vec<u64>,
+    /// `(width + 1) * (height + 1)` running sums, modulo 2^32: a window's
+    /// sum, the difference of four, is exact while it is below 2^32 (any
+    /// window of fewer than 16 million pixels), in half the memory of u64
+    /// and twice the lanes.
+    sums: Vec<u32>,
 }
 
 impl Integral {
     /// The integral image of `img`.
     pub fn new(img: &GreyImage) -> Self {
         let (w, h) = (img.width, img.height);
-        let mut sums = vec![0u64; (w + 1) * (h + 1)];
+        let mut sums = vec![0u32; (w + 1) * (h + 1)];
         for y in 0..h {
-            let mut row = 0u64;
+            let mut row = 0u32;
             for x in 0..w {
-                row += u64::from(img.data[y * w + x]);
-                sums[(y + 1) * (w + 1) + x + 1] = sums[y * (w + 1) + x + 1] + row;
+                row = row.wrapping_add(u32::from(img.data[y * w + x]));
+                sums[(y + 1) * (w + 1) + x + 1] = sums[y * (w + 1) + x + 1].wrapping_add(row);
             }
         }
         Integral {
@@ -48,11 +51,24 @@ impl Integral {
         let (x0, y0) = (x.saturating_sub(r), y.saturating_sub(r));
         let (x1, y1) = ((x + r + 1).min(self.width), (y + r + 1).min(self.height));
         let w1 = self.width + 1;
-        let s = self.sums[y1 * w1 + x1] + self.sums[y0 * w1 + x0]
-            - self.sums[y0 * w1 + x1]
-            - self.sums[y1 * w1 + x0];
-        (s, ((x1 - x0) * (y1 - y0)) as u64)
+        let s = box_sum(
+            &self.sums[y0 * w1..(y0 + 1) * w1],
+            &self.sums[y1 * w1..(y1 + 1) * w1],
+            x0,
+            x1,
+        );
+        (u64::from(s), ((x1 - x0) * (y1 - y0)) as u64)
     }
+}
+
+/// The sum between columns `x0..x1` of the rows of running sums `top` and
+/// `bottom` (exact while below 2^32; see [`Integral`]).
+#[inline]
+fn box_sum(top: &[u32], bottom: &[u32], x0: usize, x1: usize) -> u32 {
+    bottom[x1]
+        .wrapping_sub(bottom[x0])
+        .wrapping_sub(top[x1])
+        .wrapping_add(top[x0])
 }
 
 /// The dark mask for one window size: 1 where the pixel is at least `c`
@@ -66,18 +82,42 @@ pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Ve
     let r = win / 2;
     let w1 = w + 1;
     let c16 = (c * 16.0).round() as i64;
-    // A row at a time: the window's top and bottom rows of sums as slices.
+    // Inside the image by a window's half width, the window is whole: its
+    // area is the same and the test fits in i32 (sums below 2^18 for the
+    // windows used; wider windows take the i64 path everywhere).
+    let span = 2 * r + 1;
+    let fast = (span as i64).pow(2) * (16 * 255 + c16.abs()) < i64::from(i32::MAX) && w > 2 * r;
     for y in 0..h {
         let (y0, y1) = (y.saturating_sub(r), (y + r + 1).min(h));
         let top = &integral.sums[y0 * w1..(y0 + 1) * w1];
         let bottom = &integral.sums[y1 * w1..(y1 + 1) * w1];
         let rows = (y1 - y0) as i64;
         let row = &img.data[y * w..(y + 1) * w];
-        for (x, (d, &v)) in out[y * w..(y + 1) * w].iter_mut().zip(row).enumerate() {
+        let dst = &mut out[y * w..(y + 1) * w];
+        let edge = |x: usize| {
             let (x0, x1) = (x.saturating_sub(r), (x + r + 1).min(w));
-            let sum = (bottom[x1] + top[x0] - top[x1] - bottom[x0]) as i64;
+            let sum = i64::from(box_sum(top, bottom, x0, x1));
             let area = rows * (x1 - x0) as i64;
-            *d = u8::from((16 * i64::from(v) + c16) * area <= 16 * sum);
+            u8::from((16 * i64::from(row[x]) + c16) * area <= 16 * sum)
+        };
+        if !fast {
+            for (x, d) in dst.iter_mut().enumerate() {
+                *d = edge(x);
+            }
+            continue;
+        }
+        for x in (0..r).chain(w - r..w) {
+            dst[x] = edge(x);
+        }
+        let area = (rows * span as i64) as i32;
+        let c = c16 as i32;
+        let n = w - 2 * r;
+        // x runs over r..w - r; the window over x - r..x + r + 1.
+        let (t0, t1) = (&top[..n], &top[span..span + n]);
+        let (b0, b1) = (&bottom[..n], &bottom[span..span + n]);
+        for (k, d) in dst[r..w - r].iter_mut().enumerate() {
+            let sum = b1[k].wrapping_sub(b0[k]).wrapping_sub(t1[k]).wrapping_add(t0[k]) as i32;
+            *d = u8::from((16 * i32::from(row[r + k]) + c) * area <= 16 * sum);
         }
     }
     out
@@ -111,7 +151,7 @@ mod tests {
         let data: Vec<u8> = (0..w * h).map(|_| (rng.uniform() * 256.0) as u8).collect();
         let img = GreyImage::new(w, h, &data).expect("image");
         let integral = Integral::new(&img);
-        for win in [3, 13, 23, 41] {
+        for win in [3, 4, 13, 23, 41, 81] {
             let m = dark_mask(&img, &integral, win, 7.0);
             for y in 0..h {
                 for x in 0..w {
