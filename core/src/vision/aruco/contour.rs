@@ -130,7 +130,7 @@ pub fn outer_contours(
             continue;
         }
         let s = [runs[r][1] as isize, runs[r][0] as isize];
-        let contour = trace(s, inside, (max_len * 2.0) as usize + 8);
+        let contour = trace(s, inside, (max_len * 2.0) as usize + 8, box_len as usize);
         let len = contour.len() as f64;
         if len >= min_len && len <= max_len {
             out.push(contour);
@@ -165,9 +165,21 @@ fn next(row: &[u8], mut x: usize, want: u8) -> usize {
 /// pixel in raster order (so its west neighbour is outside), clockwise as
 /// seen in the image; stops when the first move repeats (Jacob's
 /// criterion) or after `cap` pixels.
-fn trace(s: [isize; 2], inside: impl Fn(isize, isize) -> bool, cap: usize) -> Vec<[isize; 2]> {
+fn trace(
+    s: [isize; 2],
+    inside: impl Fn(isize, isize) -> bool,
+    cap: usize,
+    expect: usize,
+) -> Vec<[isize; 2]> {
     let dir_of = |dx: isize, dy: isize| DIRS.iter().position(|&d| d == (dx, dy)).unwrap_or(0);
-    let mut contour = vec![s];
+    // After a move in direction d, the search starts at the last outside
+    // pixel looked at, as seen from the new pixel: a function of d alone.
+    let resume: [usize; 8] = std::array::from_fn(|d| {
+        let back = DIRS[(d + 7) % 8];
+        dir_of(back.0 - DIRS[d].0, back.1 - DIRS[d].1)
+    });
+    let mut contour = Vec::with_capacity(expect.min(cap) + 1);
+    contour.push(s);
     let (mut c, mut start_dir, mut first_move) = (s, 4usize, None);
     // A single pixel has no neighbour to move to.
     while let Some(d) = (0..8)
@@ -181,11 +193,8 @@ fn trace(s: [isize; 2], inside: impl Fn(isize, isize) -> bool, cap: usize) -> Ve
                 Some(_) => {}
             }
         }
-        let n = [c[0] + DIRS[d].0, c[1] + DIRS[d].1];
-        // The last outside pixel looked at, as seen from the new pixel.
-        let back = DIRS[(d + 7) % 8];
-        start_dir = dir_of(c[0] + back.0 - n[0], c[1] + back.1 - n[1]);
-        c = n;
+        c = [c[0] + DIRS[d].0, c[1] + DIRS[d].1];
+        start_dir = resume[d];
         contour.push(c);
         if contour.len() > cap {
             break;
@@ -249,8 +258,13 @@ fn seg_dist2(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// Douglas-Peucker on the open polyline `pts[i..=j]` (indices into a
-/// closed contour, wrapping), pushing kept vertex indices after `i`.
-fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>) {
+/// closed contour, wrapping), pushing kept vertex indices after `i`; it
+/// gives up once `out` holds more than `limit` (the caller then discards
+/// the polygon, so what it would have become does not matter).
+fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>, limit: usize) {
+    if out.len() > limit {
+        return;
+    }
     let n = pts.len();
     let span = (j + n - i) % n;
     if span < 2 {
@@ -267,8 +281,8 @@ fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>) {
         }
     }
     if far_d > eps * eps {
-        dp(pts, i, far, eps, out);
-        dp(pts, far, j, eps, out);
+        dp(pts, i, far, eps, out, limit);
+        dp(pts, far, j, eps, out, limit);
     } else {
         out.push(j);
     }
@@ -276,9 +290,15 @@ fn dp(pts: &[[f64; 2]], i: usize, j: usize, eps: f64, out: &mut Vec<usize>) {
 
 /// The closed contour simplified with tolerance `eps`.
 pub fn approx_polygon(contour: &[[isize; 2]], eps: f64) -> Vec<[f64; 2]> {
+    approx_polygon_upto(contour, eps, usize::MAX).unwrap_or_default()
+}
+
+/// [`approx_polygon`], or None as soon as it would have more than
+/// `most` vertices.
+fn approx_polygon_upto(contour: &[[isize; 2]], eps: f64, most: usize) -> Option<Vec<[f64; 2]>> {
     let pts: Vec<[f64; 2]> = contour.iter().map(|p| [p[0] as f64, p[1] as f64]).collect();
     if pts.len() < 3 {
-        return pts;
+        return (pts.len() <= most).then_some(pts);
     }
     // Squared distances: only compared.
     let d = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2);
@@ -290,19 +310,24 @@ pub fn approx_polygon(contour: &[[isize; 2]], eps: f64) -> Vec<[f64; 2]> {
         .max_by(|&x, &y| d(pts[a], pts[x]).total_cmp(&d(pts[a], pts[y])))
         .unwrap_or(0);
     if a == b {
-        return vec![pts[a]];
+        return Some(vec![pts[a]]);
     }
     let mut keep = vec![a];
-    dp(&pts, a, b, eps, &mut keep);
-    dp(&pts, b, a, eps, &mut keep);
+    // `keep` ends with `a` again: one more than the vertices.
+    let limit = most.saturating_add(1);
+    dp(&pts, a, b, eps, &mut keep, limit);
+    dp(&pts, b, a, eps, &mut keep, limit);
+    if keep.len() > limit {
+        return None;
+    }
     keep.pop(); // `a` again
-    keep.into_iter().map(|k| pts[k]).collect()
+    Some(keep.into_iter().map(|k| pts[k]).collect())
 }
 
 /// The contour as a candidate quad, when it is one.
 fn quad_of(contour: &[[isize; 2]], img: &GreyImage, p: &Params) -> Option<Quad> {
     let eps = pixel_length(contour) * p.polygon_accuracy_rate;
-    let poly = approx_polygon(contour, eps);
+    let poly = approx_polygon_upto(contour, eps, 4)?;
     if poly.len() != 4 {
         return None;
     }
