@@ -100,7 +100,12 @@ pub fn outer_contours(
                     let (lo, hi) = (ri.min(rk) as usize, ri.max(rk) as usize);
                     parent[hi] = lo as u32;
                     let (a, b) = (bbox[lo], bbox[hi]);
-                    bbox[lo] = [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])];
+                    bbox[lo] = [
+                        a[0].min(b[0]),
+                        a[1].min(b[1]),
+                        a[2].max(b[2]),
+                        a[3].max(b[3]),
+                    ];
                 }
                 k += 1;
             }
@@ -108,13 +113,13 @@ pub fn outer_contours(
         prev = start..runs.len();
     }
     let n = runs.len();
-    let inside = |x: isize, y: isize| {
-        x >= 0
-            && y >= 0
-            && (x as usize) < w
-            && (y as usize) < h
-            && mask[y as usize * w + x as usize] != 0
-    };
+    // The mask with a border of light pixels, so tracing needs no bounds
+    // checks: a neighbour is one index offset away.
+    let pw = w + 2;
+    let mut padded = vec![0u8; pw * (h + 2)];
+    for y in 0..h {
+        padded[(y + 1) * pw + 1..(y + 1) * pw + 1 + w].copy_from_slice(&mask[y * w..(y + 1) * w]);
+    }
     let mut out = Vec::new();
     for r in 0..n {
         if parent[r] as usize != r {
@@ -130,7 +135,13 @@ pub fn outer_contours(
             continue;
         }
         let s = [runs[r][1] as isize, runs[r][0] as isize];
-        let contour = trace(s, inside, (max_len * 2.0) as usize + 8, box_len as usize);
+        let contour = trace(
+            &padded,
+            pw,
+            s,
+            (max_len * 2.0) as usize + 8,
+            box_len as usize,
+        );
         let len = contour.len() as f64;
         if len >= min_len && len <= max_len {
             out.push(contour);
@@ -161,16 +172,15 @@ fn next(row: &[u8], mut x: usize, want: u8) -> usize {
     x
 }
 
-/// Moore-neighbour tracing of the region `inside` from `s`, its first
-/// pixel in raster order (so its west neighbour is outside), clockwise as
-/// seen in the image; stops when the first move repeats (Jacob's
-/// criterion) or after `cap` pixels.
-fn trace(
-    s: [isize; 2],
-    inside: impl Fn(isize, isize) -> bool,
-    cap: usize,
-    expect: usize,
-) -> Vec<[isize; 2]> {
+/// Moore-neighbour tracing of the region of `padded` (the mask with a
+/// light border, `pw` wide) from `s`, its first pixel in raster order (so
+/// its west neighbour is outside), clockwise as seen in the image; stops
+/// when the first move repeats (Jacob's criterion) or after `cap` pixels
+/// (`expect` sizes the first allocation).
+fn trace(padded: &[u8], pw: usize, s: [isize; 2], cap: usize, expect: usize) -> Vec<[isize; 2]> {
+    // Index of (x, y) in the padded mask, and of each neighbour from it.
+    let at = |p: [isize; 2]| (p[1] + 1) as usize * pw + (p[0] + 1) as usize;
+    let step: [isize; 8] = DIRS.map(|(dx, dy)| dy * pw as isize + dx);
     let dir_of = |dx: isize, dy: isize| DIRS.iter().position(|&d| d == (dx, dy)).unwrap_or(0);
     // After a move in direction d, the search starts at the last outside
     // pixel looked at, as seen from the new pixel: a function of d alone.
@@ -181,10 +191,11 @@ fn trace(
     let mut contour = Vec::with_capacity(expect.min(cap) + 1);
     contour.push(s);
     let (mut c, mut start_dir, mut first_move) = (s, 4usize, None);
+    let mut ci = at(s);
     // A single pixel has no neighbour to move to.
     while let Some(d) = (0..8)
         .map(|i| (start_dir + i) % 8)
-        .find(|&d| inside(c[0] + DIRS[d].0, c[1] + DIRS[d].1))
+        .find(|&d| padded[ci.wrapping_add_signed(step[d])] != 0)
     {
         if c == s {
             match first_move {
@@ -194,6 +205,7 @@ fn trace(
             }
         }
         c = [c[0] + DIRS[d].0, c[1] + DIRS[d].1];
+        ci = ci.wrapping_add_signed(step[d]);
         start_dir = resume[d];
         contour.push(c);
         if contour.len() > cap {
@@ -385,7 +397,9 @@ mod tests {
         let mut rng = crate::rng::Rand::new(5, 0);
         for len in [0, 1, 7, 8, 9, 17, 64, 77] {
             for density in [0.05, 0.5, 0.95] {
-                let row: Vec<u8> = (0..len).map(|_| u8::from(rng.uniform() < density)).collect();
+                let row: Vec<u8> = (0..len)
+                    .map(|_| u8::from(rng.uniform() < density))
+                    .collect();
                 for x in 0..=len {
                     for want in [0, 1] {
                         let slow = (x..len).find(|&i| row[i] == want).unwrap_or(len);

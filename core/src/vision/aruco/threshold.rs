@@ -116,7 +116,10 @@ pub fn dark_mask(img: &GreyImage, integral: &Integral, win: usize, c: f64) -> Ve
         let (t0, t1) = (&top[..n], &top[span..span + n]);
         let (b0, b1) = (&bottom[..n], &bottom[span..span + n]);
         for (k, d) in dst[r..w - r].iter_mut().enumerate() {
-            let sum = b1[k].wrapping_sub(b0[k]).wrapping_sub(t1[k]).wrapping_add(t0[k]) as i32;
+            let sum = b1[k]
+                .wrapping_sub(b0[k])
+                .wrapping_sub(t1[k])
+                .wrapping_add(t0[k]) as i32;
             *d = u8::from((16 * i32::from(row[r + k]) + c) * area <= 16 * sum);
         }
     }
