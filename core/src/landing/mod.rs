@@ -50,6 +50,11 @@ pub struct LandingConfig {
     pub acquire_alt_m: f64,
     /// Seconds to wait above the pad for a first fix before aborting.
     pub acquire_timeout_s: f64,
+    /// Seconds the approach may take to bring the estimate within 0.5 m
+    /// and 0.3 m of the acquisition point before the attempt is given up
+    /// (an autopilot whose position hold wanders wider would otherwise
+    /// keep the landing waiting for ever).
+    pub approach_timeout_s: f64,
     /// Descent speed while centred, m/s.
     pub descend_mps: f64,
     /// Lateral error allowed while descending: this much ...
@@ -98,6 +103,7 @@ impl Default for LandingConfig {
         LandingConfig {
             acquire_alt_m: 3.0,
             acquire_timeout_s: 10.0,
+            approach_timeout_s: 45.0,
             descend_mps: 0.5,
             cone_base_m: 0.03,
             cone_slope: 0.1,
@@ -125,6 +131,7 @@ impl LandingConfig {
         let positive = [
             ("acquire_alt_m", self.acquire_alt_m),
             ("acquire_timeout_s", self.acquire_timeout_s),
+            ("approach_timeout_s", self.approach_timeout_s),
             ("descend_mps", self.descend_mps),
             ("touchdown_alt_m", self.touchdown_alt_m),
             ("touchdown_mps", self.touchdown_mps),
@@ -211,6 +218,8 @@ pub enum Step {
 /// Why an attempt was given up.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum AbortReason {
+    /// Not over the acquisition point within `approach_timeout_s`.
+    NotReached,
     /// No fix within `acquire_timeout_s` at the acquisition height.
     NotAcquired,
     /// The fix was lost for `lost_abort_s`.
@@ -222,9 +231,16 @@ pub enum AbortReason {
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Stage {
-    Approach,
-    Acquire { since: f64 },
-    Descend { since: f64 },
+    /// Since when (set at the first step of the approach).
+    Approach {
+        since: Option<f64>,
+    },
+    Acquire {
+        since: f64,
+    },
+    Descend {
+        since: f64,
+    },
     Done,
 }
 
@@ -268,7 +284,7 @@ impl LandingController {
             cfg,
             pad_m: DVec2::from_array(pad_m),
             divert_m: DVec2::from_array(divert_m),
-            stage: Stage::Approach,
+            stage: Stage::Approach { since: None },
             attempt: 1,
             tag_m: None,
             last_fix: None,
@@ -347,11 +363,15 @@ impl LandingController {
         let at = |xy: DVec2, z: f64| [xy.x, xy.y, z];
         match self.stage {
             Stage::Done => Step::Divert(at(self.divert_m, 0.0)),
-            Stage::Approach => {
+            Stage::Approach { since } => {
+                let since = since.unwrap_or(t_s);
+                self.stage = Stage::Approach { since: Some(since) };
                 let close = est.truncate().distance(target) < 0.5
                     && (est.z - self.cfg.acquire_alt_m).abs() < 0.3;
                 if close {
                     self.stage = Stage::Acquire { since: t_s };
+                } else if t_s - since > self.cfg.approach_timeout_s {
+                    return self.abort(AbortReason::NotReached);
                 }
                 self.alt_m = self.cfg.acquire_alt_m;
                 Step::Setpoint(at(target, self.cfg.acquire_alt_m))
@@ -453,7 +473,7 @@ impl LandingController {
             return Step::Divert([self.divert_m.x, self.divert_m.y, 0.0]);
         }
         self.attempt += 1;
-        self.stage = Stage::Approach;
+        self.stage = Stage::Approach { since: None };
         self.last_fix = None;
         self.low_since = None;
         self.lost = false;
@@ -489,6 +509,33 @@ mod tests {
             }
         }
         (steps, p)
+    }
+
+    /// An autopilot whose position hold wanders 0.8 m from every setpoint
+    /// never brings the estimate over the acquisition point: each attempt
+    /// times out and the landing diverts beside the dock, never hangs (as
+    /// it did against PX4 SITL before the approach had a timeout).
+    #[test]
+    fn an_approach_that_never_arrives_gives_up_and_diverts() {
+        let mut c = LandingController::new(LandingConfig::default(), [0.0, 0.0], [3.0, 0.0]);
+        let mut p = [0.8, 0.0, 3.0];
+        let mut aborts = Vec::new();
+        for k in 0..20_000 {
+            let t = k as f64 * 0.1;
+            match c.step(t, p, None) {
+                Step::Setpoint(q) => p = [q[0] + 0.8, q[1], q[2]],
+                Step::Abort { reason, .. } => aborts.push((t, reason)),
+                Step::Divert(q) => {
+                    assert_eq!(aborts.len(), 2, "{aborts:?}");
+                    assert!(aborts.iter().all(|a| a.1 == AbortReason::NotReached));
+                    assert_eq!([q[0], q[1]], [3.0, 0.0]);
+                    assert!(t < 3.0 * 46.0, "diverted after {t} s");
+                    return;
+                }
+                Step::Touchdown(_) => panic!("touched down without a fix"),
+            }
+        }
+        panic!("still approaching after 2,000 s: {aborts:?}");
     }
 
     #[test]
