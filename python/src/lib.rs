@@ -20,7 +20,7 @@ use guard_core::mission::{Action, Observation, Policy, RulePolicy, Weather};
 use guard_core::plan::Plan;
 use guard_core::time::{Date, Timestamp};
 use guard_twin::episode::{Nights, NightsOutcome, Setting};
-use guard_twin::{ExternalPolicy, Ledger, PolicyKind, Scenario, run_season};
+use guard_twin::{ExternalPolicy, Ledger, PolicyKind, RewardWeights, Scenario, run_season};
 use pyo3::exceptions::{PyOSError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -184,6 +184,7 @@ fn summary(s: &Setting, with: &NightsOutcome, without: &NightsOutcome) -> Value 
     tdt.sort_by(f64::total_cmp);
     serde_json::json!({
         "return_kg": s.episode_return(&with.ledger, &without.ledger),
+        "cost_kg": s.sc.reward.cost_kg(&with.ledger),
         "ledger": with.ledger,
         "damage_kg_without_drone": without.ledger.damage_kg,
         "damage_reduction_pct": if dm_without > 0.0 {
@@ -318,6 +319,7 @@ impl Twin {
                     weather: weather.as_deref().map(|v| v.as_slice()),
                 };
                 let asker = Rc::new(RefCell::new(Asker {
+                    reward: sc.reward,
                     out: to_py_tx.clone(),
                     back: to_world_rx,
                     gone: false,
@@ -350,6 +352,7 @@ enum Msg {
         drone: usize,
         obs: Observation,
         ledger: Ledger,
+        cost_kg: f64,
     },
     Done(Result<Value, String>),
 }
@@ -357,6 +360,7 @@ enum Msg {
 /// Hands each decision to Python and waits for its answer; once Python has
 /// gone (the episode dropped or reset), flies the rules to a quick end.
 struct Asker {
+    reward: RewardWeights,
     out: SyncSender<Msg>,
     back: Receiver<usize>,
     gone: bool,
@@ -369,6 +373,7 @@ impl ExternalPolicy for Asker {
                 drone,
                 obs: *obs,
                 ledger: ledger.clone(),
+                cost_kg: self.reward.cost_kg(ledger),
             });
             match asked.ok().and_then(|_| self.back.recv().ok()) {
                 Some(a) => return Action::from_index(a).unwrap_or(Action::Continue),
@@ -443,7 +448,12 @@ impl Episode {
         *lock(&mut self.rx) = Some(rx);
         let msg = msg.map_err(|_| silent())?;
         let v = match msg {
-            Msg::Decide { drone, obs, ledger } => {
+            Msg::Decide {
+                drone,
+                obs,
+                ledger,
+                cost_kg,
+            } => {
                 self.waiting = Some(drone);
                 serde_json::json!({
                     "done": false,
@@ -453,6 +463,7 @@ impl Episode {
                     "allowed": obs.allowed.mask(),
                     "observation": obs,
                     "ledger": ledger,
+                    "cost_kg": cost_kg,
                 })
             }
             Msg::Done(r) => {

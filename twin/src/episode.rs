@@ -149,17 +149,25 @@ mod tests {
         }
     }
 
-    #[test]
-    fn rules_from_outside_fly_as_the_rules_and_random_actions_break_no_rule() {
+    /// The paper farm, planned, with the default scenario.
+    fn with_setting(f: impl FnOnce(&Setting)) {
         let farm = farm();
         let sc = Scenario::default();
         let plan = guard_core::plan::plan(&farm, &sc.plan).expect("plan");
-        let s = Setting {
+        f(&Setting {
             farm: &farm,
             plan: &plan,
             sc: &sc,
             weather: None,
-        };
+        });
+    }
+
+    #[test]
+    fn rules_from_outside_fly_as_the_rules_and_random_actions_break_no_rule() {
+        with_setting(rules_and_random);
+    }
+
+    fn rules_and_random(s: &Setting) {
         let nights = Nights {
             from: "2025-07-01".parse().expect("valid"),
             count: 3,
@@ -199,15 +207,10 @@ mod tests {
 
     #[test]
     fn a_stop_ends_the_run_early() {
-        let farm = farm();
-        let sc = Scenario::default();
-        let plan = guard_core::plan::plan(&farm, &sc.plan).expect("plan");
-        let s = Setting {
-            farm: &farm,
-            plan: &plan,
-            sc: &sc,
-            weather: None,
-        };
+        with_setting(stop_early);
+    }
+
+    fn stop_early(s: &Setting) {
         let nights = Nights {
             from: "2025-07-01".parse().expect("valid"),
             count: 30,

@@ -57,7 +57,6 @@ class _Core:
         if nights < 1:
             raise ValueError("nights must be at least 1")
         self.twin = Twin(farm, scenario=scenario, drones=drones)
-        self.reward_weights = self.twin.reward
         starts = _dates(first, last)
         if len(starts) < nights:
             raise ValueError(f"{first}..{last} holds fewer than {nights} evenings")
@@ -68,14 +67,6 @@ class _Core:
         self.last = None
         self.overrides = 0
         self.decisions = 0
-
-    def _cost(self, ledger: dict) -> float:
-        w = self.reward_weights
-        return (
-            ledger["damage_kg"]
-            + w["energy_kg_per_mj"] * ledger["energy_kj"] / 1000.0
-            + w["wear_kg_per_flight_h"] * ledger["flight_s"] / 3600.0
-        )
 
     def start(self, rng: np.random.Generator, options: dict | None):
         """Starts an episode; retries later evenings when one has no decision
@@ -113,10 +104,10 @@ class _Core:
             self.overrides += 1
         out = self.episode.step(a)
         if out["done"]:
-            reward = self.cost - self._cost(out["ledger"]) + out["damage_kg_without_drone"]
+            reward = self.cost - out["cost_kg"] + out["damage_kg_without_drone"]
             self.last = None
         else:
-            cost = self._cost(out["ledger"])
+            cost = out["cost_kg"]
             reward = self.cost - cost
             self.cost = cost
             self.decisions += 1
