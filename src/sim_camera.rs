@@ -250,6 +250,56 @@ mod tests {
         }
     }
 
+    /// Where the landing waits for its touchdown (and a decimetre lower,
+    /// where PX4 SITL's height hold sagged to), the camera sees the whole
+    /// tag at night across the descent's cone: the wait height is set by
+    /// this, and a tag lost there costs a climb of a metre and ten seconds.
+    #[test]
+    fn the_tag_stays_in_view_where_the_landing_waits_to_touch_down() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/fixtures/farms/guard-paper.geojson"
+        );
+        let farm = crate::files::read_farm(std::path::Path::new(path)).expect("farm");
+        let pad = farm.stations[0].position;
+        let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), LightKind::Night, 0.1)
+        {
+            Ok(c) => c,
+            Err(e) => {
+                assert!(
+                    std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+                    "GUARD_REQUIRE_RENDER is set but the camera fails: {e}"
+                );
+                eprintln!("skipped: {e}");
+                return;
+            }
+        };
+        let cfg = guard_core::landing::LandingConfig::default();
+        let wait = cfg.wait_height_m();
+        for h in [wait, wait - 0.1] {
+            // The descent's cone at this height, and a little more.
+            let cone = cfg.cone_base_m + cfg.cone_slope * h + 0.02;
+            for (dx, dy) in [(0.0, 0.0), (cone, 0.0), (0.0, cone), (-cone, 0.0), (0.0, -cone)] {
+                let p = DVec3::new(pad.x - dx, pad.y - dy, h);
+                let t0 = std::time::Instant::now();
+                while !cam.request(Timestamp(0), p, 0.3) {
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+                let seen = loop {
+                    if let Some(r) = cam.poll() {
+                        break r.expect("a frame");
+                    }
+                    assert!(t0.elapsed().as_secs() < 30, "no frame in 30 s");
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                };
+                assert!(
+                    seen.tag_in_camera_m.is_some(),
+                    "at {h:.2} m, {dx:.3}, {dy:.3} m off the tag: not seen"
+                );
+            }
+        }
+    }
+
     const SIM: Intrinsics = Intrinsics {
         width_px: 640,
         height_px: 480,

@@ -34,6 +34,9 @@ const TREND_S: f64 = 0.6;
 const TREND_MIN_FIXES: usize = 3;
 const TREND_MIN_SPAN_S: f64 = 0.2;
 
+/// The least climb for a lost tag, m (see `climb_for_lost_tag`).
+const LOST_CLIMB_MIN_M: f64 = 0.2;
+
 /// The descent waits for the touchdown at this fraction of its height.
 const WAIT_BELOW_TOUCHDOWN: f64 = 0.8;
 
@@ -61,7 +64,12 @@ pub struct LandingConfig {
     pub cone_base_m: f64,
     /// ... plus this much a metre of height.
     pub cone_slope: f64,
-    /// Below this height the last fix steers the touchdown, m.
+    /// Below this height the last fix steers the touchdown, m. The
+    /// descent waits for its moment a little lower
+    /// ([`LandingConfig::wait_height_m`]), where the downward camera must
+    /// still see the whole tag with the autopilot's height hold sagging a
+    /// decimetre (PX4 SITL's did: from 0.3 m the tag went out of view at
+    /// 0.15 m and each loss cost a climb).
     pub touchdown_alt_m: f64,
     /// Speed of the last descent to the pad, m/s (short, so a gust has
     /// little time to push).
@@ -80,7 +88,9 @@ pub struct LandingConfig {
     pub touchdown_relaxed_m: f64,
     /// Seconds without a fix before climbing.
     pub lost_hold_s: f64,
-    /// Climb a lost tag this far, m, at most up to the acquisition height.
+    /// Climb a lost tag at most this far, m: no more than doubling the
+    /// height (at least 0.2 m up), and no higher than the acquisition
+    /// height.
     pub lost_climb_m: f64,
     /// Seconds without a fix before aborting the attempt.
     pub lost_abort_s: f64,
@@ -107,7 +117,7 @@ impl Default for LandingConfig {
             descend_mps: 0.5,
             cone_base_m: 0.03,
             cone_slope: 0.1,
-            touchdown_alt_m: 0.3,
+            touchdown_alt_m: 0.45,
             touchdown_mps: 1.5,
             fresh_fix_s: 0.3,
             touchdown_tolerance_m: 0.03,
@@ -126,6 +136,12 @@ impl Default for LandingConfig {
 }
 
 impl LandingConfig {
+    /// The height above the pad the descent holds at while it waits for a
+    /// still, centred moment to touch down, m.
+    pub fn wait_height_m(&self) -> f64 {
+        self.touchdown_alt_m * WAIT_BELOW_TOUCHDOWN
+    }
+
     /// Checks the settings; names the first bad one.
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
@@ -366,8 +382,17 @@ impl LandingController {
             Stage::Approach { since } => {
                 let since = since.unwrap_or(t_s);
                 self.stage = Stage::Approach { since: Some(since) };
-                let close = est.truncate().distance(target) < 0.5
-                    && (est.z - self.cfg.acquire_alt_m).abs() < 0.3;
+                // At the height by the estimate (an autopilot flying the
+                // setpoints) or by the camera's latest fix (one whose
+                // velocity servo holds the camera there): PX4 SITL's
+                // estimate read 0.8 m high while its servo held the camera
+                // at 3 m, and an approach judged by the estimate alone
+                // never arrived. The setpoints stay in the estimate's
+                // frame: leaning them on the camera's bias here would feed
+                // the bias back into itself.
+                let at_height = |z: f64| (z - self.cfg.acquire_alt_m).abs() < 0.3;
+                let by_camera = self.last_fix.is_some() && at_height(est.z - self.height_bias);
+                let close = est.truncate().distance(target) < 0.5 && (at_height(est.z) || by_camera);
                 if close {
                     self.stage = Stage::Acquire { since: t_s };
                 } else if t_s - since > self.cfg.approach_timeout_s {
@@ -404,8 +429,7 @@ impl LandingController {
                         if self.losses > self.cfg.max_losses {
                             return self.abort(AbortReason::Lost);
                         }
-                        self.alt_m =
-                            (self.alt_m + self.cfg.lost_climb_m).min(self.cfg.acquire_alt_m);
+                        self.alt_m = self.climb_for_lost_tag();
                     }
                     return Step::Setpoint(at(target, self.alt_m + self.height_bias));
                 }
@@ -458,12 +482,26 @@ impl LandingController {
                     // the wait for a still, centred moment happens where
                     // the camera still sees the whole tag with margin.
                     self.alt_m = (self.alt_m - self.cfg.descend_mps * 0.1)
-                        .max(self.cfg.touchdown_alt_m * WAIT_BELOW_TOUCHDOWN)
+                        .max(self.cfg.wait_height_m())
                         .min(h + 0.2);
                 }
                 Step::Setpoint(at(target, self.alt_m + self.height_bias))
             }
         }
+    }
+
+    /// Where to climb to for a lost tag: `lost_climb_m` higher, but no
+    /// more than twice the height (at least `LOST_CLIMB_MIN_M` up), and
+    /// never above the acquisition height. Doubling the height doubles the
+    /// view's width, which is what the climb is for; near the pad, where
+    /// the tag leaves the view as the height hold sags a few centimetres,
+    /// a climb of a metre and back cost PX4 SITL ten seconds a time.
+    fn climb_for_lost_tag(&self) -> f64 {
+        let doubled = (2.0 * self.alt_m).max(self.alt_m + LOST_CLIMB_MIN_M);
+        (self.alt_m + self.cfg.lost_climb_m)
+            .min(doubled)
+            .min(self.cfg.acquire_alt_m)
+            .max(self.alt_m)
     }
 
     fn abort(&mut self, reason: AbortReason) -> Step {
@@ -604,15 +642,19 @@ mod tests {
         let cfg = LandingConfig::default();
         let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
         let mut p = [0.0, 0.0, 3.0];
+        let mut track = vec![p; 4];
         let (mut aborts, mut diverted) = (Vec::new(), false);
         for k in 0..2500 {
             let t = k as f64 * 0.1;
-            // Centred, but every frame 0.35 s old when its fix comes.
+            // Centred, but every frame 0.4 s old when its fix comes (as
+            // the frame saw it: where the vehicle was four steps ago).
+            let then = track[track.len() - 4];
             let fix = TagFix {
-                offset_m: [-p[0], -p[1]],
-                height_m: p[2],
-                age_s: cfg.fresh_fix_s + 0.05,
+                offset_m: [-then[0], -then[1]],
+                height_m: then[2],
+                age_s: 0.4,
             };
+            assert!(fix.age_s > cfg.fresh_fix_s);
             match c.step(t, p, Some(fix)) {
                 Step::Setpoint(q) => p = q,
                 Step::Touchdown(_) => panic!("touched down on a stale fix at {t:.1} s"),
@@ -622,6 +664,7 @@ mod tests {
                     break;
                 }
             }
+            track.push(p);
         }
         assert!(diverted, "{aborts:?}");
         assert_eq!(aborts.len(), 2, "{aborts:?}");
@@ -678,6 +721,57 @@ mod tests {
         });
         assert!(climbed, "never climbed for the tag");
         assert!(matches!(steps.last(), Some(Step::Divert(_))));
+    }
+
+    /// An estimate whose altitude reads 0.8 m high while the autopilot
+    /// holds the camera 3 m over the tag (PX4 SITL's velocity servo did):
+    /// the approach arrives by the camera's height, acquires and lands,
+    /// where judged by the estimate's it timed out three times and
+    /// diverted.
+    #[test]
+    fn the_approach_arrives_by_the_cameras_height_when_the_estimate_reads_high() {
+        let cfg = LandingConfig::default();
+        let mut c = LandingController::new(cfg, [0.0, 0.0], [3.0, 0.0]);
+        let high = 0.8;
+        let mut truth = [0.2, -0.1, cfg.acquire_alt_m];
+        for k in 0..3000 {
+            let t = k as f64 * 0.1;
+            let fix = TagFix {
+                offset_m: [-truth[0], -truth[1]],
+                height_m: truth[2],
+                age_s: 0.0,
+            };
+            let est = [truth[0], truth[1], truth[2] + high];
+            match c.step(t, est, Some(fix)) {
+                // Horizontally where asked; the height, by the camera,
+                // where the controller wants it.
+                Step::Setpoint(q) => truth = [q[0], q[1], c.height_setpoint()],
+                Step::Touchdown(_) => return,
+                s => panic!("at {t:.1} s: {s:?}"),
+            }
+        }
+        panic!("no touchdown in 300 s");
+    }
+
+    #[test]
+    fn a_tag_lost_near_the_pad_is_climbed_for_by_doubling_the_height() {
+        // Seen above 0.6 m only (the view too narrow below): each loss
+        // climbs to twice the height, not a metre up.
+        let (steps, _) = fly(|h| h > 0.6, [0.0, 0.0]);
+        let climbs: Vec<(f64, f64)> = steps
+            .windows(2)
+            .filter_map(|w| match (w[0], w[1]) {
+                (Step::Setpoint(a), Step::Setpoint(b)) if b[2] > a[2] + 0.1 => Some((a[2], b[2])),
+                _ => None,
+            })
+            .collect();
+        assert!(!climbs.is_empty(), "never climbed for the tag");
+        for (from, to) in climbs {
+            assert!(
+                to <= 2.0 * from + 1e-9 && to >= from + LOST_CLIMB_MIN_M - 1e-9,
+                "climbed from {from:.2} m to {to:.2} m"
+            );
+        }
     }
 
     #[test]

@@ -1785,6 +1785,19 @@ impl<P: Policy> Mission<P> {
             p.deadline = now + Duration::from_secs(2);
             return;
         }
+        if let Phase::TakingOff { retry: true } = self.phase {
+            // The hop back onto the pad, refused each time: the vehicle
+            // did not arm, so it sits disarmed by the dock. Asking every
+            // few seconds all night would not move it (PX4 SITL refused
+            // for health failures after a landing beside the dock); give
+            // docking up and wait for an operator, as after the last
+            // landing on bad contacts.
+            self.pending = None;
+            self.phase = Phase::Abandoned;
+            let attempts = self.landing_attempt.saturating_sub(1).max(1);
+            self.events.push_back(Event::DockingAbandoned { attempts });
+            return;
+        }
         self.give_up_command(now);
     }
 

@@ -79,6 +79,8 @@ struct Bench {
     engage_ok: bool,
     goto_ok: bool,
     takeoff_ok: bool,
+    /// Take-offs answered before every later one is refused.
+    takeoffs_before_refusal: Option<u32>,
 }
 
 impl Bench {
@@ -102,6 +104,7 @@ impl Bench {
             engage_ok: true,
             goto_ok: true,
             takeoff_ok: true,
+            takeoffs_before_refusal: None,
         };
         let dusk = b.now + Duration::from_secs(60);
         let dawn = dusk + Duration::from_secs(window_s);
@@ -162,6 +165,13 @@ impl Bench {
         );
         if self.px4_has_it && vehicle {
             return;
+        }
+        if let (Command::TakeOff { .. }, Some(n)) = (&c, &mut self.takeoffs_before_refusal) {
+            if *n == 0 {
+                self.takeoff_ok = false;
+            } else {
+                *n -= 1;
+            }
         }
         match c {
             Command::TakeOff { seq, .. } if !self.takeoff_ok => {
@@ -317,6 +327,41 @@ fn contacts_that_close_badly_are_not_charged_through_and_the_landing_is_retried(
         .position(|e| matches!(e, Event::ChargeStarted { .. }))
         .expect("a charge");
     assert!(first_charge > retry, "{:#?}", b.log);
+}
+
+/// A vehicle that lands on bad contacts and then refuses the hop back
+/// onto the pad (PX4 SITL refused to arm for health failures): the
+/// mission asks a few times, then gives docking up and waits for an
+/// operator, not asking every two seconds all night.
+#[test]
+fn a_refused_hop_back_onto_the_pad_gives_docking_up() {
+    let mut b = Bench::new();
+    b.contacts_fail = 1;
+    b.takeoffs_before_refusal = Some(1);
+    let end = b.now + Duration::from_secs(3 * 3600);
+    b.run(end);
+    assert!(
+        b.log
+            .iter()
+            .any(|e| matches!(e, Event::LandingRetry { attempt: 2 })),
+        "{:#?}",
+        b.log
+    );
+    assert!(
+        b.log
+            .iter()
+            .any(|e| matches!(e, Event::DockingAbandoned { attempts: 1 })),
+        "{:#?}",
+        b.log
+    );
+    assert!(b.m.docking_abandoned());
+    let takeoffs = b
+        .cmds
+        .iter()
+        .filter(|(_, c)| matches!(c, Command::TakeOff { .. }))
+        .count();
+    let tries = MissionConfig::default().command_retries as usize + 1;
+    assert_eq!(takeoffs, 1 + tries, "{:#?}", b.cmds);
 }
 
 #[test]
