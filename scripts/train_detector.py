@@ -85,6 +85,39 @@ def cpu_bfloat16(model) -> None:
     model.add_callback("on_train_start", lambda t: t.model.to(memory_format=torch.channels_last))
 
 
+def without_polars() -> bool:
+    """Lets Ultralytics train where polars is missing (a GPU machine's
+    image has torch and OpenCV but not polars, whose wheel is 40 MB): its
+    trainer reads results.csv with polars only to store it in the
+    checkpoint, and its label plots need it. Returns whether polars was
+    missing (then plots are left off)."""
+    try:
+        import polars  # noqa: F401
+        return False
+    except ImportError:
+        pass
+    import csv
+    import ultralytics.engine.trainer as trainer
+
+    def read_results_csv(self):
+        try:
+            with open(self.csv, newline="") as f:
+                rows = list(csv.DictReader(f))
+        except OSError:
+            return {}
+        out = {}
+        for row in rows:
+            for k, v in row.items():
+                try:
+                    out.setdefault(k.strip(), []).append(float(v))
+                except (TypeError, ValueError):
+                    out.setdefault(k.strip(), []).append(v)
+        return out
+
+    trainer.BaseTrainer.read_results_csv = read_results_csv
+    return True
+
+
 def checkpoint_record(path):
     """What an Ultralytics checkpoint says of the run that wrote it, and of
     the run that run continued (a chain of continued runs)."""
@@ -200,6 +233,10 @@ def main() -> int:
     ap.add_argument("--export-imgsz", type=int, default=None,
                     help="export at this input size (default --imgsz); larger when trained on crops")
     ap.add_argument("--out", required=True, help="output path without extension")
+    ap.add_argument("--cache", default="ram", choices=["ram", "disk", "none"],
+                    help="Ultralytics' image cache (none: read each epoch, cheaper for short runs on many cores)")
+    ap.add_argument("--no-export", action="store_true",
+                    help="write the training record but no ONNX (scripts/device_train.sh exports back here)")
     ap.add_argument("--run-dir", default="out/train-runs")
     ap.add_argument("--save-period", type=int, default=-1,
                     help="also keep the weights of every N-th epoch (weights/epochN.pt), for "
@@ -244,6 +281,7 @@ def main() -> int:
     import ultralytics.utils.torch_utils as torch_utils  # noqa: E402
 
     torch_utils.NUM_THREADS = a.threads
+    no_polars = without_polars()
     started = time.time()
     model = YOLO(a.continue_from or a.model)
     if a.transfer_aug:
@@ -265,8 +303,11 @@ def main() -> int:
         # Never downloaded weights; an earlier checkpoint of this script's
         # own training when continuing.
         pretrained=a.continue_from or False,
+        # Ultralytics' mixed-precision check downloads a model: off (a GPU
+        # trains this small network fast enough in float32; the CPU's
+        # bfloat16 comes from --bf16 instead).
         amp=False,
-        plots=True,
+        plots=not no_polars,
         project=str(Path(a.run_dir).resolve()),
         name=Path(a.out).name,
         # Never over an earlier run: its weights may be all that is left of it.
@@ -281,14 +322,18 @@ def main() -> int:
         optimizer=a.optimizer,
         lr0=a.lr0,
         lrf=a.lrf,
-        cache="ram",
+        cache=False if a.cache == "none" else a.cache,
         save_period=a.save_period,
         verbose=False,
     )
     trained_s = time.time() - started
     best = Path(results.save_dir) / "weights" / "best.pt"
     export_imgsz = a.export_imgsz or a.imgsz
-    out = export(YOLO, best, export_imgsz, a.out)
+    if a.no_export:
+        out = Path(a.out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+    else:
+        out = export(YOLO, best, export_imgsz, a.out)
     metrics = {k: float(v) for k, v in results.results_dict.items()}
     card = {
         "architecture": a.model,
@@ -309,6 +354,7 @@ def main() -> int:
         "transfer_aug": transfer_aug.P if a.transfer_aug else False,
         "seed": a.seed,
         "device": a.device,
+        "cache": a.cache,
         "close_mosaic": a.close_mosaic,
         "mosaic": a.mosaic,
         "nbs": a.nbs,
