@@ -262,8 +262,7 @@ mod tests {
         );
         let farm = crate::files::read_farm(std::path::Path::new(path)).expect("farm");
         let pad = farm.stations[0].position;
-        let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), LightKind::Night, 0.1)
-        {
+        let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), LightKind::Night, 0.1) {
             Ok(c) => c,
             Err(e) => {
                 assert!(
@@ -279,7 +278,13 @@ mod tests {
         for h in [wait, wait - 0.1] {
             // The descent's cone at this height, and a little more.
             let cone = cfg.cone_base_m + cfg.cone_slope * h + 0.02;
-            for (dx, dy) in [(0.0, 0.0), (cone, 0.0), (0.0, cone), (-cone, 0.0), (0.0, -cone)] {
+            for (dx, dy) in [
+                (0.0, 0.0),
+                (cone, 0.0),
+                (0.0, cone),
+                (-cone, 0.0),
+                (0.0, -cone),
+            ] {
                 let p = DVec3::new(pad.x - dx, pad.y - dy, h);
                 let t0 = std::time::Instant::now();
                 while !cam.request(Timestamp(0), p, 0.3) {

@@ -392,7 +392,8 @@ impl LandingController {
                 // the bias back into itself.
                 let at_height = |z: f64| (z - self.cfg.acquire_alt_m).abs() < 0.3;
                 let by_camera = self.last_fix.is_some() && at_height(est.z - self.height_bias);
-                let close = est.truncate().distance(target) < 0.5 && (at_height(est.z) || by_camera);
+                let close =
+                    est.truncate().distance(target) < 0.5 && (at_height(est.z) || by_camera);
                 if close {
                     self.stage = Stage::Acquire { since: t_s };
                 } else if t_s - since > self.cfg.approach_timeout_s {
@@ -642,13 +643,14 @@ mod tests {
         let cfg = LandingConfig::default();
         let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
         let mut p = [0.0, 0.0, 3.0];
-        let mut track = vec![p; 4];
+        // The estimates so far, oldest first (padded with the start).
+        let mut track = vec![p; 5];
         let (mut aborts, mut diverted) = (Vec::new(), false);
         for k in 0..2500 {
             let t = k as f64 * 0.1;
             // Centred, but every frame 0.4 s old when its fix comes (as
             // the frame saw it: where the vehicle was four steps ago).
-            let then = track[track.len() - 4];
+            let then = track[track.len() - 5];
             let fix = TagFix {
                 offset_m: [-then[0], -then[1]],
                 height_m: then[2],
