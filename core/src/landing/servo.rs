@@ -47,6 +47,13 @@ pub struct ServoConfig {
     pub lead_s: f64,
     /// Below this height above the pad the servo steers, m.
     pub below_m: f64,
+    /// The fastest the correction may change, m/s a second a component
+    /// (unset: as fast as its fits say). Its fits over a few tenths of a
+    /// second swing by up to 1.8 m/s from one command to the next against
+    /// PX4 SITL, where the disagreement they correct drifts by some
+    /// 0.05 m/s a second.
+    #[serde(default)]
+    pub correction_rate_mps2: Option<f64>,
 }
 
 impl Default for ServoConfig {
@@ -60,6 +67,7 @@ impl Default for ServoConfig {
             fresh_s: 0.4,
             lead_s: 0.6,
             below_m: 3.5,
+            correction_rate_mps2: None,
         }
     }
 }
@@ -81,6 +89,13 @@ impl ServoConfig {
                     "landing.servo.{name} = {v}: must be a positive number"
                 ));
             }
+        }
+        if let Some(r) = self.correction_rate_mps2
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(format!(
+                "landing.servo.correction_rate_mps2 = {r}: must be a positive number"
+            ));
         }
         if !(self.lead_s.is_finite() && self.lead_s >= 0.0) {
             return Err(format!(
@@ -109,6 +124,8 @@ pub struct TagServo {
     /// The tag's position in the estimate's frame at the frames' times
     /// (z: the pad's height in it), newest last.
     tags: VecDeque<(f64, DVec3)>,
+    /// The correction last commanded, and when.
+    last_correction: Option<(f64, DVec3)>,
 }
 
 /// What the servo asks for, and what it made of the fixes.
@@ -133,6 +150,7 @@ impl TagServo {
             est: VecDeque::new(),
             last_v: None,
             tags: VecDeque::new(),
+            last_correction: None,
         }
     }
 
@@ -186,7 +204,12 @@ impl TagServo {
     /// `height_m` above it; `None` without a fresh fix or an estimate, or
     /// above the height it steers from. `max_descent_mps` bounds the true
     /// descent.
-    pub fn command(&self, now_s: f64, height_m: f64, max_descent_mps: f64) -> Option<ServoCommand> {
+    pub fn command(
+        &mut self,
+        now_s: f64,
+        height_m: f64,
+        max_descent_mps: f64,
+    ) -> Option<ServoCommand> {
         let &(newest, _) = self.tags.back()?;
         if now_s - newest > self.cfg.fresh_s {
             return None;
@@ -211,7 +234,14 @@ impl TagServo {
         let (now_c, before_c) = (correction_at(now_s), correction_at(now_s - LEAD_BASE_S));
         let led = now_c + (now_c - before_c) * (self.cfg.lead_s / LEAD_BASE_S);
         let m = self.cfg.max_correction_mps;
-        let correction = led.clamp(DVec3::splat(-m), DVec3::splat(m));
+        let mut correction = led.clamp(DVec3::splat(-m), DVec3::splat(m));
+        if let (Some(rate), Some((t0, c0))) = (self.cfg.correction_rate_mps2, self.last_correction)
+            && now_s > t0
+        {
+            let step = DVec3::splat(rate * (now_s - t0));
+            correction = c0 + (correction - c0).clamp(-step, step);
+        }
+        self.last_correction = Some((now_s, correction));
         let xy = (-from_tag.truncate() * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
         let z = ((height_m - from_tag.z) * self.cfg.gain).clamp(-max_descent_mps, 1.0);
         Some(ServoCommand {
@@ -356,6 +386,53 @@ mod tests {
         s.estimate(1.0, DVec3::ZERO, DVec3::ZERO);
         s.fix(0.5, DVec2::ZERO, 1.0);
         assert_eq!(s.latest_fix_s(), None);
+    }
+
+    /// With `correction_rate_mps2`, the correction follows a sudden
+    /// disagreement of the velocity estimate no faster than its limit; it
+    /// still gets there.
+    #[test]
+    fn a_rate_limited_correction_changes_no_faster_than_its_limit() {
+        let cfg = ServoConfig {
+            correction_rate_mps2: Some(1.0),
+            ..ServoConfig::default()
+        };
+        let mut s = TagServo::new(cfg);
+        let mut last: Option<(f64, DVec3)> = None;
+        let mut end = DVec3::ZERO;
+        for k in 0..200 {
+            let t = k as f64 * 0.02;
+            // Still, but from 1 s on the velocity estimate reads 0.6 m/s
+            // east while the position stays put.
+            let v = if t >= 1.0 {
+                DVec3::new(0.6, 0.0, 0.0)
+            } else {
+                DVec3::ZERO
+            };
+            s.estimate(t, DVec3::new(0.0, 0.0, 1.0), v);
+            if k % 5 == 0 {
+                s.fix(t, DVec2::ZERO, 1.0);
+                let c = s.command(t, 1.0, 0.5).expect("a command");
+                if let Some((t0, c0)) = last {
+                    let d = (c.correction_mps - c0).abs().max_element();
+                    assert!(
+                        d <= 1.0 * (t - t0) + 1e-9,
+                        "at {t:.2} s: {d:.3} m/s in {:.2} s",
+                        t - t0
+                    );
+                }
+                last = Some((t, c.correction_mps));
+                end = c.correction_mps;
+            }
+        }
+        assert!(end.x > 0.5, "the correction never got there: {end:?}");
+        let e = ServoConfig {
+            correction_rate_mps2: Some(0.0),
+            ..ServoConfig::default()
+        }
+        .validate()
+        .expect_err("a zero rate");
+        assert!(e.contains("correction_rate_mps2"), "{e}");
     }
 
     #[test]
