@@ -190,47 +190,64 @@ impl TagCamera for SimCamera {
 mod tests {
     use super::*;
 
-    /// Renders the paper farm's dock from above, off-centre and turned, and
-    /// checks the fix against where the tag truly is. Skips, saying why,
-    /// where nothing can render (unless GUARD_REQUIRE_RENDER is set).
-    #[test]
-    fn the_fix_points_at_the_tag_from_every_height_and_light() {
+    /// The paper farm and its dock's pad.
+    fn paper_farm() -> (Farm, DVec3) {
         let path = concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/fixtures/farms/guard-paper.geojson"
         );
         let farm = crate::files::read_farm(std::path::Path::new(path)).expect("farm");
         let pad = farm.stations[0].position;
+        (farm, DVec3::new(pad.x, pad.y, 0.0))
+    }
+
+    /// The camera in `light`, or `None` (saying why) where nothing can
+    /// render, unless GUARD_REQUIRE_RENDER is set.
+    fn camera(farm: &Farm, light: LightKind) -> Option<SimCamera> {
+        match SimCamera::spawn(farm, SIM, Marker::default(), light, 0.1) {
+            Ok(c) => Some(c),
+            Err(e) => {
+                assert!(
+                    std::env::var("GUARD_REQUIRE_RENDER").is_err(),
+                    "GUARD_REQUIRE_RENDER is set but the camera fails: {e}"
+                );
+                eprintln!("skipped: {e}");
+                None
+            }
+        }
+    }
+
+    /// One frame from `p` (farm metres, z above the pad) turned `yaw`.
+    fn frame(cam: &mut SimCamera, p: DVec3, yaw: f64) -> TagSeen {
+        let t0 = std::time::Instant::now();
+        while !cam.request(Timestamp(0), p, yaw) {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        loop {
+            if let Some(r) = cam.poll() {
+                return r.expect("a frame");
+            }
+            assert!(t0.elapsed().as_secs() < 30, "no frame in 30 s");
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+    }
+
+    /// Renders the paper farm's dock from above, off-centre and turned, and
+    /// checks the fix against where the tag truly is.
+    #[test]
+    fn the_fix_points_at_the_tag_from_every_height_and_light() {
+        let (farm, pad) = paper_farm();
         for light in [LightKind::Night, LightKind::Dusk] {
-            let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), light, 0.1) {
-                Ok(c) => c,
-                Err(e) => {
-                    assert!(
-                        std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-                        "GUARD_REQUIRE_RENDER is set but the camera fails: {e}"
-                    );
-                    eprintln!("skipped: {e}");
-                    return;
-                }
+            let Some(mut cam) = camera(&farm, light) else {
+                return;
             };
             for (h, off, yaw_deg) in [
                 (3.0, [0.4, -0.3], 30.0),
                 (1.2, [0.15, 0.1], 200.0),
                 (0.3, [0.02, -0.03], 95.0),
             ] {
-                let p = DVec3::new(pad.x - off[0], pad.y - off[1], h);
                 let yaw = f64::to_radians(yaw_deg);
-                let t0 = std::time::Instant::now();
-                while !cam.request(Timestamp(0), p, yaw) {
-                    std::thread::sleep(std::time::Duration::from_millis(5));
-                }
-                let seen = loop {
-                    if let Some(r) = cam.poll() {
-                        break r.expect("a frame");
-                    }
-                    assert!(t0.elapsed().as_secs() < 30, "no frame in 30 s");
-                    std::thread::sleep(std::time::Duration::from_millis(5));
-                };
+                let seen = frame(&mut cam, DVec3::new(pad.x - off[0], pad.y - off[1], h), yaw);
                 let tag = seen
                     .tag_in_camera_m
                     .unwrap_or_else(|| panic!("{light:?} at {h} m: no tag"));
@@ -253,25 +270,12 @@ mod tests {
     /// Where the landing waits for its touchdown (and a decimetre lower,
     /// where PX4 SITL's height hold sagged to), the camera sees the whole
     /// tag at night across the descent's cone: the wait height is set by
-    /// this, and a tag lost there costs a climb of a metre and ten seconds.
+    /// this, and a tag lost there costs a climb and a new descent.
     #[test]
     fn the_tag_stays_in_view_where_the_landing_waits_to_touch_down() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/fixtures/farms/guard-paper.geojson"
-        );
-        let farm = crate::files::read_farm(std::path::Path::new(path)).expect("farm");
-        let pad = farm.stations[0].position;
-        let mut cam = match SimCamera::spawn(&farm, SIM, Marker::default(), LightKind::Night, 0.1) {
-            Ok(c) => c,
-            Err(e) => {
-                assert!(
-                    std::env::var("GUARD_REQUIRE_RENDER").is_err(),
-                    "GUARD_REQUIRE_RENDER is set but the camera fails: {e}"
-                );
-                eprintln!("skipped: {e}");
-                return;
-            }
+        let (farm, pad) = paper_farm();
+        let Some(mut cam) = camera(&farm, LightKind::Night) else {
+            return;
         };
         let cfg = guard_core::landing::LandingConfig::default();
         let wait = cfg.wait_height_m();
@@ -285,18 +289,7 @@ mod tests {
                 (-cone, 0.0),
                 (0.0, -cone),
             ] {
-                let p = DVec3::new(pad.x - dx, pad.y - dy, h);
-                let t0 = std::time::Instant::now();
-                while !cam.request(Timestamp(0), p, 0.3) {
-                    std::thread::sleep(std::time::Duration::from_millis(5));
-                }
-                let seen = loop {
-                    if let Some(r) = cam.poll() {
-                        break r.expect("a frame");
-                    }
-                    assert!(t0.elapsed().as_secs() < 30, "no frame in 30 s");
-                    std::thread::sleep(std::time::Duration::from_millis(5));
-                };
+                let seen = frame(&mut cam, DVec3::new(pad.x - dx, pad.y - dy, h), 0.3);
                 assert!(
                     seen.tag_in_camera_m.is_some(),
                     "at {h:.2} m, {dx:.3}, {dy:.3} m off the tag: not seen"

@@ -482,7 +482,8 @@ pub enum Event {
         /// The next attempt's number.
         attempt: u32,
     },
-    /// Gave up docking: on the pad, disarmed, not charging.
+    /// Gave up docking: on or beside the pad, disarmed, not charging (bad
+    /// contacts after the last landing, or the hop back onto the pad refused).
     DockingAbandoned {
         /// Attempts made.
         attempts: u32,
