@@ -525,6 +525,16 @@ impl LandingController {
 mod tests {
     use super::*;
 
+    /// What a camera at `p` (east, north, height) sees of a tag at `tag`,
+    /// from a frame `age_s` old.
+    fn seen_from(p: [f64; 3], tag: [f64; 2], age_s: f64) -> TagFix {
+        TagFix {
+            offset_m: [tag[0] - p[0], tag[1] - p[1]],
+            height_m: p[2],
+            age_s,
+        }
+    }
+
     /// Flies the controller with a perfect vehicle that reaches each
     /// setpoint within a step; `see` says whether the tag is seen at a
     /// height; the tag is `bias` off the map's pad.
@@ -534,11 +544,7 @@ mod tests {
         let mut steps = Vec::new();
         for k in 0..2000 {
             let t = k as f64 * 0.1;
-            let fix = see(p[2]).then(|| TagFix {
-                offset_m: [bias[0] - p[0], bias[1] - p[1]],
-                height_m: p[2],
-                age_s: 0.0,
-            });
+            let fix = see(p[2]).then(|| seen_from(p, bias, 0.0));
             let s = c.step(t, p, fix);
             steps.push(s);
             match s {
@@ -616,11 +622,7 @@ mod tests {
         let (mut low, mut down) = (None, None);
         for k in 0..2000 {
             let t = k as f64 * 0.1;
-            let fix = TagFix {
-                offset_m: [-p[0], -p[1]],
-                height_m: p[2],
-                age_s: 0.0,
-            };
+            let fix = seen_from(p, [0.0, 0.0], 0.0);
             match c.step(t, p, Some(fix)) {
                 Step::Setpoint(q) => p = [q[0] - 0.04, q[1], q[2]],
                 Step::Touchdown(_) => {
@@ -651,11 +653,7 @@ mod tests {
             // Centred, but every frame 0.4 s old when its fix comes (as
             // the frame saw it: where the vehicle was four steps ago).
             let then = track[track.len() - 5];
-            let fix = TagFix {
-                offset_m: [-then[0], -then[1]],
-                height_m: then[2],
-                age_s: 0.4,
-            };
+            let fix = seen_from(then, [0.0, 0.0], 0.4);
             assert!(fix.age_s > cfg.fresh_fix_s);
             match c.step(t, p, Some(fix)) {
                 Step::Setpoint(q) => p = q,
@@ -679,11 +677,7 @@ mod tests {
         let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
         let mut p = [0.0, 0.0, 3.0];
         let down = (0..1000).any(|k| {
-            let fix = TagFix {
-                offset_m: [-p[0], -p[1]],
-                height_m: p[2],
-                age_s: 0.05,
-            };
+            let fix = seen_from(p, [0.0, 0.0], 0.05);
             match c.step(k as f64 * 0.1, p, Some(fix)) {
                 Step::Setpoint(q) => {
                     p = q;
@@ -738,11 +732,7 @@ mod tests {
         let mut truth = [0.2, -0.1, cfg.acquire_alt_m];
         for k in 0..3000 {
             let t = k as f64 * 0.1;
-            let fix = TagFix {
-                offset_m: [-truth[0], -truth[1]],
-                height_m: truth[2],
-                age_s: 0.0,
-            };
+            let fix = seen_from(truth, [0.0, 0.0], 0.0);
             let est = [truth[0], truth[1], truth[2] + high];
             match c.step(t, est, Some(fix)) {
                 // Horizontally where asked; the height, by the camera,
