@@ -70,7 +70,9 @@ def one(a, k):
         if a.plan:
             cmd += ["--plan", a.plan]
         if a.sim_camera:
-            cmd += ["--sim-camera", a.sim_camera]
+            # Each servo step in guard.log ("landing trace ..."), to read a
+            # landing back from.
+            cmd += ["--sim-camera", a.sim_camera, "--landing-trace"]
         if a.scenario:
             cmd += ["--scenario", a.scenario]
         with open(os.path.join(out, "guard.log"), "w") as gerr:

@@ -312,6 +312,10 @@ struct FlyCmd {
     /// GUARD lands on the dock's tag (precision landing).
     #[arg(long, value_name = "LIGHT")]
     sim_camera: Option<String>,
+    /// With --sim-camera: write each step of the landing's servo to the
+    /// log (for tuning it from a flight).
+    #[arg(long, requires = "sim_camera")]
+    landing_trace: bool,
     /// Camera frames a second given to the detector.
     #[arg(long, default_value_t = 4.0)]
     fps: f64,
@@ -570,6 +574,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     camera: c.camera,
                     camera_size: c.camera_size,
                     sim_camera: c.sim_camera,
+                    landing_trace: c.landing_trace,
                     fps: c.fps,
                     model: c.model,
                     serve,

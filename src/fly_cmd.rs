@@ -75,6 +75,8 @@ pub struct FlyArgs {
     /// A simulated downward camera in this light, for precision landing
     /// against PX4 SITL.
     pub sim_camera: Option<String>,
+    /// Each step of the landing's servo in the log.
+    pub landing_trace: bool,
     /// Frames a second.
     pub fps: f64,
     /// Detector model.
@@ -478,6 +480,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         precision: sim_light.map(|_| Precision {
             landing: sc.landing.controller,
             divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
+            trace: a.landing_trace,
         }),
         ask_truth: sim_light.is_some(),
         record: a.record.is_some(),

@@ -31,7 +31,7 @@ use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
 use guard_core::landing::{
-    LandingConfig, LandingController, Step as LandingStep, TagFix, TagServo,
+    LandingConfig, LandingController, Step as LandingStep, ServoCommand, TagFix, TagServo,
 };
 use guard_core::mission::{
     AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
@@ -170,6 +170,8 @@ pub struct Precision {
     pub landing: LandingConfig,
     /// The safe spot beside the dock, from the pad's centre, farm metres.
     pub divert_offset_m: DVec2,
+    /// Each step of the servo said in the log (`landing trace ...`).
+    pub trace: bool,
 }
 
 /// The simulator's true pose of the vehicle, for a simulated camera: never
@@ -212,9 +214,12 @@ enum Task {
     /// The precision landing's last few decimetres: down under offboard
     /// control at the touchdown speed, the servo still steering, until
     /// PX4's land detector disarms (NAV_LAND if it has not by `until`).
+    /// `hold`: the servo's correction when it began, flown once the camera
+    /// is too close to the tag to steer.
     Touchdown {
         seq: u32,
         until: Timestamp,
+        hold: DVec2,
     },
     /// Flying to the safe spot beside the dock, then landing there.
     LandBeside {
@@ -238,7 +243,7 @@ impl Task {
         Some(match self {
             Task::LandApproach { .. } => Task::LandApproach { seq },
             Task::LandPrecise { .. } => Task::LandPrecise { seq },
-            Task::Touchdown { until, .. } => Task::Touchdown { seq, until },
+            Task::Touchdown { until, hold, .. } => Task::Touchdown { seq, until, hold },
             Task::LandBeside { spot, .. } => Task::LandBeside { seq, spot },
             Task::Land { .. } => Task::Land { seq },
             _ => return None,
@@ -324,6 +329,30 @@ struct PreciseLanding {
     servo: TagServo,
     /// Fixes used so far.
     fixes: u32,
+    /// PX4's estimates on the landing's clock: from PX4's own time stamp
+    /// (`time_boot_ms`), shifted by the least (landing clock - PX4 time)
+    /// seen. Stamped on arrival, a burst of estimates a few milliseconds
+    /// apart made the rate of the position estimate, and so the servo's
+    /// correction, jump.
+    px4_clock: Option<(u32, f64)>,
+}
+
+impl PreciseLanding {
+    /// An estimate stamped `boot_ms` by PX4 and heard at `heard_s`, on the
+    /// landing's clock. PX4's clock going back (a reboot) starts afresh;
+    /// an autopilot that stamps nothing (0) is taken as heard.
+    fn estimate_time(&mut self, boot_ms: u32, heard_s: f64) -> f64 {
+        if boot_ms == 0 {
+            return heard_s;
+        }
+        let px4_s = f64::from(boot_ms) / 1000.0;
+        let offset = match self.px4_clock {
+            Some((last_ms, offset)) if boot_ms >= last_ms => offset.min(heard_s - px4_s),
+            _ => heard_s - px4_s,
+        };
+        self.px4_clock = Some((boot_ms, offset));
+        px4_s + offset
+    }
 }
 
 /// Something PX4 said, and the cause it names.
@@ -338,6 +367,11 @@ struct Said {
 /// How long the offboard touchdown may take before PX4's own landing
 /// (NAV_LAND) finishes it, s.
 const TOUCHDOWN_TIMEOUT_S: f64 = 8.0;
+
+/// In the touchdown, the servo steers down to this height above the tag
+/// by the camera, m; below it, the vehicle meets the pad within a tenth of
+/// a second.
+const TOUCHDOWN_STEER_M: f64 = 0.1;
 
 fn farm_to_ned(station: DVec2, p: DVec3) -> [f32; 3] {
     [
@@ -897,6 +931,7 @@ impl Px4Vehicle {
                         fix: None,
                         servo: TagServo::new(pr.landing.servo),
                         fixes: 0,
+                        px4_clock: None,
                     });
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
@@ -1063,7 +1098,8 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
+                    let t_s = l.estimate_time(p.time_boot_ms, now.since(l.start).as_secs_f64());
+                    l.servo.estimate(t_s, pos, v);
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
@@ -1275,8 +1311,8 @@ impl Px4Vehicle {
     /// One step of the landing controller (10 a second).
     fn landing_step(&mut self, now: Timestamp) {
         let pr = self.cfg.precision.map(|p| p.landing).unwrap_or_default();
-        if let Task::Touchdown { seq, until } = self.task {
-            self.touchdown_step(now, seq, until, &pr);
+        if let Task::Touchdown { seq, until, hold } = self.task {
+            self.touchdown_step(now, seq, until, hold, &pr);
             return;
         }
         let (Task::LandPrecise { seq }, Some(p)) = (self.task, self.position) else {
@@ -1305,6 +1341,10 @@ impl Px4Vehicle {
         let servo = l
             .servo
             .command(t_s, l.ctl.height_setpoint(), pr.descend_mps);
+        let latest_fix = l.servo.latest_fix_s();
+        if self.cfg.precision.is_some_and(|p| p.trace) {
+            self.trace_servo(t_s, "descend", servo, latest_fix);
+        }
         match step {
             LandingStep::Setpoint(q) => {
                 let q = DVec3::from_array(q);
@@ -1318,7 +1358,7 @@ impl Px4Vehicle {
                 }
             }
             LandingStep::Touchdown(_) => {
-                let by_camera = match (servo, l.servo.latest_fix_s()) {
+                let by_camera = match (servo, latest_fix) {
                     (Some(c), _) => {
                         format!("{:.2} m from the tag", c.from_tag_m.truncate().length())
                     }
@@ -1332,6 +1372,7 @@ impl Px4Vehicle {
                 self.task = Task::Touchdown {
                     seq,
                     until: now + Duration::from_secs_f64(TOUCHDOWN_TIMEOUT_S),
+                    hold: servo.map_or(DVec2::ZERO, |c| c.correction_mps.truncate()),
                 };
             }
             LandingStep::Abort { attempt, reason } => {
@@ -1396,10 +1437,18 @@ impl Px4Vehicle {
     }
 
     /// The offboard touchdown: down at the touchdown speed, the servo
-    /// steering while it has fresh fixes and its last horizontal velocity
-    /// held after (the tag fills the view near the pad), until PX4's land
-    /// detector disarms; PX4's own landing finishes it after `until`.
-    fn touchdown_step(&mut self, now: Timestamp, seq: u32, until: Timestamp, pr: &LandingConfig) {
+    /// steering while it has fresh fixes from above `TOUCHDOWN_STEER_M`
+    /// and the correction it began with held after (the tag fills the view
+    /// near the pad), until PX4's land detector disarms; PX4's own landing
+    /// finishes it after `until`.
+    fn touchdown_step(
+        &mut self,
+        now: Timestamp,
+        seq: u32,
+        until: Timestamp,
+        hold: DVec2,
+        pr: &LandingConfig,
+    ) {
         if now >= until {
             self.say("precision landing: PX4 has not landed it; NAV_LAND".into());
             self.land_here(now, seq);
@@ -1410,15 +1459,50 @@ impl Px4Vehicle {
         };
         l.next = now + Duration::from_secs_f64(0.1);
         let t_s = now.since(l.start).as_secs_f64();
-        let xy = match l.servo.command(t_s, 0.0, pr.touchdown_mps) {
-            Some(c) => c.velocity_mps.truncate(),
-            None => self.velocity.map_or(DVec2::ZERO, |v| v.truncate()),
+        let servo = l.servo.command(t_s, 0.0, pr.touchdown_mps);
+        let latest_fix = l.servo.latest_fix_s();
+        // The servo steers while it has a fresh fix from high enough; then
+        // the correction it had when the drop began holds the vehicle's
+        // true velocity near zero (its last command would: it may be any
+        // swing, and its corrections read PX4's estimate as it meets the
+        // ground); on the ground, nothing sideways.
+        let xy = match servo {
+            _ if self.landed == LandedState::OnGround => DVec2::ZERO,
+            Some(c) if c.from_tag_m.z > TOUCHDOWN_STEER_M => c.velocity_mps.truncate(),
+            _ => hold,
         };
+        if self.cfg.precision.is_some_and(|p| p.trace) {
+            self.trace_servo(t_s, "touchdown", servo, latest_fix);
+        }
         if let Some(p) = self.position {
             self.start_setpoints(p);
         }
         self.velocity = Some(DVec3::new(xy.x, xy.y, -pr.touchdown_mps));
         self.check_land_done();
+    }
+
+    /// One step of the servo in the log, for tuning it from a flight:
+    /// the landing's clock, the stage, where the vehicle is from the tag,
+    /// the latest fix's age, the corrections and the command (farm axes).
+    fn trace_servo(&mut self, t_s: f64, stage: &str, c: Option<ServoCommand>, fix_s: Option<f64>) {
+        let age = fix_s.map_or("-".into(), |f| format!("{:.2}", t_s - f));
+        let line = match c {
+            Some(c) => format!(
+                "landing trace t {t_s:.2} {stage} fix_age {age} from_tag {:.3} {:.3} {:.3} drift {:.3} {:.3} correction {:.3} {:.3} command {:.3} {:.3} {:.3}",
+                c.from_tag_m.x,
+                c.from_tag_m.y,
+                c.from_tag_m.z,
+                c.drift_mps.x,
+                c.drift_mps.y,
+                c.correction_mps.x,
+                c.correction_mps.y,
+                c.velocity_mps.x,
+                c.velocity_mps.y,
+                c.velocity_mps.z
+            ),
+            None => format!("landing trace t {t_s:.2} {stage} fix_age {age} no command"),
+        };
+        self.say(line);
     }
 
     fn check_land_done(&mut self) {
@@ -1916,6 +2000,14 @@ mod tests {
             1,
             &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
         );
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
+            }),
+        );
         at_15m(&mut v, n, e);
         drain(&mut v);
         v
@@ -2023,6 +2115,7 @@ mod tests {
         c.precision = Some(Precision {
             landing: LandingConfig::default(),
             divert_offset_m: DVec2::new(3.0, 0.0),
+            trace: false,
         });
         let tag = c.station_m + DVec2::new(0.3, 0.0);
         // Over the pad at 15 m (PX4 local: north 0, east 0).
@@ -2044,7 +2137,13 @@ mod tests {
             match (v.velocity, v.setpoint) {
                 (Some(cmd), _) => {
                     est_v += (cmd - est_v) * 0.2;
-                    p += (est_v - bias) * 0.05;
+                    let step = (est_v - bias) * 0.05;
+                    // On the pad, it does not slide (SIH's ground holds it).
+                    p += if p.z <= 0.0 {
+                        DVec3::new(0.0, 0.0, step.z)
+                    } else {
+                        step
+                    };
                 }
                 (None, Some(sp)) => {
                     let step = (sp - p).clamp_length_max(0.05);
@@ -2060,6 +2159,7 @@ mod tests {
                 now,
                 1,
                 &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                    time_boot_ms: (secs * 1000.0).round() as u32,
                     x: n,
                     y: e,
                     z: dn,
@@ -2146,6 +2246,35 @@ mod tests {
                 l.log
             );
         }
+    }
+
+    /// PX4's estimates go on PX4's own clock: three sent 20 ms apart and
+    /// heard in one burst keep their spacing; a late one is put back where
+    /// it was sent; a reboot (PX4's clock back to the start) starts afresh.
+    #[test]
+    fn estimates_are_timed_by_px4s_stamps_not_by_their_arrival() {
+        let mut l = PreciseLanding {
+            ctl: LandingController::new(LandingConfig::default(), [0.0, 0.0], [3.0, 0.0]),
+            start: t(0.0),
+            next: t(0.0),
+            fix: None,
+            servo: TagServo::new(LandingConfig::default().servo),
+            fixes: 0,
+            px4_clock: None,
+        };
+        let times: Vec<f64> = [(10_000, 1.0), (10_020, 1.05), (10_040, 1.05), (10_060, 1.2)]
+            .iter()
+            .map(|&(ms, heard)| l.estimate_time(ms, heard))
+            .collect();
+        for (got, want) in times.iter().zip([1.0, 1.02, 1.04, 1.06]) {
+            assert!((got - want).abs() < 1e-9, "{times:?}");
+        }
+        // An earlier arrival for its stamp moves the clock to it.
+        assert!((l.estimate_time(10_080, 1.07) - 1.07).abs() < 1e-9);
+        assert!((l.estimate_time(10_100, 1.2) - 1.09).abs() < 1e-9);
+        // Rebooted: stamps from zero again.
+        assert!((l.estimate_time(500, 2.0) - 2.0).abs() < 1e-9);
+        assert!((l.estimate_time(0, 2.5) - 2.5).abs() < 1e-9, "no stamp: as heard");
     }
 
     #[test]
