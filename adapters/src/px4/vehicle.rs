@@ -329,29 +329,49 @@ struct PreciseLanding {
     servo: TagServo,
     /// Fixes used so far.
     fixes: u32,
-    /// PX4's estimates on the landing's clock: from PX4's own time stamp
-    /// (`time_boot_ms`), shifted by the least (landing clock - PX4 time)
-    /// seen. Stamped on arrival, a burst of estimates a few milliseconds
-    /// apart made the rate of the position estimate, and so the servo's
-    /// correction, jump.
-    px4_clock: Option<(u32, f64)>,
+    /// PX4's estimates on the landing's clock.
+    px4_clock: Px4Clock,
 }
 
-impl PreciseLanding {
-    /// An estimate stamped `boot_ms` by PX4 and heard at `heard_s`, on the
-    /// landing's clock. PX4's clock going back (a reboot) starts afresh;
-    /// an autopilot that stamps nothing (0) is taken as heard.
-    fn estimate_time(&mut self, boot_ms: u32, heard_s: f64) -> f64 {
+/// PX4's estimates put on the landing's clock by PX4's own stamps
+/// (`time_boot_ms`): each is the stamp plus the least delay (heard time
+/// less stamp) of the last `PX4_CLOCK_WINDOW_S`. Stamped on arrival, a
+/// burst of estimates heard together made the rate of the position
+/// estimate, and the servo's correction with it, jump. The least delay
+/// cannot be kept for good: PX4 SITL's clock is the simulator's, and it
+/// falls behind the wall's whenever the simulator is starved (one such
+/// stall left every estimate behind the servo's window, and its
+/// correction at zero, for the rest of a landing).
+#[derive(Debug, Clone, Default)]
+struct Px4Clock {
+    last_ms: u32,
+    /// (heard, heard less stamp) of the recent estimates, seconds.
+    recent: VecDeque<(f64, f64)>,
+}
+
+impl Px4Clock {
+    /// The time of an estimate stamped `boot_ms` and heard at `heard_s`.
+    /// PX4's clock going back (a reboot) starts afresh; an autopilot that
+    /// stamps nothing (0) is taken as heard.
+    fn time(&mut self, boot_ms: u32, heard_s: f64) -> f64 {
         if boot_ms == 0 {
             return heard_s;
         }
+        if boot_ms < self.last_ms {
+            self.recent.clear();
+        }
+        self.last_ms = boot_ms;
         let px4_s = f64::from(boot_ms) / 1000.0;
-        let offset = match self.px4_clock {
-            Some((last_ms, offset)) if boot_ms >= last_ms => offset.min(heard_s - px4_s),
-            _ => heard_s - px4_s,
-        };
-        self.px4_clock = Some((boot_ms, offset));
-        px4_s + offset
+        self.recent.push_back((heard_s, heard_s - px4_s));
+        while self
+            .recent
+            .front()
+            .is_some_and(|(h, _)| heard_s - h > PX4_CLOCK_WINDOW_S)
+        {
+            self.recent.pop_front();
+        }
+        let delay = self.recent.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
+        px4_s + delay
     }
 }
 
@@ -367,6 +387,9 @@ struct Said {
 /// How long the offboard touchdown may take before PX4's own landing
 /// (NAV_LAND) finishes it, s.
 const TOUCHDOWN_TIMEOUT_S: f64 = 8.0;
+
+/// The estimates whose least delay times the next, s (see `Px4Clock`).
+const PX4_CLOCK_WINDOW_S: f64 = 1.0;
 
 /// In the touchdown, the servo steers down to this height above the tag
 /// by the camera, m; below it, the vehicle meets the pad within a tenth of
@@ -931,7 +954,7 @@ impl Px4Vehicle {
                         fix: None,
                         servo: TagServo::new(pr.landing.servo),
                         fixes: 0,
-                        px4_clock: None,
+                        px4_clock: Px4Clock::default(),
                     });
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
@@ -1098,7 +1121,7 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    let t_s = l.estimate_time(p.time_boot_ms, now.since(l.start).as_secs_f64());
+                    let t_s = l.px4_clock.time(p.time_boot_ms, now.since(l.start).as_secs_f64());
                     l.servo.estimate(t_s, pos, v);
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
@@ -2248,33 +2271,37 @@ mod tests {
         }
     }
 
-    /// PX4's estimates go on PX4's own clock: three sent 20 ms apart and
-    /// heard in one burst keep their spacing; a late one is put back where
-    /// it was sent; a reboot (PX4's clock back to the start) starts afresh.
+    /// PX4's estimates go on PX4's own clock: sent every 20 ms, three
+    /// heard late in one burst keep their spacing; after PX4's clock
+    /// stalls half a second (a starved simulator), the estimates are back
+    /// on time within the window; a reboot (PX4's clock back to the start)
+    /// starts afresh.
     #[test]
     fn estimates_are_timed_by_px4s_stamps_not_by_their_arrival() {
-        let mut l = PreciseLanding {
-            ctl: LandingController::new(LandingConfig::default(), [0.0, 0.0], [3.0, 0.0]),
-            start: t(0.0),
-            next: t(0.0),
-            fix: None,
-            servo: TagServo::new(LandingConfig::default().servo),
-            fixes: 0,
-            px4_clock: None,
-        };
-        let times: Vec<f64> = [(10_000, 1.0), (10_020, 1.05), (10_040, 1.05), (10_060, 1.2)]
+        let mut c = Px4Clock::default();
+        let heard = [1.0, 1.02, 1.1, 1.1, 1.1, 1.1, 1.12];
+        let times: Vec<f64> = heard
             .iter()
-            .map(|&(ms, heard)| l.estimate_time(ms, heard))
+            .enumerate()
+            .map(|(k, &h)| c.time(10_000 + 20 * k as u32, h))
             .collect();
-        for (got, want) in times.iter().zip([1.0, 1.02, 1.04, 1.06]) {
-            assert!((got - want).abs() < 1e-9, "{times:?}");
+        for (k, t) in times.iter().enumerate() {
+            assert!((t - (1.0 + 0.02 * k as f64)).abs() < 1e-9, "{times:?}");
         }
-        // An earlier arrival for its stamp moves the clock to it.
-        assert!((l.estimate_time(10_080, 1.07) - 1.07).abs() < 1e-9);
-        assert!((l.estimate_time(10_100, 1.2) - 1.09).abs() < 1e-9);
+        // PX4's clock stops for 0.5 s while the wall's goes on.
+        let mut late: f64 = 0.0;
+        for k in 0..200u32 {
+            let h = 1.14 + 0.5 + 0.02 * f64::from(k);
+            let t = c.time(10_140 + 20 * k, h);
+            assert!(t <= h + 1e-9, "put after it was heard");
+            if h > 1.64 + PX4_CLOCK_WINDOW_S + 0.05 {
+                late = late.max(h - t);
+            }
+        }
+        assert!(late < 1e-9, "{late:.3} s behind after the stall");
         // Rebooted: stamps from zero again.
-        assert!((l.estimate_time(500, 2.0) - 2.0).abs() < 1e-9);
-        assert!((l.estimate_time(0, 2.5) - 2.5).abs() < 1e-9, "no stamp: as heard");
+        assert!((c.time(500, 100.0) - 100.0).abs() < 1e-9);
+        assert!((c.time(0, 100.5) - 100.5).abs() < 1e-9, "no stamp: as heard");
     }
 
     #[test]

@@ -54,12 +54,6 @@ pub struct ServoConfig {
     /// 0.05 m/s a second.
     #[serde(default)]
     pub correction_rate_mps2: Option<f64>,
-    /// Damping, 1/s: the horizontal velocity over the tag (the velocity
-    /// estimate less the corrections) times this is taken off the command.
-    /// A servo on the offset alone, through an autopilot that follows a
-    /// velocity command with a lag of most of a second, rings: PX4 SITL
-    /// swung 5-15 cm over the pad with a period of some 3 s.
-    pub damping: f64,
 }
 
 impl Default for ServoConfig {
@@ -74,7 +68,6 @@ impl Default for ServoConfig {
             lead_s: 0.6,
             below_m: 3.5,
             correction_rate_mps2: None,
-            damping: 0.0,
         }
     }
 }
@@ -104,12 +97,11 @@ impl ServoConfig {
                 "landing.servo.correction_rate_mps2 = {r}: must be a positive number"
             ));
         }
-        for (name, v) in [("lead_s", self.lead_s), ("damping", self.damping)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "landing.servo.{name} = {v}: must be zero or more"
-                ));
-            }
+        if !(self.lead_s.is_finite() && self.lead_s >= 0.0) {
+            return Err(format!(
+                "landing.servo.lead_s = {}: must be zero or more",
+                self.lead_s
+            ));
         }
         Ok(())
     }
@@ -252,8 +244,9 @@ impl TagServo {
         // The tag's drift in the estimate's frame (its position error
         // changing), over the camera's window, not led: it is slow, and
         // the difference of two fits a few fixes apart is noise. Too few
-        // fixes for a slope keep the last one: taking no drift for a frame
-        // or two, led, once swung PX4 SITL's command by 2 m/s at 0.4 m.
+        // fixes for a slope keep the last one: "no drift" for a frame or
+        // two, led against a fit a fifth of a second later, made the
+        // correction jump by up to four times the drift.
         if let Some((_, slope)) = fit_line(self.tags.iter().copied(), now_s, 3, 0.3) {
             self.drift = slope;
         }
@@ -268,11 +261,7 @@ impl TagServo {
             correction = c0 + (correction - c0).clamp(-step, step);
         }
         self.last_correction = Some((now_s, correction));
-        // The velocity over the tag now: what the estimate says, less what
-        // the corrections say it gets wrong.
-        let over_tag = self.last_v.unwrap_or(DVec3::ZERO) - now_c;
-        let xy = (-from_tag.truncate() * self.cfg.gain - over_tag.truncate() * self.cfg.damping)
-            .clamp_length_max(self.cfg.max_mps);
+        let xy = (-from_tag.truncate() * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
         let z = ((height_m - from_tag.z) * self.cfg.gain).clamp(-max_descent_mps, 1.0);
         Some(ServoCommand {
             velocity_mps: DVec3::new(xy.x, xy.y, z) + correction,
@@ -341,14 +330,6 @@ mod tests {
     use super::*;
     use crate::rng::Rand;
 
-    /// How the simulated autopilot follows a velocity command: after
-    /// `delay_s`, with a first-order lag of `lag_s`.
-    #[derive(Clone, Copy)]
-    struct Follows {
-        delay_s: f64,
-        lag_s: f64,
-    }
-
     /// A vehicle over a tag at the origin whose autopilot is as PX4 SITL's
     /// was: the position estimate off the truth by a slow swing of 0.3 m,
     /// its velocity estimate off the rate of that position by a faster
@@ -358,24 +339,11 @@ mod tests {
     /// horizontal distance from the tag over the last 20 of 30 s, the
     /// servo's corrections on or off.
     fn hold(inconsistency: f64, correct: bool) -> f64 {
-        let follows = Follows {
-            delay_s: 0.0,
-            lag_s: 0.5,
-        };
-        hold_with(ServoConfig::default(), inconsistency, correct, follows).0
+        hold_with(ServoConfig::default(), inconsistency, correct)
     }
 
-    /// As [`hold`], with the servo's settings and the autopilot's response
-    /// given: the largest distance and the RMS distance.
-    fn hold_with(
-        cfg: ServoConfig,
-        inconsistency: f64,
-        correct: bool,
-        follows: Follows,
-    ) -> (f64, f64) {
+    fn hold_with(cfg: ServoConfig, inconsistency: f64, correct: bool) -> f64 {
         let mut s = TagServo::new(cfg);
-        let mut sent: VecDeque<(f64, DVec3)> = VecDeque::new();
-        let (mut sum_sq, mut n) = (0.0, 0);
         let mut rng = Rand::new(7, 0);
         let dt = 0.02;
         let mut truth = DVec3::new(0.4, -0.3, 1.5);
@@ -387,10 +355,7 @@ mod tests {
             let e = DVec3::new((0.6 * t).sin(), (0.5 * t).cos(), 0.0) * 0.3;
             let e_rate = DVec3::new(0.6 * (0.6 * t).cos(), -0.5 * (0.5 * t).sin(), 0.0) * 0.3;
             let odd = DVec3::new((t / 1.3).sin(), (t / 1.7).cos(), 0.0) * inconsistency;
-            while sent.front().is_some_and(|(at, _)| t - at >= follows.delay_s) {
-                cmd = sent.pop_front().expect("a command").1;
-            }
-            est_v += (cmd - est_v) * (dt / follows.lag_s);
+            est_v += (cmd - est_v) * (dt / 0.5);
             truth += (est_v - e_rate - odd) * dt;
             s.estimate(t, truth + e, est_v);
             if k % 6 == 0 {
@@ -404,21 +369,17 @@ mod tests {
             if k % 5 == 0
                 && let Some(c) = s.command(t, 1.5, 0.5)
             {
-                let v = if correct {
+                cmd = if correct {
                     c.velocity_mps
                 } else {
                     c.velocity_mps - c.correction_mps
                 };
-                sent.push_back((t, v));
             }
             if t > 10.0 {
-                let d = truth.truncate().length();
-                worst = worst.max(d);
-                sum_sq += d * d;
-                n += 1;
+                worst = worst.max(truth.truncate().length());
             }
         }
-        (worst, (sum_sq / f64::from(n)).sqrt())
+        worst
     }
 
     #[test]
@@ -433,26 +394,6 @@ mod tests {
             consistent < 0.12,
             "a consistent estimate: {consistent:.3} m"
         );
-    }
-
-    /// PX4 SITL's velocity estimate followed a command after about 0.1 s
-    /// with a lag of 0.7-1.0 s: through such an autopilot, damping steadies
-    /// the hold over the tag.
-    #[test]
-    fn damping_steadies_the_hold_through_a_slow_autopilot() {
-        let slow = Follows {
-            delay_s: 0.1,
-            lag_s: 0.8,
-        };
-        for damping in [0.0, 0.3, 0.5, 0.8, 1.0] {
-            for gain in [1.0, 1.5] {
-                for lead_s in [0.0, 0.3, 0.6] {
-            let cfg = ServoConfig { damping, gain, lead_s, ..ServoConfig::default() };
-            let (w, r) = hold_with(cfg, 0.3, true, slow);
-            eprintln!("damping {damping} gain {gain} lead {lead_s}: worst {w:.3} rms {r:.3}");
-                }
-            }
-        }
     }
 
     /// A vehicle still over the tag while its position estimate drifts
