@@ -329,50 +329,6 @@ struct PreciseLanding {
     servo: TagServo,
     /// Fixes used so far.
     fixes: u32,
-    /// PX4's estimates on the landing's clock.
-    px4_clock: Px4Clock,
-}
-
-/// PX4's estimates put on the landing's clock by PX4's own stamps
-/// (`time_boot_ms`): each is the stamp plus the least delay (heard time
-/// less stamp) of the last `PX4_CLOCK_WINDOW_S`. Stamped on arrival, a
-/// burst of estimates heard together made the rate of the position
-/// estimate, and the servo's correction with it, jump. The least delay
-/// cannot be kept for good: PX4 SITL's clock is the simulator's, and it
-/// falls behind the wall's whenever the simulator is starved (one such
-/// stall left every estimate behind the servo's window, and its
-/// correction at zero, for the rest of a landing).
-#[derive(Debug, Clone, Default)]
-struct Px4Clock {
-    last_ms: u32,
-    /// (heard, heard less stamp) of the recent estimates, seconds.
-    recent: VecDeque<(f64, f64)>,
-}
-
-impl Px4Clock {
-    /// The time of an estimate stamped `boot_ms` and heard at `heard_s`.
-    /// PX4's clock going back (a reboot) starts afresh; an autopilot that
-    /// stamps nothing (0) is taken as heard.
-    fn time(&mut self, boot_ms: u32, heard_s: f64) -> f64 {
-        if boot_ms == 0 {
-            return heard_s;
-        }
-        if boot_ms < self.last_ms {
-            self.recent.clear();
-        }
-        self.last_ms = boot_ms;
-        let px4_s = f64::from(boot_ms) / 1000.0;
-        self.recent.push_back((heard_s, heard_s - px4_s));
-        while self
-            .recent
-            .front()
-            .is_some_and(|(h, _)| heard_s - h > PX4_CLOCK_WINDOW_S)
-        {
-            self.recent.pop_front();
-        }
-        let delay = self.recent.iter().map(|(_, d)| *d).fold(f64::INFINITY, f64::min);
-        px4_s + delay
-    }
 }
 
 /// Something PX4 said, and the cause it names.
@@ -387,9 +343,6 @@ struct Said {
 /// How long the offboard touchdown may take before PX4's own landing
 /// (NAV_LAND) finishes it, s.
 const TOUCHDOWN_TIMEOUT_S: f64 = 8.0;
-
-/// The estimates whose least delay times the next, s (see `Px4Clock`).
-const PX4_CLOCK_WINDOW_S: f64 = 1.0;
 
 /// In the touchdown, the servo steers down to this height above the tag
 /// by the camera, m; below it, the vehicle meets the pad within a tenth of
@@ -954,7 +907,6 @@ impl Px4Vehicle {
                         fix: None,
                         servo: TagServo::new(pr.landing.servo),
                         fixes: 0,
-                        px4_clock: Px4Clock::default(),
                     });
                     self.task = Task::LandPrecise { seq };
                     self.say("over the pad: precision landing on the dock's tag".into());
@@ -1121,8 +1073,7 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    let t_s = l.px4_clock.time(p.time_boot_ms, now.since(l.start).as_secs_f64());
-                    l.servo.estimate(t_s, pos, v);
+                    l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
@@ -2182,7 +2133,6 @@ mod tests {
                 now,
                 1,
                 &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-                    time_boot_ms: (secs * 1000.0).round() as u32,
                     x: n,
                     y: e,
                     z: dn,
@@ -2269,39 +2219,6 @@ mod tests {
                 l.log
             );
         }
-    }
-
-    /// PX4's estimates go on PX4's own clock: sent every 20 ms, three
-    /// heard late in one burst keep their spacing; after PX4's clock
-    /// stalls half a second (a starved simulator), the estimates are back
-    /// on time within the window; a reboot (PX4's clock back to the start)
-    /// starts afresh.
-    #[test]
-    fn estimates_are_timed_by_px4s_stamps_not_by_their_arrival() {
-        let mut c = Px4Clock::default();
-        let heard = [1.0, 1.02, 1.1, 1.1, 1.1, 1.1, 1.12];
-        let times: Vec<f64> = heard
-            .iter()
-            .enumerate()
-            .map(|(k, &h)| c.time(10_000 + 20 * k as u32, h))
-            .collect();
-        for (k, t) in times.iter().enumerate() {
-            assert!((t - (1.0 + 0.02 * k as f64)).abs() < 1e-9, "{times:?}");
-        }
-        // PX4's clock stops for 0.5 s while the wall's goes on.
-        let mut late: f64 = 0.0;
-        for k in 0..200u32 {
-            let h = 1.14 + 0.5 + 0.02 * f64::from(k);
-            let t = c.time(10_140 + 20 * k, h);
-            assert!(t <= h + 1e-9, "put after it was heard");
-            if h > 1.64 + PX4_CLOCK_WINDOW_S + 0.05 {
-                late = late.max(h - t);
-            }
-        }
-        assert!(late < 1e-9, "{late:.3} s behind after the stall");
-        // Rebooted: stamps from zero again.
-        assert!((c.time(500, 100.0) - 100.0).abs() < 1e-9);
-        assert!((c.time(0, 100.5) - 100.5).abs() < 1e-9, "no stamp: as heard");
     }
 
     #[test]
