@@ -141,8 +141,8 @@ pub struct ServoCommand {
     pub from_tag_m: DVec3,
     /// The corrections added, m/s.
     pub correction_mps: DVec3,
-    /// Of which the tag's drift in the estimate's frame, m/s (the rest is
-    /// the estimate's inconsistency, led).
+    /// The tag's drift in the estimate's frame that went into them, m/s
+    /// (not led; the rest is the estimate's inconsistency).
     pub drift_mps: DVec3,
 }
 
@@ -226,9 +226,21 @@ impl TagServo {
         if from_tag.z > self.cfg.below_m {
             return None;
         }
-        // The estimate's inconsistency now and a fifth of a second ago:
-        // the autopilot follows a command late, so it is led by its rate
-        // (PX4's own data, dense and smooth enough to lead).
+        // The tag's drift in the estimate's frame (its position error
+        // changing), fitted over the camera's window; too few fixes for a
+        // slope keep the last one. Taken as no drift instead, a fit of the
+        // first few fixes, led against none a fifth of a second earlier,
+        // made the correction jump by four times the drift.
+        let drift_at = |end: f64| {
+            fit_line(self.tags.iter().copied().filter(|(t, _)| *t <= end), end, 3, 0.3)
+                .map(|(_, slope)| slope)
+        };
+        if let Some(d) = drift_at(now_s) {
+            self.drift = d;
+        }
+        let drift_before = drift_at(now_s - LEAD_BASE_S).unwrap_or(self.drift);
+        // The correction now and a fifth of a second ago: the autopilot
+        // follows a command late, so the correction is led by its rate.
         let inconsistency_at = |end: f64| {
             let recent = self
                 .est
@@ -237,21 +249,9 @@ impl TagServo {
                 .map(|&(t, _, d)| (t, d));
             fit(recent, end, 3, 0.1).1
         };
-        let (now_i, before_i) = (
-            inconsistency_at(now_s),
-            inconsistency_at(now_s - LEAD_BASE_S),
-        );
-        // The tag's drift in the estimate's frame (its position error
-        // changing), over the camera's window, not led: it is slow, and
-        // the difference of two fits a few fixes apart is noise. Too few
-        // fixes for a slope keep the last one: "no drift" for a frame or
-        // two, led against a fit a fifth of a second later, made the
-        // correction jump by up to four times the drift.
-        if let Some((_, slope)) = fit_line(self.tags.iter().copied(), now_s, 3, 0.3) {
-            self.drift = slope;
-        }
-        let now_c = now_i + self.drift;
-        let led = now_c + (now_i - before_i) * (self.cfg.lead_s / LEAD_BASE_S);
+        let now_c = inconsistency_at(now_s) + self.drift;
+        let before_c = inconsistency_at(now_s - LEAD_BASE_S) + drift_before;
+        let led = now_c + (now_c - before_c) * (self.cfg.lead_s / LEAD_BASE_S);
         let m = self.cfg.max_correction_mps;
         let mut correction = led.clamp(DVec3::splat(-m), DVec3::splat(m));
         if let (Some(rate), Some((t0, c0))) = (self.cfg.correction_rate_mps2, self.last_correction)
@@ -399,9 +399,9 @@ mod tests {
     /// A vehicle still over the tag while its position estimate drifts
     /// east at 0.3 m/s (its velocity estimate agreeing): the tag drifts in
     /// the estimate's frame, and the correction is that drift. From the
-    /// first fixes on, the correction never overshoots it: before, the
-    /// first fit of a few fixes was led against "no drift" a fifth of a
-    /// second earlier, four times over.
+    /// first fixes on, the correction never overshoots it: the first fit
+    /// of a few fixes was once led against "no drift" a fifth of a second
+    /// earlier, four times over.
     #[test]
     fn a_drift_first_seen_is_not_led_into_a_jump() {
         let mut s = TagServo::new(ServoConfig::default());
