@@ -1073,13 +1073,7 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    let heard_s = now.since(l.start).as_secs_f64();
-                    // PX4's stamp for the estimate's rates (0: unstamped).
-                    let stamp_s = match p.time_boot_ms {
-                        0 => heard_s,
-                        ms => f64::from(ms) / 1000.0,
-                    };
-                    l.servo.estimate_stamped(heard_s, stamp_s, pos, v);
+                    l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),
