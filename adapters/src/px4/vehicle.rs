@@ -627,9 +627,18 @@ impl Px4Vehicle {
 
     fn request_intervals(&mut self, now: Timestamp) {
         // (message id, interval in microseconds): what the core needs.
+        // LOCAL_POSITION_NED at 50 Hz where GUARD lands on the tag: the
+        // servo fits PX4's velocity estimate against the rate of its
+        // position over 0.3 s, and at 10 Hz that was three estimates, its
+        // correction jumping by up to 2 m/s from one command to the next.
+        let local_us = if self.cfg.precision.is_some() {
+            20_000.0
+        } else {
+            100_000.0
+        };
         for (id, us) in [
             (33u32, 100_000.0f32),
-            (32, 100_000.0),
+            (32, local_us),
             (30, 100_000.0),
             (245, 500_000.0),
             (147, 1_000_000.0),
@@ -1073,7 +1082,20 @@ impl Px4Vehicle {
                 self.position = Some(pos);
                 if let Some(l) = &mut self.landing {
                     let v = DVec3::new(f64::from(p.vy), f64::from(p.vx), -f64::from(p.vz));
-                    l.servo.estimate(now.since(l.start).as_secs_f64(), pos, v);
+                    let heard_s = now.since(l.start).as_secs_f64();
+                    // PX4's stamp for the estimate's rates (0: unstamped).
+                    let stamp_s = match p.time_boot_ms {
+                        0 => heard_s,
+                        ms => f64::from(ms) / 1000.0,
+                    };
+                    l.servo.estimate_stamped(heard_s, stamp_s, pos, v);
+                    if self.cfg.precision.is_some_and(|p| p.trace) {
+                        let boot = p.time_boot_ms;
+                        self.say(format!(
+                            "landing estimate heard {heard_s:.4} stamp {boot} position {:.4} {:.4} velocity {:.4} {:.4}",
+                            pos.x, pos.y, v.x, v.y
+                        ));
+                    }
                 }
                 self.inputs.push_back(Input::Telemetry(Telemetry {
                     position_m: pos.to_array(),

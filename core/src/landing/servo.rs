@@ -116,9 +116,10 @@ pub struct TagServo {
     cfg: ServoConfig,
     /// The integral of the velocity estimate so far.
     q: DVec3,
-    /// Recent estimates: time, position, and the integral of the velocity
-    /// estimate minus the position (its slope is the inconsistency).
-    est: VecDeque<(f64, DVec3, DVec3)>,
+    /// Recent estimates: time, the autopilot's own time stamp, position,
+    /// and the integral of the velocity estimate (over the stamps) minus
+    /// the position (its slope is the inconsistency).
+    est: VecDeque<(f64, f64, DVec3, DVec3)>,
     /// The latest velocity estimate.
     last_v: Option<DVec3>,
     /// The tag's position in the estimate's frame at the frames' times
@@ -161,21 +162,40 @@ impl TagServo {
     }
 
     /// The autopilot's position and velocity estimates at `t_s` (farm
-    /// axes, z up).
+    /// axes, z up), timed only by when they came.
     pub fn estimate(&mut self, t_s: f64, position_m: DVec3, velocity_mps: DVec3) {
-        if !(position_m.is_finite() && velocity_mps.is_finite()) {
+        self.estimate_stamped(t_s, t_s, position_m, velocity_mps);
+    }
+
+    /// As [`TagServo::estimate`], with the autopilot's own time stamp,
+    /// seconds on its clock. The estimate's inconsistency is fitted over
+    /// the stamps: timed by their arrival on a loaded computer, estimates
+    /// 8 ms apart at PX4 SITL made it jump by up to 1 m/s from one command
+    /// to the next, where PX4's own log, on its stamps, shows it changing
+    /// by 0.02 m/s in a tenth of a second. Where they are placed among the
+    /// camera's frames stays their arrival (`t_s`): the frames are timed
+    /// on this computer's clock too.
+    pub fn estimate_stamped(
+        &mut self,
+        t_s: f64,
+        stamp_s: f64,
+        position_m: DVec3,
+        velocity_mps: DVec3,
+    ) {
+        if !(position_m.is_finite() && velocity_mps.is_finite() && stamp_s.is_finite()) {
             return;
         }
-        if let (Some(&(t0, _, _)), Some(v0)) = (self.est.back(), self.last_v) {
-            if t_s <= t0 {
+        if let (Some(&(t0, s0, _, _)), Some(v0)) = (self.est.back(), self.last_v) {
+            if t_s < t0 || stamp_s <= s0 {
                 return;
             }
-            self.q += (v0 + velocity_mps) * 0.5 * (t_s - t0);
+            self.q += (v0 + velocity_mps) * 0.5 * (stamp_s - s0);
         }
         self.last_v = Some(velocity_mps);
-        self.est.push_back((t_s, position_m, self.q - position_m));
+        self.est
+            .push_back((t_s, stamp_s, position_m, self.q - position_m));
         let keep = self.cfg.window_s.max(self.cfg.bias_window_s) + 2.0;
-        while self.est.front().is_some_and(|(t, _, _)| t_s - t > keep) {
+        while self.est.front().is_some_and(|(t, _, _, _)| t_s - t > keep) {
             self.est.pop_front();
         }
     }
@@ -220,7 +240,7 @@ impl TagServo {
         if now_s - newest > self.cfg.fresh_s {
             return None;
         }
-        let &(_, p, _) = self.est.back()?;
+        let &(_, stamp, p, _) = self.est.back()?;
         let (tag, _) = fit(self.tags.iter().copied(), now_s, 3, 0.3);
         let from_tag = p - tag;
         if from_tag.z > self.cfg.below_m {
@@ -241,16 +261,17 @@ impl TagServo {
         let drift_before = drift_at(now_s - LEAD_BASE_S).unwrap_or(self.drift);
         // The correction now and a fifth of a second ago: the autopilot
         // follows a command late, so the correction is led by its rate.
+        // On the autopilot's stamps, up to its latest estimate.
         let inconsistency_at = |end: f64| {
             let recent = self
                 .est
                 .iter()
-                .filter(|(t, _, _)| *t >= end - self.cfg.bias_window_s && *t <= end)
-                .map(|&(t, _, d)| (t, d));
+                .filter(|(_, s, _, _)| *s >= end - self.cfg.bias_window_s && *s <= end)
+                .map(|&(_, s, _, d)| (s, d));
             fit(recent, end, 3, 0.1).1
         };
-        let now_c = inconsistency_at(now_s) + self.drift;
-        let before_c = inconsistency_at(now_s - LEAD_BASE_S) + drift_before;
+        let now_c = inconsistency_at(stamp) + self.drift;
+        let before_c = inconsistency_at(stamp - LEAD_BASE_S) + drift_before;
         let led = now_c + (now_c - before_c) * (self.cfg.lead_s / LEAD_BASE_S);
         let m = self.cfg.max_correction_mps;
         let mut correction = led.clamp(DVec3::splat(-m), DVec3::splat(m));
@@ -274,16 +295,16 @@ impl TagServo {
     /// The position estimate at `t_s`, interpolated; `None` outside the
     /// estimates kept (a frame older than them, or before any came).
     fn position_at(&self, t_s: f64) -> Option<DVec3> {
-        let &(t1, p1, _) = self.est.back()?;
+        let &(t1, _, p1, _) = self.est.back()?;
         if t_s >= t1 {
             return Some(p1 + self.last_v.unwrap_or(DVec3::ZERO) * (t_s - t1).min(0.2));
         }
-        let k = self.est.iter().position(|(t, _, _)| *t >= t_s)?;
+        let k = self.est.iter().position(|(t, _, _, _)| *t >= t_s)?;
         if k == 0 {
             return None;
         }
-        let (ta, pa, _) = self.est[k - 1];
-        let (tb, pb, _) = self.est[k];
+        let (ta, _, pa, _) = self.est[k - 1];
+        let (tb, _, pb, _) = self.est[k];
         Some(pa + (pb - pa) * ((t_s - ta) / (tb - ta)))
     }
 }
@@ -447,6 +468,51 @@ mod tests {
         s.estimate(1.0, DVec3::ZERO, DVec3::ZERO);
         s.fix(0.5, DVec2::ZERO, 1.0);
         assert_eq!(s.latest_fix_s(), None);
+    }
+
+    /// A vehicle still over the tag whose position estimate drifts east at
+    /// 0.5 m/s while its velocity estimate reads 0.9 m/s: the correction
+    /// is the 0.4 m/s of inconsistency and the tag's 0.5 m/s of drift in
+    /// the estimate's frame. PX4 stamps an estimate every 8 ms; they
+    /// arrive up to 40 ms late, some in bursts. How far the correction
+    /// strays from 0.9 m/s.
+    fn swing_of_the_correction(stamped: bool) -> f64 {
+        let mut s = TagServo::new(ServoConfig::default());
+        let mut rng = Rand::new(3, 0);
+        let (mut heard, mut worst): (f64, f64) = (0.0, 0.0);
+        let (mut next_fix, mut next_cmd) = (0.0, 0.0);
+        for k in 0..500 {
+            let stamp = k as f64 * 0.008;
+            heard = heard.max(stamp + rng.range(0.0, 0.04));
+            let (p, v) = (DVec3::new(0.5 * stamp, 0.0, 1.0), DVec3::new(0.9, 0.0, 0.0));
+            if stamped {
+                s.estimate_stamped(heard, stamp, p, v);
+            } else {
+                s.estimate(heard, p, v);
+            }
+            if heard >= next_fix {
+                s.fix(heard, DVec2::ZERO, 1.0);
+                next_fix += 0.125;
+            }
+            if heard >= next_cmd {
+                next_cmd += 0.1;
+                if let Some(c) = s.command(heard, 1.0, 0.5)
+                    && heard > 1.5
+                {
+                    worst = worst.max((c.correction_mps.x - 0.9).abs());
+                }
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn the_estimates_inconsistency_is_fitted_on_the_autopilots_stamps() {
+        let stamped = swing_of_the_correction(true);
+        let heard = swing_of_the_correction(false);
+        // Seeded: 0.047 and 0.211 m/s.
+        assert!(stamped < 0.08, "on the stamps: {stamped:.3} m/s off");
+        assert!(heard > 2.0 * stamped, "on arrival: {heard:.3} against {stamped:.3}");
     }
 
     /// With `correction_rate_mps2`, the correction follows a sudden
