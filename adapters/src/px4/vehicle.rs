@@ -31,7 +31,7 @@ use super::events::{self, Weight};
 use glam::{DVec2, DVec3};
 use guard_core::geo::{LatLon, LocalFrame};
 use guard_core::landing::{
-    LandingConfig, LandingController, Step as LandingStep, ServoCommand, TagFix, TagServo,
+    LandingConfig, LandingController, ServoCommand, Step as LandingStep, TagFix, TagServo,
 };
 use guard_core::mission::{
     AutopilotMode, AutopilotStatus, BatteryStatus, Command, GpsStatus, Input, LandedState,
@@ -2241,6 +2241,45 @@ mod tests {
                 l.log
             );
         }
+    }
+
+    /// PX4's local position every 20 ms where GUARD lands on the tag (the
+    /// servo's fits need the estimates), every 100 ms otherwise.
+    #[test]
+    fn the_local_position_comes_faster_for_a_precision_landing() {
+        let interval = |precision: bool| {
+            let mut c = cfg();
+            if precision {
+                c.precision = Some(Precision {
+                    landing: LandingConfig::default(),
+                    divert_offset_m: DVec2::new(3.0, 0.0),
+                    trace: false,
+                });
+            }
+            let mut v = Px4Vehicle::new(c, t(0.0));
+            let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+            v.handle_message(
+                t(0.0),
+                1,
+                &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+            );
+            let asked: Vec<f32> = drain(&mut v)
+                .0
+                .iter()
+                .filter_map(|m| match m {
+                    MavMessage::COMMAND_LONG(c)
+                        if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+                            && c.param1 == 32.0 =>
+                    {
+                        Some(c.param2)
+                    }
+                    _ => None,
+                })
+                .collect();
+            asked
+        };
+        assert_eq!(interval(true), vec![20_000.0]);
+        assert_eq!(interval(false), vec![100_000.0]);
     }
 
     #[test]

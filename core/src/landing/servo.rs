@@ -252,8 +252,13 @@ impl TagServo {
         // first few fixes, led against none a fifth of a second earlier,
         // made the correction jump by four times the drift.
         let drift_at = |end: f64| {
-            fit_line(self.tags.iter().copied().filter(|(t, _)| *t <= end), end, 3, 0.3)
-                .map(|(_, slope)| slope)
+            fit_line(
+                self.tags.iter().copied().filter(|(t, _)| *t <= end),
+                end,
+                3,
+                0.3,
+            )
+            .map(|(_, slope)| slope)
         };
         if let Some(d) = drift_at(now_s) {
             self.drift = d;
@@ -431,7 +436,11 @@ mod tests {
         let mut last = DVec3::ZERO;
         for k in 0..150 {
             let t = k as f64 * 0.02;
-            s.estimate(t, DVec3::new(drift * t, 0.0, 1.0), DVec3::new(drift, 0.0, 0.0));
+            s.estimate(
+                t,
+                DVec3::new(drift * t, 0.0, 1.0),
+                DVec3::new(drift, 0.0, 0.0),
+            );
             // Fixes at 8 Hz from 1 s on; the vehicle is over the tag.
             if t >= 1.0 && k % 6 == 0 {
                 s.fix(t, DVec2::ZERO, 1.0);
@@ -512,7 +521,10 @@ mod tests {
         let heard = swing_of_the_correction(false);
         // Seeded: 0.047 and 0.211 m/s.
         assert!(stamped < 0.08, "on the stamps: {stamped:.3} m/s off");
-        assert!(heard > 2.0 * stamped, "on arrival: {heard:.3} against {stamped:.3}");
+        assert!(
+            heard > 2.0 * stamped,
+            "on arrival: {heard:.3} against {stamped:.3}"
+        );
     }
 
     /// With `correction_rate_mps2`, the correction follows a sudden
