@@ -2097,6 +2097,9 @@ mod tests {
         /// The core was told the landing is done.
         reached: bool,
         log: Vec<String>,
+        /// The horizontal velocity commanded while the vehicle sat on the
+        /// pad, before PX4 disarmed.
+        on_pad: Vec<DVec2>,
     }
 
     /// A vehicle landed on a tag 0.3 m east of where its GPS puts the pad:
@@ -2123,6 +2126,7 @@ mod tests {
             at: p,
             reached: false,
             log: Vec::new(),
+            on_pad: Vec::new(),
         };
         let mut est_v = DVec3::ZERO;
         let mut pushing_since = None;
@@ -2177,6 +2181,11 @@ mod tests {
                 );
             }
             v.handle_timeout(now);
+            if p.z <= 0.0
+                && let Some(c) = v.velocity
+            {
+                out.on_pad.push(c.truncate());
+            }
             let (msgs, inputs) = drain(&mut v);
             for m in msgs {
                 if matches!(&m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND && c.confirmation == 0)
@@ -2280,6 +2289,25 @@ mod tests {
         };
         assert_eq!(interval(true), vec![20_000.0]);
         assert_eq!(interval(false), vec![100_000.0]);
+    }
+
+    /// On the pad the servo no longer steers: the touchdown holds the
+    /// correction it began with (the camera, too close to the tag, and
+    /// PX4's estimate meeting the ground would make any command of it).
+    #[test]
+    fn on_the_pad_the_touchdown_holds_what_it_began_with() {
+        let l = precision_landing(|h| h < 4.0, 0.4);
+        assert!(l.reached, "{:?}", l.log);
+        assert!(
+            l.on_pad.len() >= 5,
+            "{} commands on the pad",
+            l.on_pad.len()
+        );
+        // The first may still be the servo's, from just above the pad.
+        let held = l.on_pad[l.on_pad.len() - 1];
+        for c in &l.on_pad[2..] {
+            assert!((*c - held).length() < 1e-9, "{:?}", l.on_pad);
+        }
     }
 
     #[test]

@@ -142,8 +142,8 @@ pub struct ServoCommand {
     pub from_tag_m: DVec3,
     /// The corrections added, m/s.
     pub correction_mps: DVec3,
-    /// The tag's drift in the estimate's frame that went into them, m/s
-    /// (not led; the rest is the estimate's inconsistency).
+    /// The tag's drift in the estimate's frame that went into them, before
+    /// the lead, m/s (the rest is the estimate's inconsistency).
     pub drift_mps: DVec3,
 }
 
@@ -169,12 +169,13 @@ impl TagServo {
 
     /// As [`TagServo::estimate`], with the autopilot's own time stamp,
     /// seconds on its clock. The estimate's inconsistency is fitted over
-    /// the stamps: timed by their arrival on a loaded computer, estimates
-    /// 8 ms apart at PX4 SITL made it jump by up to 1 m/s from one command
-    /// to the next, where PX4's own log, on its stamps, shows it changing
-    /// by 0.02 m/s in a tenth of a second. Where they are placed among the
-    /// camera's frames stays their arrival (`t_s`): the frames are timed
-    /// on this computer's clock too.
+    /// the stamps: a loaded computer hears estimates in bunches, and PX4
+    /// SITL's clock (the simulator's) ran some 15 % slower than this one,
+    /// so arrival times misstate the rate of the position; on its stamps,
+    /// PX4's own log shows the inconsistency changing by 0.02 m/s in a
+    /// tenth of a second. Where they are placed among the camera's frames
+    /// stays their arrival (`t_s`): the frames are timed on this
+    /// computer's clock too.
     pub fn estimate_stamped(
         &mut self,
         t_s: f64,
