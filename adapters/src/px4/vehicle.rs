@@ -212,10 +212,10 @@ enum Task {
         seq: u32,
     },
     /// The precision landing's last few decimetres: down under offboard
-    /// control at the touchdown speed, the servo still steering, until
-    /// PX4's land detector disarms (NAV_LAND if it has not by `until`).
-    /// `hold`: the servo's correction when it began, flown once the camera
-    /// is too close to the tag to steer.
+    /// control at the touchdown speed, the servo steering down to
+    /// `TOUCHDOWN_STEER_M`, until PX4's land detector disarms (NAV_LAND if
+    /// it has not by `until`). `hold`: the servo's correction when it
+    /// began, flown once the camera is too close to the tag to steer.
     Touchdown {
         seq: u32,
         until: Timestamp,
@@ -1089,7 +1089,7 @@ impl Px4Vehicle {
                         ms => f64::from(ms) / 1000.0,
                     };
                     l.servo.estimate_stamped(heard_s, stamp_s, pos, v);
-                    if self.cfg.precision.is_some_and(|p| p.trace) {
+                    if self.tracing_landing() {
                         let boot = p.time_boot_ms;
                         self.say(format!(
                             "landing estimate heard {heard_s:.4} stamp {boot} position {:.4} {:.4} velocity {:.4} {:.4}",
@@ -1338,7 +1338,7 @@ impl Px4Vehicle {
             .servo
             .command(t_s, l.ctl.height_setpoint(), pr.descend_mps);
         let latest_fix = l.servo.latest_fix_s();
-        if self.cfg.precision.is_some_and(|p| p.trace) {
+        if self.tracing_landing() {
             self.trace_servo(t_s, "descend", servo, latest_fix);
         }
         match step {
@@ -1467,7 +1467,7 @@ impl Px4Vehicle {
             Some(c) if c.from_tag_m.z > TOUCHDOWN_STEER_M => c.velocity_mps.truncate(),
             _ => hold,
         };
-        if self.cfg.precision.is_some_and(|p| p.trace) {
+        if self.tracing_landing() {
             self.trace_servo(t_s, "touchdown", servo, latest_fix);
         }
         if let Some(p) = self.position {
@@ -1475,6 +1475,11 @@ impl Px4Vehicle {
         }
         self.velocity = Some(DVec3::new(xy.x, xy.y, -pr.touchdown_mps));
         self.check_land_done();
+    }
+
+    /// Whether the landing's steps go to the log (`Precision::trace`).
+    fn tracing_landing(&self) -> bool {
+        self.cfg.precision.is_some_and(|p| p.trace)
     }
 
     /// One step of the servo in the log, for tuning it from a flight:
