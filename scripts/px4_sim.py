@@ -2,14 +2,16 @@
 """A test vehicle that answers as PX4 does, built on pymavlink (an
 independent MAVLink implementation): heartbeats with PX4's custom modes,
 COMMAND_ACK for every COMMAND_LONG, arming, NAV_TAKEOFF, OFFBOARD only with
-setpoints already streaming (and a fall-back to AUTO.LOITER when they stop),
+setpoints already streaming (armed on the ground it then climbs to the
+setpoint, as PX4 does; a fall-back to AUTO.LOITER when they stop),
 position-setpoint following with simple kinematics, NAV_LAND with disarm on
 touchdown, the fence mission protocol, and a battery that drains in flight
 and charges on the pad (standing in for the dock).
 
-Faults for tests: --reject-first NAV_TAKEOFF refuses the first such
-command (TEMPORARILY_REJECTED); --link-loss-at T --link-loss-for D goes
-silent and deaf for D simulated seconds, T after the first take-off.
+Faults for tests: --reject-first DO_SET_MODE (or any command's name)
+refuses the first such command (TEMPORARILY_REJECTED); --link-loss-at T
+--link-loss-for D goes silent and deaf for D simulated seconds, T after the
+first take-off (NAV_TAKEOFF, or OFFBOARD taken on the ground).
 
 PX4's failsafes that matter for GUARD's takeover rules, as PX4 shows them
 (HEARTBEAT custom mode and system_status CRITICAL, STATUSTEXT, and PX4's
@@ -233,6 +235,8 @@ def main():
                                 print(f"sim t={t:.1f}: OFFBOARD taken back from {owner}", flush=True)
                             owner, failsafe = None, False
                             mode = custom_mode(PX4_MAIN["OFFBOARD"])
+                            if first_takeoff is None and pos[2] > -0.5:
+                                first_takeoff = t
                             write_report()
                             ack(c, mav.MAV_RESULT_ACCEPTED)
                         else:

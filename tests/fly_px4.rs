@@ -1,6 +1,6 @@
 //! `guard fly` against a test vehicle built on pymavlink (an independent
 //! MAVLink implementation) that answers as PX4 does, on loopback, at 8x
-//! speed: it takes off (the first NAV_TAKEOFF is refused and retried),
+//! speed: it takes off (the first OFFBOARD switch is refused and retried),
 //! rides out a link loss, comes home on a low battery, recharges on the
 //! dock through the dock controller's line protocol (which the test
 //! vehicle also speaks), finishes a lap of the paper's farm and lands. Also: a dry run, and
@@ -96,7 +96,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
             "--speed",
             "8",
             "--reject-first",
-            "NAV_TAKEOFF",
+            "DO_SET_MODE",
             "--link-loss-at",
             "20",
             "--link-loss-for",
@@ -152,7 +152,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     for needle in [
         "geofence accepted",
         "tour mission accepted (31 items)",
-        "MAV_CMD_NAV_TAKEOFF: MAV_RESULT_TEMPORARILY_REJECTED",
+        "MAV_CMD_DO_SET_MODE: MAV_RESULT_TEMPORARILY_REJECTED",
         "\"fault\":\"link_lost\"",
         "\"cleared\",\"fault\":\"link_lost\"",
         "\"reason\":\"battery\"",

@@ -189,7 +189,11 @@ pub struct TruePose {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Task {
     Idle,
-    /// Arming then NAV_TAKEOFF, then climbing.
+    /// Arming, then OFFBOARD with a setpoint straight above, then
+    /// climbing. Not PX4's own take-off mode (NAV_TAKEOFF): in it PX4 has
+    /// no failsafe for a lost companion and, with the link gone, hovers
+    /// until its battery failsafe; under OFFBOARD, `COM_OBL_RC_ACT` covers
+    /// the climb as it covers the rest of the flight.
     TakeOff {
         seq: u32,
         altitude_m: f64,
@@ -283,7 +287,6 @@ pub struct Px4Vehicle {
     landed: LandedState,
     position: Option<DVec3>,
     home: Option<LatLon>,
-    home_alt_amsl_m: Option<f64>,
     task: Task,
     pending: Option<PendingCommand>,
     setpoint: Option<DVec3>,
@@ -387,7 +390,6 @@ impl Px4Vehicle {
             landed: LandedState::OnGround,
             position: None,
             home: None,
-            home_alt_amsl_m: None,
             task: Task::Idle,
             pending: None,
             setpoint: None,
@@ -1112,7 +1114,6 @@ impl Px4Vehicle {
                     lat_deg: f64::from(g.lat) / 1e7,
                     lon_deg: f64::from(g.lon) / 1e7,
                 });
-                self.home_alt_amsl_m = Some(f64::from(g.alt) / 1000.0);
             }
             MavMessage::EXTENDED_SYS_STATE(s) => {
                 self.landed = match s.landed_state {
@@ -1241,14 +1242,14 @@ impl Px4Vehicle {
         }
         match (cmd, self.task) {
             (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, Task::TakeOff { seq, altitude_m }) => {
-                let amsl = self.home_alt_amsl_m.unwrap_or(0.0) + altitude_m;
-                self.say(format!("armed; NAV_TAKEOFF to {amsl:.1} m AMSL"));
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_NAV_TAKEOFF,
-                    [0.0, 0.0, 0.0, f32::NAN, f32::NAN, f32::NAN, amsl as f32],
-                    Some(seq),
-                );
+                let Some(p) = self.position else {
+                    return self.reject(Some(seq), "no position from PX4".into());
+                };
+                // PX4 takes OFFBOARD only with setpoints already flowing:
+                // the switch is sent from handle_timeout once 10 went out.
+                self.start_setpoints(DVec3::new(p.x, p.y, altitude_m));
+                self.setpoints_sent = 0;
+                self.say(format!("armed; OFFBOARD take-off to {altitude_m:.1} m"));
             }
             (MavCmd::MAV_CMD_DO_SET_MODE, _) => {
                 // Taken as done until the next heartbeat says otherwise; the
@@ -1279,12 +1280,11 @@ impl Px4Vehicle {
                 self.beside_dock = true;
                 self.land_here(now, seq);
             }
-            // Done once PX4 has finished its own take-off (it then holds):
-            // asking for OFFBOARD before would race its switch to hold.
+            // Done once up, under GUARD's control (OFFBOARD).
             Task::TakeOff { seq, altitude_m }
                 if self.pending.is_none()
                     && p.z >= altitude_m - self.cfg.altitude_tolerance_m
-                    && autopilot_mode(self.custom_mode) != AutopilotMode::TakeOff =>
+                    && self.in_offboard() =>
             {
                 self.task = Task::Idle;
                 // Hold here under offboard control from now on.
@@ -1579,7 +1579,10 @@ impl Px4Vehicle {
         if self.setpoint.is_some() && now >= self.next_setpoint {
             self.send_setpoint();
             self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
-            let want_offboard = matches!(self.task, Task::GoTo { .. } | Task::Engage { .. });
+            let want_offboard = matches!(
+                self.task,
+                Task::TakeOff { .. } | Task::GoTo { .. } | Task::Engage { .. }
+            );
             if want_offboard
                 && self.offboard_grant
                 && !self.in_offboard()
@@ -1589,7 +1592,9 @@ impl Px4Vehicle {
             {
                 self.say("switching to OFFBOARD".into());
                 let seq = match self.task {
-                    Task::GoTo { seq, .. } | Task::Engage { seq } => Some(seq),
+                    Task::TakeOff { seq, .. } | Task::GoTo { seq, .. } | Task::Engage { seq } => {
+                        Some(seq)
+                    }
                     _ => None,
                 };
                 self.command(
@@ -1853,6 +1858,72 @@ mod tests {
         v.handle_timeout(t(3.5));
         let (_, i) = drain(&mut v);
         assert!(i.contains(&Input::LinkLost));
+    }
+
+    #[test]
+    fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+        let mut v = Px4Vehicle::new(cfg(), t(0.0));
+        v.handle_message(t(0.0), 1, &heartbeat(0, false));
+        // On the pad, the fence on board, PX4's home on the station.
+        v.fence = Upload::Accepted;
+        v.home = Some(cfg().frame.to_wgs84(cfg().station_m));
+        v.handle_message(
+            t(0.0),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                x: 0.1,
+                y: -0.2,
+                ..Default::default()
+            }),
+        );
+        drain(&mut v);
+        v.handle_command(
+            t(0.1),
+            &Command::TakeOff {
+                seq: 9,
+                altitude_m: 15.0,
+            },
+        );
+        v.handle_message(
+            t(0.2),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                ..Default::default()
+            }),
+        );
+        let mut sent = Vec::new();
+        for k in 0..20 {
+            v.handle_timeout(t(0.2 + k as f64 * 0.05));
+            sent.extend(drain(&mut v).0);
+        }
+        assert!(
+            !sent.iter().any(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_TAKEOFF)),
+            "PX4's own take-off mode has no failsafe for a lost companion"
+        );
+        // Setpoints straight above where it stands, then the switch.
+        let above = sent.iter().find_map(|m| match m {
+            MavMessage::SET_POSITION_TARGET_LOCAL_NED(p) => Some((p.x, p.y, p.z)),
+            _ => None,
+        });
+        assert_eq!(above, Some((0.1, -0.2, -15.0)));
+        assert_eq!(set_mode_requests(&sent), 1, "{sent:?}");
+        // PX4 takes OFFBOARD and climbs: the take-off is done once up.
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        v.handle_message(
+            t(1.3),
+            1,
+            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                result: MavResult::MAV_RESULT_ACCEPTED,
+                ..Default::default()
+            }),
+        );
+        v.handle_message(t(1.4), 1, &heartbeat(offboard, true));
+        at_15m(&mut v, 0.1, -0.2);
+        let (_, i) = drain(&mut v);
+        assert!(i.contains(&Input::Reached { seq: 9 }), "{i:?}");
     }
 
     #[test]

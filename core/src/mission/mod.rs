@@ -158,6 +158,10 @@ pub struct Mission<P: Policy = RulePolicy> {
     autopilot_mode: Option<AutopilotMode>,
     /// The autopilot has been seen in its take-off since the last one began.
     takeoff_seen: bool,
+    /// The take-off under way is flown under GUARD's control (OFFBOARD
+    /// seen since it began): from then on, any other mode is a takeover,
+    /// and a vehicle found disarmed on the ground came down on its own.
+    takeoff_offboard: bool,
     /// Take-offs the vehicle refused in a row, and when to try again.
     takeoff_refusals: u32,
     takeoff_retry_at: Option<Timestamp>,
@@ -259,6 +263,7 @@ impl<P: Policy> Mission<P> {
             last_position: None,
             autopilot_mode: None,
             takeoff_seen: false,
+            takeoff_offboard: false,
             takeoff_refusals: 0,
             takeoff_retry_at: None,
             deer_this_flight: 0,
@@ -1049,6 +1054,7 @@ impl<P: Policy> Mission<P> {
                 self.engaged = false;
                 self.reengaged = 0;
                 self.takeoff_seen = false;
+                self.takeoff_offboard = false;
                 self.phase = Phase::TakingOff { retry: false };
                 let seq = self.next_seq();
                 self.send_vehicle(
@@ -1271,56 +1277,68 @@ impl<P: Policy> Mission<P> {
         if p.is_finite() {
             self.last_position = Some(p);
         }
-        // The vehicle landed on its own (the flight controller's failsafe,
-        // a pilot): on the pad it docks as usual; elsewhere it stays.
-        let own = matches!(self.phase, Phase::Airborne | Phase::Yielded);
+        let own = match self.phase {
+            Phase::Airborne | Phase::Yielded => true,
+            Phase::TakingOff { .. } => self.takeoff_offboard,
+            _ => false,
+        };
         if own && t.landed == LandedState::OnGround && !t.armed && p.is_finite() {
-            if self.phase == Phase::Airborne {
-                // It came down while GUARD could not hear it (a lost link):
-                // record the takeover it did not see happen.
-                let s = AutopilotStatus {
-                    mode: self.autopilot_mode.unwrap_or(AutopilotMode::Land),
-                    failsafe: true,
-                    armed: false,
-                    cause: None,
-                    detail: "found on the ground".into(),
-                };
-                let rules = self.cfg.takeover;
-                let cause = takeover::cause(&s, &self.takeover_context(now), &rules);
-                self.events.push_back(Event::Takeover {
-                    cause,
-                    mode: s.mode,
-                    answer: TakeoverAnswer::Yield,
-                    detail: s.detail,
-                });
-            }
-            self.pending = None;
-            self.takeover = None;
-            self.holding = false;
-            self.target = None;
-            self.route.clear();
-            self.end_deterrence(now, DeterOutcome::Aborted);
-            self.set_deterrent(false);
-            self.commands.push_back(Command::Release);
-            let distance_m = p.distance(self.a.station_m);
-            if distance_m < self.cfg.takeover.pad_radius_m {
-                self.phase = Phase::Landing { touched: true };
-                self.landing_attempt = 1;
-                self.events.push_back(Event::Landed { attempt: 1 });
-            } else {
-                self.phase = Phase::Away;
-                self.commands.push_back(Command::Detector { on: false });
-                self.events.push_back(Event::Fault {
-                    fault: Fault::Takeover,
-                    detail: format!(
-                        "the flight controller put the drone down {distance_m:.1} m from its pad"
-                    ),
-                });
-                self.events.push_back(Event::LandedAway {
-                    position_m: [p.x, p.y],
-                    distance_m,
-                });
-            }
+            self.came_down_on_its_own(now, p);
+        }
+    }
+
+    /// The vehicle landed on its own (the flight controller's failsafe, a
+    /// pilot) and is disarmed at `p`: on the pad it docks as usual;
+    /// elsewhere it stays.
+    fn came_down_on_its_own(&mut self, now: Timestamp, p: DVec2) {
+        if self.phase != Phase::Yielded {
+            // It came down while GUARD could not hear it (a lost link):
+            // record the takeover it did not see happen.
+            let s = AutopilotStatus {
+                mode: self
+                    .autopilot_mode
+                    .filter(|m| *m != AutopilotMode::Guided)
+                    .unwrap_or(AutopilotMode::Land),
+                failsafe: true,
+                armed: false,
+                cause: None,
+                detail: "found on the ground".into(),
+            };
+            let rules = self.cfg.takeover;
+            let cause = takeover::cause(&s, &self.takeover_context(now), &rules);
+            self.events.push_back(Event::Takeover {
+                cause,
+                mode: s.mode,
+                answer: TakeoverAnswer::Yield,
+                detail: s.detail,
+            });
+        }
+        self.pending = None;
+        self.takeover = None;
+        self.holding = false;
+        self.target = None;
+        self.route.clear();
+        self.end_deterrence(now, DeterOutcome::Aborted);
+        self.set_deterrent(false);
+        self.commands.push_back(Command::Release);
+        let distance_m = p.distance(self.a.station_m);
+        if distance_m < self.cfg.takeover.pad_radius_m {
+            self.phase = Phase::Landing { touched: true };
+            self.landing_attempt = 1;
+            self.events.push_back(Event::Landed { attempt: 1 });
+        } else {
+            self.phase = Phase::Away;
+            self.commands.push_back(Command::Detector { on: false });
+            self.events.push_back(Event::Fault {
+                fault: Fault::Takeover,
+                detail: format!(
+                    "the flight controller put the drone down {distance_m:.1} m from its pad"
+                ),
+            });
+            self.events.push_back(Event::LandedAway {
+                position_m: [p.x, p.y],
+                distance_m,
+            });
         }
     }
 
@@ -1376,11 +1394,23 @@ impl<P: Policy> Mission<P> {
         }
         if s.mode == M::Guided {
             self.engaged = true;
+            if matches!(self.phase, Phase::TakingOff { .. }) && s.armed {
+                self.takeoff_offboard = true;
+            }
             return;
         }
         if !s.armed {
             // On the ground after a landing: whatever mode it shows now is
-            // not flying anyone's way.
+            // not flying anyone's way. A take-off GUARD was flying that
+            // PX4 disarmed came down under PX4's failsafe (the climb is
+            // straight up: where it was is where it is); said now, before
+            // a restored link resends the take-off.
+            if matches!(self.phase, Phase::TakingOff { .. })
+                && self.takeoff_offboard
+                && let Some(p) = self.last_position
+            {
+                self.came_down_on_its_own(now, p);
+            }
             return;
         }
         if s.mode == M::TakeOff {
@@ -1392,6 +1422,7 @@ impl<P: Policy> Mission<P> {
             Phase::TakingOff { .. } => {
                 s.failsafe
                     || (self.takeoff_seen && !matches!(s.mode, M::TakeOff | M::Hold | M::Land))
+                    || self.takeoff_offboard
             }
             Phase::Airborne => {
                 s.failsafe
@@ -1417,7 +1448,11 @@ impl<P: Policy> Mission<P> {
             t.is_some_and(|t| now.since(t) <= Duration::from_secs_f64(s))
         };
         takeover::Context {
-            link_recent: !self.link_up || recent(self.last_link_loss, r.link_recent_s),
+            // A link back only now still hides what happened while down.
+            link_recent: !self.link_up
+                || recent(self.last_link_loss, r.link_recent_s)
+                || (self.last_link_loss.is_some()
+                    && recent(Some(self.link_since), r.link_recent_s)),
             gps_recent: self.gps_bad_since.is_some() || recent(self.last_gps_bad, r.gps_recent_s),
             soc: self.charge.soc(),
         }
@@ -1675,6 +1710,7 @@ impl<P: Policy> Mission<P> {
                     attempt: self.landing_attempt,
                 });
                 self.takeoff_seen = false;
+                self.takeoff_offboard = false;
                 self.phase = Phase::TakingOff { retry: true };
                 let seq = self.next_seq();
                 self.send_vehicle(

@@ -822,6 +822,72 @@ fn the_hops_own_take_off_heard_late_is_no_takeover() {
     );
 }
 
+/// A take-off flown under OFFBOARD: PX4 has started it, and GUARD's
+/// command is not yet answered.
+fn climbing_under_offboard() -> Bench {
+    let mut b = Bench::new();
+    b.px4_has_it = true;
+    b.run(b.now + Duration::from_secs(65));
+    assert!(
+        b.cmds
+            .iter()
+            .any(|(_, c)| matches!(c, Command::TakeOff { .. })),
+        "{:?}",
+        b.cmds
+    );
+    b.input(autopilot(AutopilotMode::Guided, false));
+    b.input(telemetry_at(DVec2::new(10.0, 10.0), false));
+    b
+}
+
+#[test]
+fn a_take_off_px4_landed_while_the_link_was_down_docks_and_is_not_flown_on() {
+    let mut b = climbing_under_offboard();
+    let t0 = b.now;
+    b.input(Input::LinkLost);
+    // PX4's offboard-loss failsafe lands it on the pad, unheard; then the
+    // link is back and the vehicle is found disarmed on the ground.
+    b.now = b.now + Duration::from_secs(300);
+    b.input(Input::Autopilot(AutopilotStatus {
+        mode: AutopilotMode::Land,
+        failsafe: false,
+        armed: false,
+        cause: None,
+        detail: "AUTO.LAND".into(),
+    }));
+    b.input(Input::LinkRestored);
+    b.input(telemetry_at(DVec2::new(10.1, 10.0), true));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(
+        b.takeovers(),
+        vec![(TakeoverCause::LinkLoss, TakeoverAnswer::Yield)],
+        "{:#?}",
+        b.log
+    );
+    assert!(b.log.contains(&Event::Landed { attempt: 1 }));
+    let resent: Vec<_> = b.commands_since(t0).into_iter().filter(flies).collect();
+    assert!(
+        resent.is_empty(),
+        "flown on after PX4's landing: {resent:?}"
+    );
+    // The dock answers: it docks and charges as after its own landing.
+    b.px4_has_it = false;
+    let d = b.dock(true, ChargerState::Idle);
+    b.input(d);
+    b.run(b.now + Duration::from_secs(1));
+    assert!(b.log.contains(&Event::Docked), "{:#?}", b.log);
+}
+
+#[test]
+fn leaving_offboard_in_the_take_off_is_a_takeover() {
+    // PX4 in its hold without a failsafe flag (COM_OBL_RC_ACT 5 does that).
+    let mut b = climbing_under_offboard();
+    b.input(autopilot(AutopilotMode::Hold, false));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(b.takeovers().len(), 1, "{:#?}", b.log);
+    assert_eq!(b.m.flight_status(), FlightStatus::Autopilot);
+}
+
 #[test]
 fn a_paused_patrol_hovers_until_resumed_and_still_goes_home_on_its_reserve() {
     let cfg = MissionConfig {

@@ -309,8 +309,10 @@ impl World<'_> {
                 if was_ground {
                     self.start_ticks(d);
                 }
+                // GUARD takes off under OFFBOARD (as `guard fly` does), so
+                // PX4's offboard-loss failsafe covers the climb too.
                 let fc = Fc {
-                    mode: guard_core::mission::AutopilotMode::TakeOff,
+                    mode: guard_core::mission::AutopilotMode::Guided,
                     failsafe: false,
                     cause: None,
                 };
