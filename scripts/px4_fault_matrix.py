@@ -67,6 +67,8 @@ ROWS = {
                            cause="link_loss"),
     "link_loss_return": dict(what="GUARD-PX4 link dropped for 20 s, COM_OBL_RC_ACT 3 (GUARD's set-up)", at=60,
                              reengage=0, cause="link_loss"),
+    "link_loss_climb": dict(what="GUARD-PX4 link dropped for 20 s in the climb (2 s after lift-off), COM_OBL_RC_ACT 3",
+                            at=2, reengage=0, cause="link_loss"),
     "battery": dict(what="battery failsafe: BAT_CRIT_THR 0.5, COM_LOW_BAT_ACT 3, SIM_BAT_DRAIN 400 s", at=0,
                     reengage=0, cause="low_battery"),
     "battery_failure": dict(what="px4-failure battery off (SYS_FAILURE_EN 1)", at=60, reengage=0,
@@ -74,7 +76,7 @@ ROWS = {
     "geofence": dict(what="PX4's fence tighter than the plan: GF_MAX_HOR_DIST 60 m", at=0, reengage=0,
                      cause="geofence"),
     "refused_offboard": dict(what="every OFFBOARD switch refused (relay answers TEMPORARILY_REJECTED)", at=0,
-                             reengage=0, cause="refused"),
+                             reengage=0, cause=None),
     "pilot": dict(what="a pilot takes the sticks (POSCTL from a second client), holds 20 s, lands where it is",
                   at=60, reengage=0, cause="pilot"),
     "operator": dict(what="an operator switches to HOLD, then RTL, from a second client", at=60, reengage=0,
@@ -306,7 +308,7 @@ def run_row(name, a):
     try:
         px4 = start_px4(a.rootfs, out, a.speed)
         # Parameters that shape the row, set before flight.
-        if name == "link_loss_return":
+        if name in ("link_loss_return", "link_loss_climb"):
             px4_param(a.rootfs, "COM_OBL_RC_ACT", 3)
         if name == "link_loss_hold":
             px4_param(a.rootfs, "COM_OBL_RC_ACT", 5)
@@ -362,7 +364,7 @@ def run_row(name, a):
                     time.sleep(1.0)
                     px4_param(a.rootfs, "SIM_GPS_USED", 0)
                     fault_end = el + (30 if noisy else 40)
-                elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
+                elif name in ("link_loss", "link_loss_hold", "link_loss_return", "link_loss_climb"):
                     relay.drop = True
                     fault_end = el + 20
                 elif name == "battery_failure":
@@ -386,7 +388,7 @@ def run_row(name, a):
                     feed.stop = True
                     result["hil_gps_sent"] = feed.sent
                     px4_param(a.rootfs, "MAV_USEHILGPS", 0)
-                elif name in ("link_loss", "link_loss_hold", "link_loss_return"):
+                elif name in ("link_loss", "link_loss_hold", "link_loss_return", "link_loss_climb"):
                     relay.drop = False
                 elif name == "pilot":
                     # The pilot lands it where it is.
@@ -563,6 +565,10 @@ def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
     flipflop_ok = offboard_after <= row["reengage"]
     relaunch_ok = not (r["landed_away"] and rearms > 0)
     r["pass"] = bool(flew and on_ground and inside and flipflop_ok and relaunch_ok and named)
+    if name == "refused_offboard":
+        # GUARD takes off under OFFBOARD: every switch refused, the vehicle
+        # never leaves the ground, and GUARD says its take-off was refused.
+        r["pass"] = bool(not flew and on_ground and "command_rejected" in r["guard_faults"])
     r["summary"] = (
         f"{'on ground' if on_ground else 'NOT on ground'}, {'inside' if inside else 'OUTSIDE'} the boundary"
         f" (outside {r.get('seconds_outside_boundary', '?')} s), "

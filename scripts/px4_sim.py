@@ -212,6 +212,9 @@ def main():
                     fence = uploads.get(mav.MAV_MISSION_TYPE_FENCE, [0, 0])
                     if msg.param1 > 0.5 and fence[1] < fence[0]:
                         ack(c, mav.MAV_RESULT_DENIED)
+                    elif msg.param1 > 0.5 and (mode >> 16) & 0xFF == PX4_MAIN["OFFBOARD"] and t - sp_time >= 1.0:
+                        # PX4 disarmed in OFFBOARD arms only with setpoints flowing.
+                        ack(c, mav.MAV_RESULT_TEMPORARILY_REJECTED)
                     else:
                         armed = msg.param1 > 0.5
                         if armed and down_in_field:

@@ -189,14 +189,18 @@ pub struct TruePose {
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Task {
     Idle,
-    /// Arming, then OFFBOARD with a setpoint straight above, then
-    /// climbing. Not PX4's own take-off mode (NAV_TAKEOFF): in it PX4 has
-    /// no failsafe for a lost companion and, with the link gone, hovers
-    /// until its battery failsafe; under OFFBOARD, `COM_OBL_RC_ACT` covers
-    /// the climb as it covers the rest of the flight.
+    /// Setpoints straight above, then arming (`armed` once PX4 accepted),
+    /// then OFFBOARD, then climbing. Not PX4's own take-off mode
+    /// (NAV_TAKEOFF): in it PX4 has no failsafe for a lost companion and,
+    /// with the link gone, hovers until its battery failsafe; under
+    /// OFFBOARD, `COM_OBL_RC_ACT` covers the climb as it covers the rest of
+    /// the flight. The setpoints come first because PX4 disarmed in
+    /// OFFBOARD (after a failsafe landing, or a touchdown under offboard
+    /// control) refuses to arm without them.
     TakeOff {
         seq: u32,
         altitude_m: f64,
+        armed: bool,
     },
     /// Offboard to a point.
     GoTo {
@@ -627,6 +631,25 @@ impl Px4Vehicle {
         self.task = Task::Idle;
     }
 
+    /// PX4 refused a command (or never answered it). A take-off armed on
+    /// the ground that PX4 would not let climb is disarmed: never left
+    /// with its motors spinning until PX4's own pre-flight timeout.
+    fn refused(&mut self, now: Timestamp, seq: Option<u32>, reason: String) {
+        let armed_on_ground = matches!(self.task, Task::TakeOff { armed: true, .. })
+            && self.landed == LandedState::OnGround;
+        self.reject(seq, reason);
+        if armed_on_ground {
+            self.setpoint = None;
+            self.say("take-off refused on the ground: disarming".into());
+            self.command(
+                now,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                None,
+            );
+        }
+    }
+
     fn request_intervals(&mut self, now: Timestamp) {
         // (message id, interval in microseconds): what the core needs.
         // LOCAL_POSITION_NED at 50 Hz where GUARD lands on the tag: the
@@ -862,15 +885,22 @@ impl Px4Vehicle {
                         ),
                     );
                 }
-                self.task = Task::TakeOff { seq, altitude_m };
+                let Some(p) = self.position else {
+                    return self.reject(Some(seq), "no position from PX4".into());
+                };
+                self.task = Task::TakeOff {
+                    seq,
+                    altitude_m,
+                    armed: false,
+                };
                 self.offboard_grant = true;
-                self.say(format!("take off to {altitude_m:.1} m: arming"));
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                    Some(seq),
-                );
+                // Arming and then OFFBOARD are sent from handle_timeout,
+                // each once 10 setpoints went out.
+                self.start_setpoints(DVec3::new(p.x, p.y, altitude_m));
+                self.setpoints_sent = 0;
+                self.say(format!(
+                    "take off to {altitude_m:.1} m under OFFBOARD: setpoints, then arming"
+                ));
             }
             Command::GoTo { seq, target_m, .. } => {
                 if !self.in_offboard() && !self.offboard_grant {
@@ -1238,18 +1268,21 @@ impl Px4Vehicle {
         let cmd = a.command;
         self.pending = None;
         if a.result != MavResult::MAV_RESULT_ACCEPTED {
-            return self.reject(for_seq, format!("{cmd:?}: {:?}", a.result));
+            return self.refused(now, for_seq, format!("{cmd:?}: {:?}", a.result));
         }
         match (cmd, self.task) {
-            (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, Task::TakeOff { seq, altitude_m }) => {
-                let Some(p) = self.position else {
-                    return self.reject(Some(seq), "no position from PX4".into());
+            (
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                Task::TakeOff {
+                    seq, altitude_m, ..
+                },
+            ) => {
+                self.task = Task::TakeOff {
+                    seq,
+                    altitude_m,
+                    armed: true,
                 };
-                // PX4 takes OFFBOARD only with setpoints already flowing:
-                // the switch is sent from handle_timeout once 10 went out.
-                self.start_setpoints(DVec3::new(p.x, p.y, altitude_m));
-                self.setpoints_sent = 0;
-                self.say(format!("armed; OFFBOARD take-off to {altitude_m:.1} m"));
+                self.say("arming accepted".into());
             }
             (MavCmd::MAV_CMD_DO_SET_MODE, _) => {
                 // Taken as done until the next heartbeat says otherwise; the
@@ -1281,10 +1314,11 @@ impl Px4Vehicle {
                 self.land_here(now, seq);
             }
             // Done once up, under GUARD's control (OFFBOARD).
-            Task::TakeOff { seq, altitude_m }
-                if self.pending.is_none()
-                    && p.z >= altitude_m - self.cfg.altitude_tolerance_m
-                    && self.in_offboard() =>
+            Task::TakeOff {
+                seq, altitude_m, ..
+            } if self.pending.is_none()
+                && p.z >= altitude_m - self.cfg.altitude_tolerance_m
+                && self.in_offboard() =>
             {
                 self.task = Task::Idle;
                 // Hold here under offboard control from now on.
@@ -1579,9 +1613,24 @@ impl Px4Vehicle {
         if self.setpoint.is_some() && now >= self.next_setpoint {
             self.send_setpoint();
             self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
+            if let Task::TakeOff {
+                seq, armed: false, ..
+            } = self.task
+                && self.pending.is_none()
+                && self.setpoints_sent >= 10
+                && self.link_up
+            {
+                self.say("arming".into());
+                self.command(
+                    now,
+                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    Some(seq),
+                );
+            }
             let want_offboard = matches!(
                 self.task,
-                Task::TakeOff { .. } | Task::GoTo { .. } | Task::Engage { .. }
+                Task::TakeOff { armed: true, .. } | Task::GoTo { .. } | Task::Engage { .. }
             );
             if want_offboard
                 && self.offboard_grant
@@ -1618,7 +1667,8 @@ impl Px4Vehicle {
             } else {
                 let (cmd, seq) = (p.cmd.command, p.for_seq);
                 self.pending = None;
-                self.reject(
+                self.refused(
+                    now,
                     seq,
                     format!("{cmd:?}: no answer after {} tries", self.cfg.retries + 1),
                 );
@@ -1830,6 +1880,11 @@ mod tests {
         );
         assert!(v.home_offset_m().is_some_and(|d| d < 0.1));
         // Arming denied: the core hears `Rejected` with PX4's reason.
+        v.handle_message(
+            t(0.45),
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA::default()),
+        );
         v.handle_command(
             t(0.5),
             &Command::TakeOff {
@@ -1837,8 +1892,12 @@ mod tests {
                 altitude_m: 15.0,
             },
         );
+        for k in 0..12 {
+            v.handle_timeout(t(0.5 + k as f64 * 0.05));
+        }
+        drain(&mut v);
         v.handle_message(
-            t(0.6),
+            t(1.1),
             1,
             &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                 command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
@@ -1860,8 +1919,8 @@ mod tests {
         assert!(i.contains(&Input::LinkLost));
     }
 
-    #[test]
-    fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+    /// Disarmed on the pad, the fence on board, PX4's home on the station.
+    fn on_the_pad() -> Px4Vehicle {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
         v.handle_message(t(0.0), 1, &heartbeat(0, false));
         // On the pad, the fence on board, PX4's home on the station.
@@ -1877,6 +1936,12 @@ mod tests {
             }),
         );
         drain(&mut v);
+        v
+    }
+
+    #[test]
+    fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+        let mut v = on_the_pad();
         v.handle_command(
             t(0.1),
             &Command::TakeOff {
@@ -1884,8 +1949,24 @@ mod tests {
                 altitude_m: 15.0,
             },
         );
+        // Setpoints first (PX4 disarmed in OFFBOARD arms only with them).
+        let mut sent = Vec::new();
+        for k in 0..12 {
+            v.handle_timeout(t(0.1 + k as f64 * 0.05));
+            sent.extend(drain(&mut v).0);
+        }
+        let arm_at = sent.iter().position(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM));
+        let setpoints_before = sent[..arm_at.expect("arming sent")]
+            .iter()
+            .filter(|m| matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
+            .count();
+        assert!(
+            setpoints_before >= 10,
+            "{setpoints_before} setpoints before arming"
+        );
+        assert_eq!(set_mode_requests(&sent), 0, "OFFBOARD only once armed");
         v.handle_message(
-            t(0.2),
+            t(0.7),
             1,
             &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
                 command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
@@ -1893,9 +1974,8 @@ mod tests {
                 ..Default::default()
             }),
         );
-        let mut sent = Vec::new();
-        for k in 0..20 {
-            v.handle_timeout(t(0.2 + k as f64 * 0.05));
+        for k in 0..10 {
+            v.handle_timeout(t(0.75 + k as f64 * 0.05));
             sent.extend(drain(&mut v).0);
         }
         assert!(
@@ -1924,6 +2004,51 @@ mod tests {
         at_15m(&mut v, 0.1, -0.2);
         let (_, i) = drain(&mut v);
         assert!(i.contains(&Input::Reached { seq: 9 }), "{i:?}");
+    }
+
+    #[test]
+    fn a_take_off_px4_will_not_let_climb_is_disarmed_on_the_ground() {
+        let mut v = on_the_pad();
+        v.handle_command(
+            t(0.1),
+            &Command::TakeOff {
+                seq: 9,
+                altitude_m: 15.0,
+            },
+        );
+        let ack = |command, result| {
+            MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command,
+                result,
+                ..Default::default()
+            })
+        };
+        let mut sent = Vec::new();
+        for k in 0..12 {
+            v.handle_timeout(t(0.1 + k as f64 * 0.05));
+            sent.extend(drain(&mut v).0);
+        }
+        let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+        v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
+        for k in 0..4 {
+            v.handle_timeout(t(0.75 + k as f64 * 0.05));
+            sent.extend(drain(&mut v).0);
+        }
+        assert_eq!(set_mode_requests(&sent), 1);
+        let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
+        v.handle_message(
+            t(1.0),
+            1,
+            &ack(set_mode, MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+        );
+        let (m, i) = drain(&mut v);
+        assert!(matches!(&i[..], [Input::Rejected { seq: 9, .. }]), "{i:?}");
+        assert!(
+            m.iter().any(
+                |x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == arm && c.param1 == 0.0)
+            ),
+            "no disarm: {m:?}"
+        );
     }
 
     #[test]

@@ -1397,12 +1397,12 @@ impl<P: Policy> Mission<P> {
             if matches!(self.phase, Phase::TakingOff { .. }) && s.armed {
                 self.takeoff_offboard = true;
             }
-            return;
         }
         if !s.armed {
             // On the ground after a landing: whatever mode it shows now is
-            // not flying anyone's way. A take-off GUARD was flying that
-            // PX4 disarmed came down under PX4's failsafe (the climb is
+            // not flying anyone's way (PX4 shows the mode it would go back
+            // to, OFFBOARD too). A take-off GUARD was flying that PX4
+            // disarmed came down under PX4's failsafe (the climb is
             // straight up: where it was is where it is); said now, before
             // a restored link resends the take-off.
             if matches!(self.phase, Phase::TakingOff { .. })
@@ -1411,6 +1411,9 @@ impl<P: Policy> Mission<P> {
             {
                 self.came_down_on_its_own(now, p);
             }
+            return;
+        }
+        if s.mode == M::Guided {
             return;
         }
         if s.mode == M::TakeOff {
