@@ -4,6 +4,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+# The property tests draw the same cases on every run, so that a submission
+# passes or fails on its own code; new cases are drawn by hand with
+# scripts/explore_props.sh, and what it finds goes to the regressions files.
+export PROPTEST_RNG_SEED="${PROPTEST_RNG_SEED:-20261217}"
 # Mesa's Vulkan (lavapipe) asks for a runtime folder; give it a private one.
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
   export XDG_RUNTIME_DIR="$(mktemp -d)"

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::random_farm::{build, spec};
+use common::random_farm::{build, cases, spec};
 use common::v;
 use glam::DVec2;
 use guard_core::farm::{Farm, Footprint};
@@ -128,7 +128,7 @@ fn check(farm: &Farm, cfg: &PlanConfig, p: &Plan) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(48), ..ProptestConfig::default() })]
 
     #[test]
     fn every_tour_is_valid_complete_and_honestly_priced(s in spec()) {

@@ -12,7 +12,7 @@
 
 mod common;
 
-use common::random_farm::{build, spec};
+use common::random_farm::{build, cases, spec};
 use guard_core::mission::{Action, Observation};
 use guard_core::time::Date;
 use guard_twin::scenario::{FaultKind, FaultSpec};
@@ -119,7 +119,7 @@ fn check_answers(log: &str) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 10, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(10), ..ProptestConfig::default() })]
 
     #[test]
     fn whole_runs_keep_every_safety_rule(
@@ -185,7 +185,7 @@ impl ExternalPolicy for RandomPolicy {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: cases(12), ..ProptestConfig::default() })]
 
     #[test]
     fn random_and_learned_supervisor_choices_keep_every_safety_rule(

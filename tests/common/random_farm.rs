@@ -127,3 +127,12 @@ pub fn build(s: &Spec) -> Option<Farm> {
     )
     .ok()
 }
+
+/// Cases a property test draws: `default` in the test suite, or
+/// `PROPTEST_CASES` where set (scripts/explore_props.sh draws many more).
+pub fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
