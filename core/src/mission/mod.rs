@@ -156,7 +156,8 @@ pub struct Mission<P: Policy = RulePolicy> {
     last_position: Option<DVec2>,
     /// The autopilot's latest mode.
     autopilot_mode: Option<AutopilotMode>,
-    /// The autopilot has been seen in its take-off since the last one began.
+    /// PX4's own take-off mode has been seen since the last take-off began
+    /// (GUARD flies its take-offs under OFFBOARD; PX4 may still show it).
     takeoff_seen: bool,
     /// The take-off under way is flown under GUARD's control (OFFBOARD
     /// seen since it began): from then on, any other mode is a takeover,
@@ -1305,7 +1306,12 @@ impl<P: Policy> Mission<P> {
                 detail: "found on the ground".into(),
             };
             let rules = self.cfg.takeover;
-            let cause = takeover::cause(&s, &self.takeover_context(now), &rules);
+            let mut ctx = self.takeover_context(now);
+            // Found as the link came back: the loss hid the landing, however
+            // long it lasted.
+            ctx.link_recent |= self.last_link_loss.is_some()
+                && now.since(self.link_since) <= Duration::from_secs_f64(rules.link_recent_s);
+            let cause = takeover::cause(&s, &ctx, &rules);
             self.events.push_back(Event::Takeover {
                 cause,
                 mode: s.mode,
@@ -1414,6 +1420,7 @@ impl<P: Policy> Mission<P> {
             return;
         }
         if s.mode == M::Guided {
+            // GUARD's own control: nothing was taken.
             return;
         }
         if s.mode == M::TakeOff {
@@ -1451,11 +1458,7 @@ impl<P: Policy> Mission<P> {
             t.is_some_and(|t| now.since(t) <= Duration::from_secs_f64(s))
         };
         takeover::Context {
-            // A link back only now still hides what happened while down.
-            link_recent: !self.link_up
-                || recent(self.last_link_loss, r.link_recent_s)
-                || (self.last_link_loss.is_some()
-                    && recent(Some(self.link_since), r.link_recent_s)),
+            link_recent: !self.link_up || recent(self.last_link_loss, r.link_recent_s),
             gps_recent: self.gps_bad_since.is_some() || recent(self.last_gps_bad, r.gps_recent_s),
             soc: self.charge.soc(),
         }
