@@ -1919,6 +1919,14 @@ mod tests {
         assert!(i.contains(&Input::LinkLost));
     }
 
+    fn ack(command: MavCmd, result: MavResult) -> MavMessage {
+        MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command,
+            result,
+            ..Default::default()
+        })
+    }
+
     /// Disarmed on the pad, the fence on board, PX4's home on the station.
     fn on_the_pad() -> Px4Vehicle {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
@@ -1939,8 +1947,9 @@ mod tests {
         v
     }
 
-    #[test]
-    fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+    /// On the pad, told to take off (seq 9, to 15 m), and what it sent in
+    /// the next 0.55 s.
+    fn taking_off() -> (Px4Vehicle, Vec<MavMessage>) {
         let mut v = on_the_pad();
         v.handle_command(
             t(0.1),
@@ -1949,12 +1958,18 @@ mod tests {
                 altitude_m: 15.0,
             },
         );
-        // Setpoints first (PX4 disarmed in OFFBOARD arms only with them).
         let mut sent = Vec::new();
         for k in 0..12 {
             v.handle_timeout(t(0.1 + k as f64 * 0.05));
             sent.extend(drain(&mut v).0);
         }
+        (v, sent)
+    }
+
+    #[test]
+    fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+        // Setpoints first (PX4 disarmed in OFFBOARD arms only with them).
+        let (mut v, mut sent) = taking_off();
         let arm_at = sent.iter().position(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM));
         let setpoints_before = sent[..arm_at.expect("arming sent")]
             .iter()
@@ -1965,15 +1980,8 @@ mod tests {
             "{setpoints_before} setpoints before arming"
         );
         assert_eq!(set_mode_requests(&sent), 0, "OFFBOARD only once armed");
-        v.handle_message(
-            t(0.7),
-            1,
-            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                result: MavResult::MAV_RESULT_ACCEPTED,
-                ..Default::default()
-            }),
-        );
+        let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+        v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
         for k in 0..10 {
             v.handle_timeout(t(0.75 + k as f64 * 0.05));
             sent.extend(drain(&mut v).0);
@@ -1991,15 +1999,8 @@ mod tests {
         assert_eq!(set_mode_requests(&sent), 1, "{sent:?}");
         // PX4 takes OFFBOARD and climbs: the take-off is done once up.
         let offboard = u32::from(px4_mode::OFFBOARD) << 16;
-        v.handle_message(
-            t(1.3),
-            1,
-            &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                command: MavCmd::MAV_CMD_DO_SET_MODE,
-                result: MavResult::MAV_RESULT_ACCEPTED,
-                ..Default::default()
-            }),
-        );
+        let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
+        v.handle_message(t(1.3), 1, &ack(set_mode, MavResult::MAV_RESULT_ACCEPTED));
         v.handle_message(t(1.4), 1, &heartbeat(offboard, true));
         at_15m(&mut v, 0.1, -0.2);
         let (_, i) = drain(&mut v);
@@ -2008,26 +2009,7 @@ mod tests {
 
     #[test]
     fn a_take_off_px4_will_not_let_climb_is_disarmed_on_the_ground() {
-        let mut v = on_the_pad();
-        v.handle_command(
-            t(0.1),
-            &Command::TakeOff {
-                seq: 9,
-                altitude_m: 15.0,
-            },
-        );
-        let ack = |command, result| {
-            MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-                command,
-                result,
-                ..Default::default()
-            })
-        };
-        let mut sent = Vec::new();
-        for k in 0..12 {
-            v.handle_timeout(t(0.1 + k as f64 * 0.05));
-            sent.extend(drain(&mut v).0);
-        }
+        let (mut v, mut sent) = taking_off();
         let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
         v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
         for k in 0..4 {
