@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Draws new cases for the property tests, many more than the test suite's
-# fixed ten: random farms, seasons, faults and PX4 settings through the twin,
+# fixed few: random farms, seasons, faults and PX4 settings through the twin,
 # and random farms through the planner. A failing case is shrunk, saved to
 # tests/*.proptest-regressions (commit it: every later run of the suite
 # replays it) and printed with the seed that drew it.
