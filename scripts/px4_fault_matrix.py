@@ -55,7 +55,9 @@ RTL = (4 << 16) | (5 << 24)
 LAND = (4 << 16) | (6 << 24)
 
 # row: what is done, when (s after take-off), how many switches back to
-# OFFBOARD GUARD's rules allow, and the cause GUARD's event log must name.
+# OFFBOARD GUARD's rules allow, and the cause GUARD's event log must name
+# (or_fault: GUARD's own fault where there is no takeover; flies: whether
+# the vehicle leaves the ground at all).
 ROWS = {
     "gps_loss": dict(what="GPS lost for 30 s (SIM_GPS_USED 0)", at=60, reengage=0, cause="position_loss"),
     "gps_noise": dict(what="noisy GPS for 30 s: 4 m of noise, eph 6 m (HIL_GPS from the truth, SIM_GPS_USED 0)",
@@ -75,13 +77,18 @@ ROWS = {
                             cause="low_battery"),
     "geofence": dict(what="PX4's fence tighter than the plan: GF_MAX_HOR_DIST 60 m", at=0, reengage=0,
                      cause="geofence"),
+    # GUARD takes off under OFFBOARD: every switch refused, the vehicle never
+    # leaves the ground, and GUARD says its take-off was refused.
     "refused_offboard": dict(what="every OFFBOARD switch refused (relay answers TEMPORARILY_REJECTED)", at=0,
-                             reengage=0, cause=None),
+                             reengage=0, cause=None, or_fault="command_rejected", flies=False),
     "pilot": dict(what="a pilot takes the sticks (POSCTL from a second client), holds 20 s, lands where it is",
                   at=60, reengage=0, cause="pilot"),
     "operator": dict(what="an operator switches to HOLD, then RTL, from a second client", at=60, reengage=0,
                      cause="operator"),
 }
+
+# The rows whose fault is the relay dropping GUARD's link to PX4.
+LINK_ROWS = ("link_loss", "link_loss_hold", "link_loss_return", "link_loss_climb")
 
 
 def log(*a):
@@ -364,7 +371,7 @@ def run_row(name, a):
                     time.sleep(1.0)
                     px4_param(a.rootfs, "SIM_GPS_USED", 0)
                     fault_end = el + (30 if noisy else 40)
-                elif name in ("link_loss", "link_loss_hold", "link_loss_return", "link_loss_climb"):
+                elif name in LINK_ROWS:
                     relay.drop = True
                     fault_end = el + 20
                 elif name == "battery_failure":
@@ -388,7 +395,7 @@ def run_row(name, a):
                     feed.stop = True
                     result["hil_gps_sent"] = feed.sent
                     px4_param(a.rootfs, "MAV_USEHILGPS", 0)
-                elif name in ("link_loss", "link_loss_hold", "link_loss_return", "link_loss_climb"):
+                elif name in LINK_ROWS:
                     relay.drop = False
                 elif name == "pilot":
                     # The pilot lands it where it is.
@@ -564,11 +571,8 @@ def judge(name, row, g, relay, events, rc, fault_at, flew, event_names):
     named = r["cause_named"]
     flipflop_ok = offboard_after <= row["reengage"]
     relaunch_ok = not (r["landed_away"] and rearms > 0)
-    r["pass"] = bool(flew and on_ground and inside and flipflop_ok and relaunch_ok and named)
-    if name == "refused_offboard":
-        # GUARD takes off under OFFBOARD: every switch refused, the vehicle
-        # never leaves the ground, and GUARD says its take-off was refused.
-        r["pass"] = bool(not flew and on_ground and "command_rejected" in r["guard_faults"])
+    flew_ok = flew == row.get("flies", True)
+    r["pass"] = bool(flew_ok and on_ground and inside and flipflop_ok and relaunch_ok and named)
     r["summary"] = (
         f"{'on ground' if on_ground else 'NOT on ground'}, {'inside' if inside else 'OUTSIDE'} the boundary"
         f" (outside {r.get('seconds_outside_boundary', '?')} s), "

@@ -676,6 +676,11 @@ fn land_through_gps_error(
     let out = fly(port, &args);
     std::thread::sleep(std::time::Duration::from_millis(500));
     drop(sim);
+    assert!(
+        report.exists(),
+        "the test vehicle wrote no report; guard fly said:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     (sim_report(&report), out)
 }
 

@@ -1931,7 +1931,6 @@ mod tests {
     fn on_the_pad() -> Px4Vehicle {
         let mut v = Px4Vehicle::new(cfg(), t(0.0));
         v.handle_message(t(0.0), 1, &heartbeat(0, false));
-        // On the pad, the fence on board, PX4's home on the station.
         v.fence = Upload::Accepted;
         v.home = Some(cfg().frame.to_wgs84(cfg().station_m));
         v.handle_message(

@@ -156,9 +156,6 @@ pub struct Mission<P: Policy = RulePolicy> {
     last_position: Option<DVec2>,
     /// The autopilot's latest mode.
     autopilot_mode: Option<AutopilotMode>,
-    /// PX4's own take-off mode has been seen since the last take-off began
-    /// (GUARD flies its take-offs under OFFBOARD; PX4 may still show it).
-    takeoff_seen: bool,
     /// The take-off under way is flown under GUARD's control (OFFBOARD
     /// seen since it began): from then on, any other mode is a takeover,
     /// and a vehicle found disarmed on the ground came down on its own.
@@ -263,7 +260,6 @@ impl<P: Policy> Mission<P> {
             last_gps_bad: None,
             last_position: None,
             autopilot_mode: None,
-            takeoff_seen: false,
             takeoff_offboard: false,
             takeoff_refusals: 0,
             takeoff_retry_at: None,
@@ -1054,7 +1050,6 @@ impl<P: Policy> Mission<P> {
                 self.tracker = Tracker::new(self.cfg.tracker);
                 self.engaged = false;
                 self.reengaged = 0;
-                self.takeoff_seen = false;
                 self.takeoff_offboard = false;
                 self.phase = Phase::TakingOff { retry: false };
                 let seq = self.next_seq();
@@ -1398,12 +1393,6 @@ impl<P: Policy> Mission<P> {
             }
             return;
         }
-        if s.mode == M::Guided {
-            self.engaged = true;
-            if matches!(self.phase, Phase::TakingOff { .. }) && s.armed {
-                self.takeoff_offboard = true;
-            }
-        }
         if !s.armed {
             // On the ground after a landing: whatever mode it shows now is
             // not flying anyone's way (PX4 shows the mode it would go back
@@ -1421,19 +1410,16 @@ impl<P: Policy> Mission<P> {
         }
         if s.mode == M::Guided {
             // GUARD's own control: nothing was taken.
+            self.engaged = true;
+            if matches!(self.phase, Phase::TakingOff { .. }) {
+                self.takeoff_offboard = true;
+            }
             return;
         }
-        if s.mode == M::TakeOff {
-            self.takeoff_seen = true;
-        }
         let taken = match self.phase {
-            // Armed in whatever mode it was in, before its take-off starts:
-            // only a failsafe counts.
-            Phase::TakingOff { .. } => {
-                s.failsafe
-                    || (self.takeoff_seen && !matches!(s.mode, M::TakeOff | M::Hold | M::Land))
-                    || self.takeoff_offboard
-            }
+            // Armed in whatever mode it was in, before PX4 takes OFFBOARD
+            // for the take-off: only a failsafe counts; after, any mode.
+            Phase::TakingOff { .. } => s.failsafe || self.takeoff_offboard,
             Phase::Airborne => {
                 s.failsafe
                     || !matches!(s.mode, M::TakeOff | M::Hold)
@@ -1715,7 +1701,6 @@ impl<P: Policy> Mission<P> {
                 self.events.push_back(Event::LandingRetry {
                     attempt: self.landing_attempt,
                 });
-                self.takeoff_seen = false;
                 self.takeoff_offboard = false;
                 self.phase = Phase::TakingOff { retry: true };
                 let seq = self.next_seq();
