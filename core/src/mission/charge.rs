@@ -7,7 +7,9 @@
 //! planner's energy model, plus landing, plus a fixed reserve of the pack.
 //! A pack is "safe" only after a charge that completed normally; a charger
 //! fault, an over-temperature pause or an open thermal fuse make it unsafe,
-//! and an unsafe pack never flies. Pure bookkeeping: no I/O.
+//! and an unsafe pack never flies. After a flight, a reading that rose
+//! while nothing charged the pack is not believed for the take-off (see
+//! [`ChargeManager::on_battery`]). Pure bookkeeping: no I/O.
 
 use super::io::{BatteryStatus, ChargerState, DockStatus, Fault};
 use serde::{Deserialize, Serialize};
@@ -108,6 +110,13 @@ pub struct ChargeManager {
     session_open: bool,
     session_ah_seen: f64,
     sessions_completed: u32,
+    /// The state of charge the take-off may count on once the drone has
+    /// flown: the last reading in flight, then on the ground the lowest
+    /// reading since, until the charger charges (`None` before the first
+    /// flight: the pack's state at start is taken as read).
+    credited_soc: Option<f64>,
+    /// The last reading while airborne.
+    flying_soc: Option<f64>,
 }
 
 impl ChargeManager {
@@ -126,6 +135,8 @@ impl ChargeManager {
             session_open: false,
             session_ah_seen: 0.0,
             sessions_completed: 0,
+            credited_soc: None,
+            flying_soc: None,
         }
     }
 
@@ -194,14 +205,48 @@ impl ChargeManager {
         self.energy_left_kj() >= leg_kj + home_kj + self.reserve_kj()
     }
 
-    /// A telemetry report of the pack.
-    pub fn on_battery(&mut self, b: &BatteryStatus) {
+    /// A telemetry report of the pack; `airborne` says whether the drone
+    /// was flying when it came.
+    ///
+    /// On the ground, a reading that rises while the charger is not
+    /// charging is not credited to the take-off: a LiPo's voltage recovers
+    /// once the load is gone, and PX4 re-estimates its state of charge from
+    /// that voltage when it disarms, so a pack that landed on 50 % may read
+    /// 60-75 % a moment later with nothing put in (PX4 SITL's simulated
+    /// pack refilled outright, and `guard fly` took off again on it).
+    pub fn on_battery(&mut self, b: &BatteryStatus, airborne: bool) {
         if b.soc.is_finite() {
             self.soc = b.soc.clamp(0.0, 1.0);
+            if airborne {
+                self.flying_soc = Some(self.soc);
+                self.credited_soc = None;
+            } else if let Some(c) = self.credited_soc {
+                self.credited_soc = Some(if self.charging() {
+                    self.soc
+                } else {
+                    c.min(self.soc)
+                });
+            }
         }
         if b.temperature_c.is_finite() {
             self.temperature_c = b.temperature_c;
         }
+    }
+
+    /// The drone is down on its pad: from now until the charger charges,
+    /// the take-off counts on no more than the pack read in flight.
+    pub fn on_landed(&mut self) {
+        if let Some(f) = self.flying_soc.take() {
+            self.credited_soc = Some(self.credited_soc.map_or(f, |c| c.min(f)).min(self.soc));
+        }
+    }
+
+    /// Whether the charger is putting charge in.
+    fn charging(&self) -> bool {
+        matches!(
+            self.charger,
+            ChargerState::ConstantCurrent | ChargerState::ConstantVoltage
+        )
     }
 
     /// A dock report: updates the charger state and the pack's safety.
@@ -256,6 +301,10 @@ impl ChargeManager {
             }
             self.charger = d.charger;
         }
+        if self.charging() || self.charger == ChargerState::Complete {
+            // Charge going in: the readings are believed again.
+            self.credited_soc = self.credited_soc.map(|_| self.soc);
+        }
         notes
     }
 
@@ -267,13 +316,18 @@ impl ChargeManager {
         if !self.safe {
             return Err("the pack was not charged safely (charger fault or over-temperature since the last complete charge)".into());
         }
-        let charging = matches!(
-            self.charger,
-            ChargerState::ConstantCurrent | ChargerState::ConstantVoltage
-        );
-        if self.soc < self.cfg.takeoff_soc && self.charger != ChargerState::Complete {
-            if charging {
+        let soc = self.credited_soc.unwrap_or(self.soc);
+        if soc < self.cfg.takeoff_soc && self.charger != ChargerState::Complete {
+            if self.charging() {
                 return Err(format!("charging ({:.0} %)", self.soc * 100.0));
+            }
+            if soc < self.soc {
+                return Err(format!(
+                    "the pack reads {:.0} %, but nothing has charged it since it read {:.0} % in flight (a resting pack reads high): below the take-off level {:.0} %",
+                    self.soc * 100.0,
+                    soc * 100.0,
+                    self.cfg.takeoff_soc * 100.0
+                ));
             }
             return Err(format!(
                 "state of charge {:.0} % is below the take-off level {:.0} %",
@@ -318,15 +372,15 @@ mod tests {
     #[test]
     fn an_unsafe_charge_grounds_the_pack_until_a_clean_one() {
         let mut c = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
-        c.on_battery(&battery(1.0));
+        c.on_battery(&battery(1.0), false);
         assert!(c.go_no_go().is_ok());
         c.on_dock(&dock(ChargerState::ConstantCurrent));
-        c.on_battery(&battery(0.5));
+        c.on_battery(&battery(0.5), false);
         assert!(
             c.go_no_go().is_err(),
             "no take-off while charging a low pack"
         );
-        c.on_battery(&battery(1.0));
+        c.on_battery(&battery(1.0), false);
         assert_eq!(
             c.on_dock(&dock(ChargerState::Fault)),
             vec![ChargeNote::Fault(Fault::Charger)]
@@ -350,10 +404,51 @@ mod tests {
         assert!(c.go_no_go().is_err());
     }
 
+    /// PX4 SITL's pack, down on 50 %, read 75 % a moment after it
+    /// disarmed, with no charger: no take-off on that. A charge then
+    /// counts, and a pack that rests lower after a charge is taken as it
+    /// reads.
+    #[test]
+    fn a_reading_that_rose_with_nothing_charging_is_not_flown_on() {
+        let mut c = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
+        c.on_battery(&battery(1.0), false);
+        c.on_battery(&battery(0.5), true);
+        c.on_landed();
+        c.on_battery(&battery(0.75), false);
+        let e = c.go_no_go().expect_err("a pack that only rested");
+        assert!(e.contains("reads 75 %") && e.contains("read 50 %"), "{e}");
+        // The dock's contacts closed but its charger idle: still no.
+        c.on_dock(&dock(ChargerState::Idle));
+        c.on_battery(&battery(0.8), false);
+        assert!(c.go_no_go().is_err());
+        // Charging: believed again, and cut short at the take-off level.
+        c.on_dock(&dock(ChargerState::ConstantCurrent));
+        c.on_battery(&battery(0.55), false);
+        assert!(c.go_no_go().is_err(), "charging, below the level");
+        c.on_battery(&battery(0.62), false);
+        assert!(
+            c.go_no_go().is_ok(),
+            "a charge may be cut short at the level"
+        );
+        c.on_dock(&dock(ChargerState::Idle));
+        c.on_battery(&battery(0.61), false);
+        assert!(c.go_no_go().is_ok(), "{:?}", c.go_no_go());
+        c.on_battery(&battery(0.59), false);
+        assert!(
+            c.go_no_go().is_err(),
+            "below the level once it rested lower"
+        );
+        // The first take-off trusts the pack as it reads.
+        let mut fresh = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
+        fresh.on_battery(&battery(0.4), false);
+        fresh.on_battery(&battery(0.9), false);
+        assert!(fresh.go_no_go().is_ok());
+    }
+
     #[test]
     fn the_reserve_is_the_path_home_plus_a_fixed_share() {
         let mut c = ChargeManager::new(PackSpec::default(), ChargeConfig::default(), true);
-        c.on_battery(&battery(0.5));
+        c.on_battery(&battery(0.5), false);
         let left = c.energy_left_kj();
         assert!((left - 0.49 * 599.4).abs() < 1e-9);
         let reserve = c.reserve_kj();

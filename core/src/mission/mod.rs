@@ -160,6 +160,9 @@ pub struct Mission<P: Policy = RulePolicy> {
     /// seen since it began): from then on, any other mode is a takeover,
     /// and a vehicle found disarmed on the ground came down on its own.
     takeoff_offboard: bool,
+    /// Whether the vehicle's motors were armed by its latest telemetry or
+    /// status (a pack reading counts as one under load only then).
+    armed: bool,
     /// Take-offs the vehicle refused in a row, and when to try again.
     takeoff_refusals: u32,
     takeoff_retry_at: Option<Timestamp>,
@@ -261,6 +264,7 @@ impl<P: Policy> Mission<P> {
             last_position: None,
             autopilot_mode: None,
             takeoff_offboard: false,
+            armed: false,
             takeoff_refusals: 0,
             takeoff_retry_at: None,
             deer_this_flight: 0,
@@ -1140,6 +1144,7 @@ impl<P: Policy> Mission<P> {
         self.at = self.a.station_m;
         self.holding = false;
         self.events.push_back(Event::Docked);
+        self.charge.on_landed();
         self.commands.push_back(Command::Detector { on: false });
         self.start_charge(now);
     }
@@ -1174,9 +1179,22 @@ impl<P: Policy> Mission<P> {
                     self.last_nogo = None;
                 }
             }
-            Input::Telemetry(t) => self.on_telemetry(now, &t),
+            Input::Telemetry(t) => {
+                self.armed = t.armed;
+                self.on_telemetry(now, &t)
+            }
             Input::Battery(b) => {
-                self.charge.on_battery(&b);
+                // In flight by the mission and armed by the vehicle: a
+                // reading under load (the phase alone lags a landing PX4
+                // flew, the armed flag alone lags a docking).
+                let flying = matches!(
+                    self.phase,
+                    Phase::Airborne
+                        | Phase::TakingOff { .. }
+                        | Phase::Landing { touched: false }
+                        | Phase::Yielded
+                );
+                self.charge.on_battery(&b, flying && self.armed);
                 self.hover_energy_check(now);
             }
             Input::Gps(g) => self.on_gps(now, &g),
@@ -1253,7 +1271,10 @@ impl<P: Policy> Mission<P> {
                     self.back_from_away(now);
                 }
             }
-            Input::Autopilot(s) => self.on_autopilot(now, s),
+            Input::Autopilot(s) => {
+                self.armed = s.armed;
+                self.on_autopilot(now, s)
+            }
         }
         self.try_take_off(now);
     }

@@ -81,6 +81,11 @@ struct Bench {
     takeoff_ok: bool,
     /// Take-offs answered before every later one is refused.
     takeoffs_before_refusal: Option<u32>,
+    /// The dock's charger never charges (contacts close, it stays idle).
+    charger_dead: bool,
+    /// Telemetry says armed with every pack reading in flight (and never
+    /// says disarmed: PX4's last word before it landed).
+    armed_telemetry: bool,
 }
 
 impl Bench {
@@ -105,6 +110,8 @@ impl Bench {
             goto_ok: true,
             takeoff_ok: true,
             takeoffs_before_refusal: None,
+            charger_dead: false,
+            armed_telemetry: false,
         };
         let dusk = b.now + Duration::from_secs(60);
         let dawn = dusk + Duration::from_secs(window_s);
@@ -185,6 +192,7 @@ impl Bench {
             Command::TakeOff { seq, .. } => {
                 self.now = self.now + Duration::from_secs(8);
                 self.soc -= 4.0 / 599.4;
+                self.telemetry_in_flight();
                 self.input(Input::Battery(battery(self.soc)));
                 self.input(Input::Reached { seq });
             }
@@ -198,6 +206,7 @@ impl Bench {
                 self.now = self.now + Duration::from_secs_f64(d / speed_mps);
                 self.soc -= (kj.segment_kj(d) + kj.turn_kj(90.0)) / 599.4;
                 self.pos = t;
+                self.telemetry_in_flight();
                 self.input(Input::Battery(battery(self.soc)));
                 self.input(Input::Reached { seq });
             }
@@ -224,6 +233,7 @@ impl Bench {
                 }
                 self.input(i);
             }
+            Command::StartCharge if self.charger_dead => {}
             Command::StartCharge => {
                 self.charging = true;
                 let i = self.dock(true, ChargerState::ConstantCurrent);
@@ -246,6 +256,18 @@ impl Bench {
             }
             Command::ReturnHome { seq } => self.input(Input::Reached { seq }),
             Command::Deterrent { .. } | Command::Detector { .. } | Command::Release => {}
+        }
+    }
+}
+
+impl Bench {
+    fn telemetry_in_flight(&mut self) {
+        if self.armed_telemetry {
+            self.input(Input::Telemetry(Telemetry {
+                position_m: [self.pos.x, self.pos.y, 15.0],
+                armed: true,
+                landed: LandedState::InAir,
+            }));
         }
     }
 }
@@ -935,6 +957,57 @@ fn a_paused_patrol_hovers_until_resumed_and_still_goes_home_on_its_reserve() {
         .filter(|e| matches!(e, Event::TookOff { .. }))
         .count();
     assert_eq!(take_offs, 1);
+}
+
+/// PX4 SITL's pack came down on 50 % and read 75 % a moment after it
+/// disarmed (its simulated pack refills; a real LiPo's resting voltage reads
+/// high too), while GUARD's last telemetry still said armed: with nothing
+/// charging it, GUARD took off again on that reading. It must not.
+#[test]
+fn a_pack_that_reads_higher_once_down_is_not_flown_without_a_charge() {
+    let mut b = Bench::new();
+    b.charger_dead = true;
+    b.armed_telemetry = true;
+    b.run(b.now + Duration::from_secs(600));
+    assert_eq!(b.m.flight_status(), FlightStatus::Patrolling);
+    b.soc = 0.2;
+    b.telemetry_in_flight();
+    b.input(Input::Battery(battery(0.2)));
+    b.run(b.now + Duration::from_secs(120));
+    assert_eq!(b.m.flight_status(), FlightStatus::Docked, "{:#?}", b.log);
+    // Down, the pack rests and reads high; nothing charges it.
+    b.input(Input::Battery(battery(0.75)));
+    b.run(b.now + Duration::from_secs(3600));
+    let take_offs = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::TookOff { .. }))
+        .count();
+    assert_eq!(take_offs, 1, "took off again on a pack nothing charged");
+    let why = b.log.iter().rev().find_map(|e| match e {
+        Event::NoGo { reason } => Some(reason.clone()),
+        _ => None,
+    });
+    assert!(
+        why.as_deref()
+            .is_some_and(|w| w.contains("reads 75 %") && w.contains("nothing has charged it")),
+        "{why:?}"
+    );
+    // A charge that goes in counts: it flies again.
+    b.charger_dead = false;
+    b.input(b.dock(true, ChargerState::ConstantCurrent));
+    b.input(Input::Battery(battery(0.65)));
+    b.run(b.now + Duration::from_secs(600));
+    let take_offs = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::TookOff { .. }))
+        .count();
+    assert!(
+        take_offs >= 2,
+        "{:#?}",
+        &b.log[b.log.len().saturating_sub(8)..]
+    );
 }
 
 #[test]
