@@ -978,12 +978,13 @@ fn a_pack_that_reads_higher_once_down_is_not_flown_without_a_charge() {
     // Down, the pack rests and reads high; nothing charges it.
     b.input(Input::Battery(battery(0.75)));
     b.run(b.now + Duration::from_secs(3600));
-    let take_offs = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::TookOff { .. }))
-        .count();
-    assert_eq!(take_offs, 1, "took off again on a pack nothing charged");
+    let take_offs = |b: &Bench| {
+        b.log
+            .iter()
+            .filter(|e| matches!(e, Event::TookOff { .. }))
+            .count()
+    };
+    assert_eq!(take_offs(&b), 1, "took off again on a pack nothing charged");
     let why = b.log.iter().rev().find_map(|e| match e {
         Event::NoGo { reason } => Some(reason.clone()),
         _ => None,
@@ -998,13 +999,8 @@ fn a_pack_that_reads_higher_once_down_is_not_flown_without_a_charge() {
     b.input(b.dock(true, ChargerState::ConstantCurrent));
     b.input(Input::Battery(battery(0.65)));
     b.run(b.now + Duration::from_secs(600));
-    let take_offs = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::TookOff { .. }))
-        .count();
     assert!(
-        take_offs >= 2,
+        take_offs(&b) >= 2,
         "{:#?}",
         &b.log[b.log.len().saturating_sub(8)..]
     );
