@@ -110,10 +110,9 @@ pub struct ChargeManager {
     session_open: bool,
     session_ah_seen: f64,
     sessions_completed: u32,
-    /// The state of charge the take-off may count on once the drone has
-    /// flown: the last reading in flight, then on the ground the lowest
-    /// reading since, until the charger charges (`None` before the first
-    /// flight: the pack's state at start is taken as read).
+    /// The state of charge the take-off may count on after a landing: the
+    /// last reading in flight, then the lowest reading since, until the
+    /// charger charges (`None` otherwise: the pack is taken as it reads).
     credited_soc: Option<f64>,
     /// The last reading while airborne.
     flying_soc: Option<f64>,
@@ -221,11 +220,7 @@ impl ChargeManager {
                 self.flying_soc = Some(self.soc);
                 self.credited_soc = None;
             } else if let Some(c) = self.credited_soc {
-                self.credited_soc = Some(if self.charging() {
-                    self.soc
-                } else {
-                    c.min(self.soc)
-                });
+                self.credited_soc = Some(c.min(self.soc));
             }
         }
         if b.temperature_c.is_finite() {
@@ -237,7 +232,7 @@ impl ChargeManager {
     /// the take-off counts on no more than the pack read in flight.
     pub fn on_landed(&mut self) {
         if let Some(f) = self.flying_soc.take() {
-            self.credited_soc = Some(self.credited_soc.map_or(f, |c| c.min(f)).min(self.soc));
+            self.credited_soc = Some(f.min(self.soc));
         }
     }
 
@@ -303,7 +298,7 @@ impl ChargeManager {
         }
         if self.charging() || self.charger == ChargerState::Complete {
             // Charge going in: the readings are believed again.
-            self.credited_soc = self.credited_soc.map(|_| self.soc);
+            self.credited_soc = None;
         }
         notes
     }
