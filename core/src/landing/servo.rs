@@ -19,6 +19,13 @@
 //! Where the vehicle is from the tag comes from the estimate now and that
 //! fit, so the camera's latency does not enter the loop.
 //!
+//! The corrections are not led by default (`lead_s` 0). Leading them by
+//! their change pays where the estimate's error is large and slow (EKF2
+//! with its stock IMU noise against PX4 SITL's SIH: 0.3-0.4 m/s RMS); with
+//! EKF2 told its IMU's noise the error is small and quick (0.10-0.15 m/s),
+//! and the led fits, noisier than the error they correct, swung the
+//! command by 0.3-0.6 m/s just before the drops that missed the pad.
+//!
 //! Pure: time comes in with every call; no I/O, no clock.
 
 use glam::{DVec2, DVec3};
@@ -42,8 +49,10 @@ pub struct ServoConfig {
     pub max_correction_mps: f64,
     /// The servo steers only while its latest fix is at most this old, s.
     pub fresh_s: f64,
-    /// How far ahead the inconsistency is taken, s: about the time the
-    /// autopilot takes to follow a velocity command.
+    /// How far ahead the corrections are taken by their change, s: at
+    /// most about the time the autopilot takes to follow a velocity
+    /// command (0.6 s for PX4), and only for an estimate whose error is
+    /// slower than that (see the module's notes).
     pub lead_s: f64,
     /// Below this height above the pad the servo steers, m.
     pub below_m: f64,
@@ -65,7 +74,7 @@ impl Default for ServoConfig {
             max_mps: 0.8,
             max_correction_mps: 1.5,
             fresh_s: 0.4,
-            lead_s: 0.6,
+            lead_s: 0.0,
             below_m: 3.5,
             correction_rate_mps2: None,
         }
@@ -357,8 +366,18 @@ mod tests {
     use super::*;
     use crate::rng::Rand;
 
+    /// The servo led by 0.6 s, as for an estimate whose error is large and
+    /// slow (EKF2 with its stock IMU noise against PX4 SITL).
+    fn led() -> ServoConfig {
+        ServoConfig {
+            lead_s: 0.6,
+            ..ServoConfig::default()
+        }
+    }
+
     /// A vehicle over a tag at the origin whose autopilot is as PX4 SITL's
-    /// was: the position estimate off the truth by a slow swing of 0.3 m,
+    /// was with EKF2's stock IMU noise, the servo led (`led`): the
+    /// position estimate off the truth by a slow swing of 0.3 m,
     /// its velocity estimate off the rate of that position by a faster
     /// swing of `inconsistency` m/s, velocity commands followed in the
     /// estimate with a 0.5 s lag; estimates at 50 Hz, commands at 10 Hz,
@@ -366,7 +385,7 @@ mod tests {
     /// horizontal distance from the tag over the last 20 of 30 s, the
     /// servo's corrections on or off.
     fn hold(inconsistency: f64, correct: bool) -> f64 {
-        hold_with(ServoConfig::default(), inconsistency, correct)
+        hold_with(led(), inconsistency, correct)
     }
 
     fn hold_with(cfg: ServoConfig, inconsistency: f64, correct: bool) -> f64 {
@@ -431,7 +450,7 @@ mod tests {
     /// earlier, four times over.
     #[test]
     fn a_drift_first_seen_is_not_led_into_a_jump() {
-        let mut s = TagServo::new(ServoConfig::default());
+        let mut s = TagServo::new(led());
         let drift = 0.3;
         let mut worst: f64 = 0.0;
         let mut last = DVec3::ZERO;
@@ -487,7 +506,7 @@ mod tests {
     /// arrive up to 40 ms late, some in bursts. How far the correction
     /// strays from 0.9 m/s.
     fn swing_of_the_correction(stamped: bool) -> f64 {
-        let mut s = TagServo::new(ServoConfig::default());
+        let mut s = TagServo::new(led());
         let mut rng = Rand::new(3, 0);
         let (mut heard, mut worst): (f64, f64) = (0.0, 0.0);
         let (mut next_fix, mut next_cmd) = (0.0, 0.0);
