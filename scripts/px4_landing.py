@@ -14,13 +14,11 @@ renders its downward camera from the simulator's truth, and the core's
 landing controller steers PX4 with offboard setpoints down to touchdown.
 --short-tour flies two waypoints near the pad instead of the whole lap.
 
-EKF2 is told SIH's IMU noise before each flight (EKF2_ACC_NOISE 1.0,
-EKF2_GYR_NOISE 0.1, the most PX4 allows; its defaults, 0.35 and 0.015,
-are 3 and 6 times under what SIH's simulated IMU gives when armed, and
-EKF2's velocity was then 0.3-0.4 m/s RMS off the truth, against 0.15
-once told): tuning the estimator to the vehicle's IMU is the integrator's
-job on a real drone too. --stock-ekf2 flies PX4's defaults instead;
---px4-param NAME=VALUE sets any other parameter.
+--px4-param NAME=VALUE sets a PX4 parameter before each flight, e.g.
+EKF2 told SIH's IMU noise (EKF2's defaults, 0.35 and 0.015, are 3 and 6
+times under what SIH simulates when armed; told, EKF2's velocity error
+fell from 0.3-0.4 to 0.15 m/s RMS): --px4-param EKF2_ACC_NOISE=1.0
+--px4-param EKF2_GYR_NOISE=0.1. Each run's landings.json entry names them.
 
   .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 3
   .venv/bin/python scripts/px4_landing.py --rootfs $PX4_SITL_ROOTFS --runs 10 --short-tour --sim-camera night
@@ -39,12 +37,6 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import px4_fault_matrix as m  # noqa: E402
-
-
-# EKF2's IMU noise as SIH simulates it armed (accelerometer 0.5/1.7/1.4
-# m/s^2, gyro 0.14/0.07/0.03 rad/s at 250 Hz, so about 0.3-1.1 m/s^2 and
-# 0.02-0.09 rad/s at EKF2's 100 Hz): the most PX4 allows for each.
-SIH_IMU_NOISE = [("EKF2_ACC_NOISE", "1.0"), ("EKF2_GYR_NOISE", "0.1")]
 
 
 class CountingRelay(m.Relay):
@@ -70,11 +62,10 @@ def one(a, k):
     out = os.path.join(a.out, f"run{k}")
     os.makedirs(out, exist_ok=True)
     px4 = guard = relay = ground = None
-    params = ([] if a.stock_ekf2 else SIH_IMU_NOISE) + a.px4_param
-    r = {"run": k, "px4_params": dict(params)}
+    r = {"run": k, "px4_params": dict(a.px4_param)}
     try:
         px4 = m.start_px4(a.rootfs, out, a.speed)
-        for name, value in params:
+        for name, value in a.px4_param:
             m.px4_param(a.rootfs, name, value)
         ground = m.Ground()
         ground.start()
@@ -195,8 +186,6 @@ def main():
                     help="land on the dock's tag with guard fly's simulated camera in this light")
     ap.add_argument("--short-tour", action="store_true", help="fly two waypoints near the pad, not the lap")
     ap.add_argument("--scenario", default=None, help="a scenario TOML for guard fly (its [landing.controller])")
-    ap.add_argument("--stock-ekf2", action="store_true",
-                    help="fly EKF2's default IMU noise, not SIH's (see above)")
     ap.add_argument("--px4-param", action="append", default=[], type=px4_param_arg, metavar="NAME=VALUE",
                     help="a PX4 parameter set before the flight (repeatable): e.g. EKF2_GYR_NOISE=0.1")
     a = ap.parse_args()

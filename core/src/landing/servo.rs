@@ -19,12 +19,12 @@
 //! Where the vehicle is from the tag comes from the estimate now and that
 //! fit, so the camera's latency does not enter the loop.
 //!
-//! The corrections are not led by default (`lead_s` 0). Leading them by
-//! their change pays where the estimate's error is large and slow (EKF2
-//! with its stock IMU noise against PX4 SITL's SIH: 0.3-0.4 m/s RMS); with
-//! EKF2 told its IMU's noise the error is small and quick (0.10-0.15 m/s),
-//! and the led fits, noisier than the error they correct, swung the
-//! command by 0.3-0.6 m/s just before the drops that missed the pad.
+//! The corrections are not led by default (`lead_s` 0). Replayed against
+//! PX4 SITL's logs, the correction led by 0.6 s was further from EKF2's
+//! error 0.3 s later than the unled one, with EKF2's stock IMU noise (0.15
+//! against 0.10 m/s RMS) and with it told SIH's (0.18 against 0.105), and
+//! it swung the command by 0.3-0.6 m/s just before the drops that missed
+//! the pad; unled, 28 of 30 SITL landings were within 10 cm.
 //!
 //! Pure: time comes in with every call; no I/O, no clock.
 
@@ -49,10 +49,9 @@ pub struct ServoConfig {
     pub max_correction_mps: f64,
     /// The servo steers only while its latest fix is at most this old, s.
     pub fresh_s: f64,
-    /// How far ahead the corrections are taken by their change, s: at
-    /// most about the time the autopilot takes to follow a velocity
-    /// command (0.6 s for PX4), and only for an estimate whose error is
-    /// slower than that (see the module's notes).
+    /// How far ahead the corrections are taken by their change, s (0, the
+    /// default: not led; see the module's notes). At most about the time
+    /// the autopilot takes to follow a velocity command (0.6 s for PX4).
     pub lead_s: f64,
     /// Below this height above the pad the servo steers, m.
     pub below_m: f64,
@@ -366,8 +365,8 @@ mod tests {
     use super::*;
     use crate::rng::Rand;
 
-    /// The servo led by 0.6 s, as for an estimate whose error is large and
-    /// slow (EKF2 with its stock IMU noise against PX4 SITL).
+    /// The servo led by 0.6 s, as it flew until 2026-12-17: the flights
+    /// below were written for it, and check what the lead does.
     fn led() -> ServoConfig {
         ServoConfig {
             lead_s: 0.6,
@@ -376,8 +375,8 @@ mod tests {
     }
 
     /// A vehicle over a tag at the origin whose autopilot is as PX4 SITL's
-    /// was with EKF2's stock IMU noise, the servo led (`led`): the
-    /// position estimate off the truth by a slow swing of 0.3 m,
+    /// was, the servo led (`led`): the position estimate off the truth by
+    /// a slow swing of 0.3 m,
     /// its velocity estimate off the rate of that position by a faster
     /// swing of `inconsistency` m/s, velocity commands followed in the
     /// estimate with a 0.5 s lag; estimates at 50 Hz, commands at 10 Hz,
