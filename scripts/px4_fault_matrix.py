@@ -262,7 +262,14 @@ class GpsFeed(threading.Thread):
 
 
 def px4_param(rootfs, name, value):
-    subprocess.run(["../bin/px4-param", "set", name, str(value)], cwd=rootfs, capture_output=True, timeout=20)
+    """Sets a parameter on the running PX4; raises, naming it, when PX4
+    refused it (`px4-param` exits 0 even for a name PX4 does not know; it
+    says nothing when the value is already set)."""
+    r = subprocess.run(["../bin/px4-param", "set", name, str(value)], cwd=rootfs, capture_output=True,
+                       text=True, timeout=20)
+    said = (r.stdout + r.stderr).strip()
+    if r.returncode != 0 or "ERROR" in said:
+        raise RuntimeError(f"PX4 did not take the parameter {name} = {value}: {said or 'no answer'}")
 
 
 def px4_cmd(rootfs, *args):

@@ -258,9 +258,8 @@ impl Bench {
             Command::Deterrent { .. } | Command::Detector { .. } | Command::Release => {}
         }
     }
-}
 
-impl Bench {
+    /// Telemetry from the air (armed), when the bench sends it.
     fn telemetry_in_flight(&mut self) {
         if self.armed_telemetry {
             self.input(Input::Telemetry(Telemetry {
