@@ -64,12 +64,36 @@ def load_images(files, n: int, imgsz: int):
     return torch.tensor(np.stack(batch), dtype=torch.float32)
 
 
+def skeleton(architecture: str, DetectionModel):
+    """An untrained network of the export's shape. From a .yaml, one built
+    with one class. From a .pt (a run that started from a COCO checkpoint),
+    that checkpoint's own network: Ultralytics kept its head's widths,
+    which follow COCO's 80 classes, and narrowed only the head's last
+    class convolutions to one class, so this does the same."""
+    import torch
+
+    if not architecture.endswith(".pt"):
+        return DetectionModel(architecture, nc=1, verbose=False)
+    ck = torch.load(architecture, map_location="cpu", weights_only=False)
+    model = deepcopy(ck.get("ema") or ck["model"]).float()
+    head = model.model[-1]
+    for branch in head.cv3:
+        last = branch[-1]
+        if last.out_channels != 1:
+            branch[-1] = torch.nn.Conv2d(last.in_channels, 1, 1)
+    head.nc, head.no = 1, 1 + head.reg_max * 4
+    model.nc = 1
+    return model
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("model", help="the model's path without suffix: MODEL.onnx and its card MODEL.json")
     ap.add_argument("--data", required=True, help="data.yaml of the training set (for the batch-norm statistics)")
     ap.add_argument("--out", required=True, help="the checkpoint to write (.pt)")
-    ap.add_argument("--architecture", default="yolov8n.yaml")
+    ap.add_argument("--architecture", default="yolov8n.yaml",
+                    help="a .yaml, or the .pt the run started from (scripts/pretrained_backbone.py's): "
+                         "its network, head widths included, with one class")
     ap.add_argument("--calib-images", type=int, default=64)
     ap.add_argument("--imgsz", type=int, default=None, help="default: the card's training imgsz")
     ap.add_argument("--tolerance", type=float, default=1e-3,
@@ -107,7 +131,7 @@ def main() -> int:
     from ultralytics.nn.tasks import DetectionModel
 
     weights = {i.name: numpy_helper.to_array(i) for i in onnx.load(str(onnx_path)).graph.initializer}
-    model = DetectionModel(a.architecture, nc=1, verbose=False)
+    model = skeleton(a.architecture, DetectionModel)
     fused_keys = deepcopy(model).fuse(verbose=False).state_dict().keys()
     missing = [k for k in fused_keys if k.endswith((".weight", ".bias")) and k not in weights]
     if missing:

@@ -33,5 +33,5 @@ import json, sys
 c = json.load(open(sys.argv[1]))
 print(f"{'checkpoint':40} {'real mAP@0.5':>12} {'held-out render':>16}")
 for s in c["scores"]:
-    print(f"{s['checkpoint']:40} {s['map50']:12.3f} {s['heldout']['map50']:16.3f}")
+    print(f"{s['checkpoint']:40} {s['map50']:12.3f} {s['heldout'][0]['map50']:16.3f}")
 PY

@@ -85,6 +85,16 @@ def cpu_bfloat16(model) -> None:
     model.add_callback("on_train_start", lambda t: t.model.to(memory_format=torch.channels_last))
 
 
+def cpu_has_bf16() -> bool:
+    """Whether the CPU has bfloat16 arithmetic (AVX-512 BF16 or AMX), as
+    /proc/cpuinfo lists it; False where that file cannot be read."""
+    try:
+        flags = Path("/proc/cpuinfo").read_text().split()
+    except OSError:
+        return False
+    return "avx512_bf16" in flags or "amx_bf16" in flags
+
+
 def without_polars() -> bool:
     """Lets Ultralytics train where polars is missing (a GPU machine's
     image has torch and OpenCV but not polars, whose wheel is 40 MB): its
@@ -144,6 +154,10 @@ def checkpoint_record(path):
     if ck.get("rebuilt_from"):  # scripts/checkpoint_from_onnx.py: the export's card holds the record
         rec["rebuilt_from_onnx"] = ck["rebuilt_from"]["onnx"]
         rec["continued_from_run"] = ck["rebuilt_from"]["training"]
+    elif ck.get("interpolated_from"):  # scripts/interpolate_weights.py: a mix of two runs
+        mix = ck["interpolated_from"]
+        rec["interpolated_from"] = {"method": mix["method"], "alpha": mix["alpha"], "zero_shot": mix["zero_shot"]}
+        rec["continued_from_run"] = mix["fine_tuned"]
     elif isinstance(prior, str) and prior.endswith(".pt") and Path(prior).exists():
         rec["continued_from_run"] = checkpoint_record(prior)
     return rec
@@ -265,6 +279,11 @@ def main() -> int:
     if a.bf16 and a.device != "cpu":
         print("--bf16 is for --device cpu", file=sys.stderr)
         return 2
+    if a.bf16 and not cpu_has_bf16():
+        print("train_detector: warning: --bf16 on a CPU without bfloat16 instructions (avx512_bf16 or "
+              "amx_bf16 in /proc/cpuinfo): torch emulates it, about 6x (head only) to 10x (every layer) "
+              "slower than float32 on a 2-core AMD EPYC (2026-12-17); leave --bf16 off here",
+              file=sys.stderr)
     if not a.data:
         print("--data is needed to train (or --export-from to export a checkpoint)", file=sys.stderr)
         return 2
