@@ -208,8 +208,8 @@ def export_only(a) -> int:
         card["export_imgsz"] = a.export_imgsz
         card["reexported_from"] = str(a.export_from)
     else:
-        card = {"exported_from": checkpoint_record(a.export_from), "export_imgsz": a.export_imgsz,
-                "pretrained": False}
+        rec = checkpoint_record(a.export_from)
+        card = {"exported_from": rec, "export_imgsz": a.export_imgsz, "pretrained": pretrained_of(rec) or False}
     if a.dynamic:
         card["dynamic_axes"] = True
     out.with_suffix(".train.json").write_text(json.dumps(card, indent=2) + "\n")

@@ -367,6 +367,57 @@ fn pages() -> Vec<PathBuf> {
     pages
 }
 
+/// The relative link targets of a page's Markdown links and images (no
+/// web address, no in-page anchor), each with its line, the `#anchor` cut.
+fn relative_links(text: &str) -> Vec<(usize, String)> {
+    let mut links = Vec::new();
+    for (n, line) in text.lines().enumerate() {
+        let mut rest = line;
+        while let Some(i) = rest.find("](") {
+            rest = &rest[i + 2..];
+            let Some(end) = rest.find(')') else { break };
+            let target = rest[..end].split('#').next().unwrap_or("").trim();
+            let web = target.contains("://") || target.starts_with("mailto:");
+            if !target.is_empty() && !web && !target.contains(' ') {
+                links.push((n + 1, target.to_string()));
+            }
+            rest = &rest[end..];
+        }
+    }
+    links
+}
+
+#[test]
+fn every_relative_link_in_the_docs_resolves() {
+    let mut broken = Vec::new();
+    for page in pages() {
+        let text = std::fs::read_to_string(&page).expect("page");
+        let dir = page.parent().expect("page's folder");
+        for (line, target) in relative_links(&text) {
+            if !dir.join(&target).exists() {
+                let name = page
+                    .strip_prefix(repo())
+                    .unwrap_or(&page)
+                    .display()
+                    .to_string();
+                broken.push(format!(
+                    "{name}:{line}: {target} (resolved from {name}'s folder) does not exist"
+                ));
+            }
+        }
+    }
+    assert!(broken.is_empty(), "{}", broken.join("\n"));
+}
+
+#[test]
+fn the_link_reader_finds_relative_targets_only() {
+    let text =
+        "see [a](docs/a.md#x) and ![b](../b.svg)\n[web](https://x.org/y) [here](#top) [c](c.md)";
+    let got: Vec<(usize, String)> = relative_links(text);
+    let want = [(1, "docs/a.md"), (1, "../b.svg"), (2, "c.md")];
+    assert_eq!(got, want.map(|(n, t)| (n, t.to_string())).to_vec());
+}
+
 #[test]
 fn every_documented_command_runs_or_is_marked() {
     let mut fails = Vec::new();
