@@ -66,10 +66,12 @@ def load_images(files, n: int, imgsz: int):
 
 def skeleton(architecture: str, DetectionModel):
     """An untrained network of the export's shape. From a .yaml, one built
-    with one class. From a .pt (a run that started from a COCO checkpoint),
-    that checkpoint's own network: Ultralytics kept its head's widths,
-    which follow COCO's 80 classes, and narrowed only the head's last
-    class convolutions to one class, so this does the same."""
+    with one class. From a .pt (the checkpoint a run started from), that
+    checkpoint's own network with one class: the runs that started from
+    scripts/pretrained_backbone.py's COCO checkpoint exported a head as
+    wide as COCO's 80 classes made it (f2: 80 channels where a one-class
+    build has 64) with one-class last convolutions, so this keeps the
+    widths and narrows only those."""
     import torch
 
     if not architecture.endswith(".pt"):

@@ -5,6 +5,9 @@
 #
 #   .device/guard        this checkout's release build (renders the training set there)
 #   .device/backbone.pt  the COCO backbone and neck (scripts/pretrained_backbone.py)
+#   .device/f2.pt        f2, the frozen low model, rebuilt from its ONNX file (docs/real-deer.md), when
+#                        out/models/deer-low-f2-rebuilt.pt is there: the start of device_train.sh's
+#                        w variants, whose runs device_results.sh mixes with it (WiSE-FT)
 #   .device/whl/         the wheels of Ultralytics, ultralytics-thop and -platform, as .venv-train has them
 #                        (the machine's image has torch, OpenCV and Pillow; polars stays behind,
 #                        train_detector.py trains without it)
@@ -26,6 +29,13 @@ rm -rf "$d"
 mkdir -p "$d/whl" "$d/gl"
 cp target/release/guard "$d/guard"
 cp out/models/yolov5nu-coco-backbone.pt "$d/backbone.pt"
+if [ -f out/models/deer-low-f2-rebuilt.pt ]; then
+  # In half precision, as Ultralytics stores its own checkpoints: 5 of the 64 MiB a call carries, not 10.
+  .venv-train/bin/python -c "import sys, torch; ck = torch.load(sys.argv[1], weights_only=False); ck['model'] = ck['model'].half(); torch.save(ck, sys.argv[2])" \
+    out/models/deer-low-f2-rebuilt.pt "$d/f2.pt"
+else
+  echo "device_prepare: no out/models/deer-low-f2-rebuilt.pt (docs/real-deer.md makes it): the w variants of device_train.sh will be refused" >&2
+fi
 version() { .venv-train/bin/python -c "import importlib.metadata as m; print(m.version('$1'))"; }
 for pkg in ultralytics ultralytics-thop ultralytics-platform; do
   .venv-train/bin/python -m pip download --quiet --no-deps --only-binary=:all: --python-version 3.12 \

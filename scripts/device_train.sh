@@ -13,8 +13,11 @@
 #   $OUT/summary.json    per variant: settings, epochs done, seconds, Ultralytics' render validation
 #   $OUT/device_train.log
 #
-# The variants are the ablation: FREEZE levels (24: only the head learns, as the
-# committed low model; 10: the neck learns too; 0: everything). Everything
+# The variants are the ablation: FREEZE levels from the COCO backbone (24: only
+# the head learns, as f2; 10: the neck learns too; 0: everything), and wFREEZE
+# from f2 (.device/f2.pt; w0: every layer, at lr 0.0005 without warm-up, as
+# ft1 of docs/real-deer.md), whose epochs device_results.sh mixes with f2
+# (scripts/interpolate_weights.py). Everything
 # here also runs on a CPU, small, for a check of the script itself:
 #   DEVICE=cpu PYTHON=.venv-train/bin/python OUT=/tmp/dev SIZES="20 20 20 20 10" EPOCHS=2 \
 #     VARIANTS="24 10" BUDGET_S=400 WORKERS=2 BATCH=8 JOBS=2 scripts/device_train.sh
@@ -24,7 +27,7 @@ out=${OUT:?set OUT: the folder the results go to}
 dev=${DEVICE_DIR:-.device}
 device=${DEVICE:-0}
 py=${PYTHON:-python3}
-variants=${VARIANTS:-24 10 0}
+variants=${VARIANTS:-24 0 w0}
 epochs=${EPOCHS:-30}
 imgsz=${IMGSZ:-384}
 batch=${BATCH:-64}
@@ -37,6 +40,10 @@ mkdir -p "$out"
 log() { echo "[$(date +%T)] $*" | tee -a "$out/device_train.log"; }
 fail() { log "device_train: $*"; exit 2; }
 [ -x "$dev/guard" ] && [ -f "$dev/backbone.pt" ] || fail "$dev/guard or $dev/backbone.pt missing: run scripts/device_prepare.sh here first"
+for v in $variants; do
+  [[ $v =~ ^w?[0-9]+$ ]] || fail "VARIANTS: $v: a freeze level (24), or w and one (w0: from f2)"
+  [[ $v != w* ]] || [ -f "$dev/f2.pt" ] || fail "VARIANTS: $v starts from f2, and $dev/f2.pt is missing (scripts/device_prepare.sh says why)"
+done
 
 # The Vulkan loader for the renderer, on the machine's NVIDIA driver.
 if [ "$device" != cpu ] && ! ldconfig -p | grep -q libvulkan.so.1; then
@@ -68,15 +75,17 @@ for v in $variants; do
   k=$((k + 1))
   left=$(( budget_s - ($(date +%s) - start) ))
   share=$(( left / (n - k + 1) - 20 ))
-  [ "$share" -gt 30 ] || { log "variant freeze=$v: no time left"; continue; }
-  log "variant freeze=$v: training for at most $share s"
+  [ "$share" -gt 30 ] || { log "variant $v: no time left"; continue; }
+  log "variant $v: training for at most $share s"
+  from=$dev/backbone.pt lr0=0.001 warmup=0.5
+  [[ $v != w* ]] || { from=$dev/f2.pt lr0=0.0005 warmup=0; }
   # Stopped at its share, a run still leaves its epochs' weights.
   timeout -s INT "$share" "$py" scripts/train_detector.py --data "$data/train-mixed/data.yaml" \
-    --continue-from "$dev/backbone.pt" --model "$dev/backbone.pt" --imgsz "$imgsz" --epochs "$epochs" \
-    --batch "$batch" --workers "$workers" --device "$device" --transfer-aug --freeze "$v" \
-    --optimizer AdamW --lr0 0.001 --lrf 0.1 --warmup-epochs 0.5 --close-mosaic 2 --mosaic 0.5 \
+    --continue-from "$from" --model "$from" --imgsz "$imgsz" --epochs "$epochs" \
+    --batch "$batch" --workers "$workers" --device "$device" --transfer-aug --freeze "${v#w}" \
+    --optimizer AdamW --lr0 "$lr0" --lrf 0.1 --warmup-epochs "$warmup" --close-mosaic 2 --mosaic 0.5 \
     --nbs "$batch" --scale 0.5 --save-period 1 --cache none --no-export --run-dir "$runs" --out "/tmp/guard-models/f$v" \
-    >>"$out/device_train.log" 2>&1 || log "variant freeze=$v: ended early (exit $?), keeping its epochs"
+    >>"$out/device_train.log" 2>&1 || log "variant $v: ended early (exit $?), keeping its epochs"
 done
 
 log "packing"
@@ -107,7 +116,8 @@ for v in variants.split():
                 for q in kept:
                     t.add(q, arcname=q.name)
     summary["variants"][f"f{v}"] = {
-        "freeze": int(v),
+        "freeze": int(v.lstrip("w")),
+        "start": "f2 (.device/f2.pt)" if v.startswith("w") else "COCO backbone and neck (.device/backbone.pt)",
         "epochs_done": len(rows),
         "kept": [q.name for q in reversed(kept)],
         "render_val_map50": [float(r.get("metrics/mAP50(B)", "nan")) for r in rows],
