@@ -281,7 +281,7 @@ def main() -> int:
         return 2
     if a.bf16 and not cpu_has_bf16():
         print("train_detector: warning: --bf16 on a CPU without bfloat16 instructions (avx512_bf16 or "
-              "amx_bf16 in /proc/cpuinfo): torch emulates it, about 6x (head only) to 10x (every layer) "
+              "amx_bf16 in /proc/cpuinfo): torch emulates it, about 8x (head only) to 11x (every layer) "
               "slower than float32 on a 2-core AMD EPYC (2026-12-17); leave --bf16 off here",
               file=sys.stderr)
     if not a.data:
