@@ -42,6 +42,7 @@ for c in $ckpts; do
   for s in $sizes; do
     k=$((k + 1))
     m="$out/cand$k-$s"
+    rm -f "$out/cand$k-"*.onnx  # no export of an earlier call's candidate $k
     .venv-train/bin/python scripts/train_detector.py --export-from "$c" --export-imgsz "$s" --out "$m" >/dev/null
     ./target/release/guard eval --model "$m.onnx" --data "$real" --out "$m-eval" 2>/dev/null | head -1
     heldout=-
@@ -49,14 +50,12 @@ for c in $ckpts; do
     for h in $held; do
       j=$((j + 1))
       hs=$s
-      hm=$m
-      if [[ $h == *@* ]]; then
-        hs=${h##*@}
-        hm="$out/cand$k-held$j-$hs"
-        .venv-train/bin/python scripts/train_detector.py --export-from "$c" --export-imgsz "$hs" --out "$hm" >/dev/null
-      fi
+      [[ $h != *@* ]] || hs=${h##*@}
+      hm="$out/cand$k-$hs"  # one export per size ($m is the candidate's own)
+      [ -f "$hm.onnx" ] \
+        || .venv-train/bin/python scripts/train_detector.py --export-from "$c" --export-imgsz "$hs" --out "$hm" >/dev/null
       ./target/release/guard eval --model "$hm.onnx" --data "${h%@*}" --out "$m-heldout$j" >/dev/null 2>&1
-      heldout="$heldout,$m-heldout$j/eval.json@$hs"
+      heldout="$heldout,$m-heldout$j/eval.json"
     done
     rows+=("$c $s $m-eval/eval.json ${heldout#-,}")
   done
@@ -73,10 +72,9 @@ for ckpt, size, ev, held in rows:
                    "by_light": {l["light"]: l["map50"] for l in e["by_light"]}})
     if held != "-":
         scores[-1]["heldout"] = []
-        for path_size in held.split(","):
-            path, size = path_size.rsplit("@", 1)
+        for path in held.split(","):
             h = json.load(open(path))
-            scores[-1]["heldout"].append({"data": h["data"], "imgsz": int(size), "map50": h["map50"],
+            scores[-1]["heldout"].append({"data": h["data"], "imgsz": h["input_px"], "map50": h["map50"],
                                           "by_light": {l["light"]: l["map50"] for l in h["by_light"]}})
 if by_render:
     for s in scores:

@@ -17,7 +17,7 @@ from pathlib import Path
 KEEP = ["images", "positives", "map50", "map50_95", "best_f1", "best_threshold", "precision_at_best",
         "recall_at_best", "max_recall", "false_positives_per_image", "background_false_positive_rate",
         "threshold_used", "recall_by_size", "recall_by_light", "false_positives_per_empty_image", "by_light",
-        "mean_inference_ms", "data", "split"]
+        "mean_inference_ms", "data", "split", "input_px"]
 
 
 def real_summary(path):

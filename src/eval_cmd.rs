@@ -278,6 +278,9 @@ struct Group {
 #[derive(Serialize)]
 struct Report<'a> {
     model: String,
+    /// Side of the model's square input, pixels: one set of weights
+    /// exported at two sizes scores differently.
+    input_px: usize,
     data: String,
     split: Option<String>,
     #[serde(flatten)]
@@ -475,6 +478,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let report = Report {
         model: a.model.display().to_string(),
+        input_px: det.input_side(),
         data: a.data.display().to_string(),
         split: a.split.clone(),
         eval: &e,

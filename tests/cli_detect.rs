@@ -382,6 +382,8 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
         );
     }
     assert_eq!(v["images"].as_u64(), Some(24));
+    // The input side the model ran at (the patrol's model: 960 px).
+    assert_eq!(v["input_px"].as_u64(), Some(960));
     assert!(
         v["recall_by_light"]
             .as_array()
