@@ -15,7 +15,11 @@ anything: both must share one architecture, tensor for tensor.
     .venv-train/bin/python scripts/interpolate_weights.py ZERO_SHOT.pt FINE_TUNED.pt \
         --alpha 0.25 0.5 0.75 --out out/models/wise
 
-writes out/models/wise-a0.25.pt and so on. Each checkpoint records both
+writes out/models/wise-a0.25.pt and so on. `--backbone-alpha B` mixes the
+backbone (the layers the architecture's yaml lists under `backbone`, where
+the COCO features that see real photographs live) at B and the rest (neck
+and detection head) at ALPHA, writing PREFIX-aALPHA-bB.pt for every pair.
+Each checkpoint records both
 parents and its ALPHA (scripts/train_detector.py carries that record into
 the exported model's training record). It never trains anything and never
 reads an image.
@@ -41,16 +45,40 @@ def network(ck: dict, path: Path):
     return net.float()
 
 
+def layer_index(key: str) -> int:
+    """The layer a state-dict key belongs to: Ultralytics names them
+    `model.N.…`."""
+    parts = key.split(".")
+    if len(parts) < 2 or parts[0] != "model" or not parts[1].isdigit():
+        fail(f"tensor {key}: not an Ultralytics layer name (model.N.…)")
+    return int(parts[1])
+
+
+def backbone_length(net, path: Path) -> int:
+    """How many layers the architecture calls its backbone."""
+    yaml = getattr(net, "yaml", None) or {}
+    if not yaml.get("backbone"):
+        fail(f"{path}: its architecture names no backbone, so --backbone-alpha has nothing to mix")
+    return len(yaml["backbone"])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("zero_shot", type=Path, help="checkpoint at ALPHA 0")
     ap.add_argument("fine_tuned", type=Path, help="checkpoint at ALPHA 1, trained on from ZERO_SHOT")
     ap.add_argument("--alpha", type=float, nargs="+", required=True, help="mixes to write, each in [0, 1]")
+    ap.add_argument(
+        "--backbone-alpha",
+        type=float,
+        nargs="+",
+        help="mix the backbone at each of these instead (neck and head at --alpha): writes PREFIX-aALPHA-bB.pt",
+    )
     ap.add_argument("--out", type=Path, required=True, help="output prefix: writes PREFIX-aALPHA.pt")
     a = ap.parse_args()
-    for x in a.alpha:
-        if not 0.0 <= x <= 1.0:
-            fail(f"--alpha {x}: must be within 0 and 1")
+    for flag, xs in (("--alpha", a.alpha), ("--backbone-alpha", a.backbone_alpha or [])):
+        for x in xs:
+            if not 0.0 <= x <= 1.0:
+                fail(f"{flag} {x}: must be within 0 and 1")
     for p in (a.zero_shot, a.fine_tuned):
         if not p.is_file():
             fail(f"{p}: no such checkpoint")
@@ -71,16 +99,25 @@ def main() -> int:
     for k in s0:
         if s0[k].shape != s1[k].shape:
             fail(f"tensor {k}: {tuple(s0[k].shape)} in {a.zero_shot}, {tuple(s1[k].shape)} in {a.fine_tuned}")
+    backbone_layers = backbone_length(net1, a.fine_tuned) if a.backbone_alpha else 0
     rec0, rec1 = checkpoint_record(a.zero_shot), checkpoint_record(a.fine_tuned)
     a.out.parent.mkdir(parents=True, exist_ok=True)
-    for alpha in a.alpha:
-        mixed = {k: ((1 - alpha) * s0[k] + alpha * s1[k]) if s0[k].is_floating_point() else s1[k] for k in s0}
+    pairs = [(x, b) for x in a.alpha for b in (a.backbone_alpha or [None])]
+    for alpha, b in pairs:
+
+        def share(k: str) -> float:
+            return b if b is not None and layer_index(k) < backbone_layers else alpha
+
+        mixed = {
+            k: ((1 - share(k)) * s0[k] + share(k) * s1[k]) if s0[k].is_floating_point() else s1[k] for k in s0
+        }
         net = deepcopy(net1)
         net.load_state_dict(mixed)
         args = dict(ck1.get("train_args") or {})
-        args["name"] = f"WiSE-FT a={alpha:g} of {a.zero_shot.name} and {a.fine_tuned.name}"
+        both = f"a={alpha:g}" + ("" if b is None else f", backbone a={b:g}")
+        args["name"] = f"WiSE-FT {both} of {a.zero_shot.name} and {a.fine_tuned.name}"
         args["pretrained"] = None  # the record below says where it came from
-        out = Path(f"{a.out}-a{alpha:g}.pt")
+        out = Path(f"{a.out}-a{alpha:g}" + ("" if b is None else f"-b{b:g}") + ".pt")
         torch.save(
             {
                 "model": net.half(),
@@ -91,13 +128,14 @@ def main() -> int:
                 "interpolated_from": {
                     "method": "WiSE-FT (Wortsman et al. 2022): (1 - alpha) * zero_shot + alpha * fine_tuned",
                     "alpha": alpha,
+                    **({} if b is None else {"backbone_alpha": b, "backbone_layers": backbone_layers}),
                     "zero_shot": rec0,
                     "fine_tuned": rec1,
                 },
             },
             out,
         )
-        print(f"wrote {out} (alpha {alpha:g})")
+        print(f"wrote {out} ({both})")
     return 0
 
 
