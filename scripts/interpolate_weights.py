@@ -19,10 +19,9 @@ writes out/models/wise-a0.25.pt and so on. `--backbone-alpha B` mixes the
 backbone (the layers the architecture's yaml lists under `backbone`, where
 the COCO features that see real photographs live) at B and the rest (neck
 and detection head) at ALPHA, writing PREFIX-aALPHA-bB.pt for every pair.
-Each checkpoint records both
-parents and its ALPHA (scripts/train_detector.py carries that record into
-the exported model's training record). It never trains anything and never
-reads an image.
+Each checkpoint records both parents and its ALPHA
+(scripts/train_detector.py carries that record into the exported model's
+training record). It never trains anything and never reads an image.
 """
 
 import argparse

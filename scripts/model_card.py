@@ -51,6 +51,9 @@ def main():
         return
     if not a.val:
         raise SystemExit("model_card: --val is needed")
+    for p in [m.with_suffix(".train.json"), Path(a.val), *map(Path, a.test), *([Path(a.real)] if a.real else [])]:
+        if not p.is_file():
+            raise SystemExit(f"model_card: {p}: no such file")
     train = json.loads(m.with_suffix(".train.json").read_text())
     val = json.loads(Path(a.val).read_text())
     threshold, source = val["best_threshold"], "best F1 on the validation report below"
@@ -66,8 +69,17 @@ def main():
             threshold = ok[0]
             source = (f"the lowest confidence above best F1 ({val['best_threshold']:.4f}) with at most "
                       f"{a.max_fp_per_empty} false positives per image without deer on the validation report below")
+    threshold = round(threshold, 4)
+    # The tests and the real set are quoted at the card's threshold: a report
+    # made at another (the card of the model before it, say) would put its
+    # recall and false positives beside a threshold they were not measured at.
+    for p in a.test + ([a.real] if a.real else []):
+        used = json.loads(Path(p).read_text()).get("threshold_used")
+        if used is None or abs(used - threshold) > 1e-4:
+            raise SystemExit(f"model_card: {p} was scored at threshold {used}, not this card's {threshold}: "
+                             f"run guard eval again with --threshold {threshold}")
     card = {
-        "threshold": round(threshold, 4),
+        "threshold": threshold,
         "threshold_from": source,
         "model": m.with_suffix(".onnx").name,
         "task": "deer detection, one class (0: deer)",
