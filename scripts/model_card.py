@@ -28,6 +28,18 @@ def real_summary(path):
     return out
 
 
+def at_threshold(reports, threshold):
+    """The tests and the real set are quoted at the card's threshold: a
+    report made at another (the card of the model before it, say) would put
+    its recall and false positives beside a threshold they were not
+    measured at."""
+    for p in reports:
+        used = json.loads(Path(p).read_text()).get("threshold_used")
+        if used is None or abs(used - threshold) > 1e-4:
+            raise SystemExit(f"model_card: {p} was scored at threshold {used}, not this card's {threshold}: "
+                             f"run guard eval again with --threshold {threshold}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("model", help="path without extension")
@@ -45,6 +57,7 @@ def main():
         if not a.real:
             raise SystemExit("model_card: --update needs --real")
         card = json.loads(m.with_suffix(".json").read_text())
+        at_threshold([a.real], card["threshold"])
         card["real_validation"] = real_summary(a.real)
         m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
         print(f"updated {m.with_suffix('.json')} with the real validation set")
@@ -70,14 +83,7 @@ def main():
             source = (f"the lowest confidence above best F1 ({val['best_threshold']:.4f}) with at most "
                       f"{a.max_fp_per_empty} false positives per image without deer on the validation report below")
     threshold = round(threshold, 4)
-    # The tests and the real set are quoted at the card's threshold: a report
-    # made at another (the card of the model before it, say) would put its
-    # recall and false positives beside a threshold they were not measured at.
-    for p in a.test + ([a.real] if a.real else []):
-        used = json.loads(Path(p).read_text()).get("threshold_used")
-        if used is None or abs(used - threshold) > 1e-4:
-            raise SystemExit(f"model_card: {p} was scored at threshold {used}, not this card's {threshold}: "
-                             f"run guard eval again with --threshold {threshold}")
+    at_threshold(a.test + ([a.real] if a.real else []), threshold)
     card = {
         "threshold": threshold,
         "threshold_from": source,
