@@ -3,7 +3,9 @@
 //! own `Session::run` on the prepared input; the Rust pipeline adds the
 //! letterbox, decoding and NMS. Also runs Ultralytics' Python `predict` on
 //! the same ONNX file and image (when `.venv-train` has ultralytics) and
-//! prints both ratios. Targets: the pipeline within 10 % of the session,
+//! prints both ratios. The detector runs at the model card's thresholds, so
+//! a card with a night threshold has the pipeline read each frame's light
+//! as it does in flight. Targets: the pipeline within 10 % of the session,
 //! and faster than Ultralytics. Run with `cargo bench --bench detector`;
 //! `GUARD_BENCH_MODEL=M.onnx` benches another model file.
 
@@ -11,7 +13,7 @@ mod common;
 
 use common::paper_farm;
 use criterion::{Criterion, criterion_group};
-use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage};
+use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage, light_of, read_card};
 use guard_core::camera::{CameraPose, Intrinsics};
 use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
 use std::hint::black_box;
@@ -64,7 +66,16 @@ fn frame() -> Option<RgbImage> {
 }
 
 fn detector() -> Option<Detector> {
-    match Detector::load(&model(), DetectorConfig::default()) {
+    let mut cfg = DetectorConfig::default();
+    match read_card(&model()) {
+        Ok(Some(card)) => cfg.min_confidence = card.thresholds(),
+        Ok(None) => {}
+        Err(e) => {
+            eprintln!("detector bench skipped: {e}");
+            return None;
+        }
+    }
+    match Detector::load(&model(), cfg) {
         Ok(d) => Some(d),
         Err(e) => {
             eprintln!("detector bench skipped: {e}");
@@ -101,9 +112,12 @@ fn ratios() {
     let n = 100;
     det.detect(&img).expect("detect");
     // Interleaved, so both see the same machine.
-    let (mut session, mut pipeline, mut pre, mut post) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut session, mut pipeline, mut pre, mut post, mut light) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for _ in 0..n {
+        let s = Instant::now();
+        black_box(light_of(black_box(&img)));
+        light.push(s.elapsed().as_secs_f64());
         let s = Instant::now();
         det.run_session_only().expect("run");
         session.push(s.elapsed().as_secs_f64());
@@ -116,20 +130,25 @@ fn ratios() {
     }
     let (s, p) = (median(session), median(pipeline));
     println!(
-        "\n== detector on a 640 x 640 frame, model input {} px, 2 threads (median of {n}, same run) ==",
-        det.input_side()
+        "\n== detector on a 640 x 640 frame, model input {} px, 2 threads, threshold {} (median of {n}, same run) ==",
+        det.input_side(),
+        det.config().min_confidence
     );
     println!(
         "onnxruntime Session::run alone (baseline): {:.2} ms",
         s * 1e3
     );
     println!(
-        "guard pipeline (letterbox {:.2} ms + run + decode and NMS {:.3} ms): {:.2} ms, {:.3}x the session ({:+.1} %)",
+        "guard pipeline (preprocessing: light and letterbox {:.2} ms + run + decode and NMS {:.3} ms): {:.2} ms, {:.3}x the session ({:+.1} %)",
         median(pre) * 1e3,
         median(post) * 1e3,
         p * 1e3,
         p / s,
         (p / s - 1.0) * 100.0
+    );
+    println!(
+        "of which reading the frame's light (done when the card has a night threshold): {:.3} ms",
+        median(light) * 1e3
     );
     let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv-train/bin/python");
     let png = std::env::temp_dir().join("guard-detector-bench.png");

@@ -171,12 +171,12 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
     let intr = sc.mission.camera;
     let r = Renderer::new(intr).map_err(|e| anyhow::anyhow!("the renderer cannot start: {e}"))?;
     let scene = r.load_farm(farm, &Style::default());
-    let threshold = guard_adapters::onnx::read_card(&a.model)?
-        .map_or(sc.mission.confidence_threshold, |c| c.threshold);
+    let (threshold, _) =
+        crate::detect_cmd::thresholds(&a.model, None, sc.mission.confidence_threshold)?;
     let mut det = crate::detect_cmd::load(&a.model, 2, threshold)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "replay: the night with the camera in the loop: {} (input {} px, threshold {threshold:.3}), {}x{} frames",
+        "replay: the night with the camera in the loop: {} (input {} px, threshold {threshold}), {}x{} frames",
         a.model.display(),
         det.input_side(),
         intr.width_px,

@@ -3,7 +3,9 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage, read_card};
+use guard_adapters::onnx::{
+    Detector, DetectorConfig, Light, RgbImage, Thresholds, light_of, read_card,
+};
 use guard_core::vision::Detection;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -18,7 +20,8 @@ pub struct DetectArgs {
     /// Images (PNG or JPEG) or folders of them.
     #[arg(required = true)]
     images: Vec<PathBuf>,
-    /// Confidence threshold; the model card's F1-optimal one when not given.
+    /// Confidence threshold for every frame; the model card's when not
+    /// given (its night one for greyscale infrared frames, if it has one).
     #[arg(long)]
     threshold: Option<f64>,
     /// ONNX Runtime threads.
@@ -34,8 +37,8 @@ pub struct DetectArgs {
     track: bool,
 }
 
-/// Loads a detector with a confidence floor.
-pub fn load(model: &Path, threads: usize, min_confidence: f64) -> Result<Detector> {
+/// Loads a detector with a confidence floor for each light.
+pub fn load(model: &Path, threads: usize, min_confidence: Thresholds) -> Result<Detector> {
     if !(1..=256).contains(&threads) {
         bail!("--threads {threads}: expected 1..=256");
     }
@@ -47,6 +50,28 @@ pub fn load(model: &Path, threads: usize, min_confidence: f64) -> Result<Detecto
             ..DetectorConfig::default()
         },
     )?)
+}
+
+/// The thresholds a model is run at: `given` (`--threshold`) for every
+/// light, else its card's, else `fallback`; and the card. A given one
+/// outside 0..=1 is refused.
+pub fn thresholds(
+    model: &Path,
+    given: Option<f64>,
+    fallback: f64,
+) -> Result<(Thresholds, Option<guard_adapters::onnx::ModelCard>)> {
+    if let Some(t) = given
+        && !(t.is_finite() && (0.0..=1.0).contains(&t))
+    {
+        bail!("--threshold {t}: expected 0..=1");
+    }
+    let card = read_card(model)?;
+    let t = match (given, &card) {
+        (Some(t), _) => Thresholds::one(t),
+        (None, Some(c)) => c.thresholds(),
+        (None, None) => Thresholds::one(fallback),
+    };
+    Ok((t, card))
 }
 
 /// Image files named or inside named folders, sorted, PNG and JPEG only.
@@ -99,6 +124,10 @@ struct ImageDetections {
     image: String,
     width: u32,
     height: u32,
+    /// The frame's light as the detector read it, when the thresholds
+    /// differ by light.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    light: Option<Light>,
     detections: Vec<Detection>,
     #[serde(skip_serializing_if = "Option::is_none")]
     tracks: Option<Vec<guard_core::vision::BoxTrack>>,
@@ -155,15 +184,7 @@ fn draw_paths(files: &[PathBuf], dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Runs `guard detect`.
 pub fn run(a: DetectArgs) -> Result<()> {
-    let card = read_card(&a.model)?;
-    let threshold = match (a.threshold, &card) {
-        (Some(t), _) if !(t.is_finite() && (0.0..=1.0).contains(&t)) => {
-            bail!("--threshold {t}: expected 0..=1")
-        }
-        (Some(t), _) => t,
-        (None, Some(c)) => c.threshold,
-        (None, None) => 0.25,
-    };
+    let (threshold, _) = thresholds(&a.model, a.threshold, 0.25)?;
     let files = image_files(&a.images)?;
     let drawn = match &a.draw {
         Some(d) => Some(draw_paths(&files, d)?),
@@ -172,11 +193,14 @@ pub fn run(a: DetectArgs) -> Result<()> {
     let mut det = load(&a.model, a.threads, threshold)?;
     let mut out = Vec::with_capacity(files.len());
     let mut tracker = guard_core::vision::IouTracker::new(guard_core::vision::IouTrackerConfig {
-        min_confidence: threshold,
+        // The detector already held each frame to its light's threshold.
+        min_confidence: threshold.lowest(),
         ..Default::default()
     });
     for (i, f) in files.iter().enumerate() {
         let mut img = RgbImage::read(f)?;
+        // Read before any box is drawn on it.
+        let light = (!threshold.is_one()).then(|| light_of(&img));
         let dets = det
             .detect(&img)
             .with_context(|| format!("detecting in {}", f.display()))?;
@@ -192,6 +216,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
             image: f.display().to_string(),
             width: img.width,
             height: img.height,
+            light,
             detections: dets,
             tracks,
         });
@@ -204,7 +229,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
         _ => {}
     }
     eprintln!(
-        "{} image(s), {} detection(s) at confidence >= {threshold:.3} (model {})",
+        "{} image(s), {} detection(s) at confidence >= {threshold} (model {})",
         out.len(),
         out.iter().map(|o| o.detections.len()).sum::<usize>(),
         a.model.display()

@@ -6,14 +6,13 @@
 //! The arithmetic is the core's (`guard_core::vision::metrics`); this file
 //! reads the dataset, runs the detector and writes JSON, SVG and TOML.
 
-use crate::detect_cmd::{load, walk};
+use crate::detect_cmd::{load, thresholds, walk};
 use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use guard_adapters::onnx::RgbImage;
-use guard_adapters::onnx::read_card;
+use guard_adapters::onnx::{Light, RgbImage, Thresholds, light_of};
 use guard_core::vision::DEER_CLASS;
-use guard_core::vision::metrics::{Scored, Truth, at_threshold, evaluate, found};
+use guard_core::vision::metrics::{Scored, Truth, at_threshold, evaluate};
 use guard_core::vision::nms::area;
 use guard_twin::scenario::{LightRow, SensingTable};
 use serde::Serialize;
@@ -50,8 +49,10 @@ pub struct EvalArgs {
     /// The sensing table to write with --calibrate.
     #[arg(long, default_value = "fixtures/sensing/detection.toml")]
     sensing: PathBuf,
-    /// Threshold for --calibrate and the by-size and by-light recall; the
-    /// model card's when not given, else the evaluation's F1-optimal one.
+    /// Threshold for --calibrate and the by-size and by-light recall, for
+    /// every frame; the model card's when not given (its night one for the
+    /// frames the detector reads as greyscale infrared, if it has one),
+    /// else the evaluation's F1-optimal one.
     #[arg(long)]
     threshold: Option<f64>,
 }
@@ -66,6 +67,9 @@ struct Item {
     /// Distance to each truth, metres, when the dataset says.
     distance_m: Vec<Option<f64>>,
     light: Option<String>,
+    /// The light the detector reads in the image's pixels, which picks
+    /// its threshold (set once the image is read).
+    read_as: Light,
 }
 
 fn label_path(img: &Path) -> Option<PathBuf> {
@@ -167,6 +171,7 @@ fn read_coco(dir: &Path, class: u32) -> Result<Option<BTreeMap<PathBuf, Item>>> 
                 truths: Vec::new(),
                 distance_m: Vec::new(),
                 light: img["light"].as_str().map(str::to_string),
+                read_as: Light::Day,
             },
         );
     }
@@ -246,6 +251,7 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
                 truths: item.truths.clone(),
                 distance_m: item.distance_m.clone(),
                 light: item.light.clone(),
+                read_as: Light::Day,
             });
             continue;
         }
@@ -256,6 +262,7 @@ fn load_items(a: &EvalArgs) -> Result<Vec<Item>> {
             truths: Vec::new(),
             distance_m: Vec::new(),
             light: None,
+            read_as: Light::Day,
         });
     }
     if not_in_coco > 0 {
@@ -285,10 +292,22 @@ struct Report<'a> {
     split: Option<String>,
     #[serde(flatten)]
     eval: &'a guard_core::vision::metrics::Evaluation,
+    /// The threshold of colour frames (of every frame when there is no
+    /// night one).
     threshold_used: f64,
+    /// The threshold of the frames read as greyscale infrared, when it is
+    /// not `threshold_used`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    night_threshold_used: Option<f64>,
+    /// Images the detector reads as greyscale infrared night frames.
+    images_read_as_night: usize,
+    /// Images whose light the dataset gives as night but the detector
+    /// reads as colour, or the other way round (dusk counts as colour).
+    light_disagreements: usize,
     recall_by_size: Vec<Group>,
     recall_by_light: Vec<Group>,
-    /// False positives per image without deer, at `threshold_used`.
+    /// False positives per image without deer, each at its light's
+    /// threshold.
     false_positives_per_empty_image: Option<f64>,
     /// The same at confidence 0.01, 0.02 ... 0.99: `[confidence, false
     /// positives per image without deer]` (empty when every image has deer).
@@ -306,13 +325,24 @@ struct LightScore {
     images: usize,
     /// Of them, images with no deer that counts.
     empty_images: usize,
+    /// Of them, images the detector reads as greyscale infrared.
+    read_as_night: usize,
+    /// The threshold of this light (night's for `night`, the colour one
+    /// for any other); an image the detector reads otherwise gets the
+    /// other light's.
+    threshold: f64,
     deer: usize,
     /// `None` when these images hold no deer.
     map50: Option<f64>,
     map50_95: Option<f64>,
     recall_at_threshold: Option<f64>,
-    /// False positives per image without deer, at `threshold_used`.
+    /// False positives per image without deer, each at its light's
+    /// threshold.
     false_positives_per_empty_image: Option<f64>,
+    /// These images' false positives per image without deer at confidence
+    /// 0.01 ... 0.99, as the whole set's (for choosing a threshold per
+    /// light).
+    false_positives_per_empty_image_curve: Vec<[f64; 2]>,
 }
 
 /// Images with no deer that counts (ignored ones aside).
@@ -320,47 +350,72 @@ fn is_empty(s: &Scored) -> bool {
     s.truths.iter().all(|t| t.ignore)
 }
 
-/// False positives per image without deer at `thr`; `None` when every
-/// image has deer.
-fn fp_per_empty(scored: &[&Scored], thr: f64) -> Option<f64> {
-    let empty: Vec<_> = scored.iter().filter(|s| is_empty(s)).collect();
+/// False positives per image without deer, each image at its threshold;
+/// `None` when every image has deer.
+fn fp_per_empty(scored: &[(&Scored, f64)]) -> Option<f64> {
+    let empty: Vec<_> = scored.iter().filter(|(s, _)| is_empty(s)).collect();
     (!empty.is_empty()).then(|| {
         empty
             .iter()
-            .map(|s| at_threshold(s, thr).false_positives)
+            .map(|(s, thr)| at_threshold(s, *thr).false_positives)
             .sum::<usize>() as f64
             / empty.len() as f64
     })
 }
 
-/// Each light of `items` scored on its own.
-fn by_light(items: &[Item], scored: &[Scored], thr: f64) -> Vec<LightScore> {
+/// False positives per image without deer at confidence 0.01 ... 0.99.
+fn fp_curve(scored: &[(&Scored, f64)]) -> Vec<[f64; 2]> {
+    (1..100)
+        .filter_map(|k| {
+            let t = f64::from(k) / 100.0;
+            let at_t: Vec<(&Scored, f64)> = scored.iter().map(|(s, _)| (*s, t)).collect();
+            fp_per_empty(&at_t).map(|fp| [t, fp])
+        })
+        .collect()
+}
+
+/// For each image, whether each truth is found at the image's threshold.
+fn found_at(scored: &[(&Scored, f64)]) -> Vec<Vec<Option<bool>>> {
+    scored
+        .iter()
+        .map(|(s, thr)| at_threshold(s, *thr).found)
+        .collect()
+}
+
+/// Each light of `items` scored on its own, each image at its threshold.
+fn by_light(items: &[Item], scored: &[(&Scored, f64)], thr: Thresholds) -> Vec<LightScore> {
     let mut lights: Vec<&str> = items.iter().filter_map(|i| i.light.as_deref()).collect();
     lights.sort_unstable();
     lights.dedup();
     lights
         .into_iter()
         .map(|light| {
-            let part: Vec<&Scored> = items
+            let (mine, part): (Vec<&Item>, Vec<(&Scored, f64)>) = items
                 .iter()
                 .zip(scored)
                 .filter(|(i, _)| i.light.as_deref() == Some(light))
-                .map(|(_, s)| s)
-                .collect();
-            let owned: Vec<Scored> = part.iter().map(|s| (*s).clone()).collect();
+                .unzip();
+            let owned: Vec<Scored> = part.iter().map(|(s, _)| (*s).clone()).collect();
             let e = evaluate(&owned);
-            let hits: Vec<bool> = found(&owned, thr).into_iter().flatten().flatten().collect();
+            let hits: Vec<bool> = found_at(&part).into_iter().flatten().flatten().collect();
             let has_deer = e.positives > 0;
             LightScore {
                 light: light.to_string(),
                 images: part.len(),
-                empty_images: part.iter().filter(|s| is_empty(s)).count(),
+                empty_images: part.iter().filter(|(s, _)| is_empty(s)).count(),
+                read_as_night: mine.iter().filter(|i| i.read_as == Light::Night).count(),
+                threshold: thr.of(if light == "night" {
+                    Light::Night
+                } else {
+                    Light::Day
+                }),
                 deer: e.positives,
                 map50: has_deer.then_some(e.map50),
                 map50_95: has_deer.then_some(e.map50_95),
                 recall_at_threshold: has_deer
                     .then(|| hits.iter().filter(|h| **h).count() as f64 / hits.len().max(1) as f64),
-                false_positives_per_empty_image: fp_per_empty(&part, thr),
+                false_positives_per_empty_image: fp_per_empty(&part),
+                false_positives_per_empty_image_curve: fp_curve(&part),
             }
         })
         .collect()
@@ -410,7 +465,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     let mut items = load_items(&a)?;
     // Score everything down to 0.001, as Ultralytics' own validation does.
-    let mut det = load(&a.model, a.threads, 0.001)?;
+    let mut det = load(&a.model, a.threads, Thresholds::one(0.001))?;
     let started = std::time::Instant::now();
     let mut inference = 0.0;
     let mut scored = Vec::with_capacity(items.len());
@@ -424,6 +479,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
             item.truths = truths.unwrap_or_default();
             item.distance_m = vec![None; item.truths.len()];
         }
+        item.read_as = light_of(&img);
         let (dets, t) = det
             .detect_timed(&img)
             .with_context(|| format!("detecting in {}", item.path.display()))?;
@@ -455,25 +511,28 @@ pub fn run(a: EvalArgs) -> Result<()> {
             a.class + 1
         );
     }
-    // The deployed threshold: given, else the model card's, else this
-    // evaluation's F1-optimal one.
-    let card = read_card(&a.model)?;
-    let thr = a
-        .threshold
-        .or(card.as_ref().map(|c| c.threshold))
-        .unwrap_or(e.best_threshold);
-    let hits = found(&scored, thr);
+    // The deployed thresholds: given, else the model card's, else this
+    // evaluation's F1-optimal one; each image at its light's, as the
+    // detector reads it.
+    let (thr, card) = thresholds(&a.model, a.threshold, e.best_threshold)?;
+    let at: Vec<(&Scored, f64)> = scored
+        .iter()
+        .zip(&items)
+        .map(|(s, i)| (s, thr.of(i.read_as)))
+        .collect();
+    let hits = found_at(&at);
     let by_size = groups(&items, &hits, |it, k| Some(size_bin(&it.truths[k])));
     let recall_light = groups(&items, &hits, |it, _| it.light.clone());
-    let all: Vec<&Scored> = scored.iter().collect();
-    let fp_empty = fp_per_empty(&all, thr);
-    let fp_curve: Vec<[f64; 2]> = (1..100)
-        .filter_map(|k| {
-            let t = f64::from(k) / 100.0;
-            fp_per_empty(&all, t).map(|fp| [t, fp])
+    let fp_empty = fp_per_empty(&at);
+    let lights = by_light(&items, &at, thr);
+    let disagree = items
+        .iter()
+        .filter(|i| {
+            i.light
+                .as_deref()
+                .is_some_and(|l| (l == "night") != (i.read_as == Light::Night))
         })
-        .collect();
-    let lights = by_light(&items, &scored, thr);
+        .count();
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create {}", a.out.display()))?;
     let report = Report {
@@ -482,11 +541,14 @@ pub fn run(a: EvalArgs) -> Result<()> {
         data: a.data.display().to_string(),
         split: a.split.clone(),
         eval: &e,
-        threshold_used: thr,
+        threshold_used: thr.day,
+        night_threshold_used: (!thr.is_one()).then_some(thr.night),
+        images_read_as_night: items.iter().filter(|i| i.read_as == Light::Night).count(),
+        light_disagreements: disagree,
         recall_by_size: by_size,
         recall_by_light: recall_light,
         false_positives_per_empty_image: fp_empty,
-        false_positives_per_empty_image_curve: fp_curve,
+        false_positives_per_empty_image_curve: fp_curve(&at),
         by_light: lights,
         mean_ms_per_image: wall * 1e3 / items.len() as f64,
         mean_inference_ms: inference * 1e3 / items.len() as f64,
@@ -511,19 +573,26 @@ pub fn run(a: EvalArgs) -> Result<()> {
         a.out.display()
     );
     if let Some(fp) = report.false_positives_per_empty_image {
-        println!("at confidence {thr:.3}: {fp:.3} false positives per image without deer");
+        println!("at confidence {thr}: {fp:.3} false positives per image without deer");
     }
     for l in &report.by_light {
         let num = |x: Option<f64>| x.map_or("-".to_string(), |v| format!("{v:.3}"));
         println!(
-            "  {}: {} images ({} without deer), {} deer: mAP@0.5 {}, recall {} and {} false positives per image without deer at {thr:.3}",
+            "  {}: {} images ({} without deer, {} read as infrared), {} deer: mAP@0.5 {}, recall {} and {} false positives per image without deer at {:.3}",
             l.light,
             l.images,
             l.empty_images,
+            l.read_as_night,
             l.deer,
             num(l.map50),
             num(l.recall_at_threshold),
             num(l.false_positives_per_empty_image),
+            l.threshold,
+        );
+    }
+    if disagree > 0 {
+        println!(
+            "note: the detector reads the light of {disagree} image(s) otherwise than the dataset gives it (night against day or dusk); each was held to the threshold of the light it read"
         );
     }
     if card.is_none() {
@@ -534,7 +603,7 @@ pub fn run(a: EvalArgs) -> Result<()> {
         );
     }
     if a.calibrate {
-        calibrate(&a, &items, &scored, thr)?;
+        calibrate(&a, &items, &at, thr)?;
     }
     Ok(())
 }
@@ -595,7 +664,12 @@ fn write_curves(out: &Path, e: &guard_core::vision::metrics::Evaluation) -> Resu
 /// (ignored ones included: the twin's deer are all the deer in the image)
 /// found at the threshold, by range bin; and the share of frames with a
 /// false positive (the twin draws at most one a frame).
-fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Result<()> {
+fn calibrate(
+    a: &EvalArgs,
+    items: &[Item],
+    scored: &[(&Scored, f64)],
+    thr: Thresholds,
+) -> Result<()> {
     if items.iter().all(|i| i.light.is_none())
         || items
             .iter()
@@ -617,21 +691,26 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
         SensingTable::default()
     };
     // Every deer counts here, so match with none ignored.
-    let all: Vec<Scored> = scored
+    let all: Vec<(Scored, f64)> = scored
         .iter()
-        .map(|s| Scored {
-            truths: s
-                .truths
-                .iter()
-                .map(|t| Truth {
-                    ignore: false,
-                    ..*t
-                })
-                .collect(),
-            detections: s.detections.clone(),
+        .map(|(s, image_thr)| {
+            (
+                Scored {
+                    truths: s
+                        .truths
+                        .iter()
+                        .map(|t| Truth {
+                            ignore: false,
+                            ..*t
+                        })
+                        .collect(),
+                    detections: s.detections.clone(),
+                },
+                *image_thr,
+            )
         })
         .collect();
-    let at: Vec<_> = all.iter().map(|s| at_threshold(s, thr)).collect();
+    let at: Vec<_> = all.iter().map(|(s, t)| at_threshold(s, *t)).collect();
     let mut rows = Vec::new();
     let mut lines = Vec::new();
     for (light, old_row) in [
@@ -698,7 +777,7 @@ fn calibrate(a: &EvalArgs, items: &[Item], scored: &[Scored], thr: f64) -> Resul
     let body = toml::to_string(&table).context("cannot write the table as TOML")?;
     let text = format!(
         "# GUARD twin sensing table: per camera frame, the probability that a deer\n\
-         # inside the image is detected with confidence >= {thr:.3}, by range from\n\
+         # inside the image is detected with confidence >= {thr}, by range from\n\
          # the camera, and the share of frames with a false positive, by light.\n\
          # CALIBRATED by `guard eval --calibrate` with model {} on {}\n\
          # ({} images; every deer in view counts, however small or hidden).\n\

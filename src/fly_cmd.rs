@@ -154,13 +154,14 @@ fn start_camera(
         eprintln!("no camera: flying without the detector; no deer will be seen");
         return Ok(None);
     };
-    let threshold = guard_adapters::onnx::read_card(&a.model)?
-        .map_or(cfg.confidence_threshold, |c| c.threshold);
-    cfg.confidence_threshold = threshold;
+    let (threshold, _) = crate::detect_cmd::thresholds(&a.model, None, cfg.confidence_threshold)?;
+    // The detector holds each frame to its light's threshold; the core's
+    // filter keeps the lower one, so it never drops what the detector kept.
+    cfg.confidence_threshold = threshold.lowest();
     let det = crate::detect_cmd::load(&a.model, 2, threshold)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold:.3})",
+        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold})",
         a.fps,
         a.model.display(),
         det.input_side()

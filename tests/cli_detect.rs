@@ -99,6 +99,87 @@ fn every_yolo_layout_gives_the_known_boxes() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+#[test]
+fn a_card_with_a_night_threshold_holds_infrared_frames_to_it() {
+    let Some(py) = python() else { return };
+    let d = tempdir("detect-night");
+    // The test head gives boxes of confidence 0.9, 0.75 and 0.05 whatever
+    // the image.
+    let m = d.join("m.onnx");
+    std::fs::copy(fixture("models/test/v8.onnx"), &m).expect("copy");
+    std::fs::write(
+        d.join("m.json"),
+        r#"{"threshold": 0.3, "night_threshold": 0.8}"#,
+    )
+    .expect("card");
+    let colour = fixture("render/day.png");
+    let grey = d.join("grey.png");
+    let script = format!(
+        "import cv2\nimg = cv2.imread({:?})\ng = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)\ncv2.imwrite({:?}, cv2.cvtColor(g, cv2.COLOR_GRAY2BGR))\n",
+        colour.display().to_string(),
+        grey.display().to_string()
+    );
+    let st = std::process::Command::new(&py)
+        .args(["-c", &script])
+        .status()
+        .expect("python");
+    assert!(st.success());
+    let both = |extra: &[&str]| {
+        let mut args = vec![
+            "detect",
+            "--model",
+            m.to_str().expect("p"),
+            colour.to_str().expect("p"),
+            grey.to_str().expect("p"),
+        ];
+        args.extend_from_slice(extra);
+        let out = run_ok(&args);
+        let v: Value = serde_json::from_slice(&out.stdout).expect("json");
+        (v, String::from_utf8_lossy(&out.stderr).to_string())
+    };
+    let (v, err) = both(&[]);
+    let confidences = |k: usize| -> Vec<f64> {
+        v[k]["detections"]
+            .as_array()
+            .expect("detections")
+            .iter()
+            .map(|d| d["confidence"].as_f64().expect("c"))
+            .collect()
+    };
+    // The colour frame at 0.3 keeps two boxes; the grey one, at 0.8, one.
+    assert_eq!(v[0]["light"], "day");
+    assert_eq!(v[1]["light"], "night");
+    assert_eq!(confidences(0).len(), 2, "{v}");
+    assert_eq!(confidences(1).len(), 1, "{v}");
+    assert!((confidences(1)[0] - 0.9).abs() < 1e-6);
+    assert!(err.contains("0.300 by day, 0.800 at night"), "{err}");
+    // --threshold holds every frame to one threshold, and then no light is read.
+    let (v, _) = both(&["--threshold", "0.5"]);
+    for k in 0..2 {
+        assert_eq!(v[k]["detections"].as_array().map(Vec::len), Some(2), "{v}");
+        assert!(v[k].get("light").is_none(), "{v}");
+    }
+    // A night threshold outside 0..1 is named.
+    std::fs::write(
+        d.join("m.json"),
+        r#"{"threshold": 0.3, "night_threshold": 1.8}"#,
+    )
+    .expect("card");
+    let out = run(&[
+        "detect",
+        "--model",
+        m.to_str().expect("p"),
+        colour.to_str().expect("p"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("m.json") && err.contains("night_threshold 1.8 is not in 0..=1"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 fn iou(a: &[f64; 4], b: &[f64; 4]) -> f64 {
     let w = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
     let h = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
@@ -422,6 +503,51 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
         );
     }
     assert_eq!(total, 24);
+    // Without a night threshold there is one threshold, and every light
+    // names it.
+    assert!(v.get("night_threshold_used").is_none());
+    // The renderer's night frames are greyscale: the detector reads each
+    // as infrared, and every image it reads otherwise than annotations.json
+    // counts as a disagreement.
+    let mut other = 0;
+    for l in lights {
+        let read = l["read_as_night"].as_u64().expect("read_as_night");
+        if l["light"] == "night" {
+            assert_eq!(Some(read), l["images"].as_u64(), "{l}");
+        } else {
+            other += read;
+        }
+    }
+    assert_eq!(v["light_disagreements"].as_u64(), Some(other));
+    // With a card's night threshold, night frames are held to it: their
+    // false positives at it are the night curve's at it.
+    let carded = d.join("carded.onnx");
+    std::fs::copy(&model, &carded).expect("copy");
+    std::fs::write(
+        d.join("carded.json"),
+        r#"{"threshold": 0.2, "night_threshold": 0.6}"#,
+    )
+    .expect("card");
+    let ev2 = d.join("eval-night");
+    run_ok(&eval_args(&carded, &data, &ev2, &[]));
+    let v2: Value =
+        serde_json::from_str(&std::fs::read_to_string(ev2.join("eval.json")).expect("eval.json"))
+            .expect("json");
+    assert_eq!(v2["threshold_used"].as_f64(), Some(0.2));
+    assert_eq!(v2["night_threshold_used"].as_f64(), Some(0.6));
+    for l in v2["by_light"].as_array().expect("by_light") {
+        let t = if l["light"] == "night" { 0.6 } else { 0.2 };
+        assert_eq!(l["threshold"].as_f64(), Some(t), "{l}");
+        let at = l["false_positives_per_empty_image_curve"]
+            .as_array()
+            .expect("curve")
+            .iter()
+            .find(|p| (p[0].as_f64().expect("t") - t).abs() < 1e-9)
+            .map(|p| p[1].as_f64().expect("fp"));
+        if l["light"] == "night" {
+            assert_eq!(at, l["false_positives_per_empty_image"].as_f64(), "{l}");
+        }
+    }
     // False positives on empty frames fall as the threshold rises.
     let curve = v["false_positives_per_empty_image_curve"]
         .as_array()

@@ -1,8 +1,10 @@
 //! The model card: `MODEL.json` beside `MODEL.onnx`, which stores the
 //! F1-optimal threshold with the model (and whatever else its training
 //! wrote: data, metrics), so every user of a model applies the threshold
-//! it was chosen with. Reads only; never changes a card.
+//! it was chosen with, and a threshold for infrared night frames where
+//! the model needs one of its own. Reads only; never changes a card.
 
+use super::light::Thresholds;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -10,11 +12,28 @@ use std::path::{Path, PathBuf};
 /// the threshold to use.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModelCard {
-    /// The F1-optimal confidence threshold.
+    /// The confidence threshold (F1-optimal, or the lowest above it within
+    /// a false-positive budget); for colour frames when the card has a
+    /// night one.
     pub threshold: f64,
+    /// The threshold for greyscale infrared night frames
+    /// ([`super::light::Light::Night`]), where the model's confidences run
+    /// differently; `threshold` applies to them when there is none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub night_threshold: Option<f64>,
     /// Anything else (training data, metrics), kept as written.
     #[serde(flatten)]
     pub rest: serde_json::Map<String, serde_json::Value>,
+}
+
+impl ModelCard {
+    /// The threshold of each light.
+    pub fn thresholds(&self) -> Thresholds {
+        Thresholds {
+            day: self.threshold,
+            night: self.night_threshold.unwrap_or(self.threshold),
+        }
+    }
 }
 
 /// Why a model card could not be read.
@@ -52,11 +71,19 @@ pub fn read_card(model: &Path) -> Result<Option<ModelCard>, CardError> {
         path: p.clone(),
         reason: e.to_string(),
     })?;
-    if !(card.threshold.is_finite() && (0.0..=1.0).contains(&card.threshold)) {
-        return Err(CardError::Invalid {
-            path: p,
-            reason: format!("threshold {} is not in 0..=1", card.threshold),
-        });
+    let named = [
+        ("threshold", Some(card.threshold)),
+        ("night_threshold", card.night_threshold),
+    ];
+    for (name, t) in named {
+        if let Some(t) = t
+            && !(t.is_finite() && (0.0..=1.0).contains(&t))
+        {
+            return Err(CardError::Invalid {
+                path: p,
+                reason: format!("{name} {t} is not in 0..=1"),
+            });
+        }
     }
     Ok(Some(card))
 }
@@ -74,10 +101,33 @@ mod tests {
         std::fs::write(dir.join("m.json"), r#"{"threshold": 0.42, "run": 10}"#).expect("write");
         let c = read_card(&model).expect("card").expect("some");
         assert_eq!(c.threshold, 0.42);
+        assert_eq!(c.thresholds(), Thresholds::one(0.42));
         assert_eq!(c.rest["run"], 10);
+        std::fs::write(
+            dir.join("m.json"),
+            r#"{"threshold": 0.42, "night_threshold": 0.6}"#,
+        )
+        .expect("write");
+        let c = read_card(&model).expect("card").expect("some");
+        assert_eq!(
+            c.thresholds(),
+            Thresholds {
+                day: 0.42,
+                night: 0.6
+            }
+        );
         std::fs::write(dir.join("m.json"), r#"{"threshold": 1.5}"#).expect("write");
         let e = read_card(&model).expect_err("bad threshold").to_string();
         assert!(e.contains("threshold 1.5"), "{e}");
+        std::fs::write(
+            dir.join("m.json"),
+            r#"{"threshold": 0.5, "night_threshold": -0.1}"#,
+        )
+        .expect("write");
+        let e = read_card(&model)
+            .expect_err("bad night threshold")
+            .to_string();
+        assert!(e.contains("night_threshold -0.1"), "{e}");
         std::fs::write(dir.join("m.json"), "{").expect("write");
         assert!(read_card(&model).is_err());
         let _ = std::fs::remove_dir_all(&dir);

@@ -8,6 +8,7 @@
 //! core's business (`guard_core::vision`).
 
 use super::image::{ImageError, Letterbox, RgbImage, letterbox_into};
+use super::light::Thresholds;
 use super::runtime;
 use guard_core::vision::Detection;
 use guard_core::vision::nms::nms;
@@ -21,8 +22,9 @@ use std::time::{Duration, Instant};
 pub struct DetectorConfig {
     /// ONNX Runtime intra-op threads.
     pub threads: usize,
-    /// Detections below this confidence are dropped before NMS.
-    pub min_confidence: f64,
+    /// Detections below their frame's light's threshold are dropped
+    /// before NMS (a frame's light is read only when the two differ).
+    pub min_confidence: Thresholds,
     /// NMS overlap, IoU (Ultralytics' default: 0.7).
     pub nms_iou: f64,
     /// Most detections kept per image.
@@ -33,7 +35,7 @@ impl Default for DetectorConfig {
     fn default() -> Self {
         DetectorConfig {
             threads: 2,
-            min_confidence: 0.25,
+            min_confidence: Thresholds::one(0.25),
             nms_iou: 0.7,
             max_detections: 300,
         }
@@ -244,11 +246,6 @@ impl Detector {
         self.cfg
     }
 
-    /// Changes the confidence floor.
-    pub fn set_min_confidence(&mut self, c: f64) {
-        self.cfg.min_confidence = c;
-    }
-
     /// Detections in an image, boxes in its pixels, most confident first.
     pub fn detect(&mut self, img: &RgbImage) -> Result<Vec<Detection>, DetectorError> {
         self.detect_timed(img).map(|(d, _)| d)
@@ -260,9 +257,10 @@ impl Detector {
         img: &RgbImage,
     ) -> Result<(Vec<Detection>, Timings), DetectorError> {
         let t0 = Instant::now();
+        let floor = self.cfg.min_confidence.for_frame(img);
         let lb = letterbox_into(img, self.side, &mut self.input);
         let t1 = Instant::now();
-        let (dets, t2) = self.infer_and_decode(&lb, img.width, img.height)?;
+        let (dets, t2) = self.infer_and_decode(&lb, img.width, img.height, floor)?;
         let t3 = Instant::now();
         Ok((
             dets,
@@ -293,6 +291,7 @@ impl Detector {
         lb: &Letterbox,
         w: u32,
         h: u32,
+        floor: f64,
     ) -> Result<(Vec<Detection>, Instant), DetectorError> {
         let s = self.side;
         let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..]))
@@ -321,14 +320,8 @@ impl Detector {
                     format!("output {dims:?} is neither a YOLOv8 nor a YOLOv5 head"),
                 )
             })?;
-        let raw = decode(
-            layout,
-            dims[1] as usize,
-            dims[2] as usize,
-            data,
-            self.cfg.min_confidence,
-        )
-        .map_err(|e| model_err(&self.path, e))?;
+        let raw = decode(layout, dims[1] as usize, dims[2] as usize, data, floor)
+            .map_err(|e| model_err(&self.path, e))?;
         let mut dets = nms(raw, self.cfg.nms_iou);
         dets.truncate(self.cfg.max_detections);
         for d in &mut dets {

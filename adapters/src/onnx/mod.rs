@@ -1,14 +1,17 @@
 //! The ONNX Runtime deer detector (feature `onnx`): the runtime library
 //! found and loaded at run time ([`runtime`]), camera images read and
-//! letterboxed ([`image`]), and a YOLO model run and decoded
-//! ([`detector`]). Never downloads anything; never decides what a
-//! detection means (the core does).
+//! letterboxed ([`image`]), infrared night frames told from colour ones
+//! ([`light`]), and a YOLO model run and decoded ([`detector`]). Never
+//! downloads anything; never decides what a detection means (the core
+//! does).
 
 pub mod card;
 pub mod detector;
 pub mod image;
+pub mod light;
 pub mod runtime;
 
 pub use card::{CardError, ModelCard, read_card};
 pub use detector::{Detector, DetectorConfig, DetectorError, Layout, Timings};
 pub use image::{ImageError, RgbImage};
+pub use light::{Light, Thresholds, light_of};
