@@ -19,7 +19,8 @@ from pathlib import Path
 
 KEEP = ["images", "positives", "map50", "map50_95", "best_f1", "best_threshold", "precision_at_best",
         "recall_at_best", "max_recall", "false_positives_per_image", "background_false_positive_rate",
-        "threshold_used", "night_threshold_used", "images_read_as_night", "light_disagreements", "recall_by_size", "recall_by_light", "false_positives_per_empty_image", "by_light",
+        "threshold_used", "night_threshold_used", "images_read_as_night", "light_disagreements",
+        "recall_by_size", "recall_by_light", "false_positives_per_empty_image", "by_light",
         "mean_inference_ms", "data", "split", "input_px"]
 
 
@@ -72,12 +73,20 @@ def lowest_within(curve, floor, budget, what):
     return ok[0], True
 
 
-def light_curve(val, light, path):
-    """The validation report's false-positive curve of one light."""
-    for entry in val.get("by_light", []):
-        if entry.get("light") == light:
-            return entry.get("false_positives_per_empty_image_curve") or []
-    raise SystemExit(f"model_card: --night-threshold needs {light} frames marked in {path} (by_light)")
+def light_curve(val, night, path):
+    """The validation report's false-positive curve of its night frames, or
+    of its colour ones (every other light: day and dusk, each weighted by
+    its frames without deer)."""
+    parts = [e for e in val.get("by_light", []) if (e.get("light") == "night") == night
+             and e.get("empty_images") and e.get("false_positives_per_empty_image_curve")]
+    if not parts:
+        what = "night" if night else "day or dusk"
+        raise SystemExit(f"model_card: --night-threshold needs {what} frames without deer marked in {path} "
+                         f"(by_light, each with its curve: a report of today's guard eval)")
+    empty = sum(e["empty_images"] for e in parts)
+    curves = [e["false_positives_per_empty_image_curve"] for e in parts]
+    return [[points[0][0], sum(e["empty_images"] * p[1] for e, p in zip(parts, points)) / empty]
+            for points in zip(*curves)]
 
 
 def main():
@@ -118,8 +127,8 @@ def main():
     threshold, night, source = best, None, "best F1 on the validation report below"
     budget = a.max_fp_per_empty
     if a.night_threshold:
-        threshold, _ = lowest_within(light_curve(val, "day", a.val), best, budget, f"{a.val}'s day frames")
-        night, _ = lowest_within(light_curve(val, "night", a.val), best, budget, f"{a.val}'s night frames")
+        threshold, _ = lowest_within(light_curve(val, False, a.val), best, budget, f"{a.val}'s colour frames")
+        night, _ = lowest_within(light_curve(val, True, a.val), best, budget, f"{a.val}'s night frames")
         night = round(night, 4)
         source = (f"for colour frames, and night_threshold for greyscale infrared ones: the lowest confidence "
                   f"above best F1 ({best:.4f}) with at most {budget} false positives per image without deer "

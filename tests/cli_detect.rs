@@ -3,8 +3,10 @@
 //! boxes; the trained model's
 //! boxes match an independent pipeline on onnxruntime's Python API
 //! (`scripts/ort_reference.py`) to 0.5 px; bad models, images and a missing
-//! runtime get clear errors; `guard eval` writes its metrics and curves and
-//! `--calibrate` a sensing table the twin reads.
+//! runtime get clear errors; a card's night threshold holds greyscale
+//! frames to it; `guard eval` writes its metrics and curves and
+//! `--calibrate` a sensing table the twin reads; `scripts/model_card.py`
+//! chooses a threshold per light and refuses reports scored at others.
 //!
 //! Needs onnxruntime and OpenCV in .venv (scripts/setup.sh); without them
 //! these tests say why and pass, unless GUARD_REQUIRE_ONNX=1 (the test
@@ -177,6 +179,122 @@ fn a_card_with_a_night_threshold_holds_infrared_frames_to_it() {
         err.contains("m.json") && err.contains("night_threshold 1.8 is not in 0..=1"),
         "{err}"
     );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A `guard eval` report as `scripts/model_card.py` reads it: false
+/// positives per empty frame falling linearly to 0 at `zero_at`, for the
+/// whole set at 0.75 and per light `(name, empty frames, zero_at)`.
+fn report(thresholds: (f64, Option<f64>), lights: &[(&str, u64, f64)]) -> Value {
+    let curve = |zero_at: f64| -> Vec<[f64; 2]> {
+        (1..100)
+            .map(|k| {
+                let t = f64::from(k) / 100.0;
+                [t, (zero_at - t).max(0.0)]
+            })
+            .collect()
+    };
+    let mut r = serde_json::json!({
+        "best_threshold": 0.2,
+        "map50": 0.5,
+        "threshold_used": thresholds.0,
+        "false_positives_per_empty_image_curve": curve(0.75),
+        "by_light": lights.iter().map(|(name, empty, zero_at)| serde_json::json!({
+            "light": name,
+            "empty_images": empty,
+            "false_positives_per_empty_image_curve": curve(*zero_at),
+        })).collect::<Vec<_>>(),
+    });
+    if let Some(n) = thresholds.1 {
+        r["night_threshold_used"] = serde_json::json!(n);
+    }
+    r
+}
+
+#[test]
+fn model_card_chooses_a_threshold_per_light_and_refuses_reports_at_others() {
+    let Some(py) = python() else { return };
+    let d = tempdir("model-card");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/model_card.py");
+    std::fs::write(d.join("m.train.json"), r#"{"run": "test"}"#).expect("train");
+    let write = |name: &str, v: &Value| {
+        let p = d.join(name);
+        std::fs::write(&p, v.to_string()).expect("report");
+        p.display().to_string()
+    };
+    // Day frames reach 0.1 false positives per empty frame at 0.4, dusk ones
+    // at 0.6: colour frames together (10 empty frames each) at 0.5. Night
+    // ones at 0.8.
+    let lights = [("day", 10, 0.5), ("dusk", 10, 0.7), ("night", 5, 0.9)];
+    let val = write("val.json", &report((0.2, None), &lights));
+    let card_of = |extra: &[&str]| {
+        let mut args = vec![
+            script.display().to_string(),
+            d.join("m").display().to_string(),
+            "--val".into(),
+            val.clone(),
+            "--max-fp-per-empty".into(),
+            "0.1".into(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        std::process::Command::new(&py)
+            .args(&args)
+            .output()
+            .expect("python")
+    };
+    let out = card_of(&["--night-threshold"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let card: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).expect("card"))
+            .expect("json");
+    assert_eq!(card["threshold"].as_f64(), Some(0.5), "{card}");
+    assert_eq!(card["night_threshold"].as_f64(), Some(0.8), "{card}");
+    // The card quotes reports without their curves.
+    assert!(
+        card["validation"]["by_light"][0]
+            .get("false_positives_per_empty_image_curve")
+            .is_none()
+    );
+    // A test scored at the card's thresholds is quoted; one scored at one
+    // threshold for every light is refused, naming why.
+    let good = write("good.json", &report((0.5, Some(0.8)), &lights));
+    let out = card_of(&["--night-threshold", "--test", &good]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let one = write("one.json", &report((0.5, None), &lights));
+    let out = card_of(&["--night-threshold", "--test", &one]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("one.json was scored at night threshold None, not this card's 0.8"),
+        "{err}"
+    );
+    // Without a night threshold, one threshold for all, from the whole
+    // set's curve.
+    let out = card_of(&[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let card: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).expect("card"))
+            .expect("json");
+    assert_eq!(card["threshold"].as_f64(), Some(0.65), "{card}");
+    assert!(card.get("night_threshold").is_none());
+    // A report without night frames cannot give a night threshold.
+    write("val.json", &report((0.2, None), &lights[..2]));
+    let out = card_of(&["--night-threshold"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("needs night frames without deer"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 
