@@ -242,15 +242,23 @@ fn model_card_chooses_a_threshold_per_light_and_refuses_reports_at_others() {
             .output()
             .expect("python")
     };
-    let out = card_of(&["--night-threshold"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let card: Value =
+    // The card written, or why none was.
+    let card_ok = |extra: &[&str]| -> Value {
+        let out = card_of(extra);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).expect("card"))
-            .expect("json");
+            .expect("json")
+    };
+    let card_err = |extra: &[&str]| -> String {
+        let out = card_of(extra);
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let card = card_ok(&["--night-threshold"]);
     assert_eq!(card["threshold"].as_f64(), Some(0.5), "{card}");
     assert_eq!(card["night_threshold"].as_f64(), Some(0.8), "{card}");
     // The card quotes reports without their curves.
@@ -262,38 +270,21 @@ fn model_card_chooses_a_threshold_per_light_and_refuses_reports_at_others() {
     // A test scored at the card's thresholds is quoted; one scored at one
     // threshold for every light is refused, naming why.
     let good = write("good.json", &report((0.5, Some(0.8)), &lights));
-    let out = card_of(&["--night-threshold", "--test", &good]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    card_ok(&["--night-threshold", "--test", &good]);
     let one = write("one.json", &report((0.5, None), &lights));
-    let out = card_of(&["--night-threshold", "--test", &one]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let err = card_err(&["--night-threshold", "--test", &one]);
     assert!(
         err.contains("one.json was scored at night threshold None, not this card's 0.8"),
         "{err}"
     );
     // Without a night threshold, one threshold for all, from the whole
     // set's curve.
-    let out = card_of(&[]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let card: Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).expect("card"))
-            .expect("json");
+    let card = card_ok(&[]);
     assert_eq!(card["threshold"].as_f64(), Some(0.65), "{card}");
     assert!(card.get("night_threshold").is_none());
     // A report without night frames cannot give a night threshold.
     write("val.json", &report((0.2, None), &lights[..2]));
-    let out = card_of(&["--night-threshold"]);
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success());
+    let err = card_err(&["--night-threshold"]);
     assert!(err.contains("needs night frames without deer"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
