@@ -290,7 +290,13 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
         }
         found
     };
-    let world = World::new(farm, &plan, &sc, cfg)
+    // The detector holds each frame to its light's threshold; the camera
+    // world's core keeps the lower one, as `guard fly` does, so it never
+    // drops what the detector kept. (The table world keeps the scenario's:
+    // its sensing table was calibrated at it.)
+    let mut camera_sc = sc.clone();
+    camera_sc.mission.confidence_threshold = threshold.lowest();
+    let world = World::new(farm, &plan, &camera_sc, cfg)
         .map_err(anyhow::Error::msg)?
         .with_camera_detector(detect);
     let log_path = a.out.join("events.jsonl");
