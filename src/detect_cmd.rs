@@ -3,9 +3,7 @@
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use guard_adapters::onnx::{
-    Detector, DetectorConfig, Light, RgbImage, Thresholds, light_of, read_card,
-};
+use guard_adapters::onnx::{Detector, DetectorConfig, Light, RgbImage, Thresholds, read_card};
 use guard_core::vision::Detection;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -199,10 +197,8 @@ pub fn run(a: DetectArgs) -> Result<()> {
     });
     for (i, f) in files.iter().enumerate() {
         let mut img = RgbImage::read(f)?;
-        // Read before any box is drawn on it.
-        let light = (!threshold.is_one()).then(|| light_of(&img));
-        let dets = det
-            .detect(&img)
+        let (dets, light) = det
+            .detect_in_light(&img)
             .with_context(|| format!("detecting in {}", f.display()))?;
         if let Some(png) = drawn.as_ref().map(|d| &d[i]) {
             draw(&mut img, &dets);

@@ -8,7 +8,7 @@
 //! core's business (`guard_core::vision`).
 
 use super::image::{ImageError, Letterbox, RgbImage, letterbox_into};
-use super::light::Thresholds;
+use super::light::{Light, Thresholds};
 use super::runtime;
 use guard_core::vision::Detection;
 use guard_core::vision::nms::nms;
@@ -248,7 +248,16 @@ impl Detector {
 
     /// Detections in an image, boxes in its pixels, most confident first.
     pub fn detect(&mut self, img: &RgbImage) -> Result<Vec<Detection>, DetectorError> {
-        self.detect_timed(img).map(|(d, _)| d)
+        self.run(img).map(|(d, _, _)| d)
+    }
+
+    /// Detections, and the light the frame was read in when the thresholds
+    /// differ by light (`None` when one threshold holds for every frame).
+    pub fn detect_in_light(
+        &mut self,
+        img: &RgbImage,
+    ) -> Result<(Vec<Detection>, Option<Light>), DetectorError> {
+        self.run(img).map(|(d, _, light)| (d, light))
     }
 
     /// Detections and where the time went.
@@ -256,8 +265,15 @@ impl Detector {
         &mut self,
         img: &RgbImage,
     ) -> Result<(Vec<Detection>, Timings), DetectorError> {
+        self.run(img).map(|(d, t, _)| (d, t))
+    }
+
+    fn run(
+        &mut self,
+        img: &RgbImage,
+    ) -> Result<(Vec<Detection>, Timings, Option<Light>), DetectorError> {
         let t0 = Instant::now();
-        let floor = self.cfg.min_confidence.for_frame(img);
+        let (light, floor) = self.cfg.min_confidence.for_frame(img);
         let lb = letterbox_into(img, self.side, &mut self.input);
         let t1 = Instant::now();
         let (dets, t2) = self.infer_and_decode(&lb, img.width, img.height, floor)?;
@@ -269,6 +285,7 @@ impl Detector {
                 inference: t2 - t1,
                 postprocess: t3 - t2,
             },
+            light,
         ))
     }
 

@@ -103,13 +103,14 @@ impl Thresholds {
         }
     }
 
-    /// The threshold of a frame: its light's, reading the light only when
-    /// the two differ.
-    pub fn for_frame(&self, img: &RgbImage) -> f64 {
+    /// The threshold of a frame: its light's, reading the light (and
+    /// giving it) only when the two differ.
+    pub fn for_frame(&self, img: &RgbImage) -> (Option<Light>, f64) {
         if self.is_one() {
-            self.day
+            (None, self.day)
         } else {
-            self.of(light_of(img))
+            let light = light_of(img);
+            (Some(light), self.of(light))
         }
     }
 
@@ -196,13 +197,13 @@ mod tests {
         };
         let grey = image(8, 8, |_, _| [90, 90, 90]);
         let colour = image(8, 8, |_, _| [90, 140, 60]);
-        assert_eq!(t.for_frame(&grey), 0.58);
-        assert_eq!(t.for_frame(&colour), 0.53);
+        assert_eq!(t.for_frame(&grey), (Some(Light::Night), 0.58));
+        assert_eq!(t.for_frame(&colour), (Some(Light::Day), 0.53));
         assert_eq!(t.lowest(), 0.53);
         assert!(!t.is_one());
         assert_eq!(t.to_string(), "0.530 by day, 0.580 at night");
         let one = Thresholds::one(0.4);
-        assert_eq!(one.for_frame(&grey), 0.4);
+        assert_eq!(one.for_frame(&grey), (None, 0.4));
         assert_eq!(one.to_string(), "0.400");
     }
 }
