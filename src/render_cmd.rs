@@ -260,7 +260,7 @@ fn dataset(a: DatasetArgs) -> Result<()> {
         .with_context(|| format!("rendering the dataset into {}", a.out.display()))?;
     eprintln!();
     println!(
-        "{} images ({} for validation, {} without deer), {} deer labelled, {} too small or hidden \
+        "{} images ({} for validation, {} without deer), {} deer labelled, {} too small, hidden or faint \
          (ignored), into {} in {:.1} s",
         s.images,
         s.val_images,

@@ -7,7 +7,8 @@
 //! `images/{train,val}/NAME.png`, `labels/{train,val}/NAME.txt` (YOLO: class
 //! cx cy w h, normalised; only deer that count), `data.yaml`,
 //! `annotations.json` (COCO, every deer in view, with `ignore` and
-//! `iscrowd` set for those too small or hidden, and the light and camera
+//! `iscrowd` set for those too small, hidden or faint, each one's contrast,
+//! and the light and camera
 //! of each image), and `contact_sheet.png`.
 //!
 //! Everything is drawn from the seed: image `i` uses its own stream, so the
@@ -466,6 +467,7 @@ struct CocoAnnotation {
     iscrowd: u8,
     ignore: bool,
     visible_fraction: f64,
+    contrast_snr: f64,
     distance_m: f64,
     pose: DeerPose,
     scale: f64,
@@ -497,7 +499,7 @@ pub struct Summary {
     pub background_images: usize,
     /// Deer labelled (that count).
     pub deer: usize,
-    /// Deer in view but ignored (too small or hidden).
+    /// Deer in view but ignored (too small, hidden or faint).
     pub ignored: usize,
     /// Images per light.
     pub by_light: Vec<(LightKind, usize)>,
@@ -621,6 +623,7 @@ pub fn write_dataset(
                 iscrowd: u8::from(l.ignore),
                 ignore: l.ignore,
                 visible_fraction: l.visible_fraction,
+                contrast_snr: l.contrast_snr,
                 distance_m: l.distance_m,
                 pose: s.deer[l.index].pose,
                 scale: s.deer[l.index].scale,

@@ -165,11 +165,18 @@ impl Renderer {
             )?,
             self.factor,
         );
-        let labels = frame::labels(&raw.ids, &raw.ids_alone, raw.width, deer.len(), |i| {
-            let d = &deer[i];
-            let mid = glam::DVec3::new(d.position_m[0], d.position_m[1], d.height_m() * 0.5);
-            mid.distance(cam.centre())
-        });
+        let labels = frame::labels(
+            &raw.rgb,
+            &raw.ids,
+            &raw.ids_alone,
+            raw.width,
+            deer.len(),
+            |i| {
+                let d = &deer[i];
+                let mid = glam::DVec3::new(d.position_m[0], d.position_m[1], d.height_m() * 0.5);
+                mid.distance(cam.centre())
+            },
+        );
         Ok(Frame {
             width: raw.width,
             height: raw.height,

@@ -180,7 +180,18 @@ fn night_from_a_low_camera_is_exposed_like_a_camera_trap() {
             .render_with_others(&m, &s.deer, &s.others, &s.pose, &s.light)
             .expect("frame");
         let exposed = guard_render::dataset::render_exposed(&r, &m, &s).expect("frame");
-        assert_eq!(plain.labels, exposed.labels, "exposure moved a label");
+        // Exposure changes how faint a deer is, never where it is.
+        let geometry = |f: &guard_render::frame::Frame| -> Vec<_> {
+            f.labels
+                .iter()
+                .map(|l| (l.index, l.box_px, l.visible_px, l.alone_px))
+                .collect()
+        };
+        assert_eq!(
+            geometry(&plain),
+            geometry(&exposed),
+            "exposure moved a label"
+        );
         let (p, e) = (saturated(&plain.rgb), saturated(&exposed.rgb));
         if p <= 0.05 {
             assert_eq!(
