@@ -4,8 +4,9 @@
 //! prints frames per second for both and their ratio. Target: at least 30
 //! frames per second on the farm. Also the low views' frame (a camera
 //! 1.2 m up at a wood's edge: trunks, bushes, tall grass, a turkey) against
-//! the patrol's frame, the ratio the training set's low views cost. Run
-//! with `cargo bench --bench render`.
+//! the patrol's frame, the ratio the training set's low views cost, and
+//! the share of that frame's time its labels take. Run with
+//! `cargo bench --bench render`.
 
 mod common;
 
@@ -165,6 +166,33 @@ fn ratios() {
         t[30] * 1e3,
         t[0] * 1e3,
         t[30] / drone
+    );
+    // The labels of that frame again (boxes, visibility and each deer's
+    // contrast against its surround), as a share of the frame's time. The
+    // frame's own ids stand in for the deer-only pass's: the same work.
+    let low = r
+        .render_with_others(&farm, &deer, &clutter, &low_pose(), &light)
+        .expect("frame");
+    let mut l: Vec<f64> = (0..60)
+        .map(|_| {
+            let s = Instant::now();
+            black_box(guard_render::frame::labels(
+                &low.rgb,
+                &low.ids,
+                &low.ids,
+                low.width,
+                deer.len(),
+                |_| 0.0,
+            ));
+            s.elapsed().as_secs_f64()
+        })
+        .collect();
+    l.sort_by(f64::total_cmp);
+    println!(
+        "its labels ({} deer in view; boxes, visibility, contrast): {:.3} ms, {:.1} % of the frame's time",
+        low.labels.len(),
+        l[30] * 1e3,
+        100.0 * l[30] / t[30]
     );
 }
 
