@@ -8,8 +8,7 @@
 //! cx cy w h, normalised; only deer that count), `data.yaml`,
 //! `annotations.json` (COCO, every deer in view, with `ignore` and
 //! `iscrowd` set for those too small, hidden or faint, each one's contrast,
-//! and the light and camera
-//! of each image), and `contact_sheet.png`.
+//! and the light and camera of each image), and `contact_sheet.png`.
 //!
 //! Everything is drawn from the seed: image `i` uses its own stream, so the
 //! same seed gives the same dataset.
