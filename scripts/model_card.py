@@ -8,10 +8,14 @@ for colour frames); the test reports are quoted as measured.
         --val out/eval/val/eval.json --test out/eval/heldout/eval.json [--test ...] \
         [--input-size out/eval/input-size/choice.json] [--real out/eval/real/eval.json] \
         [--max-fp-per-empty 0.1 [--night-threshold]]
-    python scripts/model_card.py fixtures/models/deer-yolov8n --update --real out/eval/real/eval.json
+    python scripts/model_card.py fixtures/models/deer-yolov8n --update \
+        [--real out/eval/real/eval.json] [--test out/eval/heldout/eval.json ...]
 
 `--real` quotes the model on the real validation set (scripts/real_dataset.py)
-beside the rendered figures; `--update` adds it to the card as it stands.
+beside the rendered figures. `--update` keeps the card's threshold and
+validation as they are and puts the reports given into it: `--real` as its
+real validation, the `--test` reports in place of its tests (a held-out set
+rendered again by a newer renderer, say).
 """
 import argparse
 import json
@@ -94,7 +98,8 @@ def main():
     ap.add_argument("model", help="path without extension")
     ap.add_argument("--val", help="the validation report (needed unless --update)")
     ap.add_argument("--real", help="guard eval report on the real validation set")
-    ap.add_argument("--update", action="store_true", help="keep the card as it is; add --real to it")
+    ap.add_argument("--update", action="store_true",
+                    help="keep the card's threshold and validation; put --real and the --test reports into it")
     ap.add_argument("--test", action="append", default=[])
     ap.add_argument("--input-size", help="choice.json of scripts/choose_input_size.sh or choose_on_real.sh")
     ap.add_argument("--max-fp-per-empty", type=float, default=None,
@@ -108,13 +113,20 @@ def main():
         raise SystemExit("model_card: --night-threshold needs --max-fp-per-empty")
     m = Path(a.model)
     if a.update:
-        if not a.real:
-            raise SystemExit("model_card: --update needs --real")
+        if not a.real and not a.test:
+            raise SystemExit("model_card: --update needs --real or --test")
+        for p in [*map(Path, a.test), *([Path(a.real)] if a.real else [])]:
+            if not p.is_file():
+                raise SystemExit(f"model_card: {p}: no such file")
         card = json.loads(m.with_suffix(".json").read_text())
-        at_threshold([a.real], card["threshold"], card.get("night_threshold"))
-        card["real_validation"] = real_summary(a.real)
+        at_threshold(a.test + ([a.real] if a.real else []), card["threshold"], card.get("night_threshold"))
+        if a.real:
+            card["real_validation"] = real_summary(a.real)
+        if a.test:
+            card["tests"] = [quoted(json.loads(Path(p).read_text())) for p in a.test]
         m.with_suffix(".json").write_text(json.dumps(card, indent=2) + "\n")
-        print(f"updated {m.with_suffix('.json')} with the real validation set")
+        what = " and ".join(w for w, on in [("the real validation set", a.real), ("its tests", a.test)] if on)
+        print(f"updated {m.with_suffix('.json')} with {what}")
         return
     if not a.val:
         raise SystemExit("model_card: --val is needed")

@@ -6,7 +6,8 @@
 //! runtime get clear errors; a card's night threshold holds greyscale
 //! frames to it; `guard eval` writes its metrics and curves and
 //! `--calibrate` a sensing table the twin reads; `scripts/model_card.py`
-//! chooses a threshold per light and refuses reports scored at others.
+//! chooses a threshold per light, puts new tests into a card as it stands
+//! and refuses reports scored at other thresholds.
 //!
 //! Needs onnxruntime and OpenCV in .venv (scripts/setup.sh); without them
 //! these tests say why and pass, unless GUARD_REQUIRE_ONNX=1 (the test
@@ -277,6 +278,23 @@ fn model_card_chooses_a_threshold_per_light_and_refuses_reports_at_others() {
         err.contains("one.json was scored at night threshold None, not this card's 0.8"),
         "{err}"
     );
+    // `--update` puts tests into the card as it stands, at its thresholds,
+    // and leaves the card alone when a report was scored at others.
+    let card = card_ok(&["--night-threshold"]);
+    assert_eq!(card["tests"].as_array().map(Vec::len), Some(0), "{card}");
+    let card = card_ok(&["--update", "--test", &good]);
+    assert_eq!(card["threshold"].as_f64(), Some(0.5), "{card}");
+    assert_eq!(card["night_threshold"].as_f64(), Some(0.8), "{card}");
+    assert_eq!(card["tests"].as_array().map(Vec::len), Some(1), "{card}");
+    let err = card_err(&["--update", "--test", &one]);
+    assert!(
+        err.contains("one.json was scored at night threshold None"),
+        "{err}"
+    );
+    let kept: Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("m.json")).expect("card"))
+            .expect("json");
+    assert_eq!(kept, card);
     // Without a night threshold, one threshold for all, from the whole
     // set's curve.
     let card = card_ok(&[]);
