@@ -140,16 +140,49 @@ struct NightCmd {
     record: Option<PathBuf>,
 }
 
-/// Where the station listens and who may command.
+/// Where the station listens, how, and who may command.
 #[derive(Args, Debug)]
 struct StationOpts {
-    /// The operator's token for commands (at least 16 characters; default:
-    /// a fresh one, printed once). Also read from GUARD_STATION_TOKEN.
-    #[arg(long, env = "GUARD_STATION_TOKEN", hide_env_values = true)]
+    /// The operator's token for commands (at least 16 characters). On the
+    /// command line every local user can read it (/proc/PID/cmdline):
+    /// prefer GUARD_STATION_TOKEN or --token-file. Default: a fresh one,
+    /// printed once.
+    #[arg(long)]
     token: Option<String>,
+    /// The operators' tokens, one a line: `NAME TOKEN` (the log records
+    /// NAME as who sent a command) or a token alone. Readable by its owner
+    /// only.
+    #[arg(long, value_name = "FILE")]
+    token_file: Option<PathBuf>,
     /// Live page clients at most.
     #[arg(long, default_value_t = 200)]
     max_clients: usize,
+    /// Live page clients from one address at most.
+    #[arg(long, default_value_t = 20)]
+    max_clients_per_addr: usize,
+    /// Serve HTTPS even on loopback (beyond loopback it is the default).
+    #[arg(long)]
+    tls: bool,
+    /// The TLS certificate chain (PEM), with --tls-key; default: a
+    /// self-signed one kept in --tls-dir.
+    #[arg(long, value_name = "PEM", requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// The TLS private key (PEM), with --tls-cert.
+    #[arg(long, value_name = "PEM", requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
+    /// Where the self-signed certificate is made on first start and kept
+    /// (default: $XDG_STATE_HOME/guard/station-tls, or
+    /// ~/.local/state/guard/station-tls).
+    #[arg(long, value_name = "DIR")]
+    tls_dir: Option<PathBuf>,
+    /// Serve plain HTTP beyond loopback: the token and the farm cross the
+    /// network in clear, and anyone who sees one command can send their own.
+    #[arg(long)]
+    insecure_plain_http: bool,
+    /// A name the station answers to beyond addresses and `localhost`
+    /// (the Host a browser sends, e.g. guard.farm.lan); repeatable.
+    #[arg(long, value_name = "NAME")]
+    allow_host: Vec<String>,
 }
 
 impl StationOpts {
@@ -159,7 +192,14 @@ impl StationOpts {
                 anyhow::anyhow!("listen address {listen}: {e} (e.g. 127.0.0.1:8780)")
             })?,
             token: self.token,
+            token_file: self.token_file,
             max_clients: self.max_clients,
+            max_clients_per_addr: self.max_clients_per_addr,
+            tls: self.tls,
+            tls_cert: self.tls_cert.zip(self.tls_key),
+            tls_dir: self.tls_dir,
+            insecure_plain_http: self.insecure_plain_http,
+            allow_host: self.allow_host,
         })
     }
 }

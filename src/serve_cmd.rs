@@ -55,9 +55,22 @@ pub struct ServeArgs {
     pub farm_geojson: String,
 }
 
+/// Refuses a symbolic link in a report folder: the station serves the
+/// folder's own files, never what a link points at.
+fn no_symlink(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => bail!(
+            "--report: {} is a symbolic link; the station serves only the report folder's own files (copy the file in instead)",
+            path.display()
+        ),
+        _ => Ok(()),
+    }
+}
+
 /// A season folder's summary and plots, as the report.
 fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, MediaFile>)> {
     let path = dir.join("summary.json");
+    no_symlink(&path)?;
     let text = std::fs::read_to_string(&path).with_context(|| {
         format!(
             "--report {}: no summary.json (is it a `guard season --out` folder?)",
@@ -72,6 +85,7 @@ fn read_report(dir: &Path) -> Result<(Value, BTreeMap<String, MediaFile>)> {
     for e in entries.flatten() {
         let name = e.file_name().to_string_lossy().to_string();
         if name.ends_with(".svg") {
+            no_symlink(&e.path())?;
             let bytes = std::fs::read(e.path())
                 .with_context(|| format!("cannot read {}", e.path().display()))?;
             files.insert(
@@ -280,6 +294,11 @@ pub fn run(farm: &Farm, a: &ServeArgs) -> Result<()> {
         let n = r.finish()?;
         eprintln!("flight record {} ({n} messages)", path.display());
     }
+    station.close_orders(&format!(
+        "the night is over (dawn was at {}): the drones take no more commands",
+        clock(dawn)
+    ));
+    drop(orders);
     let summary = night_summary(&outcome, a.seed, tours.len())?;
     eprintln!("twin: the night is over: {summary}");
     if let Some(o) = &a.out {
@@ -309,7 +328,8 @@ fn serve_report(
 ) -> Result<()> {
     hub.set_setup("report", 0, station_map(farm, &[]));
     hub.publish_report(summary, files);
-    let (_station, _orders) = start_station(&a.station, hub, command_log)?;
+    let (station, _orders) = start_station(&a.station, hub, command_log)?;
+    station.close_orders("this station shows a finished season's report: there is no drone to command");
     eprintln!("station: showing the report; Ctrl-C to stop");
     loop {
         std::thread::park();

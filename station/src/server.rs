@@ -1,81 +1,110 @@
-//! The HTTP and WebSocket server: the page and its assets, the hub's
-//! snapshots as JSON, live updates over `/api/live`, and operator
-//! commands on `POST /api/command`.
+//! The listener: it accepts connections (at most a set number, shedding
+//! the oldest idle one for a new one), speaks TLS on them when the
+//! station has an identity (and answers a plain-HTTP request on a TLS
+//! port with a sentence saying so), serves HTTP/1.1 with a deadline on
+//! each request's headers, checks each request's `Host` (and a browser's
+//! `Origin` for the live feed) before routing it, and adds the security
+//! headers to every answer.
 //!
 //! It runs on its own thread with its own Tokio runtime, so a driver's
 //! loop (the twin's pacing, `guard fly`'s) stays plain blocking code: it
-//! publishes into the [`Hub`] and reads [`Order`]s from a channel.
-//! Refusals answer with a status and a sentence saying what was wrong;
-//! nothing refused reaches the driver.
+//! publishes into the [`Hub`] and reads [`Order`]s from a bounded
+//! channel. It never blocks the driver and never decides anything about
+//! the mission.
 
-use crate::auth::{NonceGuard, Token};
+use crate::auth::{NonceGuard, Tokens};
+use crate::command::Order;
 use crate::hub::{Hub, wall_ms};
-use axum::Router;
-use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{ConnectInfo, DefaultBodyLimit, Path, State};
-use axum::http::{HeaderMap, HeaderValue, StatusCode, header};
-use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
-use serde::{Deserialize, Serialize};
-use serde_json::json;
-use std::io::Write;
+use crate::limits::{ConnSlot, Connections, RefusalPolicy, Refusals, Viewers};
+use crate::live::LiveTimes;
+use crate::policy::{HostPolicy, secure_headers};
+use crate::routes::{App, refuse, router};
+use crate::tls::TlsIdentity;
+use axum::extract::ConnectInfo;
+use axum::http::{Request, StatusCode};
+use hyper::body::Incoming;
+use hyper_util::rt::{TokioIo, TokioTimer};
 use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::sync::{Arc, Mutex, mpsc};
-use tokio::sync::broadcast::error::RecvError;
+use std::time::Duration;
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+use tokio::net::TcpStream;
+use tower_service::Service;
 
-/// The largest command body accepted, bytes.
-pub const MAX_BODY_BYTES: usize = 1024;
-
-/// What an operator can ask from the page.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Request {
-    /// Stop patrolling, fly home, land on the dock and stay.
-    ReturnHome,
-    /// Stop where the current segment ends and hover.
-    Pause,
-    /// Go on: a paused patrol flies on, a stopped drone may fly again.
-    Resume,
+/// Every limit the station keeps, with defaults for a farm network.
+#[derive(Debug, Clone)]
+pub struct Limits {
+    /// Open connections at most (page loads, API calls, handshakes); a
+    /// new one beyond it sheds the oldest idle one.
+    pub max_connections: usize,
+    /// Live viewers at most.
+    pub max_clients: usize,
+    /// Live viewers from one address at most.
+    pub max_clients_per_addr: usize,
+    /// A request's headers (and a TLS handshake) must arrive within this;
+    /// an idle kept-alive connection is closed after it too.
+    pub header_timeout: Duration,
+    /// A live viewer is pinged this often.
+    pub ping_every: Duration,
+    /// A live viewer silent this long (no pong) is closed.
+    pub live_idle: Duration,
+    /// One send to a live viewer may wait this long.
+    pub send_timeout: Duration,
+    /// The largest WebSocket message or frame a viewer may send, bytes.
+    pub ws_max_message: usize,
+    /// Orders waiting for the driver at most.
+    pub order_queue: usize,
+    /// How refused requests are recorded and throttled.
+    pub refusals: RefusalPolicy,
 }
 
-/// A command that passed every check, for the driver.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Order {
-    /// Its number in this station's log.
-    pub id: u64,
-    /// Which drone, from 1.
-    pub drone: usize,
-    /// What.
-    pub request: Request,
-    /// Who sent it: the peer's address and the name it gave.
-    pub from: String,
-}
-
-/// The body of `POST /api/command`.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct CommandBody {
-    drone: usize,
-    request: Request,
-    nonce: String,
-    #[serde(default)]
-    operator: Option<String>,
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_connections: 256,
+            max_clients: 200,
+            max_clients_per_addr: 20,
+            header_timeout: Duration::from_secs(10),
+            ping_every: Duration::from_secs(15),
+            live_idle: Duration::from_secs(45),
+            send_timeout: Duration::from_secs(10),
+            ws_max_message: 4096,
+            order_queue: 16,
+            refusals: RefusalPolicy::default(),
+        }
+    }
 }
 
 /// How to run the station.
 pub struct StationConfig {
     /// Where to listen (loopback unless the user says otherwise).
     pub listen: SocketAddr,
-    /// The operator's token.
-    pub token: Token,
+    /// The operators' tokens.
+    pub tokens: Tokens,
     /// Append every command (accepted or refused) here, one JSON a line.
     pub command_log: Option<PathBuf>,
-    /// Live clients at most; more are refused (503).
-    pub max_clients: usize,
+    /// Serve HTTPS with this identity (else plain HTTP).
+    pub tls: Option<TlsIdentity>,
+    /// Names the station answers to beyond addresses and `localhost`.
+    pub allowed_hosts: Vec<String>,
+    /// The limits.
+    pub limits: Limits,
+}
+
+impl StationConfig {
+    /// Plain HTTP on `listen` for these tokens, with the default limits.
+    pub fn new(listen: SocketAddr, tokens: Tokens) -> StationConfig {
+        StationConfig {
+            listen,
+            tokens,
+            command_log: None,
+            tls: None,
+            allowed_hosts: Vec::new(),
+            limits: Limits::default(),
+        }
+    }
 }
 
 /// Why the station did not start.
@@ -102,27 +131,27 @@ pub enum StationError {
     Runtime(std::io::Error),
 }
 
-struct App {
-    hub: Arc<Hub>,
-    token: Token,
-    nonces: Mutex<NonceGuard>,
-    orders: Mutex<mpsc::Sender<Order>>,
-    log: Mutex<Option<std::fs::File>>,
-    next_id: AtomicU64,
-    clients: AtomicUsize,
-    max_clients: usize,
-}
-
 /// A running station; stops when dropped.
 pub struct Station {
     addr: SocketAddr,
+    app: Arc<App>,
+    conns: Arc<Connections>,
     stop: Option<tokio::sync::oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
 
+/// What each connection's task needs.
+#[derive(Clone)]
+struct Shared {
+    app: Arc<App>,
+    router: axum::Router,
+    tls: Option<tokio_rustls::TlsAcceptor>,
+    header_timeout: Duration,
+}
+
 impl Station {
     /// Binds, starts serving `hub`, and gives the channel the operator's
-    /// orders arrive on.
+    /// orders arrive on (at most [`Limits::order_queue`] wait in it).
     pub fn start(
         cfg: StationConfig,
         hub: Arc<Hub>,
@@ -152,17 +181,35 @@ impl Station {
             ),
             None => None,
         };
-        let (tx, rx) = mpsc::channel();
+        let lim = cfg.limits;
+        let (tx, rx) = mpsc::sync_channel(lim.order_queue.max(1));
         let app = Arc::new(App {
             hub,
-            token: cfg.token,
+            tokens: cfg.tokens,
             nonces: Mutex::new(NonceGuard::new(100_000)),
             orders: Mutex::new(tx),
+            closed: Mutex::new(None),
             log: Mutex::new(log),
             next_id: AtomicU64::new(1),
-            clients: AtomicUsize::new(0),
-            max_clients: cfg.max_clients,
+            viewers: Viewers::new(lim.max_clients, lim.max_clients_per_addr),
+            refusals: Refusals::new(lim.refusals, wall_ms()),
+            hosts: HostPolicy::new(&cfg.allowed_hosts),
+            live: LiveTimes {
+                ping_every: lim.ping_every,
+                idle: lim.live_idle,
+                send: lim.send_timeout,
+            },
+            ws_max_message: lim.ws_max_message,
         });
+        let shared = Shared {
+            app: app.clone(),
+            router: router(app.clone()),
+            tls: cfg
+                .tls
+                .map(|t| tokio_rustls::TlsAcceptor::from(t.config.clone())),
+            header_timeout: lim.header_timeout,
+        };
+        let conns = Connections::new(lim.max_connections);
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .enable_io()
@@ -171,6 +218,8 @@ impl Station {
             .build()
             .map_err(StationError::Runtime)?;
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+        let conns_loop = conns.clone();
+        let window = lim.refusals.window_ms;
         let thread = std::thread::Builder::new()
             .name("guard-station".into())
             .spawn(move || {
@@ -182,20 +231,28 @@ impl Station {
                             return;
                         }
                     };
-                    let app = router(app).into_make_service_with_connect_info::<SocketAddr>();
-                    let served = axum::serve(listener, app).with_graceful_shutdown(async {
-                        let _ = stop_rx.await;
+                    let roller = shared.app.clone();
+                    tokio::spawn(async move {
+                        let mut tick = tokio::time::interval(Duration::from_millis(window.clamp(100, 1000)));
+                        loop {
+                            tick.tick().await;
+                            roller.roll_refusals(wall_ms());
+                        }
                     });
-                    if let Err(e) = served.await {
-                        eprintln!("station: {e}");
+                    tokio::select! {
+                        () = accept_loop(listener, conns_loop, shared) => {}
+                        _ = stop_rx => {}
                     }
                 });
-                rt.shutdown_timeout(std::time::Duration::from_secs(1));
+                // Live sockets and connections still open end here.
+                rt.shutdown_timeout(Duration::from_secs(1));
             })
             .map_err(StationError::Runtime)?;
         Ok((
             Station {
                 addr,
+                app,
+                conns,
                 stop: Some(stop_tx),
                 thread: Some(thread),
             },
@@ -207,6 +264,18 @@ impl Station {
     pub fn addr(&self) -> SocketAddr {
         self.addr
     }
+
+    /// From now on every command is refused (503) with this reason (the
+    /// night is over, say), instead of waiting for a driver that has
+    /// stopped reading.
+    pub fn close_orders(&self, why: &str) {
+        self.app.close_orders(why);
+    }
+
+    /// Open connections now (live viewers aside).
+    pub fn open_connections(&self) -> usize {
+        self.conns.open()
+    }
 }
 
 impl Drop for Station {
@@ -214,298 +283,113 @@ impl Drop for Station {
         if let Some(s) = self.stop.take() {
             let _ = s.send(());
         }
-        // Live WebSockets keep a graceful shutdown waiting: the runtime's
-        // shutdown timeout ends them.
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
     }
 }
 
-const INDEX_HTML: &str = include_str!("../web/index.html");
-const APP_JS: &str = include_str!("../web/app.js");
-const APP_CSS: &str = include_str!("../web/app.css");
-const LEAFLET_JS: &str = include_str!("../web/vendor/leaflet/leaflet.js");
-const LEAFLET_CSS: &str = include_str!("../web/vendor/leaflet/leaflet.css");
-
-fn asset(body: &'static str, content_type: &'static str) -> Response {
-    (
-        [
-            (header::CONTENT_TYPE, content_type),
-            (header::CACHE_CONTROL, "no-cache"),
-        ],
-        body,
-    )
-        .into_response()
-}
-
-fn json_text(body: Option<Arc<str>>) -> Response {
-    match body {
-        Some(b) => ([(header::CONTENT_TYPE, "application/json")], b.to_string()).into_response(),
-        None => refuse(StatusCode::NOT_FOUND, "nothing published yet"),
-    }
-}
-
-fn refuse(status: StatusCode, why: &str) -> Response {
-    (status, axum::Json(json!({ "error": why }))).into_response()
-}
-
-fn router(app: Arc<App>) -> Router {
-    Router::new()
-        .route(
-            "/",
-            get(|| async { asset(INDEX_HTML, "text/html; charset=utf-8") }),
-        )
-        .route(
-            "/app.js",
-            get(|| async { asset(APP_JS, "text/javascript; charset=utf-8") }),
-        )
-        .route(
-            "/app.css",
-            get(|| async { asset(APP_CSS, "text/css; charset=utf-8") }),
-        )
-        .route(
-            "/vendor/leaflet/leaflet.js",
-            get(|| async { asset(LEAFLET_JS, "text/javascript; charset=utf-8") }),
-        )
-        .route(
-            "/vendor/leaflet/leaflet.css",
-            get(|| async { asset(LEAFLET_CSS, "text/css; charset=utf-8") }),
-        )
-        .route(
-            "/api/setup",
-            get(|State(a): State<Arc<App>>| async move { json_text(a.hub.setup()) }),
-        )
-        .route(
-            "/api/state",
-            get(|State(a): State<Arc<App>>| async move { json_text(a.hub.latest_state()) }),
-        )
-        .route(
-            "/api/timeline",
-            get(|State(a): State<Arc<App>>| async move {
-                let lines: Vec<String> = a.hub.timeline().iter().map(|l| l.to_string()).collect();
-                (
-                    [(header::CONTENT_TYPE, "application/x-ndjson")],
-                    lines.join("\n"),
-                )
-                    .into_response()
-            }),
-        )
-        .route("/api/frame", get(frame))
-        .route("/api/report/{name}", get(report_file))
-        .route("/api/live", get(live))
-        .route("/api/command", post(command))
-        .layer(DefaultBodyLimit::max(MAX_BODY_BYTES))
-        .with_state(app)
-}
-
-async fn frame(State(a): State<Arc<App>>) -> Response {
-    match a.hub.frame() {
-        Some(f) => (
-            [
-                (header::CONTENT_TYPE, f.content_type),
-                (header::CACHE_CONTROL, "no-store"),
-            ],
-            f.bytes.as_ref().clone(),
-        )
-            .into_response(),
-        None => refuse(StatusCode::NOT_FOUND, "no camera frame yet"),
-    }
-}
-
-async fn report_file(State(a): State<Arc<App>>, Path(name): Path<String>) -> Response {
-    match a.hub.report_file(&name) {
-        Some(f) => (
-            [(header::CONTENT_TYPE, f.content_type)],
-            f.bytes.as_ref().clone(),
-        )
-            .into_response(),
-        None => refuse(StatusCode::NOT_FOUND, "no such report file"),
-    }
-}
-
-/// Counts a live client for as long as it lives.
-struct ClientSlot(Arc<App>);
-
-impl Drop for ClientSlot {
-    fn drop(&mut self) {
-        self.0.clients.fetch_sub(1, Ordering::SeqCst);
-    }
-}
-
-async fn live(ws: WebSocketUpgrade, State(a): State<Arc<App>>) -> Response {
-    if a.clients.fetch_add(1, Ordering::SeqCst) >= a.max_clients {
-        a.clients.fetch_sub(1, Ordering::SeqCst);
-        return refuse(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "too many live clients; try again later",
-        );
-    }
-    let slot = ClientSlot(a);
-    ws.on_upgrade(move |socket| client(socket, slot))
-}
-
-async fn client(mut socket: WebSocket, slot: ClientSlot) {
-    let hub = slot.0.hub.clone();
-    let mut rx = hub.subscribe();
-    for m in hub.catch_up() {
-        if socket.send(Message::Text(m.as_ref().into())).await.is_err() {
-            return;
-        }
-    }
+async fn accept_loop(listener: tokio::net::TcpListener, conns: Arc<Connections>, shared: Shared) {
     loop {
-        tokio::select! {
-            r = rx.recv() => {
-                let m = match r {
-                    Ok(m) => m,
-                    // Fell behind: skip to the latest snapshot.
-                    Err(RecvError::Lagged(_)) => match hub.latest_state() {
-                        Some(m) => m,
-                        None => continue,
-                    },
-                    Err(RecvError::Closed) => break,
-                };
-                if socket.send(Message::Text(m.as_ref().into())).await.is_err() {
-                    break;
+        let (tcp, peer) = match listener.accept().await {
+            Ok(x) => x,
+            // Out of file descriptors, or a connection reset before it was
+            // taken: wait a little and go on.
+            Err(_) => {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+                continue;
+            }
+        };
+        let Some(slot) = conns.admit(peer.ip()) else {
+            // Every open connection has a request in flight.
+            drop(tcp);
+            continue;
+        };
+        let _ = tcp.set_nodelay(true);
+        tokio::spawn(connection(tcp, peer, slot, shared.clone()));
+    }
+}
+
+/// The first byte of a TLS handshake record.
+const TLS_HANDSHAKE: u8 = 0x16;
+
+async fn connection(tcp: TcpStream, peer: SocketAddr, slot: ConnSlot, s: Shared) {
+    let shed = slot.shed.clone();
+    let work = async {
+        match s.tls.clone() {
+            None => serve_http(tcp, peer, &slot, &s).await,
+            Some(acceptor) => {
+                let mut first = [0u8; 1];
+                match tokio::time::timeout(s.header_timeout, tcp.peek(&mut first)).await {
+                    Ok(Ok(1)) if first[0] == TLS_HANDSHAKE => {}
+                    Ok(Ok(1)) => return refuse_plain_http(tcp, s.header_timeout).await,
+                    _ => return,
+                }
+                match tokio::time::timeout(s.header_timeout, acceptor.accept(tcp)).await {
+                    Ok(Ok(tls)) => serve_http(tls, peer, &slot, &s).await,
+                    _ => {}
                 }
             }
-            m = socket.recv() => match m {
-                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => break,
-                // What a client says is ignored: commands go by POST.
-                Some(Ok(_)) => {}
-            },
         }
-    }
-    drop(slot);
-}
-
-impl App {
-    /// Logs a command, accepted or not, with who sent it.
-    fn record(&self, line: serde_json::Value) {
-        if let Ok(mut f) = self.log.lock()
-            && let Some(file) = f.as_mut()
-        {
-            let _ = writeln!(file, "{line}").and_then(|()| file.flush());
-        }
-        self.hub.publish_line("command", line);
+    };
+    tokio::select! {
+        () = work => {}
+        () = shed.notified() => {}
     }
 }
 
-async fn command(
-    State(a): State<Arc<App>>,
-    ConnectInfo(peer): ConnectInfo<SocketAddr>,
-    headers: HeaderMap,
-    body: Result<Bytes, BytesRejection>,
-) -> Response {
-    let agent = headers
-        .get(header::USER_AGENT)
-        .and_then(|v: &HeaderValue| v.to_str().ok())
-        .unwrap_or("")
-        .chars()
-        .take(120)
-        .collect::<String>();
-    let id = a.next_id.fetch_add(1, Ordering::SeqCst);
-    let refused = |status: StatusCode, why: String, what: serde_json::Value| -> Response {
-        a.record(json!({
-            "id": id, "wall_ms": wall_ms(), "from": peer.to_string(), "agent": agent,
-            "command": what, "outcome": format!("refused ({}): {why}", status.as_u16()),
-        }));
-        refuse(status, &why)
-    };
-    let offered = headers
-        .get(header::AUTHORIZATION)
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
-    match offered {
-        None => {
-            return refused(
-                StatusCode::UNAUTHORIZED,
-                "no token: send `Authorization: Bearer TOKEN`".into(),
-                json!(null),
-            );
-        }
-        Some(t) if !a.token.matches(t) => {
-            return refused(StatusCode::UNAUTHORIZED, "wrong token".into(), json!(null));
-        }
-        Some(_) => {}
-    }
-    let body = match body {
-        Ok(b) => b,
-        Err(e) => {
-            return refused(
-                e.status(),
-                format!("the body could not be read (at most {MAX_BODY_BYTES} bytes): {e}"),
-                json!(null),
-            );
-        }
-    };
-    let body: CommandBody = match serde_json::from_slice(&body) {
-        Ok(b) => b,
-        Err(e) => {
-            return refused(
-                StatusCode::BAD_REQUEST,
-                format!(
-                    "the body must be JSON {{\"drone\": N, \"request\": \"return_home\" | \"pause\" | \"resume\", \"nonce\": \"...\"}}: {e}"
+/// A plain-HTTP request on the TLS port: read what it sent, answer 400
+/// in plain text saying to use HTTPS, close.
+async fn refuse_plain_http(mut tcp: TcpStream, limit: Duration) {
+    let mut buf = [0u8; 2048];
+    let _ = tokio::time::timeout(limit.min(Duration::from_secs(1)), tcp.read(&mut buf)).await;
+    let body = "This station speaks HTTPS only: open it as https://, not http:// (over plain HTTP the operator's token would cross the network in clear).\n";
+    let answer = format!(
+        "HTTP/1.1 400 Bad Request\r\nContent-Type: text/plain; charset=utf-8\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    );
+    let _ = tokio::time::timeout(limit, tcp.write_all(answer.as_bytes())).await;
+    let _ = tcp.shutdown().await;
+}
+
+async fn serve_http<IO>(io: IO, peer: SocketAddr, slot: &ConnSlot, s: &Shared)
+where
+    IO: AsyncRead + AsyncWrite + Unpin + Send + 'static,
+{
+    let service = hyper::service::service_fn(|mut req: Request<Incoming>| {
+        let busy = slot.busy();
+        let hosts = s.app.hosts.clone();
+        let mut router = s.router.clone();
+        req.extensions_mut().insert(ConnectInfo(peer));
+        async move {
+            let _busy = busy;
+            // Commands check the origin themselves, so that a refusal is logged.
+            let strict = req.uri().path() == "/api/live";
+            let checked = if req.uri().path() == "/api/command" {
+                hosts.check(req.headers(), false)
+            } else {
+                hosts.check(req.headers(), strict)
+            };
+            let mut resp = match checked {
+                Ok(()) => match router.call(req).await {
+                    Ok(r) => r,
+                    Err(never) => match never {},
+                },
+                Err((status, why)) => refuse(
+                    StatusCode::from_u16(status).unwrap_or(StatusCode::FORBIDDEN),
+                    &why,
                 ),
-                json!(null),
-            );
+            };
+            secure_headers(resp.headers_mut());
+            Ok::<_, std::convert::Infallible>(resp)
         }
-    };
-    let what = json!({ "drone": body.drone, "request": body.request });
-    if let Some(op) = &body.operator
-        && (op.len() > 40 || op.chars().any(char::is_control))
-    {
-        return refused(
-            StatusCode::BAD_REQUEST,
-            "operator: at most 40 printable characters".into(),
-            what,
-        );
-    }
-    let drones = a.hub.drones();
-    if body.drone == 0 || body.drone > drones {
-        return refused(
-            StatusCode::BAD_REQUEST,
-            format!("no drone {}: drones are 1..={drones}", body.drone),
-            what,
-        );
-    }
-    let nonce_ok = a
-        .nonces
-        .lock()
-        .map_err(|_| "the nonce guard is broken".to_string())
-        .and_then(|mut g| g.check(&body.nonce));
-    if let Err(why) = nonce_ok {
-        return refused(StatusCode::CONFLICT, why, what);
-    }
-    let from = match &body.operator {
-        Some(op) => format!("{op} at {peer}"),
-        None => peer.to_string(),
-    };
-    let order = Order {
-        id,
-        drone: body.drone,
-        request: body.request,
-        from: from.clone(),
-    };
-    let sent = a
-        .orders
-        .lock()
-        .map_err(|_| ())
-        .and_then(|tx| tx.send(order).map_err(|_| ()));
-    if sent.is_err() {
-        return refused(
-            StatusCode::SERVICE_UNAVAILABLE,
-            "the mission is not running (its driver ended)".into(),
-            what,
-        );
-    }
-    a.record(json!({
-        "id": id, "wall_ms": wall_ms(), "from": from, "agent": agent,
-        "command": what, "outcome": "accepted",
-    }));
-    (
-        StatusCode::ACCEPTED,
-        axum::Json(json!({ "accepted": id, "drone": body.drone, "request": body.request })),
-    )
-        .into_response()
+    });
+    let mut http = hyper::server::conn::http1::Builder::new();
+    http.timer(TokioTimer::new())
+        .header_read_timeout(s.header_timeout)
+        .max_buf_size(16 * 1024);
+    let _ = http
+        .serve_connection(TokioIo::new(io), service)
+        .with_upgrades()
+        .await;
 }

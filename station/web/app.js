@@ -96,7 +96,7 @@ function drawState(msg) {
     const what = m.returning ? `returning (${m.returning})` : m.deterring != null ? `deterring track ${m.deterring}` : m.status;
     cards.push(`<div class="drone" id="drone-card-${id}"><span class="name">Drone ${id}</span>
       <span class="muted">doing</span><span class="status">${what}${m.paused ? ", paused" : ""}${m.stopped ? ", stopped by operator" : ""}</span>
-      <span class="muted">battery</span><span>${soc} %<div class="bar ${soc < 30 ? "low" : ""}"><div style="width:${soc}%"></div></div></span>
+      <span class="muted">battery</span><span>${soc} %<div class="bar ${soc < 30 ? "low" : ""}"><div data-soc="${soc}"></div></div></span>
       <span class="muted">dock</span><span>${d.charging ? "charging" : m.charger.replace(/_/g, " ")}</span>
       <span class="muted">laps</span><span>${m.laps}</span>
       <span class="muted">links</span><span>${m.link_up ? "flight controller up" : "<b>flight controller lost</b>"}, GPS ${m.gps_ok ? "ok" : "<b>degraded</b>"}, detector ${m.detector_ok ? "ok" : "<b>silent</b>"}</span></div>`);
@@ -107,6 +107,8 @@ function drawState(msg) {
     }
   });
   $("drones").innerHTML = "<h2>Drones</h2>" + cards.join("");
+  // Widths through the CSSOM: the station's CSP allows no inline style.
+  for (const bar of document.querySelectorAll("#drones [data-soc]")) bar.style.width = `${bar.dataset.soc}%`;
 }
 
 // Recent frames with boxes, by the time they were taken, so a rendered
