@@ -60,9 +60,10 @@ def main():
         events = os.path.join(a.out, "events.jsonl")
         cmd = [a.guard, "fly", "--link", f"udpin:127.0.0.1:{port}", "--farm", m.FARM, "--no-signing",
                "--laps", "1", "--window-h", "1", "--connect-timeout-s", "60", "--log", events,
-               "--serve", "127.0.0.1:0", "--token", token]
+               "--serve", "127.0.0.1:0"]
         gerr = open(os.path.join(a.out, "guard.log"), "w+")
-        guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=m.REPO)
+        guard = subprocess.Popen(cmd, stdout=gerr, stderr=subprocess.STDOUT, cwd=m.REPO,
+                                 env=dict(os.environ, GUARD_STATION_TOKEN=token))
         url = None
         t0 = time.time()
         while url is None and time.time() - t0 < 30:

@@ -10,7 +10,12 @@ Starts the station over a twin night, opens its page in Debian's Chromium
 - a deer detection appears (the camera panel's boxes);
 - "Return home" without the token is refused (401), and changes nothing;
 - "Return home" with the token is accepted, and the event log says the
-  drone returned for the operator and docked.
+  drone returned for the operator and docked;
+- the station's content security policy blocks nothing the page does.
+
+With --tls the station serves HTTPS with its self-signed certificate, and
+Chromium trusts exactly that certificate's public key (the pin the station
+prints); a plain-HTTP request to the same port must be refused.
 
 Writes screenshots into --shots. Exit 0 when every check passed.
 """
@@ -22,6 +27,8 @@ import re
 import subprocess
 import sys
 import time
+import urllib.error
+import urllib.request
 
 
 def fail(msg):
@@ -34,6 +41,18 @@ def chromium():
         if os.path.exists(c):
             return c
     fail("no Chromium (/usr/bin/chromium): scripts/setup.sh installs Debian's chromium")
+
+
+def wait_js(page, expr, timeout):
+    """Polls a page expression until it is true (Playwright's own
+    wait_for_function evaluates strings inside the page, which the
+    station's content security policy rightly forbids)."""
+    t0 = time.time()
+    while time.time() - t0 < timeout / 1000:
+        if page.evaluate(expr):
+            return
+        time.sleep(0.1)
+    fail(f"timed out after {timeout / 1000:.0f} s waiting for {expr}")
 
 
 def events(path):
@@ -53,28 +72,49 @@ def main():
     ap.add_argument("--seed", type=int, default=7, help="seed 7: a deer enters three minutes after dusk")
     ap.add_argument("--require-image", action="store_true",
                     help="fail unless the camera panel shows a rendered image")
+    ap.add_argument("--tls", action="store_true",
+                    help="serve HTTPS (self-signed, kept under --out) and pin its key in Chromium")
     a = ap.parse_args()
     from playwright.sync_api import sync_playwright
 
     token = "browser-test-token-0123456789"
+
+    def shot(name):
+        return name.replace("station-", "station-tls-") if a.tls else name
     os.makedirs(a.shots, exist_ok=True)
+    tls = ["--tls", "--tls-dir", os.path.join(a.out, "tls")] if a.tls else []
     server = subprocess.Popen(
         [a.guard, "serve", "--twin", "--farm", a.farm, "--speed", str(a.speed),
-         "--seed", str(a.seed), "--listen", "127.0.0.1:0", "--token", token,
-         "--out", a.out],
-        stderr=subprocess.PIPE, text=True)
+         "--seed", str(a.seed), "--listen", "127.0.0.1:0", "--out", a.out] + tls,
+        stderr=subprocess.PIPE, text=True, env=dict(os.environ, GUARD_STATION_TOKEN=token))
     try:
         url = None
+        pin = None
         t0 = time.time()
         while url is None and time.time() - t0 < 60:
             line = server.stderr.readline()
             if not line:
                 fail(f"guard serve ended before it listened (exit {server.poll()})")
-            m = re.search(r"station: (http://127\.0\.0\.1:\d+/)", line)
+            m = re.search(r"public-key pin \(SHA-256, base64\) (\S+)", line)
+            if m:
+                pin = m.group(1)
+            m = re.search(r"station: (https?://127\.0\.0\.1:\d+/)", line)
             if m:
                 url = m.group(1)
         if url is None:
             fail("guard serve did not say where it listens within 60 s")
+        if a.tls:
+            if not url.startswith("https://") or pin is None:
+                fail(f"with --tls the station should serve https and print its pin: {url}, pin {pin}")
+            plain = url.replace("https://", "http://")
+            try:
+                urllib.request.urlopen(plain, timeout=10)
+                fail("a plain-HTTP request to the TLS port was answered")
+            except urllib.error.HTTPError as e:
+                said = e.read().decode()
+                if e.code != 400 or "HTTPS only" not in said:
+                    fail(f"plain HTTP to the TLS port: {e.code} {said!r}")
+                print(f"plain HTTP to the TLS port: {e.code}, {said.strip()}")
         # Keep draining its stderr so it never blocks.
         import threading
         log = []
@@ -86,15 +126,18 @@ def main():
                 executable_path=chromium(), headless=True,
                 args=["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                       "--disable-background-networking", "--disable-component-update",
-                      "--disable-sync"])
+                      "--disable-sync"] + ([f"--ignore-certificate-errors-spki-list={pin}"] if a.tls else []))
             page = browser.new_page(viewport={"width": 1400, "height": 900})
             outside = []
             page.on("request", lambda r: None if r.url.startswith(url) or r.url.startswith(url.replace("http", "ws"))
                     else outside.append(r.url))
             errors = []
             page.on("pageerror", lambda e: errors.append(str(e)))
+            page.on("console", lambda m: errors.append(m.text) if "Content Security Policy" in m.text else None)
             page.goto(url)
-            page.wait_for_function("window.guardStation && window.guardStation.states > 2", timeout=30000)
+            if a.tls and not page.evaluate("window.isSecureContext"):
+                fail("the page over TLS is not a secure context: the pinned certificate was not trusted")
+            wait_js(page, "window.guardStation && window.guardStation.states > 2", timeout=30000)
             if outside:
                 fail(f"the page asked for something beyond the station: {outside}")
 
@@ -105,8 +148,7 @@ def main():
                 return page.evaluate("window.guardStation.drones[1] && window.guardStation.drones[1].status")
 
             # Airborne and moving.
-            page.wait_for_function(
-                "['patrolling', 'deterring'].includes(window.guardStation.drones[1].status)", timeout=60000)
+            wait_js(page, "['patrolling', 'deterring'].includes(window.guardStation.drones[1].status)", timeout=60000)
             p0 = pos()
             time.sleep(2.0)
             p1 = pos()
@@ -120,21 +162,20 @@ def main():
 
             # A deer detection: boxes on the camera panel, a confirmed deer
             # on the timeline, and (where the renderer runs) the image.
-            page.wait_for_function("window.guardStation.detections > 0 && window.guardStation.confirmed > 0", timeout=90000)
+            wait_js(page, "window.guardStation.detections > 0 && window.guardStation.confirmed > 0", timeout=90000)
             if a.require_image:
-                page.wait_for_function("window.guardStation.image", timeout=30000)
+                wait_js(page, "window.guardStation.image", timeout=30000)
             info = page.inner_text("#frame-info")
             print(f"detection: {info}; confirmed deer on the timeline; camera image: {page.evaluate('window.guardStation.image')}")
-            page.screenshot(path=os.path.join(a.shots, "station-deer.png"))
+            page.screenshot(path=os.path.join(a.shots, shot("station-deer.png")))
             # Wait for it to be airborne again if it went home to charge.
-            page.wait_for_function(
-                "['patrolling', 'deterring'].includes(window.guardStation.drones[1].status)", timeout=120000)
-            page.screenshot(path=os.path.join(a.shots, "station-live.png"))
+            wait_js(page, "['patrolling', 'deterring'].includes(window.guardStation.drones[1].status)", timeout=120000)
+            page.screenshot(path=os.path.join(a.shots, shot("station-live.png")))
 
             # Without the token: refused, nothing changes.
             page.fill("#token", "")
             page.click("#cmd-return_home")
-            page.wait_for_function("window.guardStation.lastCommand !== null", timeout=10000)
+            wait_js(page, "window.guardStation.lastCommand !== null", timeout=10000)
             last = page.evaluate("window.guardStation.lastCommand")
             if last["status"] != 401:
                 fail(f"return home without the token was not refused: {last}")
@@ -146,14 +187,14 @@ def main():
             # With the token: accepted, the drone comes back.
             page.fill("#token", token)
             page.click("#cmd-return_home")
-            page.wait_for_function("window.guardStation.lastCommand.status !== 401", timeout=10000)
+            wait_js(page, "window.guardStation.lastCommand.status !== 401", timeout=10000)
             last = page.evaluate("window.guardStation.lastCommand")
             if last["status"] != 202:
                 fail(f"return home with the token was not accepted: {last}")
             print(f"with the token: {last['status']} accepted #{last['answer'].get('accepted')}")
-            page.wait_for_function("window.guardStation.drones[1].returning === 'operator' || window.guardStation.drones[1].status === 'docked'", timeout=30000)
+            wait_js(page, "window.guardStation.drones[1].returning === 'operator' || window.guardStation.drones[1].status === 'docked'", timeout=30000)
             time.sleep(1.0)
-            page.screenshot(path=os.path.join(a.shots, "station-returning.png"))
+            page.screenshot(path=os.path.join(a.shots, shot("station-returning.png")))
             t0 = time.time()
             docked = False
             while time.time() - t0 < 90 and not docked:
@@ -163,9 +204,9 @@ def main():
                 time.sleep(0.5)
             if not docked:
                 fail("the event log does not show the drone returning for the operator and docking")
-            page.wait_for_function("window.guardStation.drones[1].status === 'docked'", timeout=30000)
+            wait_js(page, "window.guardStation.drones[1].status === 'docked'", timeout=30000)
             print("event log: returning (operator), then docked")
-            page.screenshot(path=os.path.join(a.shots, "station-docked.png"))
+            page.screenshot(path=os.path.join(a.shots, shot("station-docked.png")))
             cmd_log = events(os.path.join(a.out, "commands.jsonl"))
             if [c["outcome"].split(" ")[0] for c in cmd_log] != ["refused", "accepted"]:
                 fail(f"the command log should hold the refusal and the acceptance: {cmd_log}")

@@ -37,9 +37,11 @@ fn serve(out: &std::path::Path) -> (Child, String) {
             SPEED,
             "--listen",
             "127.0.0.1:0",
-            "--token",
-            TOKEN,
+            // Every client comes from 127.0.0.1 here.
+            "--max-clients-per-addr",
+            "60",
         ])
+        .env("GUARD_STATION_TOKEN", TOKEN)
         .arg("--farm")
         .arg(common::fixture("farms/guard-paper.geojson"))
         .arg("--out")
@@ -97,9 +99,12 @@ async fn client(addr: String) -> Result<Seen, String> {
     let mut last: Option<Instant> = None;
     while let Some(m) = ws.next().await {
         let Ok(m) = m else { break };
-        let Ok(text) = m.to_text() else { continue };
+        // The station pings its viewers; the client library answers.
+        let tokio_tungstenite::tungstenite::Message::Text(text) = m else {
+            continue;
+        };
         let v: serde_json::Value =
-            serde_json::from_str(text).map_err(|e| format!("not JSON: {e}"))?;
+            serde_json::from_str(&text).map_err(|e| format!("not JSON: {e}"))?;
         if v["type"] == "state" {
             let sent = v["sent_ms"].as_i64().ok_or("a state without sent_ms")?;
             seen.states += 1;
@@ -223,10 +228,9 @@ fn a_season_report_is_served_as_guard_season_wrote_it() {
             "serve",
             "--listen",
             "127.0.0.1:0",
-            "--token",
-            TOKEN,
             "--report",
         ])
+        .env("GUARD_STATION_TOKEN", TOKEN)
         .arg(&season)
         .arg("--farm")
         .arg(common::fixture("farms/guard-paper.geojson"))
@@ -256,8 +260,10 @@ fn a_season_report_is_served_as_guard_season_wrote_it() {
             .expect("connect");
         loop {
             let m = ws.next().await.expect("a message").expect("ok");
-            let v: serde_json::Value =
-                serde_json::from_str(m.to_text().expect("text")).expect("json");
+            let tokio_tungstenite::tungstenite::Message::Text(text) = m else {
+                continue;
+            };
+            let v: serde_json::Value = serde_json::from_str(&text).expect("json");
             if v["type"] == "report" {
                 break v;
             }
@@ -319,4 +325,103 @@ fn bad_station_arguments_are_refused_with_a_reason() {
         assert!(!out.status.success(), "{args:?} succeeded");
         assert!(err.contains(needle), "{args:?}: no '{needle}' in {err}");
     }
+}
+
+/// Reads `guard serve`'s stderr until it says where it listens (or ends);
+/// what it said, then the child.
+fn serve_until_listening(args: &[&str], env: &[(&str, &str)]) -> (String, Child) {
+    let mut cmd = Command::new(common::guard_bin());
+    cmd.args(args).stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let mut child = cmd.spawn().expect("guard serve starts");
+    let mut err = BufReader::new(child.stderr.take().expect("stderr"));
+    let mut said = String::new();
+    let mut line = String::new();
+    while err.read_line(&mut line).unwrap_or(0) > 0 {
+        said.push_str(&line);
+        if line.contains("station: http") {
+            break;
+        }
+        line.clear();
+    }
+    std::thread::spawn(move || for _ in err.lines() {});
+    (said, child)
+}
+
+#[test]
+fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up() {
+    let dir = common::tempdir("station-tls-cli");
+    let farm = common::fixture("farms/guard-paper.geojson");
+    let farm = farm.to_str().expect("path");
+    let tls_dir = dir.join("tls");
+    let tls_dir = tls_dir.to_str().expect("path");
+    let base = ["serve", "--farm", farm, "--twin", "--no-frames", "--speed", "1"];
+    let env = [("GUARD_STATION_TOKEN", TOKEN)];
+    let (said, mut child) = serve_until_listening(
+        &[&base[..], &["--listen", "0.0.0.0:0", "--tls-dir", tls_dir]].concat(),
+        &env,
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(said.contains("station: https://0.0.0.0:"), "{said}");
+    assert!(said.contains("made now and kept in"), "{said}");
+    let pin = said
+        .lines()
+        .find_map(|l| l.split("public-key pin (SHA-256, base64) ").nth(1))
+        .and_then(|r| r.split_whitespace().next())
+        .expect("a pin")
+        .to_string();
+    // The next start keeps the certificate, and so the pin.
+    let (again, mut child) = serve_until_listening(
+        &[&base[..], &["--listen", "0.0.0.0:0", "--tls-dir", tls_dir]].concat(),
+        &env,
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(again.contains(&pin) && !again.contains("made now"), "{again}");
+    let (plain, mut child) = serve_until_listening(
+        &[&base[..], &["--listen", "0.0.0.0:0", "--insecure-plain-http"]].concat(),
+        &env,
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(plain.contains("WARNING: plain HTTP") && plain.contains("station: http://0.0.0.0:"), "{plain}");
+    assert!(!plain.contains(TOKEN), "the token reached the log");
+}
+
+#[test]
+fn tokens_come_from_a_private_file_or_the_environment_and_a_report_never_follows_a_link() {
+    let dir = common::tempdir("station-tokens");
+    let farm = common::fixture("farms/guard-paper.geojson");
+    let farm = farm.to_str().expect("path");
+    let tokens = dir.join("tokens.txt");
+    std::fs::write(&tokens, format!("alice {TOKEN}\n")).expect("write");
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o644)).expect("chmod");
+    let tokens_s = tokens.to_str().expect("path");
+    let out = common::run_for(&["serve", "--farm", farm, "--twin", "--token-file", tokens_s], 30);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("readable by others (mode 644)") && err.contains("chmod 600"), "{err}");
+    assert!(!err.contains(TOKEN), "{err}");
+    std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+    let (said, mut child) = serve_until_listening(
+        &["serve", "--farm", farm, "--twin", "--no-frames", "--speed", "1", "--listen", "127.0.0.1:0", "--token-file", tokens_s],
+        &[],
+    );
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(said.contains("station: http://127.0.0.1:") && !said.contains("station token"), "{said}");
+    let out = common::run_for(&["serve", "--farm", farm, "--twin", "--token", "cli-token-0123456789abc", "--listen", "127.0.0.1:0", "--speed", "1"], 3);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--token on the command line is visible to every local user"), "{err}");
+    // A report folder whose plot is a link out of it.
+    let report = dir.join("report");
+    std::fs::create_dir_all(&report).expect("dir");
+    std::fs::write(report.join("summary.json"), "{}").expect("write");
+    std::os::unix::fs::symlink("/etc/hostname", report.join("damage.svg")).expect("link");
+    let out = common::run_for(&["serve", "--farm", farm, "--report", report.to_str().expect("path"), "--listen", "127.0.0.1:0"], 30);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("damage.svg is a symbolic link"), "{err}");
 }

@@ -1,8 +1,10 @@
 //! What keeps the station standing on a hostile network: a cap on open
-//! connections that sheds the oldest idle one (a socket that holds no
-//! request in flight) to make room for a new one, a cap on live viewers
-//! per address, and a limiter that records refused requests one by one
-//! only up to a rate and counts the rest into one summary a window.
+//! connections, in all and per address, that sheds an idle one (a socket
+//! with no request in flight) to make room for a new one, always from the
+//! address that holds the most (so one host's flood of sockets sheds its
+//! own, never the operator's); a cap on live viewers in all and per
+//! address; and a limiter that records refused requests one by one only
+//! up to a rate and counts the rest into one summary a window.
 //!
 //! Pure bookkeeping: times come in as milliseconds from the caller, and
 //! the only effect is a [`Shed`] handle's notification, which the
@@ -30,11 +32,13 @@ struct ConnTable {
     shed_total: u64,
 }
 
-/// Open connections, at most `cap`; a new one beyond it sheds the oldest
-/// one with no request in flight (a slow or idle socket), or is refused
-/// when every one is busy.
+/// Open connections, at most `cap` in all and `per_ip` from one address.
+/// A new one beyond either sheds the oldest idle connection of the
+/// address that holds the most (its own address, past `per_ip`), or is
+/// refused when every one of that address's connections is busy.
 pub struct Connections {
     cap: usize,
+    per_ip: usize,
     table: Mutex<ConnTable>,
 }
 
@@ -53,11 +57,41 @@ pub struct Busy {
     owner: Arc<Connections>,
 }
 
+impl ConnTable {
+    /// The oldest idle connection from `ip`.
+    fn oldest_idle_from(&self, ip: IpAddr) -> Option<u64> {
+        self.open
+            .iter()
+            .find(|(_, c)| c.ip == ip && c.busy == 0)
+            .map(|(id, _)| *id)
+    }
+
+    /// Open connections by address, most first.
+    fn busiest(&self) -> Vec<(IpAddr, usize)> {
+        let mut n: HashMap<IpAddr, usize> = HashMap::new();
+        for c in self.open.values() {
+            *n.entry(c.ip).or_insert(0) += 1;
+        }
+        let mut v: Vec<(IpAddr, usize)> = n.into_iter().collect();
+        v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        v
+    }
+
+    fn shed(&mut self, id: u64) {
+        if let Some(c) = self.open.remove(&id) {
+            c.shed.notify_one();
+            self.shed_total += 1;
+        }
+    }
+}
+
 impl Connections {
-    /// A table of at most `cap` connections (at least 1).
-    pub fn new(cap: usize) -> Arc<Connections> {
+    /// A table of at most `cap` connections, `per_ip` from one address
+    /// (both at least 1).
+    pub fn new(cap: usize, per_ip: usize) -> Arc<Connections> {
         Arc::new(Connections {
             cap: cap.max(1),
+            per_ip: per_ip.clamp(1, cap.max(1)),
             table: Mutex::new(ConnTable::default()),
         })
     }
@@ -66,16 +100,20 @@ impl Connections {
         self.table.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Admits a connection from `ip`, shedding the oldest idle one if the
-    /// table is full; `None` when every open connection is busy.
+    /// Admits a connection from `ip`, shedding an idle one if a cap is
+    /// reached; `None` when there is none to shed.
     pub fn admit(self: &Arc<Self>, ip: IpAddr) -> Option<ConnSlot> {
         let mut t = self.lock();
-        if t.open.len() >= self.cap {
-            let victim = t.open.iter().find(|(_, c)| c.busy == 0).map(|(id, _)| *id)?;
-            if let Some(c) = t.open.remove(&victim) {
-                c.shed.notify_one();
-                t.shed_total += 1;
-            }
+        let mine = t.open.values().filter(|c| c.ip == ip).count();
+        if mine >= self.per_ip {
+            let victim = t.oldest_idle_from(ip)?;
+            t.shed(victim);
+        } else if t.open.len() >= self.cap {
+            let victim = t
+                .busiest()
+                .into_iter()
+                .find_map(|(from, _)| t.oldest_idle_from(from))?;
+            t.shed(victim);
         }
         let id = t.next;
         t.next += 1;
@@ -344,23 +382,36 @@ mod tests {
     }
 
     #[test]
-    fn a_full_table_sheds_its_oldest_idle_connection_and_never_a_busy_one() {
-        let c = Connections::new(2);
+    fn a_full_table_sheds_an_idle_connection_of_the_busiest_address_and_never_a_busy_one() {
+        let c = Connections::new(3, 3);
         let a = c.admit(ip(1)).expect("room");
-        let b = c.admit(ip(1)).expect("room");
-        let busy_a = a.busy();
-        // Full: the oldest idle one (b) goes, a is busy.
-        let n = c.admit(ip(2)).expect("room made");
-        assert_eq!(c.open(), 2);
-        assert_eq!(c.shed_total(), 1);
-        assert!(c.open_from(ip(2)) == 1);
-        drop(b);
-        assert_eq!(c.open(), 2, "a shed slot dropping later changes nothing");
+        let b = c.admit(ip(2)).expect("room");
+        let b2 = c.admit(ip(2)).expect("room");
+        let busy_b = b.busy();
+        // Full: 127.0.0.2 holds the most; its oldest idle one (b2) goes,
+        // b is busy, and 127.0.0.1's is never touched.
+        let n = c.admit(ip(3)).expect("room made");
+        assert_eq!((c.open(), c.shed_total()), (3, 1));
+        assert_eq!(c.open_from(ip(2)), 1);
+        drop(b2);
+        assert_eq!(c.open(), 3, "a shed slot dropping later changes nothing");
+        let _busy_a = a.busy();
         let _busy_n = n.busy();
-        assert!(c.admit(ip(3)).is_none(), "every connection is busy");
-        drop(busy_a);
-        assert!(c.admit(ip(3)).is_some(), "a idles: it is shed");
+        assert!(c.admit(ip(4)).is_none(), "every connection is busy");
+        drop(busy_b);
+        assert!(c.admit(ip(4)).is_some(), "b idles: it is shed");
         assert_eq!(c.shed_total(), 2);
+    }
+
+    #[test]
+    fn one_address_past_its_share_sheds_its_own_connections_only() {
+        let c = Connections::new(10, 2);
+        let op = c.admit(ip(1)).expect("room");
+        let flood: Vec<ConnSlot> = (0..50).filter_map(|_| c.admit(ip(2))).collect();
+        assert_eq!(flood.len(), 50, "each new one sheds the address's own oldest");
+        assert_eq!(c.open_from(ip(2)), 2);
+        assert_eq!(c.open_from(ip(1)), 1, "the operator's socket stays");
+        drop(op);
     }
 
     #[test]

@@ -37,8 +37,11 @@ use tower_service::Service;
 #[derive(Debug, Clone)]
 pub struct Limits {
     /// Open connections at most (page loads, API calls, handshakes); a
-    /// new one beyond it sheds the oldest idle one.
+    /// new one beyond it sheds an idle one of the address holding most.
     pub max_connections: usize,
+    /// Open connections from one address at most; a new one beyond it
+    /// sheds that address's own oldest idle one.
+    pub max_connections_per_addr: usize,
     /// Live viewers at most.
     pub max_clients: usize,
     /// Live viewers from one address at most.
@@ -64,6 +67,7 @@ impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_connections: 256,
+            max_connections_per_addr: 64,
             max_clients: 200,
             max_clients_per_addr: 20,
             header_timeout: Duration::from_secs(10),
@@ -156,8 +160,16 @@ impl Station {
         cfg: StationConfig,
         hub: Arc<Hub>,
     ) -> Result<(Station, mpsc::Receiver<Order>), StationError> {
-        let listener =
-            std::net::TcpListener::bind(cfg.listen).map_err(|source| StationError::Bind {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_io()
+            .enable_time()
+            .thread_name("guard-station")
+            .build()
+            .map_err(StationError::Runtime)?;
+        let listener = rt
+            .block_on(async { listen(cfg.listen) })
+            .map_err(|source| StationError::Bind {
                 addr: cfg.listen,
                 source,
             })?;
@@ -165,9 +177,6 @@ impl Station {
             addr: cfg.listen,
             source,
         })?;
-        listener
-            .set_nonblocking(true)
-            .map_err(|source| StationError::Bind { addr, source })?;
         let log = match &cfg.command_log {
             Some(path) => Some(
                 std::fs::OpenOptions::new()
@@ -209,14 +218,7 @@ impl Station {
                 .map(|t| tokio_rustls::TlsAcceptor::from(t.config.clone())),
             header_timeout: lim.header_timeout,
         };
-        let conns = Connections::new(lim.max_connections);
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_io()
-            .enable_time()
-            .thread_name("guard-station")
-            .build()
-            .map_err(StationError::Runtime)?;
+        let conns = Connections::new(lim.max_connections, lim.max_connections_per_addr);
         let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
         let conns_loop = conns.clone();
         let window = lim.refusals.window_ms;
@@ -224,13 +226,6 @@ impl Station {
             .name("guard-station".into())
             .spawn(move || {
                 rt.block_on(async move {
-                    let listener = match tokio::net::TcpListener::from_std(listener) {
-                        Ok(l) => l,
-                        Err(e) => {
-                            eprintln!("station: {e}");
-                            return;
-                        }
-                    };
                     let roller = shared.app.clone();
                     tokio::spawn(async move {
                         let mut tick = tokio::time::interval(Duration::from_millis(window.clamp(100, 1000)));
@@ -287,6 +282,22 @@ impl Drop for Station {
             let _ = t.join();
         }
     }
+}
+
+/// Connections waiting to be accepted at most (the kernel caps it at
+/// `net.core.somaxconn`): a flood of connects must not crowd out the
+/// operator's before the accept loop sheds them.
+const BACKLOG: u32 = 4096;
+
+fn listen(addr: SocketAddr) -> std::io::Result<tokio::net::TcpListener> {
+    let s = if addr.is_ipv4() {
+        tokio::net::TcpSocket::new_v4()?
+    } else {
+        tokio::net::TcpSocket::new_v6()?
+    };
+    s.set_reuseaddr(true)?;
+    s.bind(addr)?;
+    s.listen(BACKLOG)
 }
 
 async fn accept_loop(listener: tokio::net::TcpListener, conns: Arc<Connections>, shared: Shared) {

@@ -240,7 +240,7 @@ function nonce() {
 async function send(request) {
   const token = $("token").value.trim();
   sessionStorage.setItem("guard-token", token);
-  const body = { drone: Number($("drone").value || 1), request, nonce: nonce(), operator: "station page" };
+  const body = { drone: Number($("drone").value || 1), request, nonce: nonce() };
   const r = await fetch("/api/command", {
     method: "POST",
     headers: { "Content-Type": "application/json", ...(token ? { Authorization: `Bearer ${token}` } : {}) },
