@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Builds PX4 SITL (SIH, no Gazebo) outside the project, from public snapshots,
-# as ../shared/px4-sitl.md describes. PX4 is never part of GUARD: nothing
+# as docs/px4-sitl.md describes. PX4 is never part of GUARD: nothing
 # here is committed. Prints the rootfs to export as PX4_SITL_ROOTFS.
 #
 #   scripts/px4_sitl_build.sh WORKDIR MIRRORS

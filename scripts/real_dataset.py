@@ -4,7 +4,7 @@ snapshot of the public repository vhshen/cameratrap.
 
 For measuring only. These images have no licence: they stay under out/, never
 in git or fixtures/, and nothing may train on them. The names listed in
-../shared/reserved-real-images.txt are left out too: they are kept for
+fixtures/reserved-real-images.txt are left out too: they are kept for
 independent checks, so no choice here (checkpoint, threshold, input size)
 ever sees them.
 
@@ -133,7 +133,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repo", type=Path, required=True, help="clone or bare git directory of vhshen/cameratrap")
     ap.add_argument("--out", type=Path, default=here / "out/datasets/real-cameratrap")
-    ap.add_argument("--reserved", type=Path, default=here.parent / "shared/reserved-real-images.txt")
+    ap.add_argument("--reserved", type=Path, default=here / "fixtures/reserved-real-images.txt")
     ap.add_argument(
         "--empty",
         type=int,

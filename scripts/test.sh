@@ -4,6 +4,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
+# Every crate built against RustSec's advisories (the snapshot in
+# audit/advisory-db; nothing fetched).
+scripts/advisories.sh
 # The property tests draw the same cases on every run, so that a submission
 # passes or fails on its own code; new cases are drawn by hand with
 # scripts/explore_props.sh, and what it finds goes to the regressions files.

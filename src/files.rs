@@ -22,6 +22,20 @@ pub fn read_farm_and_text(path: &Path) -> Result<(Farm, String)> {
     Ok((farm, text))
 }
 
+/// Makes an output folder before any work is done, so that a run that
+/// could not write its results stops at once, saying why (`flag` names
+/// the option in the error).
+pub fn prepare_out_dir(dir: &Path, flag: &str) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        anyhow::bail!(
+            "{flag} {}: it is a file, not a folder; give a folder to write into",
+            dir.display()
+        );
+    }
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{flag} {}: cannot create the folder", dir.display()))
+}
+
 /// Writes text to a file, creating its folder.
 pub fn write_file(path: &Path, text: &str) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {

@@ -48,6 +48,7 @@ pub fn run(farm: &Farm, a: &SeasonArgs) -> Result<()> {
     let trace = a.trace.unwrap_or_else(|| {
         Date::from_days_since_epoch(a.from.days_since_epoch() + (nights - 1) / 2)
     });
+    crate::files::prepare_out_dir(&a.out, "--out")?;
     let started = std::time::Instant::now();
     let total = nights as usize;
     let mut bar = |done: usize| {

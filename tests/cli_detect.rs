@@ -719,3 +719,18 @@ fn eval_writes_metrics_curves_and_a_sensing_table_the_twin_reads() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--model` naming the models' folder says so and lists its models.
+#[test]
+fn a_model_folder_is_named_as_a_folder_with_its_models() {
+    let out = run(&[
+        "detect",
+        "--model",
+        fixture("models").to_str().expect("path"),
+        fixture("render/day.png").to_str().expect("path"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("is a folder, not a model file"), "{err}");
+    assert!(err.contains("deer-yolov8n.onnx"), "{err}");
+}

@@ -309,3 +309,25 @@ fn bad_arguments_are_named() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Without a Vulkan driver (the loader pointed at no driver, as on a fresh
+/// machine without Mesa's), wgpu falls back to GL, whose software
+/// adapter cannot draw the depth target: `guard render` says what to
+/// install and exits 2, never a wgpu panic (exit 101).
+#[test]
+fn without_vulkan_the_renderer_says_what_to_install_and_does_not_panic() {
+    let dir = common::tempdir("render-no-vulkan");
+    let out = std::process::Command::new(common::guard_bin())
+        .args(["render", "frame", "--farm"])
+        .arg(common::fixture("farms/guard-paper.geojson"))
+        .args(["--x", "105", "--y", "150", "--alt", "2", "--pitch", "-90", "--out"])
+        .arg(dir.join("f.png"))
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .expect("guard runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("mesa-vulkan-drivers"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}

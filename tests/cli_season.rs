@@ -192,3 +192,18 @@ fn bad_input_gets_a_clear_error() {
     ]);
     assert!(String::from_utf8_lossy(&e.stderr).contains("before"));
 }
+
+/// An `--out` that cannot be a folder stops the run before it simulates
+/// (a whole season used to run first, then fail to write).
+#[test]
+fn an_out_that_is_a_file_is_refused_before_the_season_runs() {
+    let dir = tempdir("season-out-file");
+    let file = dir.join("README.md");
+    std::fs::write(&file, "a file\n").expect("write");
+    let out = run(&["season", "--farm", &paper(), "--out", file.to_str().expect("path")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("it is a file, not a folder"), "{err}");
+    assert!(!err.contains("nights"), "it simulated first: {err}");
+    assert_eq!(std::fs::read_to_string(&file).expect("read"), "a file\n");
+}

@@ -14,8 +14,11 @@
 //!
 //! `./target/release/guard`, `$g` and `cargo run --release --` are the
 //! `guard` under test; `cargo build` is the build this test stands on, and
-//! `scripts/test.sh` is the suite this test is part of. A trailing `&`
-//! runs a command in the background until its block ends. The Python
+//! `scripts/test.sh` is the suite this test is part of (and
+//! `scripts/setup.sh` what it ran first). A trailing `&` runs a command in
+//! the background until its block ends, or until `kill $NAME` where it
+//! ends `& NAME=$!`. Leading `NAME=VALUE` words set the command's
+//! environment. The Python
 //! commands need `.venv` (scripts/setup.sh); without it they are skipped,
 //! saying so, unless GUARD_REQUIRE_PYMAVLINK is set. UDP port 14540 in a
 //! command (PX4's offboard link, which the docs use for the test vehicle)
@@ -155,6 +158,8 @@ enum Kind {
     Given,
     /// A shell variable set.
     Set(String, String),
+    /// `kill $NAME`: stop a background command.
+    Kill(String),
     /// Anything else (only allowed in marked blocks).
     Other,
 }
@@ -197,7 +202,8 @@ fn kind(ws: &[String], vars: &BTreeMap<String, String>) -> Kind {
         "cargo" if ws[1..].starts_with(&["run".into(), "--release".into(), "--".into()]) => {
             Kind::Guard(ws[4..].to_vec())
         }
-        "scripts/test.sh" => Kind::Given,
+        "scripts/test.sh" | "scripts/setup.sh" => Kind::Given,
+        "kill" if ws.len() == 2 => Kind::Kill(ws[1].trim_start_matches('$').to_string()),
         ".venv/bin/python" | "python3" => Kind::Python(ws[1..].to_vec()),
         s if s.starts_with("scripts/") => Kind::Script(ws),
         _ => Kind::Other,
@@ -224,18 +230,56 @@ fn scratch(page: &str) -> PathBuf {
     dir
 }
 
-/// Splits off a `> FILE` redirect and a trailing `&`.
-fn redirects(mut ws: Vec<String>) -> (Vec<String>, Option<String>, bool) {
-    let background = ws.last().is_some_and(|w| w == "&");
-    if background {
+/// What a command line says beside the command: its environment, a
+/// `> FILE` redirect, and whether it runs in the background (and the name
+/// its pid is kept under, for `& NAME=$!`).
+struct Around {
+    env: Vec<(String, String)>,
+    stdout: Option<String>,
+    background: Option<Option<String>>,
+}
+
+/// Whether a word is `NAME=VALUE`.
+fn assignment(w: &str) -> Option<(String, String)> {
+    let (k, v) = w.split_once('=')?;
+    (!k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_'))
+        .then(|| (k.to_string(), v.to_string()))
+}
+
+/// Splits off leading `NAME=VALUE` words (when a command follows), a
+/// `> FILE` redirect and a trailing `&` (or `& NAME=$!`).
+fn redirects(mut ws: Vec<String>) -> (Vec<String>, Around) {
+    let mut background = None;
+    if ws.len() >= 2 && ws[ws.len() - 2] == "&"
+        && let Some((name, v)) = assignment(&ws[ws.len() - 1])
+        && v == "$!"
+    {
+        background = Some(Some(name));
+        ws.truncate(ws.len() - 2);
+    } else if ws.last().is_some_and(|w| w == "&") {
+        background = Some(None);
         ws.pop();
+    }
+    let mut env = Vec::new();
+    while ws.len() > 1
+        && let Some(kv) = assignment(&ws[0])
+    {
+        env.push(kv);
+        ws.remove(0);
     }
     let mut stdout = None;
     if let Some(k) = ws.iter().position(|w| w == ">") {
         stdout = ws.get(k + 1).cloned();
         ws.truncate(k);
     }
-    (ws, stdout, background)
+    (
+        ws,
+        Around {
+            env,
+            stdout,
+            background,
+        },
+    )
 }
 
 fn have_venv() -> bool {
@@ -260,9 +304,9 @@ fn run_page(page: &Path) -> Vec<String> {
     let mut fails = Vec::new();
     let mut vars = BTreeMap::new();
     for b in blocks(page) {
-        let mut background: Vec<Child> = Vec::new();
+        let mut background: Vec<(Option<String>, Child)> = Vec::new();
         for c in &b.commands {
-            let (ws, stdout, bg) = redirects(words(c));
+            let (ws, around) = redirects(words(c));
             let k = kind(&ws, &vars);
             if let Some(why) = &b.not_run {
                 for s in scripts_named(&ws) {
@@ -296,6 +340,20 @@ fn run_page(page: &Path) -> Vec<String> {
                     continue;
                 }
                 Kind::Given => continue,
+                Kind::Kill(name) => {
+                    match background.iter().position(|(n, _)| n.as_deref() == Some(name.as_str())) {
+                        Some(k) => {
+                            let (_, mut child) = background.remove(k);
+                            let _ = child.kill();
+                            let _ = child.wait();
+                        }
+                        None => fails.push(format!(
+                            "{}: `{c}`: no background command was kept as ${name}",
+                            b.at
+                        )),
+                    }
+                    continue;
+                }
                 Kind::Guard(args) => {
                     let mut cmd = Command::new(common::guard_bin());
                     cmd.args(args);
@@ -324,9 +382,10 @@ fn run_page(page: &Path) -> Vec<String> {
                 }
             };
             cmd.current_dir(&dir).stdin(Stdio::null());
-            if bg {
+            cmd.envs(around.env.iter().map(|(k, v)| (k, v)));
+            if let Some(name) = around.background {
                 cmd.stdout(Stdio::null()).stderr(Stdio::null());
-                background.push(cmd.spawn().expect("background command starts"));
+                background.push((name, cmd.spawn().expect("background command starts")));
                 // Give a server a moment to listen.
                 std::thread::sleep(std::time::Duration::from_millis(700));
                 continue;
@@ -334,7 +393,7 @@ fn run_page(page: &Path) -> Vec<String> {
             let started = std::time::Instant::now();
             let out = cmd.output().expect("command runs");
             eprintln!("{} ({:.1} s): `{c}`", b.at, started.elapsed().as_secs_f64());
-            if let Some(file) = stdout {
+            if let Some(file) = around.stdout {
                 std::fs::write(dir.join(file), &out.stdout).expect("write redirect");
             }
             if !out.status.success() {
@@ -346,7 +405,7 @@ fn run_page(page: &Path) -> Vec<String> {
                 ));
             }
         }
-        for mut child in background {
+        for (_, mut child) in background {
             let _ = child.kill();
             let _ = child.wait();
         }
@@ -451,9 +510,16 @@ fn the_reader_splits_blocks_words_and_comments() {
     assert_eq!(b[0].not_run, None);
     assert_eq!(b[1].not_run.as_deref(), Some("needs a drone"));
     assert_eq!(words(&b[0].commands[1])[2], "a b.geojson");
-    let (ws, _, bg) = redirects(words(&b[1].commands[0]));
-    assert!(bg && ws.len() == 4);
+    let (ws, around) = redirects(words(&b[1].commands[0]));
+    assert!(around.background == Some(None) && ws.len() == 4);
     let vars = BTreeMap::from([("g".to_string(), "./target/release/guard".to_string())]);
     assert!(matches!(kind(&ws, &vars), Kind::Guard(a) if a[0] == "fly"));
+    // An environment before the command, a background pid kept by name.
+    let (ws, around) = redirects(words("TOKEN=abc X=1 $g serve --twin & srv=$!"));
+    assert_eq!(ws, ["$g", "serve", "--twin"]);
+    assert_eq!(around.env, [("TOKEN".into(), "abc".into()), ("X".into(), "1".into())]);
+    assert_eq!(around.background, Some(Some("srv".to_string())));
+    assert!(matches!(kind(&words("kill $srv"), &vars), Kind::Kill(n) if n == "srv"));
+    assert!(matches!(kind(&ws, &vars), Kind::Guard(a) if a[0] == "serve"));
     assert_eq!(strip_comment("a '#x' # y"), "a '#x' ");
 }

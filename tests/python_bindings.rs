@@ -214,6 +214,32 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
     };
     assert_ne!(by("as drawn"), by("moved"));
 
+    // A season that cannot run (two drones, one dock) is recorded with the
+    // reason the task raised, not Ray's wrapper ("RayTaskError(...):
+    // ray::run_job() (pid=...)").
+    std::fs::write(
+        &grid,
+        format!(
+            "start = \"2025-07-01\"\nend = \"2025-07-02\"\nseeds = 1\nfarms = [{farm:?}]\ndrones = [2]\n\
+             [docks]\none = [[-92.81657, 44.85545]]\n"
+        ),
+    )
+    .expect("grid");
+    let o = std::process::Command::new(&py)
+        .args(["-m", "guard.sweep", grid.to_str().expect("path"), "--out"])
+        .arg(dir.join("failing"))
+        .env_remove("RAY_ADDRESS")
+        .output()
+        .expect("python runs");
+    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("failing/summary.json")).expect("summary"),
+    )
+    .expect("json");
+    let why = summary["missing"][0]["error"].as_str().unwrap_or("").to_string();
+    assert!(!why.contains("RayTaskError") && !why.contains("ray::"), "{why}");
+    assert!(why.contains("station"), "the reason names the stations: {why}");
+
     std::fs::write(&grid, "farms = [\"nowhere.geojson\"]\n").expect("grid");
     let o = std::process::Command::new(&py)
         .args(["-m", "guard.sweep", grid.to_str().expect("path"), "--out"])

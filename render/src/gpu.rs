@@ -18,8 +18,8 @@ use wgpu::util::DeviceExt;
 pub enum RenderError {
     /// No graphics adapter at all.
     #[error(
-        "no graphics adapter found ({0}). GUARD renders offscreen on any Vulkan or GL driver; \
-         on a machine without a GPU install Mesa's software Vulkan: \
+        "no graphics adapter GUARD can render with ({0}). GUARD renders offscreen on a Vulkan driver \
+         (or a GL one that can draw to R32Float targets); on a machine without a GPU install Mesa's software Vulkan: \
          `apt-get install mesa-vulkan-drivers libvulkan1` (scripts/setup.sh does this)"
     )]
     NoAdapter(String),
@@ -298,6 +298,20 @@ impl Gpu {
                 })
                 .await
             {
+                // An adapter that cannot draw the depth-in-metres target
+                // (Mesa's GL fall-back, say) would fail wgpu's validation
+                // mid-frame: skip it, and say why.
+                Ok(a) if !a
+                    .get_texture_format_features(DEPTH_M_FORMAT)
+                    .allowed_usages
+                    .contains(wgpu::TextureUsages::RENDER_ATTACHMENT) =>
+                {
+                    let info = a.get_info();
+                    errors.push(format!(
+                        "{backends:?}: '{}' ({}) cannot render to {DEPTH_M_FORMAT:?}",
+                        info.name, info.driver
+                    ));
+                }
                 Ok(a) => {
                     found = Some(a);
                     break;

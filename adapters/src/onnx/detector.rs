@@ -126,6 +126,23 @@ impl Detector {
                 format!("thread count {} out of range 1..=256", cfg.threads),
             ));
         }
+        if path.is_dir() {
+            let mut models: Vec<String> = std::fs::read_dir(path)
+                .map(|d| {
+                    d.flatten()
+                        .map(|e| e.file_name().to_string_lossy().to_string())
+                        .filter(|n| n.ends_with(".onnx"))
+                        .collect()
+                })
+                .unwrap_or_default();
+            models.sort();
+            let hint = if models.is_empty() {
+                "it holds no .onnx model".to_string()
+            } else {
+                format!("give one of its models: {}", models.join(", "))
+            };
+            return Err(model_err(path, format!("is a folder, not a model file; {hint}")));
+        }
         if !path.is_file() {
             return Err(model_err(path, "no such file"));
         }

@@ -249,6 +249,12 @@ def run_ray(jobs: list[dict], retries: int, kill_first: int, marks: str) -> list
         try:
             rows.append(_row(job, ray.get(ref)))
         except Exception as e:  # noqa: BLE001 - recorded, never dropped
+            # A task's own exception arrives wrapped in Ray's RayTaskError,
+            # whose text starts with Ray's "ray::run_job() (pid=..., ip=...)":
+            # record the exception the task raised.
+            cause = getattr(e, "cause", None)
+            if isinstance(cause, BaseException):
+                e = cause
             reason = f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
             rows.append(_row(job, {"status": "missing", "error": reason}))
     rows.sort(key=lambda r: r["job"])
