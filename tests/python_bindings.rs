@@ -214,14 +214,13 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
     };
     assert_ne!(by("as drawn"), by("moved"));
 
-    // A season that cannot run (two drones, one dock) is recorded with the
-    // reason the task raised, not Ray's wrapper ("RayTaskError(...):
+    // A season that cannot run (three drones, two docks) is recorded with
+    // the reason the task raised, not Ray's wrapper ("RayTaskError(...):
     // ray::run_job() (pid=...)").
     std::fs::write(
         &grid,
         format!(
-            "start = \"2025-07-01\"\nend = \"2025-07-02\"\nseeds = 1\nfarms = [{farm:?}]\ndrones = [2]\n\
-             [docks]\none = [[-92.81657, 44.85545]]\n"
+            "start = \"2025-07-01\"\nend = \"2025-07-02\"\nseeds = 1\nfarms = [{farm:?}]\ndrones = [3]\n"
         ),
     )
     .expect("grid");

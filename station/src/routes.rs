@@ -290,10 +290,13 @@ async fn command(
             what,
         );
     }
-    let nonce_ok = match a.nonces.lock() {
-        Ok(mut g) => g.check(&body.nonce),
-        Err(_) => Err(NonceError::Replayed),
-    };
+    // A handler that panicked mid-check leaves a set of seen nonces
+    // behind: still the right one to check against.
+    let nonce_ok = a
+        .nonces
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .check(&body.nonce);
     match nonce_ok {
         Ok(()) => {}
         Err(e @ NonceError::Malformed) => {

@@ -301,12 +301,17 @@ fn listen(addr: SocketAddr) -> std::io::Result<tokio::net::TcpListener> {
 }
 
 async fn accept_loop(listener: tokio::net::TcpListener, conns: Arc<Connections>, shared: Shared) {
+    let mut said: Option<tokio::time::Instant> = None;
     loop {
         let (tcp, peer) = match listener.accept().await {
             Ok(x) => x,
             // Out of file descriptors, or a connection reset before it was
-            // taken: wait a little and go on.
-            Err(_) => {
+            // taken: say so (once a minute at most), wait a little, go on.
+            Err(e) => {
+                if said.is_none_or(|t| t.elapsed() > Duration::from_secs(60)) {
+                    eprintln!("station: cannot accept a connection: {e}");
+                    said = Some(tokio::time::Instant::now());
+                }
                 tokio::time::sleep(Duration::from_millis(50)).await;
                 continue;
             }
@@ -336,9 +341,10 @@ async fn connection(tcp: TcpStream, peer: SocketAddr, slot: ConnSlot, s: Shared)
                     Ok(Ok(1)) => return refuse_plain_http(tcp, s.header_timeout).await,
                     _ => return,
                 }
-                match tokio::time::timeout(s.header_timeout, acceptor.accept(tcp)).await {
-                    Ok(Ok(tls)) => serve_http(tls, peer, &slot, &s).await,
-                    _ => {}
+                if let Ok(Ok(tls)) =
+                    tokio::time::timeout(s.header_timeout, acceptor.accept(tcp)).await
+                {
+                    serve_http(tls, peer, &slot, &s).await;
                 }
             }
         }
