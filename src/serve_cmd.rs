@@ -329,7 +329,9 @@ fn serve_report(
     hub.set_setup("report", 0, station_map(farm, &[]));
     hub.publish_report(summary, files);
     let (station, _orders) = start_station(&a.station, hub, command_log)?;
-    station.close_orders("this station shows a finished season's report: there is no drone to command");
+    station.close_orders(
+        "this station shows a finished season's report: there is no drone to command",
+    );
     eprintln!("station: showing the report; Ctrl-C to stop");
     loop {
         std::thread::park();

@@ -66,7 +66,9 @@ fn read_token_file(path: &Path) -> Result<Tokens> {
 /// The operators' tokens: a token file, else the environment, else the
 /// command line (with a warning), else a fresh one printed once.
 fn tokens(a: &StationArgs) -> Result<Tokens> {
-    let env = std::env::var(TOKEN_ENV).ok().filter(|t| !t.trim().is_empty());
+    let env = std::env::var(TOKEN_ENV)
+        .ok()
+        .filter(|t| !t.trim().is_empty());
     let given = [a.token_file.is_some(), env.is_some(), a.token.is_some()];
     if given.iter().filter(|g| **g).count() > 1 {
         bail!(
@@ -101,7 +103,9 @@ fn default_tls_dir() -> Result<PathBuf> {
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".local/state")));
     match state {
         Some(s) => Ok(s.join("guard/station-tls")),
-        None => bail!("no HOME or XDG_STATE_HOME to keep the station's certificate in: give --tls-dir DIR"),
+        None => bail!(
+            "no HOME or XDG_STATE_HOME to keep the station's certificate in: give --tls-dir DIR"
+        ),
     }
 }
 

@@ -320,7 +320,9 @@ fn without_vulkan_the_renderer_says_what_to_install_and_does_not_panic() {
     let out = std::process::Command::new(common::guard_bin())
         .args(["render", "frame", "--farm"])
         .arg(common::fixture("farms/guard-paper.geojson"))
-        .args(["--x", "105", "--y", "150", "--alt", "2", "--pitch", "-90", "--out"])
+        .args([
+            "--x", "105", "--y", "150", "--alt", "2", "--pitch", "-90", "--out",
+        ])
         .arg(dir.join("f.png"))
         .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
         .env("VK_DRIVER_FILES", "/nonexistent/icd.json")

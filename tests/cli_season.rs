@@ -200,7 +200,13 @@ fn an_out_that_is_a_file_is_refused_before_the_season_runs() {
     let dir = tempdir("season-out-file");
     let file = dir.join("README.md");
     std::fs::write(&file, "a file\n").expect("write");
-    let out = run(&["season", "--farm", &paper(), "--out", file.to_str().expect("path")]);
+    let out = run(&[
+        "season",
+        "--farm",
+        &paper(),
+        "--out",
+        file.to_str().expect("path"),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(err.contains("it is a file, not a folder"), "{err}");

@@ -250,7 +250,8 @@ fn assignment(w: &str) -> Option<(String, String)> {
 /// `> FILE` redirect and a trailing `&` (or `& NAME=$!`).
 fn redirects(mut ws: Vec<String>) -> (Vec<String>, Around) {
     let mut background = None;
-    if ws.len() >= 2 && ws[ws.len() - 2] == "&"
+    if ws.len() >= 2
+        && ws[ws.len() - 2] == "&"
         && let Some((name, v)) = assignment(&ws[ws.len() - 1])
         && v == "$!"
     {
@@ -341,7 +342,10 @@ fn run_page(page: &Path) -> Vec<String> {
                 }
                 Kind::Given => continue,
                 Kind::Kill(name) => {
-                    match background.iter().position(|(n, _)| n.as_deref() == Some(name.as_str())) {
+                    match background
+                        .iter()
+                        .position(|(n, _)| n.as_deref() == Some(name.as_str()))
+                    {
                         Some(k) => {
                             let (_, mut child) = background.remove(k);
                             let _ = child.kill();
@@ -517,7 +521,10 @@ fn the_reader_splits_blocks_words_and_comments() {
     // An environment before the command, a background pid kept by name.
     let (ws, around) = redirects(words("TOKEN=abc X=1 $g serve --twin & srv=$!"));
     assert_eq!(ws, ["$g", "serve", "--twin"]);
-    assert_eq!(around.env, [("TOKEN".into(), "abc".into()), ("X".into(), "1".into())]);
+    assert_eq!(
+        around.env,
+        [("TOKEN".into(), "abc".into()), ("X".into(), "1".into())]
+    );
     assert_eq!(around.background, Some(Some("srv".to_string())));
     assert!(matches!(kind(&words("kill $srv"), &vars), Kind::Kill(n) if n == "srv"));
     assert!(matches!(kind(&ws, &vars), Kind::Guard(a) if a[0] == "serve"));

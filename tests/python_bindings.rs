@@ -230,14 +230,28 @@ fn a_sweep_on_ray_retries_killed_workers_and_matches_a_sequential_run() {
         .env_remove("RAY_ADDRESS")
         .output()
         .expect("python runs");
-    assert_eq!(o.status.code(), Some(1), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let summary: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(dir.join("failing/summary.json")).expect("summary"),
     )
     .expect("json");
-    let why = summary["missing"][0]["error"].as_str().unwrap_or("").to_string();
-    assert!(!why.contains("RayTaskError") && !why.contains("ray::"), "{why}");
-    assert!(why.contains("station"), "the reason names the stations: {why}");
+    let why = summary["missing"][0]["error"]
+        .as_str()
+        .unwrap_or("")
+        .to_string();
+    assert!(
+        !why.contains("RayTaskError") && !why.contains("ray::"),
+        "{why}"
+    );
+    assert!(
+        why.contains("station"),
+        "the reason names the stations: {why}"
+    );
 
     std::fs::write(&grid, "farms = [\"nowhere.geojson\"]\n").expect("grid");
     let o = std::process::Command::new(&py)

@@ -53,7 +53,10 @@ fn the_station_page_shows_the_night_and_obeys_only_the_token() {
             String::from_utf8_lossy(&out.stdout),
             String::from_utf8_lossy(&out.stderr)
         );
-        assert!(out.status.success(), "the station check (tls {tls}) failed:\n{text}");
+        assert!(
+            out.status.success(),
+            "the station check (tls {tls}) failed:\n{text}"
+        );
         assert!(text.contains("station check passed"), "{text}");
         if tls {
             assert!(text.contains("plain HTTP to the TLS port: 400"), "{text}");

@@ -224,12 +224,7 @@ fn a_season_report_is_served_as_guard_season_wrote_it() {
         season.to_str().expect("path"),
     ]);
     let mut child = Command::new(common::guard_bin())
-        .args([
-            "serve",
-            "--listen",
-            "127.0.0.1:0",
-            "--report",
-        ])
+        .args(["serve", "--listen", "127.0.0.1:0", "--report"])
         .env("GUARD_STATION_TOKEN", TOKEN)
         .arg(&season)
         .arg("--farm")
@@ -357,7 +352,15 @@ fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up()
     let farm = farm.to_str().expect("path");
     let tls_dir = dir.join("tls");
     let tls_dir = tls_dir.to_str().expect("path");
-    let base = ["serve", "--farm", farm, "--twin", "--no-frames", "--speed", "1"];
+    let base = [
+        "serve",
+        "--farm",
+        farm,
+        "--twin",
+        "--no-frames",
+        "--speed",
+        "1",
+    ];
     let env = [("GUARD_STATION_TOKEN", TOKEN)];
     let (said, mut child) = serve_until_listening(
         &[&base[..], &["--listen", "0.0.0.0:0", "--tls-dir", tls_dir]].concat(),
@@ -380,14 +383,24 @@ fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up()
     );
     let _ = child.kill();
     let _ = child.wait();
-    assert!(again.contains(&pin) && !again.contains("made now"), "{again}");
+    assert!(
+        again.contains(&pin) && !again.contains("made now"),
+        "{again}"
+    );
     let (plain, mut child) = serve_until_listening(
-        &[&base[..], &["--listen", "0.0.0.0:0", "--insecure-plain-http"]].concat(),
+        &[
+            &base[..],
+            &["--listen", "0.0.0.0:0", "--insecure-plain-http"],
+        ]
+        .concat(),
         &env,
     );
     let _ = child.kill();
     let _ = child.wait();
-    assert!(plain.contains("WARNING: plain HTTP") && plain.contains("station: http://0.0.0.0:"), "{plain}");
+    assert!(
+        plain.contains("WARNING: plain HTTP") && plain.contains("station: http://0.0.0.0:"),
+        "{plain}"
+    );
     assert!(!plain.contains(TOKEN), "the token reached the log");
 }
 
@@ -401,27 +414,81 @@ fn tokens_come_from_a_private_file_or_the_environment_and_a_report_never_follows
     use std::os::unix::fs::PermissionsExt;
     std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o644)).expect("chmod");
     let tokens_s = tokens.to_str().expect("path");
-    let out = common::run_for(&["serve", "--farm", farm, "--twin", "--token-file", tokens_s], 30);
+    let out = common::run_for(
+        &["serve", "--farm", farm, "--twin", "--token-file", tokens_s],
+        30,
+    );
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("readable by others (mode 644)") && err.contains("chmod 600"), "{err}");
+    assert!(
+        !out.status.success()
+            && err.contains("readable by others (mode 644)")
+            && err.contains("chmod 600"),
+        "{err}"
+    );
     assert!(!err.contains(TOKEN), "{err}");
     std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).expect("chmod");
     let (said, mut child) = serve_until_listening(
-        &["serve", "--farm", farm, "--twin", "--no-frames", "--speed", "1", "--listen", "127.0.0.1:0", "--token-file", tokens_s],
+        &[
+            "serve",
+            "--farm",
+            farm,
+            "--twin",
+            "--no-frames",
+            "--speed",
+            "1",
+            "--listen",
+            "127.0.0.1:0",
+            "--token-file",
+            tokens_s,
+        ],
         &[],
     );
     let _ = child.kill();
     let _ = child.wait();
-    assert!(said.contains("station: http://127.0.0.1:") && !said.contains("station token"), "{said}");
-    let out = common::run_for(&["serve", "--farm", farm, "--twin", "--token", "cli-token-0123456789abc", "--listen", "127.0.0.1:0", "--speed", "1"], 3);
+    assert!(
+        said.contains("station: http://127.0.0.1:") && !said.contains("station token"),
+        "{said}"
+    );
+    let out = common::run_for(
+        &[
+            "serve",
+            "--farm",
+            farm,
+            "--twin",
+            "--token",
+            "cli-token-0123456789abc",
+            "--listen",
+            "127.0.0.1:0",
+            "--speed",
+            "1",
+        ],
+        3,
+    );
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--token on the command line is visible to every local user"), "{err}");
+    assert!(
+        err.contains("--token on the command line is visible to every local user"),
+        "{err}"
+    );
     // A report folder whose plot is a link out of it.
     let report = dir.join("report");
     std::fs::create_dir_all(&report).expect("dir");
     std::fs::write(report.join("summary.json"), "{}").expect("write");
     std::os::unix::fs::symlink("/etc/hostname", report.join("damage.svg")).expect("link");
-    let out = common::run_for(&["serve", "--farm", farm, "--report", report.to_str().expect("path"), "--listen", "127.0.0.1:0"], 30);
+    let out = common::run_for(
+        &[
+            "serve",
+            "--farm",
+            farm,
+            "--report",
+            report.to_str().expect("path"),
+            "--listen",
+            "127.0.0.1:0",
+        ],
+        30,
+    );
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("damage.svg is a symbolic link"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("damage.svg is a symbolic link"),
+        "{err}"
+    );
 }

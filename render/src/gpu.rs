@@ -301,10 +301,11 @@ impl Gpu {
                 // An adapter that cannot draw the depth-in-metres target
                 // (Mesa's GL fall-back, say) would fail wgpu's validation
                 // mid-frame: skip it, and say why.
-                Ok(a) if !a
-                    .get_texture_format_features(DEPTH_M_FORMAT)
-                    .allowed_usages
-                    .contains(wgpu::TextureUsages::RENDER_ATTACHMENT) =>
+                Ok(a)
+                    if !a
+                        .get_texture_format_features(DEPTH_M_FORMAT)
+                        .allowed_usages
+                        .contains(wgpu::TextureUsages::RENDER_ATTACHMENT) =>
                 {
                     let info = a.get_info();
                     errors.push(format!(

@@ -90,7 +90,11 @@ impl Tokens {
                 (Some(n), Some(t), None) => (n, t),
                 _ => return Err(format!("{at}: expected `NAME TOKEN` or a token alone")),
             };
-            if name.len() > 40 || !name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c)) {
+            if name.len() > 40
+                || !name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            {
                 return Err(format!(
                     "{at}: an operator's name is at most 40 letters, digits, '-', '_' or '.'"
                 ));
@@ -221,15 +225,27 @@ mod tests {
         let alone = Tokens::parse("dddddddddddddddd-4\n", "f").expect("parses");
         assert_eq!(alone.who("dddddddddddddddd-4"), Some(DEFAULT_OPERATOR));
         for (text, says) in [
-            ("alice short-secret", "tokens.txt line 1: a token needs at least 16"),
+            (
+                "alice short-secret",
+                "tokens.txt line 1: a token needs at least 16",
+            ),
             ("a b c", "tokens.txt line 1: expected"),
-            ("al/ce aaaaaaaaaaaaaaaa-1", "tokens.txt line 1: an operator's name"),
-            ("x aaaaaaaaaaaaaaaa-1\nx bbbbbbbbbbbbbbbb-2", "tokens.txt line 2: the name x"),
+            (
+                "al/ce aaaaaaaaaaaaaaaa-1",
+                "tokens.txt line 1: an operator's name",
+            ),
+            (
+                "x aaaaaaaaaaaaaaaa-1\nx bbbbbbbbbbbbbbbb-2",
+                "tokens.txt line 2: the name x",
+            ),
             ("# nothing\n", "tokens.txt: no token"),
         ] {
             let e = Tokens::parse(text, "tokens.txt").err().expect("refused");
             assert!(e.starts_with(says), "{e}");
-            assert!(!e.contains("short-secret") && !e.contains("aaaaaaaa"), "{e}");
+            assert!(
+                !e.contains("short-secret") && !e.contains("aaaaaaaa"),
+                "{e}"
+            );
         }
     }
 

@@ -90,16 +90,32 @@ mod tests {
         assert_eq!(b.request, Request::Pause);
         assert_eq!(b.operator, None);
         for (body, says) in [
-            (&br#"{"drone": 1, "request": "fly_away", "nonce": "abcdefgh-1"}"#[..], "unknown variant"),
-            (br#"{"drone": 1, "request": "pause", "nonce": "abcdefgh-1", "x": 1}"#, "unknown field"),
-            (br#"{"drone": -1, "request": "pause", "nonce": "abcdefgh-1"}"#, "invalid value"),
-            (br#"{"drone": 1, "request": "pause", "nonce": "abcdefgh-1", "operator": "a\nb"}"#, "operator"),
+            (
+                &br#"{"drone": 1, "request": "fly_away", "nonce": "abcdefgh-1"}"#[..],
+                "unknown variant",
+            ),
+            (
+                br#"{"drone": 1, "request": "pause", "nonce": "abcdefgh-1", "x": 1}"#,
+                "unknown field",
+            ),
+            (
+                br#"{"drone": -1, "request": "pause", "nonce": "abcdefgh-1"}"#,
+                "invalid value",
+            ),
+            (
+                br#"{"drone": 1, "request": "pause", "nonce": "abcdefgh-1", "operator": "a\nb"}"#,
+                "operator",
+            ),
             (b"\xff\xfe", "must be JSON"),
         ] {
             let e = parse_body(body).expect_err("refused");
             assert!(e.contains(says), "{e}");
         }
         let big = vec![b' '; MAX_BODY_BYTES + 1];
-        assert!(parse_body(&big).expect_err("refused").contains("at most 1024"));
+        assert!(
+            parse_body(&big)
+                .expect_err("refused")
+                .contains("at most 1024")
+        );
     }
 }

@@ -408,7 +408,11 @@ mod tests {
         let c = Connections::new(10, 2);
         let op = c.admit(ip(1)).expect("room");
         let flood: Vec<ConnSlot> = (0..50).filter_map(|_| c.admit(ip(2))).collect();
-        assert_eq!(flood.len(), 50, "each new one sheds the address's own oldest");
+        assert_eq!(
+            flood.len(),
+            50,
+            "each new one sheds the address's own oldest"
+        );
         assert_eq!(c.open_from(ip(2)), 2);
         assert_eq!(c.open_from(ip(1)), 1, "the operator's socket stays");
         drop(op);

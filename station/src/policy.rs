@@ -35,7 +35,7 @@ impl HostPolicy {
         let name = host_name(host).to_ascii_lowercase();
         name == "localhost"
             || name.parse::<std::net::IpAddr>().is_ok()
-            || self.allowed.iter().any(|a| *a == name)
+            || self.allowed.contains(&name)
     }
 
     /// Checks a request's headers: `Err` with the status and why when
@@ -64,7 +64,9 @@ impl HostPolicy {
             Some(Ok(origin)) if same_origin(origin, host) => Ok(()),
             Some(Ok(origin)) => Err((
                 403,
-                format!("a page from {origin:?} may not use this station (it is not the station's own page)"),
+                format!(
+                    "a page from {origin:?} may not use this station (it is not the station's own page)"
+                ),
             )),
             Some(Err(_)) => Err((400, "the Origin header is not text".into())),
         }
@@ -134,28 +136,48 @@ mod tests {
         ] {
             assert!(p.allows_host(ok), "{ok}");
         }
-        for bad in ["evil.example:8780", "rebind.attacker.test", "guard.farm.lan.evil"] {
+        for bad in [
+            "evil.example:8780",
+            "rebind.attacker.test",
+            "guard.farm.lan.evil",
+        ] {
             assert!(!p.allows_host(bad), "{bad}");
         }
         let e = p
             .check(&headers(&[("host", "evil.example:8780")]), false)
             .expect_err("refused");
         assert_eq!(e.0, 403);
-        assert!(e.1.contains("\"evil.example\"") && e.1.contains("--allow-host"), "{}", e.1);
+        assert!(
+            e.1.contains("\"evil.example\"") && e.1.contains("--allow-host"),
+            "{}",
+            e.1
+        );
         assert_eq!(p.check(&HeaderMap::new(), false).map_err(|e| e.0), Err(400));
     }
 
     #[test]
     fn a_browser_origin_must_be_the_stations_own_for_live_and_commands() {
         let p = HostPolicy::default();
-        let own = headers(&[("host", "127.0.0.1:8780"), ("origin", "http://127.0.0.1:8780")]);
+        let own = headers(&[
+            ("host", "127.0.0.1:8780"),
+            ("origin", "http://127.0.0.1:8780"),
+        ]);
         assert!(p.check(&own, true).is_ok());
-        let tls = headers(&[("host", "10.0.0.5:8443"), ("origin", "https://10.0.0.5:8443")]);
+        let tls = headers(&[
+            ("host", "10.0.0.5:8443"),
+            ("origin", "https://10.0.0.5:8443"),
+        ]);
         assert!(p.check(&tls, true).is_ok());
-        let other = headers(&[("host", "127.0.0.1:8780"), ("origin", "http://evil.example")]);
+        let other = headers(&[
+            ("host", "127.0.0.1:8780"),
+            ("origin", "http://evil.example"),
+        ]);
         assert_eq!(p.check(&other, true).map_err(|e| e.0), Err(403));
         assert!(p.check(&other, false).is_ok(), "a plain GET of the page");
-        let port = headers(&[("host", "127.0.0.1:8780"), ("origin", "http://127.0.0.1:9999")]);
+        let port = headers(&[
+            ("host", "127.0.0.1:8780"),
+            ("origin", "http://127.0.0.1:9999"),
+        ]);
         assert_eq!(p.check(&port, true).map_err(|e| e.0), Err(403));
         let none = headers(&[("host", "127.0.0.1:8780")]);
         assert!(p.check(&none, true).is_ok(), "curl and scripts send none");
@@ -166,8 +188,10 @@ mod tests {
         let mut h = HeaderMap::new();
         secure_headers(&mut h);
         assert_eq!(h["x-content-type-options"], "nosniff");
-        assert!(h["content-security-policy"]
-            .to_str()
-            .is_ok_and(|v| v.contains("frame-ancestors 'none'")));
+        assert!(
+            h["content-security-policy"]
+                .to_str()
+                .is_ok_and(|v| v.contains("frame-ancestors 'none'"))
+        );
     }
 }

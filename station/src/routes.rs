@@ -246,7 +246,10 @@ async fn command(
     if who.is_none() && a.refusals.throttled(peer.ip()) {
         return refused(
             StatusCode::TOO_MANY_REQUESTS,
-            format!("too many refused requests from {}; wait a few seconds", peer.ip()),
+            format!(
+                "too many refused requests from {}; wait a few seconds",
+                peer.ip()
+            ),
             json!(null),
         );
     }

@@ -228,7 +228,8 @@ impl Station {
                 rt.block_on(async move {
                     let roller = shared.app.clone();
                     tokio::spawn(async move {
-                        let mut tick = tokio::time::interval(Duration::from_millis(window.clamp(100, 1000)));
+                        let mut tick =
+                            tokio::time::interval(Duration::from_millis(window.clamp(100, 1000)));
                         loop {
                             tick.tick().await;
                             roller.roll_refusals(wall_ms());

@@ -99,8 +99,7 @@ pub fn load(source: &TlsSource) -> Result<TlsIdentity, TlsError> {
         .map_err(|e| file_err(&key_path, format!("no PEM private key in it: {e}")))?;
     let spki = spki_of(leaf).map_err(|e| file_err(&cert_path, e))?;
     let cert_sha256 = colon_hex(&Sha256::digest(leaf.as_ref()));
-    let spki_sha256_base64 =
-        base64::engine::general_purpose::STANDARD.encode(Sha256::digest(spki));
+    let spki_sha256_base64 = base64::engine::general_purpose::STANDARD.encode(Sha256::digest(spki));
     // ring, not aws-lc-rs: no CMake-built C library in the cold build.
     // rustls marks ring's provider deprecated only because it has no
     // post-quantum key exchange yet.
@@ -179,10 +178,15 @@ fn der_element(b: &[u8]) -> Result<(u8, &[u8], &[u8]), String> {
     } else {
         let n = usize::from(first & 0x7f);
         if n == 0 || n > 4 {
-            return Err(format!("a DER length of {n} bytes is not one a certificate uses"));
+            return Err(format!(
+                "a DER length of {n} bytes is not one a certificate uses"
+            ));
         }
         let bytes = b.get(2..2 + n).ok_or_else(short)?;
-        (bytes.iter().fold(0usize, |a, x| (a << 8) | usize::from(*x)), 2 + n)
+        (
+            bytes.iter().fold(0usize, |a, x| (a << 8) | usize::from(*x)),
+            2 + n,
+        )
     };
     let end = head.checked_add(len).ok_or_else(short)?;
     let whole = b.get(..end).ok_or_else(short)?;

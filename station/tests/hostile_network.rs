@@ -21,7 +21,11 @@ struct Running {
     hub: Arc<Hub>,
 }
 
-fn start_with(limits: Limits, tls: Option<guard_station::TlsIdentity>, log: Option<std::path::PathBuf>) -> Running {
+fn start_with(
+    limits: Limits,
+    tls: Option<guard_station::TlsIdentity>,
+    log: Option<std::path::PathBuf>,
+) -> Running {
     let hub = Hub::new();
     hub.set_setup("twin", 1, json!({ "name": "test farm" }));
     hub.publish_line("event", json!({ "t_us": 1, "event": "patrol_started" }));
@@ -31,7 +35,11 @@ fn start_with(limits: Limits, tls: Option<guard_station::TlsIdentity>, log: Opti
     cfg.tls = tls;
     cfg.command_log = log;
     let (station, orders) = Station::start(cfg, hub.clone()).expect("station starts");
-    Running { station, orders, hub }
+    Running {
+        station,
+        orders,
+        hub,
+    }
 }
 
 fn start(limits: Limits) -> Running {
@@ -55,7 +63,8 @@ fn connect_from(addr: SocketAddr, n: u8) -> TcpStream {
         .expect("connects");
     let s = s.into_std().expect("std socket");
     s.set_nonblocking(false).expect("blocking");
-    s.set_read_timeout(Some(Duration::from_secs(10))).expect("timeout");
+    s.set_read_timeout(Some(Duration::from_secs(10)))
+        .expect("timeout");
     s
 }
 
@@ -92,7 +101,10 @@ fn nonce(k: usize) -> String {
 }
 
 fn pause(k: usize) -> String {
-    format!(r#"{{"drone": 1, "request": "pause", "nonce": "{}"}}"#, nonce(k))
+    format!(
+        r#"{{"drone": 1, "request": "pause", "nonce": "{}"}}"#,
+        nonce(k)
+    )
 }
 
 /// Opens a WebSocket to `/api/live` by hand; the socket after the
@@ -136,13 +148,18 @@ fn frame_head(opcode: u8, len: u64) -> Vec<u8> {
 /// Reads until the server closes (true) or `limit` passes (false).
 fn closed_within(s: &mut TcpStream, limit: Duration) -> bool {
     let t0 = Instant::now();
-    s.set_read_timeout(Some(Duration::from_millis(200))).expect("timeout");
+    s.set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("timeout");
     let mut buf = [0u8; 65536];
     while t0.elapsed() < limit {
         match s.read(&mut buf) {
             Ok(0) => return true,
             Ok(_) => {}
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) => {}
             Err(_) => return true,
         }
     }
@@ -167,14 +184,25 @@ fn probe_1_a_viewer_cannot_make_the_station_buffer_a_huge_message() {
     assert_eq!(status, 101);
     s.write_all(&frame_head(0x2, 60 << 20)).expect("sends");
     let _ = s.write_all(&[0u8; 16 * 1024]);
-    assert!(closed_within(&mut s, Duration::from_secs(5)), "the socket stayed open");
+    assert!(
+        closed_within(&mut s, Duration::from_secs(5)),
+        "the socket stayed open"
+    );
     // Any data message at all closes a viewer: it only listens.
     let (mut s, status) = ws_open(addr, 1, None);
     assert_eq!(status, 101);
     let mut f = frame_head(0x1, 5);
-    f.extend(b"hello".iter().zip([1u8, 2, 3, 4].iter().cycle()).map(|(b, m)| b ^ m));
+    f.extend(
+        b"hello"
+            .iter()
+            .zip([1u8, 2, 3, 4].iter().cycle())
+            .map(|(b, m)| b ^ m),
+    );
     s.write_all(&f).expect("sends");
-    assert!(closed_within(&mut s, Duration::from_secs(5)), "a talking viewer stayed open");
+    assert!(
+        closed_within(&mut s, Duration::from_secs(5)),
+        "a talking viewer stayed open"
+    );
 }
 
 #[test]
@@ -189,14 +217,18 @@ fn probe_3_idle_sockets_past_the_cap_cannot_keep_the_operator_out() {
     let t0 = Instant::now();
     let (status, _, body) = http(addr, 1, &command_request(addr, Some(TOKEN), &pause(1), ""));
     assert_eq!(status, 202, "{body}");
-    assert!(t0.elapsed() < Duration::from_secs(2), "it waited for the idle ones");
+    assert!(
+        t0.elapsed() < Duration::from_secs(2),
+        "it waited for the idle ones"
+    );
     assert!(r.orders.try_recv().is_ok());
     assert!(r.station.open_connections() <= 32);
     // A socket that sends no request is closed at the header deadline;
     // so is one that sends half a head and stops.
     let mut quiet = connect_from(addr, 3);
     let mut half = connect_from(addr, 3);
-    half.write_all(b"GET / HTTP/1.1\r\nHost: x\r\nX-Pad: ").expect("sends");
+    half.write_all(b"GET / HTTP/1.1\r\nHost: x\r\nX-Pad: ")
+        .expect("sends");
     assert!(closed_within(&mut quiet, Duration::from_secs(5)));
     assert!(closed_within(&mut half, Duration::from_secs(5)));
     // A head larger than the station's 16 KiB buffer is refused, not kept.
@@ -234,7 +266,10 @@ fn probe_4_viewers_that_never_read_are_capped_per_address_and_dropped_when_silen
     assert!(String::from_utf8_lossy(&first[..n]).contains("setup"));
     // The silent ones (they never read, so never answer a ping) are closed.
     for s in &mut held {
-        assert!(closed_within(s, Duration::from_secs(5)), "a silent viewer stayed");
+        assert!(
+            closed_within(s, Duration::from_secs(5)),
+            "a silent viewer stayed"
+        );
     }
     assert_eq!(ws_open(addr, 2, None).1, 101, "their places are free again");
 }
@@ -260,22 +295,38 @@ fn probe_5_a_flood_of_refused_requests_is_counted_not_listed_and_the_operator_ge
     let addr = r.station.addr();
     let mut statuses = std::collections::BTreeMap::new();
     for k in 0..450 {
-        let (status, _, _) = http(addr, 2, &command_request(addr, Some("wrong-token-wrong-token"), &pause(k), ""));
+        let (status, _, _) = http(
+            addr,
+            2,
+            &command_request(addr, Some("wrong-token-wrong-token"), &pause(k), ""),
+        );
         *statuses.entry(status).or_insert(0) += 1;
     }
     assert_eq!(statuses.get(&401), Some(&20), "{statuses:?}");
     assert_eq!(statuses.get(&429), Some(&430), "{statuses:?}");
     // The operator's token is never throttled, even from the same address.
-    let (status, _, body) = http(addr, 2, &command_request(addr, Some(TOKEN), &pause(9999), ""));
+    let (status, _, body) = http(
+        addr,
+        2,
+        &command_request(addr, Some(TOKEN), &pause(9999), ""),
+    );
     assert_eq!(status, 202, "{body}");
     let timeline = r.hub.timeline();
     let refusals = timeline.iter().filter(|l| l.contains("refused (")).count();
     assert_eq!(refusals, 10, "refusals listed one by one");
-    assert!(timeline.iter().any(|l| l.contains("patrol_started")), "the night was pushed out");
+    assert!(
+        timeline.iter().any(|l| l.contains("patrol_started")),
+        "the night was pushed out"
+    );
     // The window's summary says how many went unlisted.
     let t0 = Instant::now();
     let summary = loop {
-        if let Some(l) = r.hub.timeline().iter().find(|l| l.contains("refused_unlisted")) {
+        if let Some(l) = r
+            .hub
+            .timeline()
+            .iter()
+            .find(|l| l.contains("refused_unlisted"))
+        {
             break l.to_string();
         }
         assert!(t0.elapsed() < Duration::from_secs(10), "no summary");
@@ -285,8 +336,15 @@ fn probe_5_a_flood_of_refused_requests_is_counted_not_listed_and_the_operator_ge
     assert_eq!(v["line"]["refused_unlisted"], 440, "{v}");
     assert_eq!(v["line"]["by_status"]["429"], 430, "{v}");
     let logged = std::fs::read_to_string(&log).expect("log");
-    assert_eq!(logged.lines().count(), 12, "10 refusals, the summary and the accepted one");
-    assert!(logged.contains("\"from\":\"alice at 127.0.0.2:"), "who is the token's name");
+    assert_eq!(
+        logged.lines().count(),
+        12,
+        "10 refusals, the summary and the accepted one"
+    );
+    assert!(
+        logged.contains("\"from\":\"alice at 127.0.0.2:"),
+        "who is the token's name"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -294,7 +352,11 @@ fn probe_5_a_flood_of_refused_requests_is_counted_not_listed_and_the_operator_ge
 fn probe_6_other_sites_and_rebound_names_are_refused_and_answers_carry_the_headers() {
     let r = start(fast_limits());
     let addr = r.station.addr();
-    let (status, _, body) = http(addr, 1, "GET /api/setup HTTP/1.1\r\nHost: rebind.evil.example\r\nConnection: close\r\n\r\n");
+    let (status, _, body) = http(
+        addr,
+        1,
+        "GET /api/setup HTTP/1.1\r\nHost: rebind.evil.example\r\nConnection: close\r\n\r\n",
+    );
     assert_eq!(status, 403, "{body}");
     assert!(body.contains("--allow-host"), "{body}");
     assert_eq!(ws_open(addr, 1, Some("http://evil.example")).1, 403);
@@ -302,14 +364,26 @@ fn probe_6_other_sites_and_rebound_names_are_refused_and_answers_carry_the_heade
     let (status, _, body) = http(
         addr,
         1,
-        &command_request(addr, Some(TOKEN), &pause(1), "Origin: http://evil.example\r\n"),
+        &command_request(
+            addr,
+            Some(TOKEN),
+            &pause(1),
+            "Origin: http://evil.example\r\n",
+        ),
     );
     assert_eq!(status, 403, "{body}");
     assert!(r.orders.try_recv().is_err());
-    let (status, head, _) = http(addr, 1, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"));
+    let (status, head, _) = http(
+        addr,
+        1,
+        &format!("GET / HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"),
+    );
     assert_eq!(status, 200);
     let head = head.to_ascii_lowercase();
-    assert!(head.contains("content-security-policy: default-src 'self'"), "{head}");
+    assert!(
+        head.contains("content-security-policy: default-src 'self'"),
+        "{head}"
+    );
     assert!(head.contains("frame-ancestors 'none'"), "{head}");
     assert!(head.contains("x-content-type-options: nosniff"), "{head}");
 }
@@ -321,14 +395,28 @@ fn probe_7_orders_are_bounded_refused_after_the_night_and_a_bad_nonce_is_a_bad_r
         ..fast_limits()
     });
     let addr = r.station.addr();
-    let (status, _, body) = http(addr, 1, &command_request(addr, Some(TOKEN), r#"{"drone": 1, "request": "pause", "nonce": "x"}"#, ""));
+    let (status, _, body) = http(
+        addr,
+        1,
+        &command_request(
+            addr,
+            Some(TOKEN),
+            r#"{"drone": 1, "request": "pause", "nonce": "x"}"#,
+            "",
+        ),
+    );
     assert_eq!(status, 400, "{body}");
     let codes: Vec<u16> = (0..3)
         .map(|k| http(addr, 1, &command_request(addr, Some(TOKEN), &pause(k), "")).0)
         .collect();
-    assert_eq!(codes, [202, 202, 503], "the third waits for a driver that is not reading");
+    assert_eq!(
+        codes,
+        [202, 202, 503],
+        "the third waits for a driver that is not reading"
+    );
     assert!(r.orders.try_recv().is_ok());
-    r.station.close_orders("the night is over (dawn was at 05:58)");
+    r.station
+        .close_orders("the night is over (dawn was at 05:58)");
     let (status, _, body) = http(addr, 1, &command_request(addr, Some(TOKEN), &pause(10), ""));
     assert_eq!(status, 503);
     assert!(body.contains("the night is over"), "{body}");
@@ -343,7 +431,10 @@ mod pinned {
     use sha2::{Digest, Sha256};
 
     #[derive(Debug)]
-    pub struct Pin(pub String, pub std::sync::Arc<rustls::crypto::CryptoProvider>);
+    pub struct Pin(
+        pub String,
+        pub std::sync::Arc<rustls::crypto::CryptoProvider>,
+    );
 
     impl ServerCertVerifier for Pin {
         fn verify_server_cert(
@@ -359,14 +450,37 @@ mod pinned {
             if pin == self.0 {
                 Ok(ServerCertVerified::assertion())
             } else {
-                Err(rustls::Error::General(format!("pin {pin} is not {}", self.0)))
+                Err(rustls::Error::General(format!(
+                    "pin {pin} is not {}",
+                    self.0
+                )))
             }
         }
-        fn verify_tls12_signature(&self, m: &[u8], c: &CertificateDer<'_>, d: &DigitallySignedStruct) -> Result<HandshakeSignatureValid, rustls::Error> {
-            rustls::crypto::verify_tls12_signature(m, c, d, &self.1.signature_verification_algorithms)
+        fn verify_tls12_signature(
+            &self,
+            m: &[u8],
+            c: &CertificateDer<'_>,
+            d: &DigitallySignedStruct,
+        ) -> Result<HandshakeSignatureValid, rustls::Error> {
+            rustls::crypto::verify_tls12_signature(
+                m,
+                c,
+                d,
+                &self.1.signature_verification_algorithms,
+            )
         }
-        fn verify_tls13_signature(&self, m: &[u8], c: &CertificateDer<'_>, d: &DigitallySignedStruct) -> Result<HandshakeSignatureValid, rustls::Error> {
-            rustls::crypto::verify_tls13_signature(m, c, d, &self.1.signature_verification_algorithms)
+        fn verify_tls13_signature(
+            &self,
+            m: &[u8],
+            c: &CertificateDer<'_>,
+            d: &DigitallySignedStruct,
+        ) -> Result<HandshakeSignatureValid, rustls::Error> {
+            rustls::crypto::verify_tls13_signature(
+                m,
+                c,
+                d,
+                &self.1.signature_verification_algorithms,
+            )
         }
         fn supported_verify_schemes(&self) -> Vec<SignatureScheme> {
             self.1.signature_verification_algorithms.supported_schemes()
@@ -414,6 +528,9 @@ fn probe_2_the_station_speaks_tls_to_a_pinned_client_and_refuses_plain_http() {
     let (status, _, text) = http(addr, 1, &command_request(addr, Some(TOKEN), &pause(2), ""));
     assert_eq!(status, 400);
     assert!(text.contains("HTTPS only"), "{text}");
-    assert!(r.orders.try_recv().is_err(), "nothing said in clear was taken");
+    assert!(
+        r.orders.try_recv().is_err(),
+        "nothing said in clear was taken"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

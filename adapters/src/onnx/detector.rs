@@ -141,7 +141,10 @@ impl Detector {
             } else {
                 format!("give one of its models: {}", models.join(", "))
             };
-            return Err(model_err(path, format!("is a folder, not a model file; {hint}")));
+            return Err(model_err(
+                path,
+                format!("is a folder, not a model file; {hint}"),
+            ));
         }
         if !path.is_file() {
             return Err(model_err(path, "no such file"));
