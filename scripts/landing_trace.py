@@ -11,7 +11,7 @@ steps around the touchdown.
 
 A trace line: `landing trace t T STAGE fix_age A from_tag X Y Z drift DX DY
 correction CX CY command VX VY VZ` (farm axes, m and m/s; see
-adapters/src/px4/vehicle.rs), or `... fix_age A no command`.
+adapters/src/px4/vehicle/precision.rs), or `... fix_age A no command`.
 """
 import argparse
 import json

@@ -1,0 +1,1011 @@
+//! The PX4 adapter against scripted PX4 messages: modes, takeovers,
+//! commands and acks, the upload, setpoints and the tag landing.
+
+use super::*;
+
+fn cfg() -> VehicleConfig {
+    VehicleConfig {
+        target_system: 1,
+        target_component: 1,
+        heartbeat_timeout_s: 3.0,
+        ack_timeout_s: 1.0,
+        retries: 2,
+        setpoint_hz: 20.0,
+        acceptance_m: 1.0,
+        altitude_tolerance_m: 0.5,
+        pad_tolerance_m: 0.1,
+        station_m: DVec2::new(100.0, 50.0),
+        frame: LocalFrame::new(LatLon {
+            lat_deg: 44.9,
+            lon_deg: -93.0,
+        }),
+        max_home_offset_m: 5.0,
+        fence_inclusion: vec![
+            DVec2::ZERO,
+            DVec2::new(200.0, 0.0),
+            DVec2::new(200.0, 150.0),
+            DVec2::new(0.0, 150.0),
+        ],
+        fence_exclusions: vec![],
+        mission_tour: Some(vec![DVec2::new(20.0, 20.0), DVec2::new(60.0, 20.0)]),
+        mission_altitude_m: 15.0,
+        precision: None,
+        ask_truth: false,
+    }
+}
+
+fn t(s: f64) -> Timestamp {
+    Timestamp(1_000_000_000) + Duration::from_secs_f64(s)
+}
+
+fn heartbeat(custom_mode: u32, armed: bool) -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode,
+        mavtype: MavType::MAV_TYPE_QUADROTOR,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+        base_mode: if armed {
+            MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED | MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        } else {
+            MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+        },
+        system_status: MavState::MAV_STATE_STANDBY,
+        mavlink_version: 3,
+    })
+}
+
+/// PX4 reports the vehicle 15 m up at (north, east) of its origin.
+fn at_15m(v: &mut Px4Vehicle, x: f32, y: f32) {
+    v.handle_message(
+        t(0.0),
+        1,
+        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms: 0,
+            x,
+            y,
+            z: -15.0,
+            vx: 0.0,
+            vy: 0.0,
+            vz: 0.0,
+        }),
+    );
+}
+
+fn drain(v: &mut Px4Vehicle) -> (Vec<MavMessage>, Vec<Input>) {
+    let mut m = Vec::new();
+    while let Some(x) = v.poll_transmit() {
+        m.push(x);
+    }
+    let mut i = Vec::new();
+    while let Some(x) = v.poll_input() {
+        i.push(x);
+    }
+    (m, i)
+}
+
+#[test]
+fn frames_relate_farm_and_ned_through_the_station() {
+    let s = DVec2::new(100.0, 50.0);
+    let p = DVec3::new(130.0, 90.0, 15.0);
+    let ned = farm_to_ned(s, p);
+    assert_eq!(ned, [40.0, 30.0, -15.0]);
+    assert_eq!(ned_to_farm(s, ned[0], ned[1], ned[2]), p);
+    assert_eq!(mode_name(6 << 16), "OFFBOARD");
+    assert_eq!(mode_name((4 << 16) | (2 << 24)), "AUTO.TAKEOFF");
+}
+
+#[test]
+fn heartbeat_watchdog_fence_upload_and_a_refused_takeoff() {
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    v.handle_timeout(t(0.0));
+    let (m, _) = drain(&mut v);
+    assert!(matches!(m[0], MavMessage::HEARTBEAT(_)), "our heartbeat");
+    v.handle_message(t(0.1), 1, &heartbeat(0, false));
+    let (m, i) = drain(&mut v);
+    // PX4's mode first, then the link.
+    assert!(
+        matches!(&i[..], [Input::Autopilot(_), Input::LinkRestored]),
+        "{i:?}"
+    );
+    assert!(m.iter().any(|x| matches!(x, MavMessage::MISSION_COUNT(c) if c.count == 4 && c.mission_type == MavMissionType::MAV_MISSION_TYPE_FENCE)));
+    // No fence on the vehicle yet: take-off refused.
+    v.handle_command(
+        t(0.2),
+        &Command::TakeOff {
+            seq: 7,
+            altitude_m: 15.0,
+        },
+    );
+    let (_, i) = drain(&mut v);
+    assert!(matches!(&i[..], [Input::Rejected { seq: 7, .. }]));
+    // PX4 asks for the four vertices and accepts.
+    for k in 0..4 {
+        v.handle_message(
+            t(0.3),
+            1,
+            &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq: k,
+                target_system: 255,
+                target_component: 190,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            }),
+        );
+    }
+    let (m, _) = drain(&mut v);
+    assert_eq!(
+        m.iter()
+            .filter(|x| matches!(x, MavMessage::MISSION_ITEM_INT(_)))
+            .count(),
+        4
+    );
+    v.handle_message(
+        t(0.4),
+        1,
+        &MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+            target_system: 255,
+            target_component: 190,
+            mavtype: MavMissionResult::MAV_MISSION_ACCEPTED,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            opaque_id: 0,
+        }),
+    );
+    assert!(v.fence_accepted());
+    // Then the tour: take-off, two waypoints, return.
+    let (m, _) = drain(&mut v);
+    assert!(m.iter().any(|x| matches!(x, MavMessage::MISSION_COUNT(c) if c.count == 4 && c.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION)), "{m:?}");
+    v.handle_message(
+        t(0.45),
+        1,
+        &MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: 3,
+            target_system: 255,
+            target_component: 190,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }),
+    );
+    let (m, _) = drain(&mut v);
+    assert!(
+        matches!(&m[..], [MavMessage::MISSION_ITEM_INT(i)] if i.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH && i.seq == 3)
+    );
+    assert!(!v.mission_accepted());
+    // PX4's home: on the station.
+    let home = cfg().frame.to_wgs84(cfg().station_m);
+    v.handle_message(
+        t(0.45),
+        1,
+        &MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+            time_boot_ms: 0,
+            lat: (home.lat_deg * 1e7) as i32,
+            lon: (home.lon_deg * 1e7) as i32,
+            alt: 250_000,
+            relative_alt: 0,
+            vx: 0,
+            vy: 0,
+            vz: 0,
+            hdg: 0,
+        }),
+    );
+    assert!(v.home_offset_m().is_some_and(|d| d < 0.1));
+    // Arming denied: the core hears `Rejected` with PX4's reason.
+    v.handle_message(
+        t(0.45),
+        1,
+        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA::default()),
+    );
+    v.handle_command(
+        t(0.5),
+        &Command::TakeOff {
+            seq: 8,
+            altitude_m: 15.0,
+        },
+    );
+    for k in 0..12 {
+        v.handle_timeout(t(0.5 + k as f64 * 0.05));
+    }
+    drain(&mut v);
+    v.handle_message(
+        t(1.1),
+        1,
+        &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            result: MavResult::MAV_RESULT_DENIED,
+            progress: 0,
+            result_param2: 0,
+            target_system: 255,
+            target_component: 190,
+        }),
+    );
+    let (_, i) = drain(&mut v);
+    assert!(
+        matches!(&i[..], [Input::Rejected { seq: 8, reason }] if reason.contains("DENIED")),
+        "{i:?}"
+    );
+    // Silence: link lost after the timeout.
+    v.handle_timeout(t(3.5));
+    let (_, i) = drain(&mut v);
+    assert!(i.contains(&Input::LinkLost));
+}
+
+fn ack(command: MavCmd, result: MavResult) -> MavMessage {
+    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+        command,
+        result,
+        ..Default::default()
+    })
+}
+
+/// Disarmed on the pad, the fence on board, PX4's home on the station.
+fn on_the_pad() -> Px4Vehicle {
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    v.handle_message(t(0.0), 1, &heartbeat(0, false));
+    v.fence = Upload::Accepted;
+    v.home = Some(cfg().frame.to_wgs84(cfg().station_m));
+    v.handle_message(
+        t(0.0),
+        1,
+        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            x: 0.1,
+            y: -0.2,
+            ..Default::default()
+        }),
+    );
+    drain(&mut v);
+    v
+}
+
+/// On the pad, told to take off (seq 9, to 15 m), and what it sent in
+/// the next 0.55 s.
+fn taking_off() -> (Px4Vehicle, Vec<MavMessage>) {
+    let mut v = on_the_pad();
+    v.handle_command(
+        t(0.1),
+        &Command::TakeOff {
+            seq: 9,
+            altitude_m: 15.0,
+        },
+    );
+    let mut sent = Vec::new();
+    for k in 0..12 {
+        v.handle_timeout(t(0.1 + k as f64 * 0.05));
+        sent.extend(drain(&mut v).0);
+    }
+    (v, sent)
+}
+
+#[test]
+fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+    // Setpoints first (PX4 disarmed in OFFBOARD arms only with them).
+    let (mut v, mut sent) = taking_off();
+    let arm_at = sent.iter().position(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM));
+    let setpoints_before = sent[..arm_at.expect("arming sent")]
+        .iter()
+        .filter(|m| matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
+        .count();
+    assert!(
+        setpoints_before >= 10,
+        "{setpoints_before} setpoints before arming"
+    );
+    assert_eq!(set_mode_requests(&sent), 0, "OFFBOARD only once armed");
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+    v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
+    for k in 0..10 {
+        v.handle_timeout(t(0.75 + k as f64 * 0.05));
+        sent.extend(drain(&mut v).0);
+    }
+    assert!(
+        !sent.iter().any(
+            |m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_TAKEOFF)
+        ),
+        "PX4's own take-off mode has no failsafe for a lost companion"
+    );
+    // Setpoints straight above where it stands, then the switch.
+    let above = sent.iter().find_map(|m| match m {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(p) => Some((p.x, p.y, p.z)),
+        _ => None,
+    });
+    assert_eq!(above, Some((0.1, -0.2, -15.0)));
+    assert_eq!(set_mode_requests(&sent), 1, "{sent:?}");
+    // PX4 takes OFFBOARD and climbs: the take-off is done once up.
+    let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+    let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
+    v.handle_message(t(1.3), 1, &ack(set_mode, MavResult::MAV_RESULT_ACCEPTED));
+    v.handle_message(t(1.4), 1, &heartbeat(offboard, true));
+    at_15m(&mut v, 0.1, -0.2);
+    let (_, i) = drain(&mut v);
+    assert!(i.contains(&Input::Reached { seq: 9 }), "{i:?}");
+}
+
+#[test]
+fn a_take_off_px4_will_not_let_climb_is_disarmed_on_the_ground() {
+    let (mut v, mut sent) = taking_off();
+    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
+    v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
+    for k in 0..4 {
+        v.handle_timeout(t(0.75 + k as f64 * 0.05));
+        sent.extend(drain(&mut v).0);
+    }
+    assert_eq!(set_mode_requests(&sent), 1);
+    let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
+    v.handle_message(
+        t(1.0),
+        1,
+        &ack(set_mode, MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
+    );
+    let (m, i) = drain(&mut v);
+    assert!(matches!(&i[..], [Input::Rejected { seq: 9, .. }]), "{i:?}");
+    assert!(
+        m.iter().any(
+            |x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == arm && c.param1 == 0.0)
+        ),
+        "no disarm: {m:?}"
+    );
+}
+
+#[test]
+fn an_unanswered_command_is_retried_then_rejected() {
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    v.handle_message(t(0.0), 1, &heartbeat(0, true));
+    // Over the pad (the station is PX4's origin), 15 m up.
+    at_15m(&mut v, 0.02, -0.01);
+    drain(&mut v);
+    v.handle_command(t(0.0), &Command::Land { seq: 3 });
+    let mut sent = 0;
+    let mut rejected = false;
+    for k in 1..8 {
+        v.handle_message(t(k as f64 * 0.9), 1, &heartbeat(0, true));
+        v.handle_timeout(t(k as f64 * 1.01));
+        let (m, i) = drain(&mut v);
+        sent += m.iter().filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND)).count();
+        rejected |= i
+            .iter()
+            .any(|x| matches!(x, Input::Rejected { seq: 3, .. }));
+    }
+    assert_eq!(sent, 3, "the first send and two retries");
+    assert!(rejected);
+}
+#[test]
+fn a_repeated_land_goes_on_with_the_landing_under_way() {
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    v.handle_message(t(0.0), 1, &heartbeat(0, true));
+    at_15m(&mut v, 0.02, -0.01);
+    drain(&mut v);
+    v.handle_command(t(0.0), &Command::Land { seq: 3 });
+    let lands = |m: &[MavMessage]| {
+        m.iter()
+            .filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND))
+            .count()
+    };
+    let (m, _) = drain(&mut v);
+    assert_eq!(lands(&m), 1);
+    // PX4 acknowledges and lands; the core, not yet told, repeats.
+    v.handle_message(
+        t(0.2),
+        1,
+        &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_NAV_LAND,
+            result: MavResult::MAV_RESULT_ACCEPTED,
+            ..Default::default()
+        }),
+    );
+    v.handle_command(t(5.0), &Command::Land { seq: 4 });
+    let (m, _) = drain(&mut v);
+    assert_eq!(lands(&m), 0, "no second NAV_LAND");
+    assert!(!v.poll_log().is_some_and(|l| l.contains("settling")));
+    // On the ground and disarmed: the newer number is reached.
+    v.handle_message(t(9.0), 1, &heartbeat(0, false));
+    v.handle_message(
+        t(9.0),
+        1,
+        &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+        }),
+    );
+    let (_, i) = drain(&mut v);
+    assert!(
+        i.iter().any(|x| matches!(x, Input::Reached { seq: 4 })),
+        "{i:?}"
+    );
+}
+
+#[test]
+fn attitude_gives_the_heading_and_sys_status_the_battery_without_battery_status() {
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    v.handle_message(t(0.0), 1, &heartbeat(0, false));
+    assert_eq!(v.yaw_rad(), None);
+    // PX4 yaw 0 is north: pi/2 counter-clockwise from east.
+    v.handle_message(
+        t(0.1),
+        1,
+        &MavMessage::ATTITUDE(ATTITUDE_DATA {
+            yaw: 0.0,
+            ..Default::default()
+        }),
+    );
+    assert!((v.yaw_rad().expect("yaw") - std::f64::consts::FRAC_PI_2).abs() < 1e-9);
+    let _ = drain(&mut v);
+    let sys = MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+        battery_remaining: 64,
+        voltage_battery: 22_800,
+        current_battery: 1_250,
+        ..Default::default()
+    });
+    v.handle_message(t(0.2), 1, &sys);
+    let (_, inputs) = drain(&mut v);
+    assert!(
+        inputs.iter().any(|i| matches!(i, Input::Battery(b) if (b.soc - 0.64).abs() < 1e-9 && (b.voltage_v - 22.8).abs() < 1e-9)),
+        "{inputs:?}"
+    );
+    // Once BATTERY_STATUS is heard, SYS_STATUS no longer speaks for the pack.
+    v.handle_message(
+        t(0.3),
+        1,
+        &MavMessage::BATTERY_STATUS(BATTERY_STATUS_DATA {
+            battery_remaining: 63,
+            ..Default::default()
+        }),
+    );
+    let _ = drain(&mut v);
+    v.handle_message(t(0.4), 1, &sys);
+    let (_, inputs) = drain(&mut v);
+    assert!(
+        !inputs.iter().any(|i| matches!(i, Input::Battery(_))),
+        "{inputs:?}"
+    );
+}
+
+fn heartbeat_in(custom_mode: u32, status: MavState) -> MavMessage {
+    let MavMessage::HEARTBEAT(mut h) = heartbeat(custom_mode, true) else {
+        unreachable!()
+    };
+    h.system_status = status;
+    MavMessage::HEARTBEAT(h)
+}
+
+/// New mode-switch requests (a retransmission counts its confirmation up).
+fn set_mode_requests(m: &[MavMessage]) -> usize {
+    m.iter()
+        .filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE && c.confirmation == 0))
+        .count()
+}
+
+fn statustext(text: &str) -> MavMessage {
+    let mut t = STATUSTEXT_DATA::default();
+    for (k, b) in text.bytes().take(50).enumerate() {
+        t.text[k] = b;
+    }
+    t.severity = MavSeverity::MAV_SEVERITY_CRITICAL;
+    MavMessage::STATUSTEXT(t)
+}
+
+/// A vehicle in OFFBOARD at 15 m, PX4 local north `n`, east `e`.
+fn flying(c: VehicleConfig, n: f32, e: f32) -> Px4Vehicle {
+    let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+    let mut v = Px4Vehicle::new(c, t(0.0));
+    v.handle_message(
+        t(0.0),
+        1,
+        &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+    );
+    v.handle_message(
+        t(0.0),
+        1,
+        &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+            landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
+        }),
+    );
+    at_15m(&mut v, n, e);
+    drain(&mut v);
+    v
+}
+
+fn event(name: &str, args: &[u8]) -> MavMessage {
+    let mut e = EVENT_DATA {
+        id: super::events::event_id(name),
+        ..EVENT_DATA::default()
+    };
+    e.arguments[..args.len()].copy_from_slice(args);
+    MavMessage::EVENT(e)
+}
+
+fn autopilot_inputs(v: &mut Px4Vehicle) -> Vec<AutopilotStatus> {
+    drain(v)
+        .1
+        .into_iter()
+        .filter_map(|i| match i {
+            Input::Autopilot(a) => Some(a),
+            _ => None,
+        })
+        .collect()
+}
+
+#[test]
+fn px4s_events_name_the_cause_even_after_the_mode_change() {
+    let hold = (4 << 16) | (3 << 24);
+    let rtl = (4 << 16) | (5 << 24);
+    let mut v = flying(cfg(), 20.0, 10.0);
+    // A geofence breach: a generic failsafe into Hold, and the health
+    // report naming the fence only after the heartbeat shows Hold.
+    v.handle_message(
+        t(1.0),
+        1,
+        &event("commander_failsafe_enter_generic", &[0, 0, 4, 3, 5]),
+    );
+    v.handle_message(t(1.1), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+    let a = autopilot_inputs(&mut v);
+    assert!(
+        matches!(&a[..], [s] if s.mode == AutopilotMode::Hold && s.cause.is_none()
+            && s.detail.contains("Failsafe activated: switching to Hold")),
+        "{a:?}"
+    );
+    v.handle_message(
+        t(1.3),
+        1,
+        &event("check_gf_violation_max_hor_dist", &[1, 0, 0, 0, 7]),
+    );
+    let a = autopilot_inputs(&mut v);
+    assert!(
+        matches!(&a[..], [s] if s.mode == AutopilotMode::Hold && s.cause == Some(TakeoverCause::Geofence)),
+        "{a:?}"
+    );
+    // Said once: the same cause again reports nothing new.
+    v.handle_message(
+        t(1.5),
+        1,
+        &event("check_gf_violation_max_hor_dist", &[1, 0, 0, 0, 7]),
+    );
+    v.handle_message(t(1.6), 1, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+    assert!(autopilot_inputs(&mut v).is_empty());
+    // A failsafe that names its cause outweighs a check: low battery
+    // (reported at once, in Hold), then RTL.
+    v.handle_message(
+        t(2.0),
+        1,
+        &event("commander_failsafe_enter", &[0, 0, 4, 3, 6, 3]),
+    );
+    v.handle_message(t(2.1), 1, &heartbeat_in(rtl, MavState::MAV_STATE_CRITICAL));
+    let a = autopilot_inputs(&mut v);
+    assert!(
+        matches!(&a[..], [h, s] if h.mode == AutopilotMode::Hold
+            && h.cause == Some(TakeoverCause::LowBattery)
+            && s.mode == AutopilotMode::Return
+            && s.cause == Some(TakeoverCause::LowBattery)
+            && s.detail.contains("Low battery level: switching to RTL")),
+        "{a:?}"
+    );
+    // Events PX4 sends that name nothing change nothing.
+    v.handle_message(t(2.5), 1, &event("commander_arming_check_summary", &[0; 8]));
+    assert!(autopilot_inputs(&mut v).is_empty());
+}
+
+/// How a simulated precision landing ended.
+struct Landed {
+    /// NAV_LANDs sent.
+    lands: usize,
+    /// Where the vehicle came down (or was when NAV_LAND went).
+    at: DVec3,
+    /// The core was told the landing is done.
+    reached: bool,
+    log: Vec<String>,
+    /// The horizontal velocity commanded while the vehicle sat on the
+    /// pad, before PX4 disarmed.
+    on_pad: Vec<DVec2>,
+}
+
+/// A vehicle landed on a tag 0.3 m east of where its GPS puts the pad:
+/// it follows position setpoints at up to 1 m/s, and velocity setpoints
+/// in an estimate whose velocity is biased against the truth by a slow
+/// swing of `bias_mps` (as PX4 SITL's is), its position estimate the
+/// truth; on the ground, told to go down, it disarms a second later
+/// (PX4's land detector). `see(height)` says whether the camera finds
+/// the tag.
+fn precision_landing(see: impl Fn(f64) -> bool, bias_mps: f64) -> Landed {
+    let mut c = cfg();
+    c.precision = Some(Precision {
+        landing: LandingConfig::default(),
+        divert_offset_m: DVec2::new(3.0, 0.0),
+        trace: false,
+    });
+    let tag = c.station_m + DVec2::new(0.3, 0.0);
+    // Over the pad at 15 m (PX4 local: north 0, east 0).
+    let mut v = flying(c, 0.0, 0.0);
+    v.handle_command(t(0.0), &Command::Land { seq: 9 });
+    let mut p = DVec3::new(100.0, 50.0, 15.0);
+    let mut out = Landed {
+        lands: 0,
+        at: p,
+        reached: false,
+        log: Vec::new(),
+        on_pad: Vec::new(),
+    };
+    let mut est_v = DVec3::ZERO;
+    let mut pushing_since = None;
+    for k in 1..4000 {
+        let secs = f64::from(k) * 0.05;
+        let now = t(secs);
+        let bias = DVec3::new((secs / 1.3).sin(), (secs / 1.7).cos(), 0.0) * bias_mps;
+        match (v.velocity, v.setpoint) {
+            (Some(cmd), _) => {
+                est_v += (cmd - est_v) * 0.2;
+                let step = (est_v - bias) * 0.05;
+                // On the pad, it does not slide (SIH's ground holds it).
+                p += if p.z <= 0.0 {
+                    DVec3::new(0.0, 0.0, step.z)
+                } else {
+                    step
+                };
+            }
+            (None, Some(sp)) => {
+                let step = (sp - p).clamp_length_max(0.05);
+                p += step;
+                est_v = step / 0.05 + bias;
+            }
+            _ => est_v = bias,
+        }
+        p.z = p.z.max(0.0);
+        let [n, e, dn] = farm_to_ned(DVec2::new(100.0, 50.0), p);
+        let [vn, ve, vd] = farm_velocity_to_ned(est_v);
+        v.handle_message(
+            now,
+            1,
+            &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                x: n,
+                y: e,
+                z: dn,
+                vx: vn,
+                vy: ve,
+                vz: vd,
+                ..Default::default()
+            }),
+        );
+        // 0.1 s late, as a rendered frame's fix is.
+        if v.wants_tag() && see(p.z) && k % 2 == 0 {
+            let o = tag - p.truncate();
+            v.tag_fix(
+                t(secs - 0.1),
+                TagFix {
+                    offset_m: [o.x, o.y],
+                    height_m: p.z,
+                    age_s: 0.0,
+                },
+            );
+        }
+        v.handle_timeout(now);
+        if p.z <= 0.0
+            && let Some(c) = v.velocity
+        {
+            out.on_pad.push(c.truncate());
+        }
+        let (msgs, inputs) = drain(&mut v);
+        for m in msgs {
+            if matches!(&m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND && c.confirmation == 0)
+            {
+                out.lands += 1;
+                out.at = p;
+            }
+        }
+        out.log.extend(std::iter::from_fn(|| v.poll_log()));
+        if out.lands > 0 {
+            break;
+        }
+        if inputs
+            .iter()
+            .any(|i| matches!(i, Input::Reached { seq: 9 }))
+        {
+            out.reached = true;
+            break;
+        }
+        let pushing = p.z <= 0.0 && v.velocity.is_some_and(|c| c.z < -0.5);
+        pushing_since = if pushing {
+            pushing_since.or(Some(secs))
+        } else {
+            None
+        };
+        if pushing_since.is_some_and(|s0| secs - s0 >= 1.0) {
+            out.at = p;
+            v.handle_message(
+                now,
+                1,
+                &heartbeat(u32::from(px4_mode::OFFBOARD) << 16, false),
+            );
+            v.handle_message(
+                now,
+                1,
+                &MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                    vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                    landed_state: MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                }),
+            );
+        }
+    }
+    out
+}
+
+#[test]
+fn a_precision_landing_steers_onto_the_tag_and_touches_down_under_offboard() {
+    for bias in [0.0, 0.4] {
+        let l = precision_landing(|h| h < 4.0, bias);
+        assert!(l.reached, "bias {bias}: {:?}", l.log);
+        assert_eq!(l.lands, 0, "no NAV_LAND: {:?}", l.log);
+        let tag = DVec2::new(100.3, 50.0);
+        let off = l.at.truncate().distance(tag);
+        assert!(
+            off < 0.05,
+            "bias {bias}: down {off:.3} m from the tag; {:?}",
+            l.log
+        );
+        assert!(
+            l.log.iter().any(|x| x.contains("touching down 0.0")),
+            "{:?}",
+            l.log
+        );
+    }
+}
+
+/// PX4's local position every 20 ms where GUARD lands on the tag (the
+/// servo's fits need the estimates), every 100 ms otherwise.
+#[test]
+fn the_local_position_comes_faster_for_a_precision_landing() {
+    let interval = |precision: bool| {
+        let mut c = cfg();
+        if precision {
+            c.precision = Some(Precision {
+                landing: LandingConfig::default(),
+                divert_offset_m: DVec2::new(3.0, 0.0),
+                trace: false,
+            });
+        }
+        let mut v = Px4Vehicle::new(c, t(0.0));
+        let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+        v.handle_message(
+            t(0.0),
+            1,
+            &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+        );
+        let asked: Vec<f32> = drain(&mut v)
+            .0
+            .iter()
+            .filter_map(|m| match m {
+                MavMessage::COMMAND_LONG(c)
+                    if c.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL && c.param1 == 32.0 =>
+                {
+                    Some(c.param2)
+                }
+                _ => None,
+            })
+            .collect();
+        asked
+    };
+    assert_eq!(interval(true), vec![20_000.0]);
+    assert_eq!(interval(false), vec![100_000.0]);
+}
+
+/// On the pad the servo no longer steers: the touchdown holds the
+/// correction it began with (the camera, too close to the tag, and
+/// PX4's estimate meeting the ground would make any command of it).
+#[test]
+fn on_the_pad_the_touchdown_holds_what_it_began_with() {
+    let l = precision_landing(|h| h < 4.0, 0.4);
+    assert!(l.reached, "{:?}", l.log);
+    assert!(
+        l.on_pad.len() >= 5,
+        "{} commands on the pad",
+        l.on_pad.len()
+    );
+    // The first may still be the servo's, from just above the pad.
+    let held = l.on_pad[l.on_pad.len() - 1];
+    for c in &l.on_pad[2..] {
+        assert!((*c - held).length() < 1e-9, "{:?}", l.on_pad);
+    }
+}
+
+#[test]
+fn a_tag_never_seen_ends_on_the_safe_spot_beside_the_dock() {
+    let l = precision_landing(|_| false, 0.0);
+    assert_eq!(l.lands, 1, "{:?}", l.log);
+    assert!(
+        l.at.truncate().distance(DVec2::new(103.0, 50.0)) < 0.31,
+        "{:?}",
+        l.at
+    );
+    assert!(
+        l.log
+            .iter()
+            .any(|x| x.contains("safe spot beside the dock")),
+        "{:?}",
+        l.log
+    );
+    assert!(
+        l.log.iter().filter(|x| x.contains("aborted")).count() >= 2,
+        "{:?}",
+        l.log
+    );
+}
+
+#[test]
+fn long_statustexts_are_put_together_from_their_chunks() {
+    let chunk = |id: u16, seq: u8, text: &str| {
+        let MavMessage::STATUSTEXT(mut t) = statustext(text) else {
+            unreachable!()
+        };
+        t.id = id;
+        t.chunk_seq = seq;
+        MavMessage::STATUSTEXT(t)
+    };
+    let mut v = Px4Vehicle::new(cfg(), t(0.0));
+    drain(&mut v);
+    let first = "Arming denied: Resolve system health failures firs";
+    assert_eq!(first.len(), 50);
+    v.handle_message(t(0.1), 1, &chunk(7, 0, first));
+    v.handle_message(t(0.2), 1, &chunk(7, 1, "t"));
+    let logs: Vec<String> = std::iter::from_fn(|| v.poll_log()).collect();
+    assert!(
+        logs.iter()
+            .any(|l| l.contains("Arming denied: Resolve system health failures first")),
+        "{logs:?}"
+    );
+    assert!(!logs.iter().any(|l| l.ends_with("firs")), "{logs:?}");
+}
+
+#[test]
+fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
+    let offboard = u32::from(px4_mode::OFFBOARD) << 16;
+    let land = (4 << 16) | (6 << 24);
+    let hold = (4 << 16) | (3 << 24);
+    let mut v = flying(cfg(), 20.0, 10.0);
+    // PX4's failsafe: "Failsafe activated", then AUTO.LAND, CRITICAL.
+    v.handle_message(t(1.0), 1, &statustext("Failsafe activated"));
+    v.handle_message(t(1.1), 1, &heartbeat_in(land, MavState::MAV_STATE_CRITICAL));
+    let (_, i) = drain(&mut v);
+    assert!(
+        matches!(&i[..], [Input::Autopilot(a)] if a.mode == AutopilotMode::Land && a.failsafe && a.detail.contains("Failsafe activated")),
+        "{i:?}"
+    );
+    assert!(v.failsafe());
+    // A late GoTo of the core's (sent before it heard) is refused at
+    // once, and nothing asks PX4 for OFFBOARD, however long it runs.
+    v.handle_command(
+        t(1.2),
+        &Command::GoTo {
+            seq: 5,
+            target_m: [50.0, 50.0, 15.0],
+            speed_mps: 5.0,
+        },
+    );
+    let (_, i) = drain(&mut v);
+    assert!(
+        matches!(&i[..], [Input::Rejected { seq: 5, reason }] if reason.contains("AUTO.LAND")),
+        "{i:?}"
+    );
+    v.handle_command(t(1.3), &Command::Release);
+    let mut sent = Vec::new();
+    for k in 0..100 {
+        v.handle_timeout(t(1.3 + 0.05 * f64::from(k)));
+        sent.extend(drain(&mut v).0);
+    }
+    assert_eq!(set_mode_requests(&sent), 0);
+    assert!(
+        !sent
+            .iter()
+            .any(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
+    );
+    // PX4 holds instead (say after a link loss): the core engages once.
+    v.handle_message(t(7.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_ACTIVE));
+    let (_, i) = drain(&mut v);
+    // (The link timed out meanwhile: PX4's mode comes before its return.)
+    assert!(
+        matches!(&i[..], [Input::Autopilot(a), Input::LinkRestored] if a.mode == AutopilotMode::Hold && !a.failsafe),
+        "{i:?}"
+    );
+    v.handle_command(t(7.1), &Command::Engage { seq: 6 });
+    let mut sent = Vec::new();
+    for k in 0..40 {
+        v.handle_timeout(t(7.1 + 0.05 * f64::from(k)));
+        sent.extend(drain(&mut v).0);
+    }
+    assert_eq!(
+        set_mode_requests(&sent),
+        1,
+        "one switch, after the setpoints"
+    );
+    let first_sp = sent
+        .iter()
+        .position(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)));
+    let switch = sent.iter().position(
+        |x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE),
+    );
+    assert!(first_sp < switch);
+    // The hold point is where PX4 is (NED 20 N, 10 E, 15 up).
+    if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)) = sent.get(first_sp.unwrap_or(0)) {
+        assert_eq!((sp.x, sp.y, sp.z), (20.0, 10.0, -15.0));
+    }
+    v.handle_message(
+        t(9.2),
+        1,
+        &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_DO_SET_MODE,
+            result: MavResult::MAV_RESULT_ACCEPTED,
+            progress: 0,
+            result_param2: 0,
+            target_system: 255,
+            target_component: 190,
+        }),
+    );
+    v.handle_message(
+        t(9.5),
+        1,
+        &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
+    );
+    let (_, i) = drain(&mut v);
+    assert!(i.contains(&Input::Reached { seq: 6 }), "{i:?}");
+    // PX4 leaves OFFBOARD again: the grant was used up.
+    v.handle_message(
+        t(10.0),
+        1,
+        &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL),
+    );
+    v.handle_command(
+        t(10.1),
+        &Command::GoTo {
+            seq: 7,
+            target_m: [50.0, 50.0, 15.0],
+            speed_mps: 5.0,
+        },
+    );
+    let mut sent = Vec::new();
+    for k in 0..60 {
+        v.handle_timeout(t(10.1 + 0.05 * f64::from(k)));
+        sent.extend(drain(&mut v).0);
+    }
+    assert_eq!(set_mode_requests(&sent), 0);
+    // The core asks PX4 to return by itself: NAV_RETURN_TO_LAUNCH.
+    v.handle_command(t(14.0), &Command::ReturnHome { seq: 8 });
+    let (m, _) = drain(&mut v);
+    assert!(m.iter().any(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH)));
+    v.handle_message(
+        t(14.2),
+        1,
+        &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+            command: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            result: MavResult::MAV_RESULT_ACCEPTED,
+            progress: 0,
+            result_param2: 0,
+            target_system: 255,
+            target_component: 190,
+        }),
+    );
+    let (_, i) = drain(&mut v);
+    assert!(i.contains(&Input::Reached { seq: 8 }), "{i:?}");
+}
+
+#[test]
+fn px4_modes_and_texts_map_onto_the_cores_terms() {
+    assert_eq!(autopilot_mode(6 << 16), AutopilotMode::Guided);
+    assert_eq!(autopilot_mode((4 << 16) | (3 << 24)), AutopilotMode::Hold);
+    assert_eq!(autopilot_mode((4 << 16) | (5 << 24)), AutopilotMode::Return);
+    assert_eq!(autopilot_mode((4 << 16) | (6 << 24)), AutopilotMode::Land);
+    assert_eq!(autopilot_mode(2 << 16), AutopilotMode::Manual);
+    assert_eq!(autopilot_mode(3 << 16), AutopilotMode::Manual);
+    assert_eq!(autopilot_mode(9 << 16), AutopilotMode::Other);
+    assert_eq!(
+        cause_in_text("Geofence violated"),
+        Some(TakeoverCause::Geofence)
+    );
+    assert_eq!(
+        cause_in_text("Low battery level! Return advised"),
+        Some(TakeoverCause::LowBattery)
+    );
+    assert_eq!(
+        cause_in_text("Pilot took over using sticks"),
+        Some(TakeoverCause::Pilot)
+    );
+    assert_eq!(
+        cause_in_text("No connection to the offboard"),
+        Some(TakeoverCause::LinkLoss)
+    );
+    assert_eq!(
+        cause_in_text("GPS signal lost"),
+        Some(TakeoverCause::PositionLoss)
+    );
+    assert_eq!(cause_in_text("Failsafe activated"), None);
+}
