@@ -87,7 +87,9 @@ pub struct StationConfig {
     pub listen: SocketAddr,
     /// The operators' tokens.
     pub tokens: Tokens,
-    /// Append every command (accepted or refused) here, one JSON a line.
+    /// Append commands here, one JSON a line: every accepted one, and
+    /// refusals as [`Limits::refusals`] lets them be listed (the rest in a
+    /// summary line a window).
     pub command_log: Option<PathBuf>,
     /// Serve HTTPS with this identity (else plain HTTP).
     pub tls: Option<TlsIdentity>,
