@@ -322,9 +322,9 @@ fn bad_station_arguments_are_refused_with_a_reason() {
     }
 }
 
-/// Reads `guard serve`'s stderr until it says where it listens (or ends);
-/// what it said, then the child.
-fn serve_until_listening(args: &[&str], env: &[(&str, &str)]) -> (String, Child) {
+/// What `guard serve` says on stderr up to where it listens (or until it
+/// ends); then it is stopped.
+fn said_at_start(args: &[&str], env: &[(&str, &str)]) -> String {
     let mut cmd = Command::new(common::guard_bin());
     cmd.args(args).stderr(Stdio::piped());
     for (k, v) in env {
@@ -341,8 +341,7 @@ fn serve_until_listening(args: &[&str], env: &[(&str, &str)]) -> (String, Child)
         }
         line.clear();
     }
-    std::thread::spawn(move || for _ in err.lines() {});
-    (said, child)
+    said
 }
 
 #[test]
@@ -362,12 +361,10 @@ fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up()
         "1",
     ];
     let env = [("GUARD_STATION_TOKEN", TOKEN)];
-    let (said, mut child) = serve_until_listening(
+    let said = said_at_start(
         &[&base[..], &["--listen", "0.0.0.0:0", "--tls-dir", tls_dir]].concat(),
         &env,
     );
-    let _ = child.kill();
-    let _ = child.wait();
     assert!(said.contains("station: https://0.0.0.0:"), "{said}");
     assert!(said.contains("made now and kept in"), "{said}");
     let pin = said
@@ -377,17 +374,15 @@ fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up()
         .expect("a pin")
         .to_string();
     // The next start keeps the certificate, and so the pin.
-    let (again, mut child) = serve_until_listening(
+    let again = said_at_start(
         &[&base[..], &["--listen", "0.0.0.0:0", "--tls-dir", tls_dir]].concat(),
         &env,
     );
-    let _ = child.kill();
-    let _ = child.wait();
     assert!(
         again.contains(&pin) && !again.contains("made now"),
         "{again}"
     );
-    let (plain, mut child) = serve_until_listening(
+    let plain = said_at_start(
         &[
             &base[..],
             &["--listen", "0.0.0.0:0", "--insecure-plain-http"],
@@ -395,8 +390,6 @@ fn beyond_loopback_the_station_speaks_tls_unless_told_what_plain_http_gives_up()
         .concat(),
         &env,
     );
-    let _ = child.kill();
-    let _ = child.wait();
     assert!(
         plain.contains("WARNING: plain HTTP") && plain.contains("station: http://0.0.0.0:"),
         "{plain}"
@@ -427,7 +420,7 @@ fn tokens_come_from_a_private_file_or_the_environment_and_a_report_never_follows
     );
     assert!(!err.contains(TOKEN), "{err}");
     std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).expect("chmod");
-    let (said, mut child) = serve_until_listening(
+    let said = said_at_start(
         &[
             "serve",
             "--farm",
@@ -443,8 +436,6 @@ fn tokens_come_from_a_private_file_or_the_environment_and_a_report_never_follows
         ],
         &[],
     );
-    let _ = child.kill();
-    let _ = child.wait();
     assert!(
         said.contains("station: http://127.0.0.1:") && !said.contains("station token"),
         "{said}"
