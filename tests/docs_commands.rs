@@ -190,11 +190,9 @@ fn kind(ws: &[String], vars: &BTreeMap<String, String>) -> Kind {
         return Kind::Other;
     };
     if ws.len() == 1
-        && let Some((k, v)) = first.split_once('=')
-        && !k.is_empty()
-        && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
+        && let Some((k, v)) = assignment(first)
     {
-        return Kind::Set(k.to_string(), v.to_string());
+        return Kind::Set(k, v);
     }
     match first.as_str() {
         "./target/release/guard" | "guard" => Kind::Guard(ws[1..].to_vec()),

@@ -341,6 +341,8 @@ fn said_at_start(args: &[&str], env: &[(&str, &str)]) -> String {
         }
         line.clear();
     }
+    let _ = child.kill();
+    let _ = child.wait();
     said
 }
 

@@ -378,17 +378,17 @@ where
 {
     let service = hyper::service::service_fn(|mut req: Request<Incoming>| {
         let busy = slot.busy();
-        let hosts = s.app.hosts.clone();
+        let app = s.app.clone();
         let mut router = s.router.clone();
         req.extensions_mut().insert(ConnectInfo(peer));
         async move {
             let _busy = busy;
-            // Commands check the origin themselves, so that a refusal is logged.
-            let strict = req.uri().path() == "/api/live";
-            let checked = if req.uri().path() == "/api/command" {
-                hosts.check(req.headers(), false)
-            } else {
-                hosts.check(req.headers(), strict)
+            let checked = match req.uri().path() {
+                // A command checks its Host and Origin itself, so that the
+                // refusal is logged like any other.
+                "/api/command" => Ok(()),
+                "/api/live" => app.hosts.check(req.headers(), true),
+                _ => app.hosts.check(req.headers(), false),
             };
             let mut resp = match checked {
                 Ok(()) => match router.call(req).await {

@@ -109,7 +109,7 @@ pub fn load(source: &TlsSource) -> Result<TlsIdentity, TlsError> {
         .with_safe_default_protocol_versions()
         .map_err(|e| TlsError::Identity(e.to_string()))?
         .with_no_client_auth()
-        .with_single_cert(chain.clone(), key)
+        .with_single_cert(chain, key)
         .map_err(|e| TlsError::Identity(e.to_string()))?;
     config.alpn_protocols = vec![b"http/1.1".to_vec()];
     let describe = if made {
