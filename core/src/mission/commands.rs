@@ -164,6 +164,26 @@ impl<P: Policy> Mission<P> {
         self.give_up_command(now);
     }
 
+    /// The command in flight is past its deadline: sent again (once the
+    /// link is up), or given up after `command_retries`.
+    pub(super) fn command_overdue(&mut self, now: Timestamp) {
+        let Some(p) = &self.pending else { return };
+        if !self.link_up {
+            return;
+        }
+        if !p.sent {
+            self.resend_pending(now);
+        } else if p.tries < self.cfg.command_retries {
+            if let Some(p) = &mut self.pending {
+                p.tries += 1;
+                p.sent = false;
+            }
+            self.resend_pending(now);
+        } else {
+            self.give_up_command(now);
+        }
+    }
+
     pub(super) fn give_up_command(&mut self, now: Timestamp) {
         let Some(p) = self.pending.take() else { return };
         match (self.phase, &p.cmd) {

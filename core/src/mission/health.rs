@@ -45,6 +45,24 @@ impl<P: Policy> Mission<P> {
         }
     }
 
+    /// No frames for `detector_timeout_s`: a fault, and the detector is
+    /// restarted (once, until it is heard again).
+    pub(super) fn detector_silent(&mut self) {
+        if self.detector_fault || !self.cfg.require_detector {
+            return;
+        }
+        self.detector_fault = true;
+        self.events.push_back(Event::Fault {
+            fault: Fault::DetectorSilent,
+            detail: format!(
+                "no frames for {:.0} s; restarting it",
+                self.cfg.detector_timeout_s
+            ),
+        });
+        self.commands.push_back(Command::Detector { on: false });
+        self.commands.push_back(Command::Detector { on: true });
+    }
+
     pub(super) fn on_detector_alive(&mut self, now: Timestamp) {
         self.detector_seen = now;
         if self.detector_fault {

@@ -23,7 +23,8 @@
 //! before the policy), `patrol`, `deter` (deterrence), `dock` (take-off,
 //! docking, charging), `autopilot` (what the flight controller does on its
 //! own), `health` (GPS, the detector), `commands` (to the vehicle, and
-//! their results). Helpers they share are `pub(super)`; fields stay here.
+//! their results), `timers` (every deadline, one `enum`). Helpers they
+//! share are `pub(super)`; fields stay here.
 //!
 //! Several drones: one mission per drone, each with its station and tour.
 //! A herd belongs to the drone whose tour waypoint is nearest to it; a drone
@@ -49,6 +50,7 @@ mod health;
 mod patrol;
 mod queries;
 mod shield;
+mod timers;
 
 pub use assignment::Assignment;
 pub use charge::{ChargeConfig, ChargeManager, ChargeNote, PackSpec};
@@ -68,6 +70,7 @@ use crate::vision::{GroundFilter, TrackId, Tracker};
 use glam::DVec2;
 use std::cell::RefCell;
 use std::collections::{BTreeMap, VecDeque};
+use timers::Timer;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
@@ -453,138 +456,31 @@ impl<P: Policy> Mission<P> {
         self.try_take_off(now);
     }
 
-    /// When [`Mission::handle_timeout`] should next be called: always
-    /// later than the latest time handed in, so a driver cannot spin.
+    /// When [`Mission::handle_timeout`] should next be called: the
+    /// earliest [`Timer`] set, always later than the latest time handed
+    /// in, so a driver cannot spin.
     pub fn poll_timeout(&self) -> Option<Timestamp> {
-        let mut t: Option<Timestamp> = None;
-        let floor = self.last_now;
-        let mut at = |x: Timestamp| {
-            if x > floor {
-                t = Some(t.map_or(x, |y: Timestamp| y.min(x)));
-            }
-        };
-        if let Some(p) = &self.pending {
-            at(p.deadline);
-        }
-        match self.phase {
-            Phase::Docked => {
-                if let Some((dusk, _)) = self.window {
-                    at(dusk);
-                }
-                if let Some(r) = self.takeoff_retry_at {
-                    at(r);
-                }
-                if let Some(r) = self.charge_retry_at {
-                    at(r);
-                }
-            }
-            Phase::Yielded => {
-                if let Some(x) = self.takeover_due() {
-                    at(x);
-                }
-            }
-            Phase::Airborne => {
-                at(self.detector_seen + Duration::from_secs_f64(self.cfg.detector_timeout_s));
-                if self.detector_fault {
-                    at(self.detector_seen
-                        + Duration::from_secs_f64(2.0 * self.cfg.detector_timeout_s));
-                }
-                if let Some(s) = self.gps_bad_since {
-                    at(s + Duration::from_secs_f64(self.cfg.gps_hold_s));
-                }
-                if let Some(c) = self.pause_check.filter(|_| self.paused) {
-                    at(c);
-                }
-                if let Activity::Deter { since, track, .. } = self.activity {
-                    at(since + Duration::from_secs_f64(self.cfg.deter_max_s));
-                    // Tracks expire: check for a lost herd.
-                    if let Some(t) = self.tracker.get(track) {
-                        at(t.last_seen
-                            + Duration::from_secs_f64(self.cfg.tracker.max_age_s)
-                            + Duration(1));
-                    }
-                    if let Some((_, dawn)) = self.window {
-                        at(dawn
-                            - Duration::from_secs_f64(
-                                self.home_time_s(self.at) + self.cfg.dawn_margin_s,
-                            ));
-                    }
-                }
-            }
-            _ => {}
-        }
-        t
+        Timer::ALL
+            .into_iter()
+            .filter_map(|timer| self.deadline(timer))
+            .filter(|&t| t > self.last_now)
+            .min()
     }
 
-    /// Time passed: act on whatever is due. Safe to call at any time.
+    /// Time passed: the timers due fire in [`Timer::ALL`]'s order, then
+    /// the rules that depend on time are checked again. Safe to call at
+    /// any time.
     pub fn handle_timeout(&mut self, now: Timestamp) {
         if let Some(r) = &mut self.recording {
             r.push_back(record::Record::Call(record::Call::Timeout { t_us: now.0 }));
         }
         self.last_now = self.last_now.max(now);
-        if let Some(p) = &self.pending
-            && now >= p.deadline
-        {
-            if !p.sent && self.link_up {
-                self.resend_pending(now);
-            } else if self.link_up {
-                let tries = p.tries;
-                if tries < self.cfg.command_retries {
-                    if let Some(p) = &mut self.pending {
-                        p.tries += 1;
-                        p.sent = false;
-                    }
-                    self.resend_pending(now);
-                } else {
-                    self.give_up_command(now);
-                }
+        for timer in Timer::ALL {
+            if self.expired(timer, now) {
+                self.on_timer(timer, now);
             }
         }
-        if let Some(r) = self.charge_retry_at
-            && now >= r
-            && self.phase == Phase::Docked
-        {
-            self.start_charge(now);
-        }
-        if self.phase == Phase::Yielded && self.pending.is_none() {
-            self.takeover_timeout(now);
-        }
-        if self.phase == Phase::Airborne {
-            let silent = now.since(self.detector_seen)
-                >= Duration::from_secs_f64(self.cfg.detector_timeout_s);
-            if silent && !self.detector_fault && self.cfg.require_detector {
-                self.detector_fault = true;
-                self.events.push_back(Event::Fault {
-                    fault: Fault::DetectorSilent,
-                    detail: format!(
-                        "no frames for {:.0} s; restarting it",
-                        self.cfg.detector_timeout_s
-                    ),
-                });
-                self.commands.push_back(Command::Detector { on: false });
-                self.commands.push_back(Command::Detector { on: true });
-            }
-            self.tracker.expire(now);
-            if let Activity::Deter { .. } = self.activity {
-                if let Some(r) = self.shield(now) {
-                    self.start_return(now, r);
-                } else {
-                    self.check_deterrence(now);
-                }
-            }
-            if self.holding
-                && let Some(s) = self.gps_bad_since
-                && now.since(s) >= Duration::from_secs_f64(self.cfg.gps_hold_s)
-            {
-                // Waited long enough: finish the segment and go home.
-                self.start_return(now, ReturnReason::Gps);
-                self.resume_from_hold(now);
-            }
-            if self.target.is_none() && !self.holding && self.pending.is_none() {
-                self.advance(now);
-            }
-        }
-        self.try_take_off(now);
+        self.recheck(now);
     }
 }
 

@@ -190,4 +190,27 @@ impl Px4Vehicle {
             _ => {}
         }
     }
+
+    /// The command in flight has had no COMMAND_ACK in `ack_timeout_s`:
+    /// sent again (its confirmation counting the tries), or refused after
+    /// `retries`.
+    pub(super) fn ack_overdue(&mut self, now: Timestamp) {
+        let Some(p) = &self.pending else { return };
+        if p.tries < self.cfg.retries {
+            let mut p = p.clone();
+            p.tries += 1;
+            p.sent_at = now;
+            p.cmd.confirmation = p.tries.min(255) as u8;
+            self.out.push_back(MavMessage::COMMAND_LONG(p.cmd.clone()));
+            self.pending = Some(p);
+        } else {
+            let (cmd, seq) = (p.cmd.command, p.for_seq);
+            self.pending = None;
+            self.refused(
+                now,
+                seq,
+                format!("{cmd:?}: no answer after {} tries", self.cfg.retries + 1),
+            );
+        }
+    }
 }

@@ -40,14 +40,17 @@ use guard_core::mission::{
 use guard_core::time::{Duration, Timestamp};
 use mavlink::dialects::common::*;
 use std::collections::VecDeque;
+use timers::Timer;
 
 mod autopilot;
 mod commands;
+mod link;
 mod offboard;
 mod precision;
 mod telemetry;
 #[cfg(test)]
 mod tests;
+mod timers;
 mod upload;
 
 /// PX4's main modes (custom_mode bits 16..24).
@@ -824,139 +827,21 @@ impl Px4Vehicle {
         }
     }
 
-    /// When [`Px4Vehicle::handle_timeout`] is next due.
+    /// When [`Px4Vehicle::handle_timeout`] is next due: the earliest
+    /// [`Timer`] set (our heartbeat always is).
     pub fn poll_timeout(&self) -> Timestamp {
-        let mut t = self.next_heartbeat;
-        if self.setpoint.is_some() {
-            t = t.min(self.next_setpoint);
-        }
-        if let Some(l) = &self.landing {
-            t = t.min(l.next);
-        }
-        if let Some(p) = &self.pending {
-            t = t.min(p.sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s));
-        }
-        if let Some(h) = self.last_heartbeat
-            && self.link_up
-        {
-            t = t.min(h + Duration::from_secs_f64(self.cfg.heartbeat_timeout_s));
-        }
-        for u in [self.fence, self.mission] {
-            if let Upload::Sending { sent_at, .. } = u {
-                t = t.min(sent_at + Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0));
-            }
-        }
-        t
+        Timer::ALL
+            .into_iter()
+            .filter_map(|timer| self.deadline(timer))
+            .min()
+            .unwrap_or(self.next_heartbeat)
     }
 
-    /// Time passed.
+    /// Time passed: the timers due fire, in [`Timer::ALL`]'s order.
     pub fn handle_timeout(&mut self, now: Timestamp) {
-        if now >= self.next_heartbeat {
-            self.out.push_back(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
-            self.next_heartbeat = now + Duration::from_secs(1);
-        }
-        if let Some(h) = self.last_heartbeat
-            && self.link_up
-            && now.since(h) > Duration::from_secs_f64(self.cfg.heartbeat_timeout_s)
-        {
-            self.link_up = false;
-            // GUARD cannot see: its setpoints stop, so that PX4's own
-            // offboard-loss failsafe takes the vehicle (even when only PX4's
-            // side of the link failed), and only the core's decision takes
-            // it back.
-            self.setpoint = None;
-            self.offboard_grant = false;
-            self.say(format!(
-                "no heartbeat from PX4 for {:.1} s: setpoints stopped",
-                self.cfg.heartbeat_timeout_s
-            ));
-            self.inputs.push_back(Input::LinkLost);
-        }
-        self.landing_step(now);
-        if self.setpoint.is_some() && now >= self.next_setpoint {
-            self.send_setpoint();
-            self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
-            if let Task::TakeOff {
-                seq, armed: false, ..
-            } = self.task
-                && self.pending.is_none()
-                && self.setpoints_sent >= 10
-                && self.link_up
-            {
-                self.say("arming".into());
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-                    [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-                    Some(seq),
-                );
-            }
-            let want_offboard = matches!(
-                self.task,
-                Task::TakeOff { armed: true, .. } | Task::GoTo { .. } | Task::Engage { .. }
-            );
-            if want_offboard
-                && self.offboard_grant
-                && !self.in_offboard()
-                && self.pending.is_none()
-                && self.setpoints_sent >= 10
-                && self.link_up
-            {
-                self.say("switching to OFFBOARD".into());
-                let seq = match self.task {
-                    Task::TakeOff { seq, .. } | Task::GoTo { seq, .. } | Task::Engage { seq } => {
-                        Some(seq)
-                    }
-                    _ => None,
-                };
-                self.command(
-                    now,
-                    MavCmd::MAV_CMD_DO_SET_MODE,
-                    [1.0, f32::from(px4_mode::OFFBOARD), 0.0, 0.0, 0.0, 0.0, 0.0],
-                    seq,
-                );
-            }
-        }
-        if let Some(p) = &self.pending
-            && now.since(p.sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s)
-        {
-            if p.tries < self.cfg.retries {
-                let mut p = p.clone();
-                p.tries += 1;
-                p.sent_at = now;
-                p.cmd.confirmation = p.tries.min(255) as u8;
-                self.out.push_back(MavMessage::COMMAND_LONG(p.cmd.clone()));
-                self.pending = Some(p);
-            } else {
-                let (cmd, seq) = (p.cmd.command, p.for_seq);
-                self.pending = None;
-                self.refused(
-                    now,
-                    seq,
-                    format!("{cmd:?}: no answer after {} tries", self.cfg.retries + 1),
-                );
-            }
-        }
-        for kind in [
-            MavMissionType::MAV_MISSION_TYPE_FENCE,
-            MavMissionType::MAV_MISSION_TYPE_MISSION,
-        ] {
-            if let Upload::Sending { sent_at, tries } = *self.upload_mut(kind)
-                && now.since(sent_at) >= Duration::from_secs_f64(self.cfg.ack_timeout_s * 2.0)
-            {
-                if tries < self.cfg.retries {
-                    self.send_count(kind, now, tries + 1);
-                } else {
-                    *self.upload_mut(kind) = Upload::Refused;
-                    self.say(format!("{} upload: no answer", Self::upload_name(kind)));
-                }
+        for timer in Timer::ALL {
+            if self.expired(timer, now) {
+                self.on_timer(timer, now);
             }
         }
     }

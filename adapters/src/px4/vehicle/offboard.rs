@@ -1,6 +1,8 @@
 //! Offboard setpoints: started before asking for OFFBOARD (as PX4
-//! requires) and streamed at 20 Hz, positions or the landing's velocities.
-//! It never switches PX4's mode by itself.
+//! requires) and streamed at 20 Hz, positions or the landing's velocities;
+//! once ten went out, a take-off's arming and the switch to OFFBOARD. It
+//! asks for OFFBOARD only with a grant (one per take-off or `Engage`),
+//! never on its own.
 
 use super::*;
 
@@ -63,5 +65,52 @@ impl Px4Vehicle {
 
     pub(super) fn in_offboard(&self) -> bool {
         ((self.custom_mode >> 16) & 0xFF) as u8 == px4_mode::OFFBOARD
+    }
+
+    /// The next setpoint is due; once ten went out, a take-off's arming
+    /// and then the switch to OFFBOARD (with a grant) follow.
+    pub(super) fn setpoint_due(&mut self, now: Timestamp) {
+        self.send_setpoint();
+        self.next_setpoint = now + Duration::from_secs_f64(1.0 / self.cfg.setpoint_hz);
+        if let Task::TakeOff {
+            seq, armed: false, ..
+        } = self.task
+            && self.pending.is_none()
+            && self.setpoints_sent >= 10
+            && self.link_up
+        {
+            self.say("arming".into());
+            self.command(
+                now,
+                MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+                [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                Some(seq),
+            );
+        }
+        let want_offboard = matches!(
+            self.task,
+            Task::TakeOff { armed: true, .. } | Task::GoTo { .. } | Task::Engage { .. }
+        );
+        if want_offboard
+            && self.offboard_grant
+            && !self.in_offboard()
+            && self.pending.is_none()
+            && self.setpoints_sent >= 10
+            && self.link_up
+        {
+            self.say("switching to OFFBOARD".into());
+            let seq = match self.task {
+                Task::TakeOff { seq, .. } | Task::GoTo { seq, .. } | Task::Engage { seq } => {
+                    Some(seq)
+                }
+                _ => None,
+            };
+            self.command(
+                now,
+                MavCmd::MAV_CMD_DO_SET_MODE,
+                [1.0, f32::from(px4_mode::OFFBOARD), 0.0, 0.0, 0.0, 0.0, 0.0],
+                seq,
+            );
+        }
     }
 }

@@ -113,4 +113,18 @@ impl Px4Vehicle {
             tries,
         };
     }
+
+    /// An upload's answer is overdue: its count is sent again, or the
+    /// upload is refused after `retries`.
+    pub(super) fn upload_overdue(&mut self, kind: MavMissionType, now: Timestamp) {
+        let Upload::Sending { tries, .. } = *self.upload_mut(kind) else {
+            return;
+        };
+        if tries < self.cfg.retries {
+            self.send_count(kind, now, tries + 1);
+        } else {
+            *self.upload_mut(kind) = Upload::Refused;
+            self.say(format!("{} upload: no answer", Self::upload_name(kind)));
+        }
+    }
 }
