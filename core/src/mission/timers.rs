@@ -85,8 +85,9 @@ impl<P: Policy> Mission<P> {
                     None
                 }
             }
-            Timer::DetectorSilent => airborne
-                .then(|| self.detector_seen + secs(self.cfg.detector_timeout_s)),
+            Timer::DetectorSilent => {
+                airborne.then(|| self.detector_seen + secs(self.cfg.detector_timeout_s))
+            }
             Timer::DetectorDead => (airborne && self.detector_fault)
                 .then(|| self.detector_seen + secs(2.0 * self.cfg.detector_timeout_s)),
             Timer::GpsHold => self
@@ -98,9 +99,9 @@ impl<P: Policy> Mission<P> {
             Timer::HerdLost => deter
                 .and_then(|(_, track)| self.tracker.get(track))
                 .map(|t| t.last_seen + secs(self.cfg.tracker.max_age_s) + Duration(1)),
-            Timer::DeterDawn => deter.and(self.window).map(|(_, dawn)| {
-                dawn - secs(self.home_time_s(self.at) + self.cfg.dawn_margin_s)
-            }),
+            Timer::DeterDawn => deter
+                .and(self.window)
+                .map(|(_, dawn)| dawn - secs(self.home_time_s(self.at) + self.cfg.dawn_margin_s)),
             Timer::Dusk => self.window.filter(|_| docked).map(|(dusk, _)| dusk),
             Timer::TakeoffRetry => self.takeoff_retry_at.filter(|_| docked),
         }

@@ -52,10 +52,12 @@ impl Px4Vehicle {
         };
         match timer {
             Timer::Heartbeat => Some(self.next_heartbeat),
+            // Lost once the silence is longer than the timeout: a
+            // microsecond after it.
             Timer::LinkSilence => self
                 .last_heartbeat
                 .filter(|_| self.link_up)
-                .map(|h| h + secs(self.cfg.heartbeat_timeout_s)),
+                .map(|h| h + secs(self.cfg.heartbeat_timeout_s) + Duration(1)),
             Timer::Landing => {
                 let step = self.landing.as_ref().map(|l| l.next);
                 let until = match self.task {
@@ -74,13 +76,9 @@ impl Px4Vehicle {
         }
     }
 
-    /// Whether `timer` is due at `now`. PX4's heartbeat is lost only once
-    /// its silence is longer than the timeout, not at it.
+    /// Whether `timer` is set and due at `now`.
     pub(super) fn expired(&self, timer: Timer, now: Timestamp) -> bool {
-        self.deadline(timer).is_some_and(|d| match timer {
-            Timer::LinkSilence => now > d,
-            _ => now >= d,
-        })
+        self.deadline(timer).is_some_and(|d| now >= d)
     }
 
     /// A due timer.

@@ -1,7 +1,14 @@
 //! The PX4 adapter against scripted PX4 messages: modes, takeovers,
-//! commands and acks, the upload, setpoints and the tag landing.
+//! commands and acks, the upload, setpoints and the tag landing. Tests
+//! that need time to pass drive the adapter through [`FakePx4`] (in
+//! `fake.rs`), which steps to its deadlines, answers its commands and
+//! follows its setpoints; the precision landing keeps a physics loop of
+//! its own (velocity lag and estimate bias that the fake does not model).
 
 use super::*;
+
+mod fake;
+use fake::FakePx4;
 
 fn cfg() -> VehicleConfig {
     VehicleConfig {
@@ -225,58 +232,29 @@ fn heartbeat_watchdog_fence_upload_and_a_refused_takeoff() {
     assert!(i.contains(&Input::LinkLost));
 }
 
-fn ack(command: MavCmd, result: MavResult) -> MavMessage {
-    MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
-        command,
-        result,
-        ..Default::default()
-    })
-}
-
-/// Disarmed on the pad, the fence on board, PX4's home on the station.
-fn on_the_pad() -> Px4Vehicle {
-    let mut v = Px4Vehicle::new(cfg(), t(0.0));
-    v.handle_message(t(0.0), 1, &heartbeat(0, false));
-    v.fence = Upload::Accepted;
-    v.home = Some(cfg().frame.to_wgs84(cfg().station_m));
-    v.handle_message(
-        t(0.0),
-        1,
-        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
-            x: 0.1,
-            y: -0.2,
-            ..Default::default()
-        }),
-    );
-    drain(&mut v);
-    v
-}
-
-/// On the pad, told to take off (seq 9, to 15 m), and what it sent in
-/// the next 0.55 s.
-fn taking_off() -> (Px4Vehicle, Vec<MavMessage>) {
-    let mut v = on_the_pad();
-    v.handle_command(
-        t(0.1),
-        &Command::TakeOff {
-            seq: 9,
-            altitude_m: 15.0,
-        },
-    );
-    let mut sent = Vec::new();
-    for k in 0..12 {
-        v.handle_timeout(t(0.1 + k as f64 * 0.05));
-        sent.extend(drain(&mut v).0);
-    }
-    (v, sent)
+fn is_arm(m: &MavMessage, on: bool) -> bool {
+    matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM && (c.param1 == 1.0) == on)
 }
 
 #[test]
 fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
+    let mut px4 = FakePx4::on_the_pad(cfg());
+    px4.ned = [0.1, -0.2, 0.0];
+    px4.run_for(0.2);
+    let from = px4.sent.len();
+    px4.command(&Command::TakeOff {
+        seq: 9,
+        altitude_m: 15.0,
+    });
+    let reached = px4.run_until(10.0, |i| matches!(i, Input::Reached { seq: 9 }));
+    assert!(reached.is_some(), "{:?}", px4.inputs);
+    let sent = px4.sent_since(from);
     // Setpoints first (PX4 disarmed in OFFBOARD arms only with them).
-    let (mut v, mut sent) = taking_off();
-    let arm_at = sent.iter().position(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_COMPONENT_ARM_DISARM));
-    let setpoints_before = sent[..arm_at.expect("arming sent")]
+    let arm_at = sent
+        .iter()
+        .position(|m| is_arm(m, true))
+        .expect("arming sent");
+    let setpoints_before = sent[..arm_at]
         .iter()
         .filter(|m| matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
         .count();
@@ -284,84 +262,129 @@ fn the_take_off_is_flown_under_offboard_so_a_lost_link_is_px4s_to_answer() {
         setpoints_before >= 10,
         "{setpoints_before} setpoints before arming"
     );
-    assert_eq!(set_mode_requests(&sent), 0, "OFFBOARD only once armed");
-    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
-    v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
-    for k in 0..10 {
-        v.handle_timeout(t(0.75 + k as f64 * 0.05));
-        sent.extend(drain(&mut v).0);
-    }
-    assert!(
-        !sent.iter().any(
-            |m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_TAKEOFF)
-        ),
+    let switch_at = sent
+        .iter()
+        .position(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_DO_SET_MODE))
+        .expect("OFFBOARD asked for");
+    assert!(arm_at < switch_at, "OFFBOARD only once armed");
+    assert_eq!(set_mode_requests(&sent), 1, "one switch");
+    assert_eq!(
+        px4.sends_of(MavCmd::MAV_CMD_NAV_TAKEOFF),
+        0,
         "PX4's own take-off mode has no failsafe for a lost companion"
     );
-    // Setpoints straight above where it stands, then the switch.
+    // Setpoints straight above where it stood; up at 15 m when done.
     let above = sent.iter().find_map(|m| match m {
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(p) => Some((p.x, p.y, p.z)),
         _ => None,
     });
     assert_eq!(above, Some((0.1, -0.2, -15.0)));
-    assert_eq!(set_mode_requests(&sent), 1, "{sent:?}");
-    // PX4 takes OFFBOARD and climbs: the take-off is done once up.
-    let offboard = u32::from(px4_mode::OFFBOARD) << 16;
-    let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
-    v.handle_message(t(1.3), 1, &ack(set_mode, MavResult::MAV_RESULT_ACCEPTED));
-    v.handle_message(t(1.4), 1, &heartbeat(offboard, true));
-    at_15m(&mut v, 0.1, -0.2);
-    let (_, i) = drain(&mut v);
-    assert!(i.contains(&Input::Reached { seq: 9 }), "{i:?}");
+    assert!(px4.ned[2] <= -14.5, "{:?}", px4.ned);
+    // The link goes silent: setpoints stop, so PX4's failsafe answers.
+    px4.talking = false;
+    let lost = px4.run_until(5.0, |i| *i == Input::LinkLost);
+    let (at, _) = lost.expect("link lost");
+    let after = px4
+        .sent
+        .iter()
+        .filter(|(t, m)| *t > at && matches!(m, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
+        .count();
+    px4.run_for(2.0);
+    assert_eq!(after, 0, "no setpoint after the link was lost");
 }
 
 #[test]
 fn a_take_off_px4_will_not_let_climb_is_disarmed_on_the_ground() {
-    let (mut v, mut sent) = taking_off();
-    let arm = MavCmd::MAV_CMD_COMPONENT_ARM_DISARM;
-    v.handle_message(t(0.7), 1, &ack(arm, MavResult::MAV_RESULT_ACCEPTED));
-    for k in 0..4 {
-        v.handle_timeout(t(0.75 + k as f64 * 0.05));
-        sent.extend(drain(&mut v).0);
-    }
-    assert_eq!(set_mode_requests(&sent), 1);
-    let set_mode = MavCmd::MAV_CMD_DO_SET_MODE;
-    v.handle_message(
-        t(1.0),
-        1,
-        &ack(set_mode, MavResult::MAV_RESULT_TEMPORARILY_REJECTED),
-    );
-    let (m, i) = drain(&mut v);
-    assert!(matches!(&i[..], [Input::Rejected { seq: 9, .. }]), "{i:?}");
-    assert!(
-        m.iter().any(
-            |x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == arm && c.param1 == 0.0)
-        ),
-        "no disarm: {m:?}"
-    );
+    let mut px4 = FakePx4::on_the_pad(cfg());
+    px4.answer = Box::new(|c| {
+        Some(if c.command == MavCmd::MAV_CMD_DO_SET_MODE {
+            MavResult::MAV_RESULT_TEMPORARILY_REJECTED
+        } else {
+            MavResult::MAV_RESULT_ACCEPTED
+        })
+    });
+    px4.command(&Command::TakeOff {
+        seq: 9,
+        altitude_m: 15.0,
+    });
+    let refused = px4.run_until(5.0, |i| matches!(i, Input::Rejected { seq: 9, .. }));
+    assert!(refused.is_some(), "{:?}", px4.inputs);
+    assert!(px4.sent.iter().any(|(_, m)| is_arm(m, false)), "no disarm");
+    assert!(!px4.armed, "PX4 left armed on the ground");
+    assert_eq!(px4.ned[2], 0.0, "it never climbed");
 }
 
 #[test]
 fn an_unanswered_command_is_retried_then_rejected() {
-    let mut v = Px4Vehicle::new(cfg(), t(0.0));
-    v.handle_message(t(0.0), 1, &heartbeat(0, true));
-    // Over the pad (the station is PX4's origin), 15 m up.
-    at_15m(&mut v, 0.02, -0.01);
-    drain(&mut v);
-    v.handle_command(t(0.0), &Command::Land { seq: 3 });
-    let mut sent = 0;
-    let mut rejected = false;
-    for k in 1..8 {
-        v.handle_message(t(k as f64 * 0.9), 1, &heartbeat(0, true));
-        v.handle_timeout(t(k as f64 * 1.01));
-        let (m, i) = drain(&mut v);
-        sent += m.iter().filter(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_LAND)).count();
-        rejected |= i
-            .iter()
-            .any(|x| matches!(x, Input::Rejected { seq: 3, .. }));
-    }
-    assert_eq!(sent, 3, "the first send and two retries");
-    assert!(rejected);
+    let mut px4 = FakePx4::flying(cfg(), 0.02, -0.01);
+    px4.answer = Box::new(|c| {
+        (c.command != MavCmd::MAV_CMD_NAV_LAND).then_some(MavResult::MAV_RESULT_ACCEPTED)
+    });
+    let start = px4.now;
+    px4.command(&Command::Land { seq: 3 });
+    let rejected = px4.run_until(10.0, |i| matches!(i, Input::Rejected { seq: 3, .. }));
+    let (at, _) = rejected.expect("rejected");
+    assert_eq!(
+        px4.sends_of(MavCmd::MAV_CMD_NAV_LAND),
+        3,
+        "the first send and two retries"
+    );
+    // Three ack timeouts of 1 s, and not much later.
+    let waited = at.since(start).as_secs_f64();
+    assert!((3.0..3.2).contains(&waited), "rejected after {waited} s");
+    assert!(px4.v.link_up(), "PX4 was heard all along");
 }
+
+#[test]
+fn a_sortie_against_the_fake_px4_takes_off_flies_and_lands_on_the_pad() {
+    let mut px4 = FakePx4::on_the_pad(cfg());
+    px4.command(&Command::TakeOff {
+        seq: 1,
+        altitude_m: 15.0,
+    });
+    assert!(
+        px4.run_until(10.0, |i| matches!(i, Input::Reached { seq: 1 }))
+            .is_some()
+    );
+    // Farm (130, 90) is 40 m north and 30 m east of the station.
+    px4.command(&Command::GoTo {
+        seq: 2,
+        target_m: [130.0, 90.0, 15.0],
+        speed_mps: 5.0,
+    });
+    assert!(
+        px4.run_until(20.0, |i| matches!(i, Input::Reached { seq: 2 }))
+            .is_some()
+    );
+    assert!(
+        (px4.ned[0] - 40.0).abs() < 1.0 && (px4.ned[1] - 30.0).abs() < 1.0,
+        "{:?}",
+        px4.ned
+    );
+    px4.command(&Command::GoTo {
+        seq: 3,
+        target_m: [100.0, 50.0, 15.0],
+        speed_mps: 5.0,
+    });
+    assert!(
+        px4.run_until(20.0, |i| matches!(i, Input::Reached { seq: 3 }))
+            .is_some()
+    );
+    px4.command(&Command::Land { seq: 4 });
+    let landed = px4.run_until(30.0, |i| matches!(i, Input::Reached { seq: 4 }));
+    assert!(landed.is_some(), "{:?}", px4.inputs);
+    assert!(!px4.armed && px4.ned[2] == 0.0);
+    let off = (px4.ned[0].powi(2) + px4.ned[1].powi(2)).sqrt();
+    assert!(off <= 0.1, "landed {off} m from the pad");
+    assert_eq!(px4.sends_of(MavCmd::MAV_CMD_NAV_LAND), 1);
+    let rejected: Vec<_> = px4
+        .inputs
+        .iter()
+        .filter(|(_, i)| matches!(i, Input::Rejected { .. }))
+        .collect();
+    assert!(rejected.is_empty(), "{rejected:?}");
+}
+
 #[test]
 fn a_repeated_land_goes_on_with_the_landing_under_way() {
     let mut v = Px4Vehicle::new(cfg(), t(0.0));
@@ -852,37 +875,39 @@ fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
     let offboard = u32::from(px4_mode::OFFBOARD) << 16;
     let land = (4 << 16) | (6 << 24);
     let hold = (4 << 16) | (3 << 24);
-    let mut v = flying(cfg(), 20.0, 10.0);
+    let mut px4 = FakePx4::flying(cfg(), 20.0, 10.0);
+    // PX4 says only what the test scripts, and answers no command.
+    px4.talking = false;
+    px4.answer = Box::new(|_| None);
+    px4.take_inputs();
     // PX4's failsafe: "Failsafe activated", then AUTO.LAND, CRITICAL.
-    v.handle_message(t(1.0), 1, &statustext("Failsafe activated"));
-    v.handle_message(t(1.1), 1, &heartbeat_in(land, MavState::MAV_STATE_CRITICAL));
-    let (_, i) = drain(&mut v);
+    px4.receive_at(1.0, &statustext("Failsafe activated"));
+    px4.receive_at(1.1, &heartbeat_in(land, MavState::MAV_STATE_CRITICAL));
+    let i = px4.take_inputs();
     assert!(
         matches!(&i[..], [Input::Autopilot(a)] if a.mode == AutopilotMode::Land && a.failsafe && a.detail.contains("Failsafe activated")),
         "{i:?}"
     );
-    assert!(v.failsafe());
+    assert!(px4.v.failsafe());
     // A late GoTo of the core's (sent before it heard) is refused at
     // once, and nothing asks PX4 for OFFBOARD, however long it runs.
-    v.handle_command(
-        t(1.2),
+    px4.command_at(
+        1.2,
         &Command::GoTo {
             seq: 5,
             target_m: [50.0, 50.0, 15.0],
             speed_mps: 5.0,
         },
     );
-    let (_, i) = drain(&mut v);
+    let i = px4.take_inputs();
     assert!(
         matches!(&i[..], [Input::Rejected { seq: 5, reason }] if reason.contains("AUTO.LAND")),
         "{i:?}"
     );
-    v.handle_command(t(1.3), &Command::Release);
-    let mut sent = Vec::new();
-    for k in 0..100 {
-        v.handle_timeout(t(1.3 + 0.05 * f64::from(k)));
-        sent.extend(drain(&mut v).0);
-    }
+    px4.command_at(1.3, &Command::Release);
+    let from = px4.sent.len();
+    px4.run_for(5.0);
+    let sent = px4.sent_since(from);
     assert_eq!(set_mode_requests(&sent), 0);
     assert!(
         !sent
@@ -890,19 +915,18 @@ fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
             .any(|x| matches!(x, MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)))
     );
     // PX4 holds instead (say after a link loss): the core engages once.
-    v.handle_message(t(7.0), 1, &heartbeat_in(hold, MavState::MAV_STATE_ACTIVE));
-    let (_, i) = drain(&mut v);
-    // (The link timed out meanwhile: PX4's mode comes before its return.)
+    px4.receive_at(7.0, &heartbeat_in(hold, MavState::MAV_STATE_ACTIVE));
+    let i = px4.take_inputs();
+    // (The link timed out meanwhile, 3 s after PX4's last heartbeat:
+    // PX4's mode comes before its return.)
     assert!(
-        matches!(&i[..], [Input::Autopilot(a), Input::LinkRestored] if a.mode == AutopilotMode::Hold && !a.failsafe),
+        matches!(&i[..], [Input::LinkLost, Input::Autopilot(a), Input::LinkRestored] if a.mode == AutopilotMode::Hold && !a.failsafe),
         "{i:?}"
     );
-    v.handle_command(t(7.1), &Command::Engage { seq: 6 });
-    let mut sent = Vec::new();
-    for k in 0..40 {
-        v.handle_timeout(t(7.1 + 0.05 * f64::from(k)));
-        sent.extend(drain(&mut v).0);
-    }
+    px4.command_at(7.1, &Command::Engage { seq: 6 });
+    let from = px4.sent.len();
+    px4.run_for(2.0);
+    let sent = px4.sent_since(from);
     assert_eq!(
         set_mode_requests(&sent),
         1,
@@ -919,9 +943,8 @@ fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
     if let Some(MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp)) = sent.get(first_sp.unwrap_or(0)) {
         assert_eq!((sp.x, sp.y, sp.z), (20.0, 10.0, -15.0));
     }
-    v.handle_message(
-        t(9.2),
-        1,
+    px4.receive_at(
+        9.2,
         &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command: MavCmd::MAV_CMD_DO_SET_MODE,
             result: MavResult::MAV_RESULT_ACCEPTED,
@@ -931,40 +954,30 @@ fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
             target_component: 190,
         }),
     );
-    v.handle_message(
-        t(9.5),
-        1,
-        &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE),
-    );
-    let (_, i) = drain(&mut v);
+    px4.receive_at(9.5, &heartbeat_in(offboard, MavState::MAV_STATE_ACTIVE));
+    let i = px4.take_inputs();
     assert!(i.contains(&Input::Reached { seq: 6 }), "{i:?}");
     // PX4 leaves OFFBOARD again: the grant was used up.
-    v.handle_message(
-        t(10.0),
-        1,
-        &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL),
-    );
-    v.handle_command(
-        t(10.1),
+    px4.receive_at(10.0, &heartbeat_in(hold, MavState::MAV_STATE_CRITICAL));
+    px4.command_at(
+        10.1,
         &Command::GoTo {
             seq: 7,
             target_m: [50.0, 50.0, 15.0],
             speed_mps: 5.0,
         },
     );
-    let mut sent = Vec::new();
-    for k in 0..60 {
-        v.handle_timeout(t(10.1 + 0.05 * f64::from(k)));
-        sent.extend(drain(&mut v).0);
-    }
+    let from = px4.sent.len();
+    px4.run_for(3.0);
+    let sent = px4.sent_since(from);
     assert_eq!(set_mode_requests(&sent), 0);
     // The core asks PX4 to return by itself: NAV_RETURN_TO_LAUNCH.
-    v.handle_command(t(14.0), &Command::ReturnHome { seq: 8 });
-    let (m, _) = drain(&mut v);
+    let from = px4.sent.len();
+    px4.command_at(14.0, &Command::ReturnHome { seq: 8 });
+    let m = px4.sent_since(from);
     assert!(m.iter().any(|x| matches!(x, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH)));
-    v.handle_message(
-        t(14.2),
-        1,
+    px4.receive_at(
+        14.2,
         &MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
             command: MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH,
             result: MavResult::MAV_RESULT_ACCEPTED,
@@ -974,7 +987,7 @@ fn after_px4_takes_over_no_command_switches_it_back_until_the_core_engages() {
             target_component: 190,
         }),
     );
-    let (_, i) = drain(&mut v);
+    let i = px4.take_inputs();
     assert!(i.contains(&Input::Reached { seq: 8 }), "{i:?}");
 }
 
