@@ -3,7 +3,7 @@
 //! `.venv`, CORNER_REFINE_SUBPIX) on the same rendered views of the dock,
 //! 640 x 640: straight down from 1, 2 and 4 m, by day and at dusk. The
 //! baseline is OpenCV, timed in the same run on the same files
-//! (`scripts/aruco_bench.py`); the ratio is printed. Goal: faster than
+//! (`scripts/bench/aruco_bench.py`); the ratio is printed. Goal: faster than
 //! OpenCV. Run with `cargo bench --bench aruco`.
 
 mod common;
@@ -99,7 +99,7 @@ fn ratio() {
     println!("guard_core::vision::aruco::detect: {ours:.2} ms a view, {found} tags found");
     let py = Path::new(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
     let out = std::process::Command::new(&py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/aruco_bench.py"))
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/bench/aruco_bench.py"))
         .arg(n.to_string())
         .args(&files)
         .output();

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 /// The committed model, or `GUARD_BENCH_MODEL` (e.g. the same weights
-/// exported at another input size by `scripts/choose_input_size.sh`).
+/// exported at another input size by `scripts/train/choose_input_size.sh`).
 fn model() -> PathBuf {
     std::env::var_os("GUARD_BENCH_MODEL").map_or_else(
         || Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n.onnx"),
@@ -156,12 +156,12 @@ fn ratios() {
         || !py.is_file()
     {
         println!(
-            "Ultralytics predict: skipped (no .venv-train with ultralytics; scripts/setup_train.sh makes one)"
+            "Ultralytics predict: skipped (no .venv-train with ultralytics; scripts/train/setup_train.sh makes one)"
         );
         return;
     }
     let out = std::process::Command::new(&py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/ultralytics_predict_bench.py"))
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/bench/ultralytics_predict_bench.py"))
         .args([
             model().to_str().unwrap_or_default(),
             png.to_str().unwrap_or_default(),

@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 scripts/setup.sh
 # Every crate built against RustSec's advisories (the snapshot in
 # audit/advisory-db; nothing fetched).
-scripts/advisories.sh
+scripts/check/advisories.sh
 # The property tests draw the same cases on every run, so that a submission
 # passes or fails on its own code; new cases are drawn by hand with
 # scripts/explore_props.sh, and what it finds goes to the regressions files.
@@ -37,7 +37,7 @@ for farm in fixtures/farms/guard-paper.geojson fixtures/farms/creek-bend.geojson
     name=$(basename "$farm" .geojson)-$(echo "$args" | tr ' ' '_')
     ./target/release/guard plan "$farm" $args --out "$out/$name.json" 2>/dev/null
     checks=$((checks + 1))
-    if ! .venv/bin/python scripts/check_plan.py "$farm" "$out/$name.json"; then
+    if ! .venv/bin/python scripts/check/check_plan.py "$farm" "$out/$name.json"; then
       fails=$((fails + 1))
     fi
   done

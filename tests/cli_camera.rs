@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 fn vectors(name: &str) -> Option<(PathBuf, u32, u32, usize)> {
     let py = common::venv_python("cv2", "GUARD_REQUIRE_RENDER")?;
     let dir = common::tempdir(name);
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/camera_vectors.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/gen/camera_vectors.py");
     let out = std::process::Command::new(py)
         .arg(script)
         .arg(&dir)

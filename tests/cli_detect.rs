@@ -2,10 +2,10 @@
 //! heads in the YOLOv8, YOLOv5 and end-to-end layouts give their known
 //! boxes; the trained model's
 //! boxes match an independent pipeline on onnxruntime's Python API
-//! (`scripts/ort_reference.py`) to 0.5 px; bad models, images and a missing
+//! (`scripts/check/ort_reference.py`) to 0.5 px; bad models, images and a missing
 //! runtime get clear errors; a card's night threshold holds greyscale
 //! frames to it; `guard eval` writes its metrics and curves and
-//! `--calibrate` a sensing table the twin reads; `scripts/model_card.py`
+//! `--calibrate` a sensing table the twin reads; `scripts/eval/model_card.py`
 //! chooses a threshold per light, puts new tests into a card as it stands
 //! and refuses reports scored at other thresholds.
 //!
@@ -183,7 +183,7 @@ fn a_card_with_a_night_threshold_holds_infrared_frames_to_it() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// A `guard eval` report as `scripts/model_card.py` reads it: false
+/// A `guard eval` report as `scripts/eval/model_card.py` reads it: false
 /// positives per empty frame falling linearly to 0 at `zero_at`, for the
 /// whole set at 0.75 and per light `(name, empty frames, zero_at)`.
 fn report(thresholds: (f64, Option<f64>), lights: &[(&str, u64, f64)]) -> Value {
@@ -216,7 +216,7 @@ fn report(thresholds: (f64, Option<f64>), lights: &[(&str, u64, f64)]) -> Value 
 fn model_card_chooses_a_threshold_per_light_and_refuses_reports_at_others() {
     let Some(py) = python() else { return };
     let d = tempdir("model-card");
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/model_card.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/eval/model_card.py");
     std::fs::write(d.join("m.train.json"), r#"{"run": "test"}"#).expect("train");
     let write = |name: &str, v: &Value| {
         let p = d.join(name);
@@ -336,7 +336,7 @@ fn the_trained_model_matches_onnxruntime_python_to_half_a_pixel() {
         let out = std::process::Command::new(&py)
             .args([
                 Path::new(env!("CARGO_MANIFEST_DIR"))
-                    .join("scripts/ort_reference.py")
+                    .join("scripts/check/ort_reference.py")
                     .to_str()
                     .expect("p"),
                 model.to_str().expect("p"),

@@ -49,7 +49,7 @@ impl Drop for Sim {
 }
 
 fn sim(py: &std::path::Path, port: u16, extra: &[&str]) -> Sim {
-    let script = common::fixture("../scripts/px4_sim.py");
+    let script = common::fixture("../scripts/px4/px4_sim.py");
     let mut args = vec![
         script.to_string_lossy().into_owned(),
         "--port".into(),
@@ -139,7 +139,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
     assert!(text.contains("calls replayed: the same"), "{text}");
     if common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK").is_some() {
         let check = Command::new(&py)
-            .arg(common::fixture("../scripts/check_mcap.py"))
+            .arg(common::fixture("../scripts/check/check_mcap.py"))
             .arg(&record)
             .output()
             .expect("python runs");
@@ -415,7 +415,7 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
     // when the mcap library is there, and replays the same.
     if common::venv_python("mcap", "GUARD_REQUIRE_PYMAVLINK").is_some() {
         let check = Command::new(&py)
-            .arg(common::fixture("../scripts/check_mcap.py"))
+            .arg(common::fixture("../scripts/check/check_mcap.py"))
             .arg(frames.join("flight.mcap"))
             .arg("--images")
             .output()

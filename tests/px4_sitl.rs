@@ -6,7 +6,7 @@
 //! (docs/landing.md says why); the matrix row does.
 //!
 //! CI cannot build PX4, so without `PX4_SITL_ROOTFS` (the rootfs folder of
-//! a build by scripts/px4_sitl_build.sh) these skip, saying so. Nothing
+//! a build by scripts/px4/px4_sitl_build.sh) these skip, saying so. Nothing
 //! else may use UDP 14540 or 14550 while they run.
 //!
 //!   PX4_SITL_ROOTFS=/path/to/build/px4_sitl_default/rootfs cargo test --release --test px4_sitl
@@ -21,7 +21,7 @@ fn rootfs() -> Option<String> {
         Ok(r) if std::path::Path::new(&r).is_dir() => Some(r),
         _ => {
             eprintln!(
-                "skipped: PX4_SITL_ROOTFS is not set (scripts/px4_sitl_build.sh builds PX4 SITL)"
+                "skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)"
             );
             None
         }
@@ -36,7 +36,7 @@ fn sitl_script(script: &str, name: &str, args: &[&str]) -> Option<(bool, String)
     let _px4 = ONE_PX4.lock().unwrap_or_else(|e| e.into_inner());
     let py = common::venv_python("pymavlink", "PX4_SITL_ROOTFS")?;
     let out_dir = common::tempdir(name);
-    let path = common::fixture(&format!("../scripts/{script}"));
+    let path = common::fixture(&format!("../scripts/px4/{script}"));
     let mut all = vec![
         path.to_str().expect("utf8"),
         "--rootfs",

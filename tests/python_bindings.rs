@@ -111,14 +111,14 @@ print(s['summary']['event_log_sha256'])\n",
 
 /// The Gymnasium and PettingZoo environments pass their own checkers, stay
 /// deterministic, and random actions break no rule
-/// (`scripts/check_env.py`).
+/// (`scripts/check/check_env.py`).
 #[test]
 fn the_environments_pass_their_checkers_and_random_actions_break_no_rule() {
     let Some(py) = common::venv_python("guard.env", "GUARD_REQUIRE_BINDINGS") else {
         return;
     };
     let out = std::process::Command::new(&py)
-        .arg("scripts/check_env.py")
+        .arg("scripts/check/check_env.py")
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
         .expect("python runs");

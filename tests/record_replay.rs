@@ -61,7 +61,7 @@ fn record_night(dir: &Path) -> std::path::PathBuf {
 
 fn check_mcap(py: &Path, rec: &Path, truncated_ok: bool) -> serde_json::Value {
     let mut cmd = Command::new(py);
-    cmd.arg(common::fixture("../scripts/check_mcap.py"))
+    cmd.arg(common::fixture("../scripts/check/check_mcap.py"))
         .arg(rec);
     if truncated_ok {
         cmd.arg("--truncated-ok");
@@ -434,7 +434,7 @@ fn a_served_night_records_its_camera_frames() {
     let _ = child.kill();
     let _ = child.wait();
     let check = Command::new(&py)
-        .arg(common::fixture("../scripts/check_mcap.py"))
+        .arg(common::fixture("../scripts/check/check_mcap.py"))
         .arg(&rec)
         .args(["--images", "--truncated-ok"])
         .output()

@@ -1,6 +1,6 @@
 //! The ground station in a real browser: `guard serve --twin` driven in
 //! headless Chromium (Debian's, through Playwright for Python) as an
-//! operator would, by `scripts/station_browser.py`: the drone's marker
+//! operator would, by `scripts/check/station_browser.py`: the drone's marker
 //! moves, a deer is detected, "return home" without the token is refused
 //! and with it brings the drone back (the event log says so), the page
 //! fetches nothing from beyond the station and its content security
@@ -32,7 +32,7 @@ fn the_station_page_shows_the_night_and_obeys_only_the_token() {
         let sub = dir.join(if tls { "tls" } else { "plain" });
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
         let mut cmd = std::process::Command::new(&py);
-        cmd.arg(root.join("scripts/station_browser.py"))
+        cmd.arg(root.join("scripts/check/station_browser.py"))
             .arg("--guard")
             .arg(common::guard_bin())
             .arg("--farm")

@@ -2,7 +2,7 @@
 //! against OpenCV's aruco module, an independent implementation, and
 //! against the renderer's ground truth, on rendered views of the dock from
 //! 0.5 to 10 m: straight down and turned, by day, at dusk (noisy), at night
-//! under the illuminator, and blurred (scripts/aruco_reference.py).
+//! under the illuminator, and blurred (scripts/check/aruco_reference.py).
 //!
 //! Needs the renderer and OpenCV in .venv (scripts/setup.sh); skips
 //! without them unless GUARD_REQUIRE_RENDER is set.
@@ -153,7 +153,7 @@ fn ids_corners_pose_and_detection_rate_against_opencv_and_the_truth() {
     }
     // OpenCV's reference (it writes the blurred copies first).
     let out = std::process::Command::new(&py)
-        .arg(fixture("../scripts/aruco_reference.py"))
+        .arg(fixture("../scripts/check/aruco_reference.py"))
         .arg(&dir)
         .args(["--hfov-deg", "90"])
         .output()

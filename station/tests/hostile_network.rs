@@ -214,7 +214,7 @@ fn probe_3_idle_sockets_past_the_cap_cannot_keep_the_operator_out() {
     let addr = r.station.addr();
     // Four times the cap of sockets that never send a byte.
     let idle: Vec<TcpStream> = (0..128).map(|_| connect_from(addr, 2)).collect();
-    // (How fast it gets through is measured by scripts/station_attack.py,
+    // (How fast it gets through is measured by scripts/bench/station_attack.py,
     // not asserted here.)
     let (status, _, body) = http(addr, 1, &command_request(addr, Some(TOKEN), &pause(1), ""));
     assert_eq!(status, 202, "{body}");

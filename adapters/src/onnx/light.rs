@@ -5,7 +5,7 @@
 //! than by day, so a card may hold a threshold per light
 //! ([`Thresholds`]); the detector reads the light of each frame
 //! ([`light_of`]) and applies that light's. The rule is the one
-//! `scripts/real_dataset.py` marks the real validation set's frames by,
+//! `scripts/eval/real_dataset.py` marks the real validation set's frames by,
 //! so a threshold chosen on that set's night frames is applied to the
 //! frames it was chosen for. Reads pixels only; never decides what a
 //! detection means.
@@ -16,7 +16,7 @@ use serde::Serialize;
 /// A frame whose colour channels differ by less than this on average
 /// (mean absolute difference of red and green, and of green and blue, on
 /// 0..255) is a greyscale infrared night frame: `GREY_LIMIT` in
-/// `scripts/real_dataset.py`.
+/// `scripts/eval/real_dataset.py`.
 pub const GREY_LIMIT: f64 = 4.0;
 
 /// Pixels sampled at most: a grid this dense gives the mean to well under

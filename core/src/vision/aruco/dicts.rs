@@ -1,6 +1,6 @@
 //! ArUco dictionaries as OpenCV defines them (bit matrices, row-major,
 //! 1 = white), generated from OpenCV's `cv2.aruco.getPredefinedDictionary`
-//! by `scripts/gen_aruco.py`. Data only.
+//! by `scripts/gen/gen_aruco.py`. Data only.
 
 /// `DICT_4X4_50`: 50 markers of 4 x 4 bits, first bit most significant.
 pub const DICT_4X4_50: [u64; 50] = [
