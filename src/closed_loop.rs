@@ -173,7 +173,8 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
     let scene = r.load_farm(farm, &Style::default());
     let (threshold, _) =
         crate::detect_cmd::thresholds(&a.model, None, sc.mission.confidence_threshold)?;
-    let mut det = crate::detect_cmd::load(&a.model, 2, threshold)
+    let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
+    let mut det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
         "replay: the night with the camera in the loop: {} (input {} px, threshold {threshold}), {}x{} frames",

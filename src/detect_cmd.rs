@@ -5,6 +5,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use guard_adapters::onnx::{Detector, DetectorConfig, Light, RgbImage, Thresholds, read_card};
 use guard_core::vision::Detection;
+use guard_core::vision::tiles::Tiling;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -25,6 +26,10 @@ pub struct DetectArgs {
     /// ONNX Runtime threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Sliced inference: `card` (the model card's tiling, if any), `none`,
+    /// or tiles of PX frame pixels (`PX` or `PX:OVERLAP`).
+    #[arg(long, default_value = "card", value_parser = parse_tile)]
+    tile: TileArg,
     /// Write annotated PNGs into this folder.
     #[arg(long)]
     draw: Option<PathBuf>,
@@ -35,8 +40,57 @@ pub struct DetectArgs {
     track: bool,
 }
 
-/// Loads a detector with a confidence floor for each light.
-pub fn load(model: &Path, threads: usize, min_confidence: Thresholds) -> Result<Detector> {
+/// How a command tiles frames (`--tile`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TileArg {
+    /// As the model card says (no tiling without a card or its `tiling`).
+    Card,
+    /// The whole frame only.
+    None,
+    /// These tiles.
+    Given(Tiling),
+}
+
+/// Parses `--tile`: `card`, `none`, `PX` or `PX:OVERLAP`.
+pub fn parse_tile(s: &str) -> std::result::Result<TileArg, String> {
+    match s {
+        "card" => return Ok(TileArg::Card),
+        "none" => return Ok(TileArg::None),
+        _ => {}
+    }
+    let (px, overlap) = match s.split_once(':') {
+        Some((p, o)) => (p, Some(o)),
+        None => (s, None),
+    };
+    let px: u32 = px
+        .parse()
+        .map_err(|_| format!("'{s}': expected card, none, PX or PX:OVERLAP (e.g. 384:0.2)"))?;
+    let mut t = Tiling::of(px);
+    if let Some(o) = overlap {
+        t.overlap = o
+            .parse()
+            .map_err(|_| format!("'{s}': the overlap '{o}' is not a number"))?;
+    }
+    t.check().map_err(|e| format!("'{s}': {e}"))?;
+    Ok(TileArg::Given(t))
+}
+
+/// The tiling a model is run with: `arg`'s, or its card's.
+pub fn tiling(model: &Path, arg: TileArg) -> Result<Option<Tiling>> {
+    Ok(match arg {
+        TileArg::None => None,
+        TileArg::Given(t) => Some(t),
+        TileArg::Card => read_card(model)?.and_then(|c| c.tiling),
+    })
+}
+
+/// Loads a detector with a confidence floor for each light and its tiling.
+pub fn load(
+    model: &Path,
+    threads: usize,
+    min_confidence: Thresholds,
+    tiling: Option<Tiling>,
+) -> Result<Detector> {
     if !(1..=256).contains(&threads) {
         bail!("--threads {threads}: expected 1..=256");
     }
@@ -45,6 +99,7 @@ pub fn load(model: &Path, threads: usize, min_confidence: Thresholds) -> Result<
         DetectorConfig {
             threads,
             min_confidence,
+            tiling,
             ..DetectorConfig::default()
         },
     )?)
@@ -188,7 +243,7 @@ pub fn run(a: DetectArgs) -> Result<()> {
         Some(d) => Some(draw_paths(&files, d)?),
         None => None,
     };
-    let mut det = load(&a.model, a.threads, threshold)?;
+    let mut det = load(&a.model, a.threads, threshold, tiling(&a.model, a.tile)?)?;
     let mut out = Vec::with_capacity(files.len());
     let mut tracker = guard_core::vision::IouTracker::new(guard_core::vision::IouTrackerConfig {
         // The detector already held each frame to its light's threshold.

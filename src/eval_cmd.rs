@@ -6,7 +6,7 @@
 //! The arithmetic is the core's (`guard_core::vision::metrics`); this file
 //! reads the dataset, runs the detector and writes JSON, SVG and TOML.
 
-use crate::detect_cmd::{load, thresholds, walk};
+use crate::detect_cmd::{TileArg, load, parse_tile, thresholds, tiling, walk};
 use crate::svg::line_chart;
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -40,6 +40,10 @@ pub struct EvalArgs {
     /// ONNX Runtime threads.
     #[arg(long, default_value_t = 2)]
     threads: usize,
+    /// Sliced inference: `card` (the model card's tiling, if any), `none`,
+    /// or tiles of PX frame pixels (`PX` or `PX:OVERLAP`).
+    #[arg(long, default_value = "card", value_parser = parse_tile)]
+    tile: TileArg,
     /// Where to write eval.json and the curves.
     #[arg(long, default_value = "out/eval")]
     out: PathBuf,
@@ -288,6 +292,11 @@ struct Report<'a> {
     /// Side of the model's square input, pixels: one set of weights
     /// exported at two sizes scores differently.
     input_px: usize,
+    /// The tiles the frames were cut into (sliced inference), if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    tiling: Option<guard_core::vision::tiles::Tiling>,
+    /// Model runs per image (the whole frame and the tiles), mean.
+    views_per_image: f64,
     data: String,
     split: Option<String>,
     #[serde(flatten)]
@@ -465,14 +474,17 @@ pub fn run(a: EvalArgs) -> Result<()> {
     }
     let mut items = load_items(&a)?;
     // Score everything down to 0.001, as Ultralytics' own validation does.
-    let mut det = load(&a.model, a.threads, Thresholds::one(0.001))?;
+    let tiles = tiling(&a.model, a.tile)?;
+    let mut det = load(&a.model, a.threads, Thresholds::one(0.001), tiles)?;
     let started = std::time::Instant::now();
     let mut inference = 0.0;
     let mut scored = Vec::with_capacity(items.len());
     let n = items.len();
     let mut unlabelled = 0usize;
+    let mut views = 0usize;
     for (i, item) in items.iter_mut().enumerate() {
         let img = RgbImage::read(&item.path)?;
+        views += det.views(img.width, img.height).len();
         if let Some(l) = item.yolo_label.take() {
             let truths = read_yolo(&l, f64::from(img.width), f64::from(img.height), a.class)?;
             unlabelled += usize::from(truths.is_none());
@@ -538,6 +550,8 @@ pub fn run(a: EvalArgs) -> Result<()> {
     let report = Report {
         model: a.model.display().to_string(),
         input_px: det.input_side(),
+        tiling: det.config().tiling,
+        views_per_image: views as f64 / items.len().max(1) as f64,
         data: a.data.display().to_string(),
         split: a.split.clone(),
         eval: &e,

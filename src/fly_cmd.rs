@@ -158,7 +158,8 @@ fn start_camera(
     // The detector holds each frame to its light's threshold; the core's
     // filter keeps the lower one, so it never drops what the detector kept.
     cfg.confidence_threshold = threshold.lowest();
-    let det = crate::detect_cmd::load(&a.model, 2, threshold)
+    let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
+    let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
         "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold})",

@@ -69,6 +69,58 @@ fn wide_image(py: &Path, dir: &Path) -> PathBuf {
 }
 
 #[test]
+fn tiles_find_the_boxes_of_each_tile_and_one_batched_run_gives_the_same() {
+    let Some(_py) = python() else { return };
+    // fixtures/render/day.png is 480 x 480: tiles of 320 px without
+    // overlap start at 0 and 160 (the last flush with the edge), four of
+    // them and the whole frame. The test head's two strong boxes come
+    // from each view, mapped into the frame.
+    let img = fixture("render/day.png");
+    let whole = detect(&fixture("models/test/v8.onnx"), &img, &["--tile", "none"]);
+    assert_eq!(whole.len(), 2, "{whole:?}");
+    let one_by_one = detect(
+        &fixture("models/test/v8.onnx"),
+        &img,
+        &["--tile", "320:0", "--threshold", "0.5"],
+    );
+    let batched = detect(
+        &fixture("models/test/v8_batch.onnx"),
+        &img,
+        &["--tile", "320:0", "--threshold", "0.5"],
+    );
+    assert_eq!(
+        boxes(&one_by_one),
+        boxes(&batched),
+        "one run per view or one for all"
+    );
+    let b = boxes(&batched);
+    assert_eq!(b.len(), 2 * 5, "{b:?}");
+    // The top-left tile's first box: the head's (160, 200), 16 x 10 in its
+    // input, which is the tile itself at 320 px.
+    assert!(b.contains(&[152.0, 195.0, 168.0, 205.0]), "{b:?}");
+    // The bottom-right tile's: offset by (160, 160).
+    assert!(b.contains(&[312.0, 355.0, 328.0, 365.0]), "{b:?}");
+    // The whole frame's (1.5 frame pixels to an input pixel).
+    let near = |a: &[f64; 4], e: [f64; 4]| a.iter().zip(e).all(|(x, y)| (x - y).abs() < 1e-6);
+    assert!(
+        b.iter().any(|x| near(x, [228.0, 292.5, 252.0, 307.5])),
+        "{b:?}"
+    );
+    // Bad tiling is refused with its reason.
+    let out = run(&[
+        "detect",
+        "--model",
+        fixture("models/test/v8.onnx").to_str().expect("p"),
+        img.to_str().expect("p"),
+        "--tile",
+        "16",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("tile_px 16 is not in 32..=8192"), "{err}");
+}
+
+#[test]
 fn every_yolo_layout_gives_the_known_boxes() {
     let Some(py) = python() else { return };
     let d = tempdir("detect-layouts");

@@ -447,6 +447,60 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
     );
 }
 
+#[test]
+fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
+    let Some(py) = python() else { return };
+    if common::venv_python("onnxruntime", "GUARD_REQUIRE_ONNX").is_none() {
+        return;
+    }
+    // The slow test model takes 0.1-0.3 s a frame on two cores; the
+    // camera gives 10 frames a second of mission time at 8 times the wall.
+    let dir = common::tempdir("fly-slow-detector");
+    let report = dir.join("vehicle.json");
+    let port = free_port();
+    let _sim = sim(
+        &py,
+        port,
+        &["--speed", "8", "--report", &report.to_string_lossy()],
+    );
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let plan = short_plan(&dir);
+    let frames = common::fixture("render");
+    let model = common::fixture("models/test/slow.onnx");
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--no-signing",
+            "--window-h",
+            "1",
+            "--time-scale",
+            "8",
+            "--plan",
+            &plan,
+            "--frames",
+            &frames.to_string_lossy(),
+            "--frames-loop",
+            "--fps",
+            "10",
+            "--model",
+            &model.to_string_lossy(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "guard fly failed:\n{err}");
+    assert!(err.contains("done: 1 lap(s), on the pad"), "{err}");
+    let r = sim_report(&report);
+    // PX4 holds after 0.5 s without a setpoint; the stream is 20 Hz.
+    let gap = r["setpoint_gap_max_s"].as_f64().expect("gap");
+    assert!(
+        gap > 0.0 && gap < 0.25,
+        "the longest wait between setpoints was {gap} s:\n{err}"
+    );
+    assert_eq!(r["takeovers"], serde_json::json!([]), "{err}");
+}
+
 /// The test vehicle's account of who had it and what the companion did.
 fn sim_report(path: &std::path::Path) -> serde_json::Value {
     let text = std::fs::read_to_string(path).expect("the vehicle's report");

@@ -147,7 +147,10 @@ def main():
     failsafe = False
     battery_failsafe_done = False
     report = {"takeovers": [], "offboard_while_taken": 0, "arms_after_field_landing": 0,
-              "landed": [], "touchdowns": [], "final": None}
+              "landed": [], "touchdowns": [], "final": None,
+              # The longest wait between two setpoints while armed in
+              # OFFBOARD, simulated seconds (PX4 holds after 0.5 s).
+              "setpoint_gap_max_s": 0.0}
     was_armed = False
     down_in_field = False
 
@@ -271,6 +274,8 @@ def main():
                     sp_vel = [msg.vx, msg.vy, msg.vz]
                 else:
                     sp, sp_vel = [msg.x, msg.y, msg.z], None
+                if armed and (mode >> 16) & 0xFF == PX4_MAIN["OFFBOARD"] and sp_time > 0:
+                    report["setpoint_gap_max_s"] = max(report["setpoint_gap_max_s"], t - sp_time)
                 sp_time = t
             elif typ == "MISSION_COUNT":
                 kind = msg.mission_type

@@ -5,6 +5,7 @@
 //! the model needs one of its own. Reads only; never changes a card.
 
 use super::light::Thresholds;
+use guard_core::vision::tiles::Tiling;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -21,6 +22,9 @@ pub struct ModelCard {
     /// differently; `threshold` applies to them when there is none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub night_threshold: Option<f64>,
+    /// How to tile frames for sliced inference (`None`: the whole frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tiling: Option<Tiling>,
     /// Anything else (training data, metrics), kept as written.
     #[serde(flatten)]
     pub rest: serde_json::Map<String, serde_json::Value>,
@@ -84,6 +88,12 @@ pub fn read_card(model: &Path) -> Result<Option<ModelCard>, CardError> {
                 reason: format!("{name} {t} is not in 0..=1"),
             });
         }
+    }
+    if let Some(t) = &card.tiling {
+        t.check().map_err(|reason| CardError::Invalid {
+            path: p.clone(),
+            reason: format!("tiling: {reason}"),
+        })?;
     }
     Ok(Some(card))
 }

@@ -2,16 +2,21 @@
 //! model's input size (read from the model), run, decode the output (the
 //! YOLOv8/11 layout `[1, 4 + classes, N]` without objectness, or YOLOv5's
 //! `[1, N, 5 + classes]`), map boxes back to the image, non-maximum
-//! suppression (the core's).
+//! suppression (the core's). With a [`Tiling`], the frame is also cut
+//! into overlapping tiles, each resized to the model's input (sliced
+//! inference, as SAHI does for small objects from the air), run in one
+//! batch when the model's batch axis is dynamic (else one after another),
+//! and merged with the whole frame's detections (`guard_core::vision::tiles`).
 //!
 //! It only turns pixels into detections; what they mean on the map is the
 //! core's business (`guard_core::vision`).
 
-use super::image::{ImageError, Letterbox, RgbImage, letterbox_into};
+use super::image::{ImageError, RgbImage, letterbox_into};
 use super::light::{Light, Thresholds};
 use super::runtime;
 use guard_core::vision::Detection;
 use guard_core::vision::nms::nms;
+use guard_core::vision::tiles::{Tile, Tiling, merge, tile_grid};
 use ort::session::Session;
 use ort::value::{TensorRef, ValueType};
 use std::path::{Path, PathBuf};
@@ -29,6 +34,9 @@ pub struct DetectorConfig {
     pub nms_iou: f64,
     /// Most detections kept per image.
     pub max_detections: usize,
+    /// Sliced inference: tiles as well as the whole frame (`None`: the
+    /// whole frame only).
+    pub tiling: Option<Tiling>,
 }
 
 impl Default for DetectorConfig {
@@ -38,6 +46,7 @@ impl Default for DetectorConfig {
             min_confidence: Thresholds::one(0.25),
             nms_iou: 0.7,
             max_detections: 300,
+            tiling: None,
         }
     }
 }
@@ -105,6 +114,8 @@ pub struct Detector {
     side: usize,
     layout: Option<Layout>,
     cfg: DetectorConfig,
+    /// The batch axis is dynamic: every view of a frame goes in one run.
+    batched: bool,
     input: Vec<f32>,
     path: PathBuf,
 }
@@ -120,6 +131,10 @@ impl Detector {
     /// Loads a model, checking that it has one image input `[1, 3, S, S]`
     /// (float) and a rank-3 float output.
     pub fn load(path: &Path, cfg: DetectorConfig) -> Result<Detector, DetectorError> {
+        if let Some(t) = &cfg.tiling {
+            t.check()
+                .map_err(|e| model_err(path, format!("tiling: {e}")))?;
+        }
         if !(cfg.threads >= 1 && cfg.threads <= 256) {
             return Err(model_err(
                 path,
@@ -167,6 +182,7 @@ impl Detector {
                 format!("expected one image input, found {}", inputs.len()),
             ));
         }
+        let batched;
         let side = match inputs[0].dtype() {
             ValueType::Tensor { ty, shape, .. } => {
                 if !matches!(ty, ort::value::TensorElementType::Float32) {
@@ -185,6 +201,7 @@ impl Detector {
                         ),
                     ));
                 }
+                batched = dims[0] == -1;
                 match (dims[2], dims[3]) {
                     (h, w) if h == w && (32..=4096).contains(&h) => h as usize,
                     (-1, -1) => 640,
@@ -246,6 +263,7 @@ impl Detector {
             side,
             layout,
             cfg,
+            batched,
             input: vec![0.0; 3 * side * side],
             path: path.to_path_buf(),
         })
@@ -288,15 +306,76 @@ impl Detector {
         self.run(img).map(|(d, t, _)| (d, t))
     }
 
+    /// Whether every view of a frame goes through one ONNX Runtime run.
+    pub fn batches_tiles(&self) -> bool {
+        self.batched
+    }
+
+    /// The views a frame is run on: the whole frame (unless the tiling
+    /// leaves it out), then the tiles; the whole frame alone without
+    /// tiling or when it fits in one tile.
+    pub fn views(&self, w: u32, h: u32) -> Vec<Tile> {
+        let whole = [0, 0, w, h];
+        let Some(t) = &self.cfg.tiling else {
+            return vec![whole];
+        };
+        let grid = tile_grid(w, h, t);
+        if grid.len() <= 1 {
+            return vec![whole];
+        }
+        let mut v = Vec::with_capacity(grid.len() + 1);
+        if t.whole_frame {
+            v.push(whole);
+        }
+        v.extend(grid);
+        v
+    }
+
     fn run(
         &mut self,
         img: &RgbImage,
     ) -> Result<(Vec<Detection>, Timings, Option<Light>), DetectorError> {
         let t0 = Instant::now();
         let (light, floor) = self.cfg.min_confidence.for_frame(img);
-        let lb = letterbox_into(img, self.side, &mut self.input);
+        let views = self.views(img.width, img.height);
+        let plane = 3 * self.side * self.side;
+        if self.input.len() < plane * views.len() {
+            self.input.resize(plane * views.len(), 0.0);
+        }
+        let mut boxes = Vec::with_capacity(views.len());
+        for (k, v) in views.iter().enumerate() {
+            let slot = &mut self.input[k * plane..(k + 1) * plane];
+            let lb = if *v == [0, 0, img.width, img.height] {
+                letterbox_into(img, self.side, slot)
+            } else {
+                letterbox_into(&crop(img, *v), self.side, slot)
+            };
+            boxes.push(lb);
+        }
         let t1 = Instant::now();
-        let (dets, t2) = self.infer_and_decode(&lb, img.width, img.height, floor)?;
+        let mut per_view = Vec::with_capacity(views.len());
+        let mut t2 = t1;
+        let batch = if self.batched { views.len() } else { 1 };
+        for first in (0..views.len()).step_by(batch) {
+            let n = batch.min(views.len() - first);
+            let (found, done) = self.infer(first, n, floor)?;
+            t2 = done;
+            per_view.extend(found);
+        }
+        let mut dets = Vec::new();
+        for ((raw, lb), v) in per_view.into_iter().zip(&boxes).zip(&views) {
+            for mut d in nms(raw, self.cfg.nms_iou) {
+                let b = lb.unmap(d.bbox_px, v[2], v[3]);
+                let (x, y) = (f64::from(v[0]), f64::from(v[1]));
+                d.bbox_px = [b[0] + x, b[1] + y, b[2] + x, b[3] + y];
+                dets.push(d);
+            }
+        }
+        let mut dets = match (&self.cfg.tiling, views.len()) {
+            (Some(t), n) if n > 1 => merge(dets, self.cfg.nms_iou, t.merge_ios),
+            _ => dets,
+        };
+        dets.truncate(self.cfg.max_detections);
         let t3 = Instant::now();
         Ok((
             dets,
@@ -323,16 +402,21 @@ impl Detector {
         Ok(())
     }
 
-    fn infer_and_decode(
+    /// Runs views `first..first + n` of the prepared input in one run;
+    /// each view's candidates (input pixels) at or above `floor`.
+    fn infer(
         &mut self,
-        lb: &Letterbox,
-        w: u32,
-        h: u32,
+        first: usize,
+        n: usize,
         floor: f64,
-    ) -> Result<(Vec<Detection>, Instant), DetectorError> {
+    ) -> Result<(Vec<Vec<Detection>>, Instant), DetectorError> {
         let s = self.side;
-        let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..]))
-            .map_err(|e| DetectorError::Run(e.to_string()))?;
+        let plane = 3 * s * s;
+        let t = TensorRef::from_array_view((
+            [n, 3, s, s],
+            &self.input[first * plane..(first + n) * plane],
+        ))
+        .map_err(|e| DetectorError::Run(e.to_string()))?;
         let outputs = self
             .session
             .run(ort::inputs![t])
@@ -342,10 +426,10 @@ impl Detector {
             .try_extract_tensor::<f32>()
             .map_err(|e| DetectorError::Run(e.to_string()))?;
         let dims: &[i64] = shape;
-        if dims.len() != 3 || dims[0] != 1 {
+        if dims.len() != 3 || dims[0] != n as i64 || dims[1] <= 0 || dims[2] <= 0 {
             return Err(model_err(
                 &self.path,
-                format!("output came back as {dims:?}"),
+                format!("output came back as {dims:?} for a batch of {n}"),
             ));
         }
         let layout = self
@@ -357,14 +441,28 @@ impl Detector {
                     format!("output {dims:?} is neither a YOLOv8 nor a YOLOv5 head"),
                 )
             })?;
-        let raw = decode(layout, dims[1] as usize, dims[2] as usize, data, floor)
-            .map_err(|e| model_err(&self.path, e))?;
-        let mut dets = nms(raw, self.cfg.nms_iou);
-        dets.truncate(self.cfg.max_detections);
-        for d in &mut dets {
-            d.bbox_px = lb.unmap(d.bbox_px, w, h);
+        let (a, b) = (dims[1] as usize, dims[2] as usize);
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n {
+            let view = data.get(k * a * b..(k + 1) * a * b).unwrap_or(&[]);
+            out.push(decode(layout, a, b, view, floor).map_err(|e| model_err(&self.path, e))?);
         }
-        Ok((dets, done))
+        Ok((out, done))
+    }
+}
+
+/// The `[x, y, w, h]` part of an image, copied.
+fn crop(img: &RgbImage, v: Tile) -> RgbImage {
+    let [x, y, w, h] = v.map(|c| c as usize);
+    let stride = img.width as usize * 3;
+    let mut data = Vec::with_capacity(w * h * 3);
+    for row in y..y + h {
+        data.extend_from_slice(&img.data[row * stride + x * 3..row * stride + (x + w) * 3]);
+    }
+    RgbImage {
+        width: w as u32,
+        height: h as u32,
+        data,
     }
 }
 

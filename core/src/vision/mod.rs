@@ -12,6 +12,7 @@ pub mod iou_track;
 pub mod metrics;
 pub mod nms;
 pub mod srgb;
+pub mod tiles;
 pub mod track;
 
 pub use ground::{GroundFilter, Rejection, Sighting};
