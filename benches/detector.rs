@@ -11,11 +11,9 @@
 
 mod common;
 
-use common::paper_farm;
+use common::herd_frame as frame;
 use criterion::{Criterion, criterion_group};
-use guard_adapters::onnx::{Detector, DetectorConfig, RgbImage, light_of, read_card};
-use guard_core::camera::{CameraPose, Intrinsics};
-use guard_render::{Deer, DeerPose, Light, LightKind, Renderer, Style};
+use guard_adapters::onnx::{Detector, DetectorConfig, light_of, read_card};
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -27,42 +25,6 @@ fn model() -> PathBuf {
         || Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/models/deer-yolov8n.onnx"),
         PathBuf::from,
     )
-}
-
-/// A 640 x 640 frame of the paper's farm with a herd, rendered.
-fn frame() -> Option<RgbImage> {
-    let r = match Renderer::new(Intrinsics::default()) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("detector bench skipped: {e}");
-            return None;
-        }
-    };
-    let m = r.load_farm(&paper_farm(), &Style::default());
-    let deer: Vec<Deer> = (0..4)
-        .map(|k| Deer {
-            position_m: [98.0 + 3.0 * k as f64, 112.0 + k as f64],
-            heading_rad: k as f64,
-            pose: DeerPose::ALL[k % 5],
-            scale: 1.0,
-            coat: 0.3,
-            shade: 1.0,
-            stride: 0.2,
-        })
-        .collect();
-    let pose = CameraPose {
-        position_m: [100.0, 95.0, 15.0],
-        yaw_rad: std::f64::consts::FRAC_PI_2,
-        pitch_rad: (-60.0f64).to_radians(),
-    };
-    let f = r
-        .render(&m, &deer, &pose, &Light::nominal(LightKind::Day))
-        .ok()?;
-    Some(RgbImage {
-        width: f.width,
-        height: f.height,
-        data: f.rgb,
-    })
 }
 
 fn detector() -> Option<Detector> {
@@ -161,7 +123,10 @@ fn ratios() {
         return;
     }
     let out = std::process::Command::new(&py)
-        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/bench/ultralytics_predict_bench.py"))
+        .arg(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("scripts/bench/ultralytics_predict_bench.py"),
+        )
         .args([
             model().to_str().unwrap_or_default(),
             png.to_str().unwrap_or_default(),
