@@ -94,7 +94,7 @@ pub fn load(
     if !(1..=256).contains(&threads) {
         bail!("--threads {threads}: expected 1..=256");
     }
-    Ok(Detector::load(
+    let det = Detector::load(
         model,
         DetectorConfig {
             threads,
@@ -102,7 +102,9 @@ pub fn load(
             tiling,
             ..DetectorConfig::default()
         },
-    )?)
+    )?;
+    eprintln!("detector: {} on {}", model.display(), det.provider());
+    Ok(det)
 }
 
 /// The thresholds a model is run at: `given` (`--threshold`) for every

@@ -162,10 +162,14 @@ fn start_camera(
     let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold})",
+        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold}{}) on {}",
         a.fps,
         a.model.display(),
-        det.input_side()
+        det.input_side(),
+        det.config()
+            .tiling
+            .map_or(String::new(), |t| format!(", tiles of {} px", t.tile_px)),
+        det.provider()
     );
     // Frames a second of mission time (faster than the wall at --time-scale).
     // A dry run also looks for the dock's tag, to say whether the camera

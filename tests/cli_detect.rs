@@ -69,6 +69,25 @@ fn wide_image(py: &Path, dir: &Path) -> PathBuf {
 }
 
 #[test]
+fn without_a_gpu_build_the_detector_falls_back_to_the_cpu_and_says_why() {
+    let Some(_py) = python() else { return };
+    // The PyPI CPU wheel has neither TensorRT's nor CUDA's provider.
+    let out = run_ok(&[
+        "detect",
+        "--model",
+        fixture("models/test/v8.onnx").to_str().expect("p"),
+        fixture("render/day.png").to_str().expect("p"),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(
+            "on CPU (TensorRT: not in this build of ONNX Runtime; CUDA: not in this build of ONNX Runtime)"
+        ),
+        "{err}"
+    );
+}
+
+#[test]
 fn tiles_find_the_boxes_of_each_tile_and_one_batched_run_gives_the_same() {
     let Some(_py) = python() else { return };
     // fixtures/render/day.png is 480 x 480: tiles of 320 px without

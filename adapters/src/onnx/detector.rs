@@ -13,6 +13,7 @@
 
 use super::image::{ImageError, RgbImage, letterbox_into};
 use super::light::{Light, Thresholds};
+use super::providers::{self, Choice, Provider};
 use super::runtime;
 use guard_core::vision::Detection;
 use guard_core::vision::nms::nms;
@@ -37,6 +38,9 @@ pub struct DetectorConfig {
     /// Sliced inference: tiles as well as the whole frame (`None`: the
     /// whole frame only).
     pub tiling: Option<Tiling>,
+    /// Try TensorRT, then CUDA, before the CPU ([`providers`]); `false`:
+    /// the CPU only.
+    pub accelerate: bool,
 }
 
 impl Default for DetectorConfig {
@@ -47,6 +51,7 @@ impl Default for DetectorConfig {
             nms_iou: 0.7,
             max_detections: 300,
             tiling: None,
+            accelerate: true,
         }
     }
 }
@@ -116,6 +121,8 @@ pub struct Detector {
     cfg: DetectorConfig,
     /// The batch axis is dynamic: every view of a frame goes in one run.
     batched: bool,
+    /// The execution provider that runs it.
+    provider: Choice,
     input: Vec<f32>,
     path: PathBuf,
 }
@@ -172,6 +179,12 @@ impl Detector {
         let mut builder = builder
             .with_inter_threads(1)
             .map_err(|e| model_err(path, e.to_string()))?;
+        let wanted: &[Provider] = if cfg.accelerate {
+            &Provider::ORDER
+        } else {
+            &[Provider::Cpu]
+        };
+        let provider = providers::register(&mut builder, wanted);
         let session = builder
             .commit_from_file(path)
             .map_err(|e| model_err(path, format!("ONNX Runtime cannot load it: {e}")))?;
@@ -264,6 +277,7 @@ impl Detector {
             layout,
             cfg,
             batched,
+            provider,
             input: vec![0.0; 3 * side * side],
             path: path.to_path_buf(),
         })
@@ -304,6 +318,11 @@ impl Detector {
         img: &RgbImage,
     ) -> Result<(Vec<Detection>, Timings), DetectorError> {
         self.run(img).map(|(d, t, _)| (d, t))
+    }
+
+    /// The execution provider chosen, and why those before it were not.
+    pub fn provider(&self) -> &Choice {
+        &self.provider
     }
 
     /// Whether every view of a frame goes through one ONNX Runtime run.
