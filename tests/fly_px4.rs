@@ -454,18 +454,23 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
         return;
     }
     // The slow test model takes 0.1-0.3 s a frame on two cores; the
-    // camera gives 10 frames a second of mission time at 8 times the wall.
+    // camera gives 10 frames a second of mission time, at four times the
+    // wall (not eight, so a busy machine's scheduling is not what is
+    // measured).
     let dir = common::tempdir("fly-slow-detector");
     let report = dir.join("vehicle.json");
     let port = free_port();
     let _sim = sim(
         &py,
         port,
-        &["--speed", "8", "--report", &report.to_string_lossy()],
+        &["--speed", "4", "--report", &report.to_string_lossy()],
     );
     std::thread::sleep(std::time::Duration::from_millis(700));
     let plan = short_plan(&dir);
     let frames = common::fixture("render");
+    // The test head sees two deer in every frame: short deterrences.
+    let scenario = dir.join("short-deterrence.toml");
+    std::fs::write(&scenario, "[mission]\ndeter_max_s = 20.0\n").expect("scenario");
     let model = common::fixture("models/test/slow.onnx");
     let out = fly(
         port,
@@ -476,7 +481,7 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
             "--window-h",
             "1",
             "--time-scale",
-            "8",
+            "4",
             "--plan",
             &plan,
             "--frames",
@@ -486,6 +491,8 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
             "10",
             "--model",
             &model.to_string_lossy(),
+            "--scenario",
+            &scenario.to_string_lossy(),
         ],
     );
     let err = String::from_utf8_lossy(&out.stderr);
