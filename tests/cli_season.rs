@@ -114,6 +114,44 @@ fn season_writes_summary_nights_log_and_plots() {
 }
 
 #[test]
+fn the_as_flown_scenario_chases_false_positives_and_keeps_every_rule() {
+    // The as-flown sensing table (the real detector's recall and false
+    // positives) against the assumed one, the same fortnight and seed.
+    let run_with = |scenario: &str| -> Value {
+        let dir = tempdir(&format!("season-{scenario}"));
+        let sc = common::fixture(&format!("scenarios/{scenario}.toml"));
+        run_ok(&[
+            "season",
+            "--farm",
+            &paper(),
+            "--scenario",
+            &sc.to_string_lossy(),
+            "--from",
+            "2025-07-01",
+            "--to",
+            "2025-07-14",
+            "--out",
+            &dir.to_string_lossy(),
+        ]);
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("json")
+    };
+    let (assumed, flown) = (run_with("default"), run_with("as-flown"));
+    let n = |v: &Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("{k}"));
+    assert!(
+        n(&flown, "false_confirmations") > 10.0 * n(&assumed, "false_confirmations").max(1.0),
+        "{flown}"
+    );
+    assert!(
+        n(&flown, "deer_detected") < n(&assumed, "deer_detected"),
+        "{flown}"
+    );
+    for (k, v) in flown["violations"].as_object().expect("violations") {
+        assert_eq!(v.as_u64(), Some(0), "{k}");
+    }
+}
+
+#[test]
 fn night_writes_the_full_trace() {
     let dir = tempdir("night");
     run_ok(&[
