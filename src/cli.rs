@@ -359,9 +359,15 @@ struct FlyCmd {
     /// Camera frames a second given to the detector.
     #[arg(long, default_value_t = 4.0)]
     fps: f64,
-    /// The detector model (ONNX); its card beside it gives the threshold.
-    #[arg(long, default_value = "fixtures/models/deer-yolov8n.onnx")]
-    model: PathBuf,
+    /// The detector model (ONNX); its card beside it gives the threshold
+    /// (and the tiling). Default: with --camera, the low-camera model, the
+    /// one with a figure on real photographs; else the patrol model.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// With --camera: fly a model whose card has no figure on real
+    /// photographs (refused otherwise: it may be blind to real deer).
+    #[arg(long, requires = "camera")]
+    allow_unproven_model: bool,
     /// Attach the ground station: serve its page at this address (e.g.
     /// 127.0.0.1:8780) while flying; commands need the token.
     #[arg(long)]
@@ -399,16 +405,17 @@ struct PlanOut {
 }
 
 /// What `guard --version` prints after the version: the commit, the
-/// default patrol model and its card's threshold, and the optional features
-/// built in.
+/// default patrol model and its card's threshold, a live camera's default
+/// model, and the optional features built in.
 macro_rules! long_version {
     ($features:literal) => {
         concat!(
             env!("CARGO_PKG_VERSION"),
             "\ncommit ",
             env!("GUARD_COMMIT"),
-            "\nmodel fixtures/models/deer-yolov8n.onnx (the patrol's default), threshold ",
+            "\nmodel fixtures/models/deer-yolov8n.onnx (the patrol's default on rendered and recorded frames), threshold ",
             env!("GUARD_MODEL_THRESHOLD"),
+            "\nlive camera model fixtures/models/deer-low-yolov5nu.onnx (the one with a figure on real photographs)",
             "\nfeatures ",
             $features
         )
@@ -591,6 +598,13 @@ pub fn run(cli: Cli) -> Result<()> {
                 Some(addr) => Some(c.station.args(addr)?),
                 None => None,
             };
+            let model = c.model.clone().unwrap_or_else(|| {
+                PathBuf::from(if c.camera.is_some() {
+                    crate::fly_cmd::LIVE_CAMERA_MODEL
+                } else {
+                    "fixtures/models/deer-yolov8n.onnx"
+                })
+            });
             crate::fly_cmd::run(
                 &f,
                 &crate::fly_cmd::FlyArgs {
@@ -616,7 +630,8 @@ pub fn run(cli: Cli) -> Result<()> {
                     sim_camera: c.sim_camera,
                     landing_trace: c.landing_trace,
                     fps: c.fps,
-                    model: c.model,
+                    model,
+                    allow_unproven_model: c.allow_unproven_model,
                     serve,
                     record: c.record,
                     farm_geojson: farm_text,

@@ -81,6 +81,8 @@ pub struct FlyArgs {
     pub fps: f64,
     /// Detector model.
     pub model: PathBuf,
+    /// With a live camera, fly a model without a figure on real photos.
+    pub allow_unproven_model: bool,
     /// Attach the ground station: serve it here while flying.
     pub serve: Option<StationArgs>,
     /// Write a flight record (MCAP) here.
@@ -134,6 +136,52 @@ fn open_device(dev: &Path, _size: Option<&str>) -> Result<(Source, String)> {
     )
 }
 
+/// A live camera's default model: the only one whose card has a figure on
+/// real photographs.
+pub const LIVE_CAMERA_MODEL: &str = "fixtures/models/deer-low-yolov5nu.onnx";
+
+/// The least mAP@0.5 on real photographs (its card's `real_validation`)
+/// a model needs to fly on a live camera without `--allow-unproven-model`.
+pub const MIN_REAL_MAP50: f64 = 0.5;
+
+/// A live camera sees real deer: a model whose card gives no figure on
+/// real photographs (`real_validation`), or one under [`MIN_REAL_MAP50`],
+/// is refused unless the operator says so, and then flown with a warning.
+fn check_proven_on_real(a: &FlyArgs) -> Result<()> {
+    if a.camera.is_none() {
+        return Ok(());
+    }
+    let card = guard_adapters::onnx::read_card(&a.model)?;
+    let real = card
+        .as_ref()
+        .and_then(|c| c.rest.get("real_validation"))
+        .and_then(|r| r.get("map50"))
+        .and_then(|m| m.as_f64());
+    let why = match (&card, real) {
+        (_, Some(m)) if m >= MIN_REAL_MAP50 => return Ok(()),
+        (_, Some(m)) => format!(
+            "its card gives mAP@0.5 {m:.3} on real photographs, under {MIN_REAL_MAP50}: it is nearly blind to real deer"
+        ),
+        (Some(_), None) => {
+            "its card has no figure on real photographs (real_validation)".to_string()
+        }
+        (None, None) => {
+            "it has no card, so nothing says how it does on real photographs".to_string()
+        }
+    };
+    if a.allow_unproven_model {
+        eprintln!(
+            "WARNING: --model {}: {why}; flying it on a live camera as --allow-unproven-model asks",
+            a.model.display()
+        );
+        return Ok(());
+    }
+    bail!(
+        "--model {}: {why}, and a live camera sees real deer; use --model {LIVE_CAMERA_MODEL} (the default with --camera), or --allow-unproven-model to fly it anyway",
+        a.model.display()
+    )
+}
+
 /// Starts the camera and detector when a source is given; without one the
 /// mission flies with its detector watchdog off and sees no deer.
 fn start_camera(
@@ -143,6 +191,7 @@ fn start_camera(
     if !(a.fps.is_finite() && (0.1..=120.0).contains(&a.fps)) {
         bail!("--fps {}: expected 0.1..=120", a.fps);
     }
+    check_proven_on_real(a)?;
     let (source, from) = if let Some(dev) = &a.camera {
         open_device(dev, a.camera_size.as_deref())?
     } else if let Some(path) = &a.frames {

@@ -17,6 +17,7 @@ fn version_names_the_commit_the_model_and_the_features() {
         "\ncommit ",
         "\nmodel fixtures/models/deer-yolov8n.onnx",
         "threshold 0.",
+        "\nlive camera model fixtures/models/deer-low-yolov5nu.onnx",
         "\nfeatures ",
     ] {
         assert!(v.contains(needle), "'{needle}' not in: {v}");

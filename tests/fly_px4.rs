@@ -448,6 +448,50 @@ fn flies_with_a_camera_and_answers_the_deer_it_confirms() {
 }
 
 #[test]
+fn a_live_camera_refuses_a_model_blind_to_real_deer_unless_told() {
+    // Checked on the ground, before any link: no vehicle needed.
+    let farm = paper();
+    let base = [
+        "fly",
+        "--link",
+        "udpin:127.0.0.1:9",
+        "--farm",
+        &farm,
+        "--no-signing",
+        "--camera",
+        "/dev/null",
+    ];
+    let patrol = common::fixture("models/deer-yolov8n.onnx");
+    let patrol = patrol.to_string_lossy();
+    let mut args = base.to_vec();
+    args.extend(["--model", &patrol]);
+    let out = common::run(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("its card gives mAP@0.5 0.000 on real photographs, under 0.5")
+            && err.contains(
+                "--model fixtures/models/deer-low-yolov5nu.onnx (the default with --camera)"
+            ),
+        "{err}"
+    );
+    // A model without a card is refused too.
+    let head = common::fixture("models/test/v8.onnx");
+    let head = head.to_string_lossy();
+    let mut args = base.to_vec();
+    args.extend(["--model", &head]);
+    let err = String::from_utf8_lossy(&common::run(&args).stderr).into_owned();
+    assert!(err.contains("it has no card"), "{err}");
+    // Told to, it flies it with a warning (and goes on to the camera).
+    args.push("--allow-unproven-model");
+    let err = String::from_utf8_lossy(&common::run(&args).stderr).into_owned();
+    assert!(
+        err.contains("WARNING: --model") && err.contains("--allow-unproven-model asks"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
     let Some(py) = python() else { return };
     if common::venv_python("onnxruntime", "GUARD_REQUIRE_ONNX").is_none() {
