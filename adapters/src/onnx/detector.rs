@@ -411,7 +411,7 @@ impl Detector {
     /// benchmark's baseline: ONNX Runtime's own time).
     pub fn run_session_only(&mut self) -> Result<(), DetectorError> {
         let s = self.side;
-        let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..]))
+        let t = TensorRef::from_array_view(([1usize, 3, s, s], &self.input[..3 * s * s]))
             .map_err(|e| DetectorError::Run(e.to_string()))?;
         let out = self
             .session
