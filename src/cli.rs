@@ -602,7 +602,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 PathBuf::from(if c.camera.is_some() {
                     crate::fly_cmd::LIVE_CAMERA_MODEL
                 } else {
-                    "fixtures/models/deer-yolov8n.onnx"
+                    crate::fly_cmd::PATROL_MODEL
                 })
             });
             crate::fly_cmd::run(

@@ -177,10 +177,9 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
     let mut det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "replay: the night with the camera in the loop: {} (input {} px, threshold {threshold}) on {}, {}x{} frames",
+        "replay: the night with the camera in the loop: {} (input {} px, threshold {threshold}), {}x{} frames",
         a.model.display(),
         det.input_side(),
-        det.provider(),
         intr.width_px,
         intr.height_px
     );

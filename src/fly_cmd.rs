@@ -140,6 +140,9 @@ fn open_device(dev: &Path, _size: Option<&str>) -> Result<(Source, String)> {
 /// real photographs.
 pub const LIVE_CAMERA_MODEL: &str = "fixtures/models/deer-low-yolov5nu.onnx";
 
+/// The default model on rendered and recorded frames: the patrol's.
+pub const PATROL_MODEL: &str = "fixtures/models/deer-yolov8n.onnx";
+
 /// The least mAP@0.5 on real photographs (its card's `real_validation`)
 /// a model needs to fly on a live camera without `--allow-unproven-model`.
 pub const MIN_REAL_MAP50: f64 = 0.5;
@@ -211,14 +214,13 @@ fn start_camera(
     let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
         .with_context(|| format!("--model {}", a.model.display()))?;
     eprintln!(
-        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold}{}) on {}",
+        "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold}{})",
         a.fps,
         a.model.display(),
         det.input_side(),
         det.config()
             .tiling
             .map_or(String::new(), |t| format!(", tiles of {} px", t.tile_px)),
-        det.provider()
     );
     // Frames a second of mission time (faster than the wall at --time-scale).
     // A dry run also looks for the dock's tag, to say whether the camera

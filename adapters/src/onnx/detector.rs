@@ -124,6 +124,8 @@ pub struct Detector {
     /// The execution provider that runs it.
     provider: Choice,
     input: Vec<f32>,
+    /// A tile's pixels, reused from frame to frame.
+    tile: RgbImage,
     path: PathBuf,
 }
 
@@ -279,6 +281,11 @@ impl Detector {
             batched,
             provider,
             input: vec![0.0; 3 * side * side],
+            tile: RgbImage {
+                width: 0,
+                height: 0,
+                data: Vec::new(),
+            },
             path: path.to_path_buf(),
         })
     }
@@ -367,7 +374,8 @@ impl Detector {
             let lb = if *v == [0, 0, img.width, img.height] {
                 letterbox_into(img, self.side, slot)
             } else {
-                letterbox_into(&crop(img, *v), self.side, slot)
+                crop_into(img, *v, &mut self.tile);
+                letterbox_into(&self.tile, self.side, slot)
             };
             boxes.push(lb);
         }
@@ -470,19 +478,18 @@ impl Detector {
     }
 }
 
-/// The `[x, y, w, h]` part of an image, copied.
-fn crop(img: &RgbImage, v: Tile) -> RgbImage {
+/// The `[x, y, w, h]` part of an image, copied into `out` (its buffer
+/// reused).
+fn crop_into(img: &RgbImage, v: Tile, out: &mut RgbImage) {
     let [x, y, w, h] = v.map(|c| c as usize);
     let stride = img.width as usize * 3;
-    let mut data = Vec::with_capacity(w * h * 3);
+    out.data.clear();
     for row in y..y + h {
-        data.extend_from_slice(&img.data[row * stride + x * 3..row * stride + (x + w) * 3]);
+        out.data
+            .extend_from_slice(&img.data[row * stride + x * 3..row * stride + (x + w) * 3]);
     }
-    RgbImage {
-        width: w as u32,
-        height: h as u32,
-        data,
-    }
+    out.width = w as u32;
+    out.height = h as u32;
 }
 
 /// The layout a `[1, a, b]` output has: YOLOv8 when the channel axis (4 +
