@@ -471,6 +471,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         if key.is_some() { "on" } else { "OFF" }
     );
     let mut mission_cfg = sc.mission.clone();
+    // A real vehicle is found as it is, never taken as docked.
+    mission_cfg.startup_rules = true;
     let camera = start_camera(a, &mut mission_cfg)?;
     // The event log goes to its file line by line, flushed, so that a
     // killed flight keeps its record.

@@ -15,74 +15,9 @@
 
 mod common;
 
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 
-/// The project's Python with pymavlink (and OpenCV, which setup installs with it).
-fn python() -> Option<std::path::PathBuf> {
-    common::venv_python("pymavlink", "GUARD_REQUIRE_PYMAVLINK")
-}
-
-fn free_tcp_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-fn free_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .and_then(|s| s.local_addr())
-        .map(|a| a.port())
-        .expect("a free port")
-}
-
-/// The paper farm's station S1, where the vehicle's home is.
-const HOME: &str = "44.85534978,-92.81667167,250";
-
-struct Sim(Child);
-
-impl Drop for Sim {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn sim(py: &std::path::Path, port: u16, extra: &[&str]) -> Sim {
-    let script = common::fixture("../scripts/px4/px4_sim.py");
-    let mut args = vec![
-        script.to_string_lossy().into_owned(),
-        "--port".into(),
-        port.to_string(),
-        "--home".into(),
-        HOME.into(),
-        "--max-wall-s".into(),
-        "240".into(),
-    ];
-    args.extend(extra.iter().map(|s| s.to_string()));
-    Sim(Command::new(py)
-        .args(&args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("test vehicle starts"))
-}
-
-/// Runs `guard fly` on the paper farm against the vehicle on `port`.
-fn fly(port: u16, extra: &[&str]) -> std::process::Output {
-    let link = format!("udpin:127.0.0.1:{port}");
-    let farm = paper();
-    let mut args = vec!["fly", "--link", &link, "--farm", &farm];
-    args.extend_from_slice(extra);
-    // The test vehicle gives up after 240 s of the wall.
-    common::run_for(&args, 300)
-}
-
-fn paper() -> String {
-    common::fixture("farms/guard-paper.geojson")
-        .to_string_lossy()
-        .into_owned()
-}
+use common::vehicle::*;
 
 #[test]
 fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
@@ -553,19 +488,6 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
 }
 
 /// The test vehicle's account of who had it and what the companion did.
-fn sim_report(path: &std::path::Path) -> serde_json::Value {
-    let text = std::fs::read_to_string(path).expect("the vehicle's report");
-    serde_json::from_str(&text).expect("report JSON")
-}
-
-fn events_in(path: &std::path::Path) -> Vec<serde_json::Value> {
-    std::fs::read_to_string(path)
-        .expect("event log")
-        .lines()
-        .map(|l| serde_json::from_str(l).expect("event JSON"))
-        .collect()
-}
-
 /// Runs a lap against the vehicle with `faults`; the vehicle's report,
 /// the event log and guard's output.
 fn fly_with_faults(
@@ -721,26 +643,6 @@ fn a_link_loss_hold_is_taken_back_once() {
 
 /// The farm's plan with drone 1's tour cut to its first two waypoints, for
 /// flights that are about the landing.
-fn short_plan(dir: &std::path::Path) -> String {
-    let path = dir.join("plan.json");
-    let p = path.to_string_lossy().into_owned();
-    let out = common::run(&["plan", &paper(), "--out", &p]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut plan: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).expect("plan")).expect("json");
-    let order = plan["drones"][0]["waypoint_order"]
-        .as_array()
-        .expect("order")[..2]
-        .to_vec();
-    plan["drones"][0]["waypoint_order"] = serde_json::Value::Array(order);
-    std::fs::write(&path, plan.to_string()).expect("write plan");
-    p
-}
-
 /// One short flight against a vehicle whose GPS is 0.5 m off (0.4 m east,
 /// 0.3 m south); the vehicle's report and guard's output.
 fn land_through_gps_error(

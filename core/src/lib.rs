@@ -17,6 +17,7 @@ pub mod landing;
 pub mod mission;
 pub mod plan;
 pub mod rng;
+pub mod schedule;
 pub mod sun;
 pub mod time;
 pub mod vision;

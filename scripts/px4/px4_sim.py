@@ -60,6 +60,20 @@ from px4_events import send_event  # noqa: E402  (PX4's EVENT message)
 PX4_MAIN = {"POSCTL": 3, "AUTO": 4, "OFFBOARD": 6}
 PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "RTL": 5, "LAND": 6}
 
+# --start: the state a (re)started GUARD finds the vehicle in: armed?,
+# main mode, sub mode, who has it, and whether it is at --start-at (else on
+# the pad).
+START_STATES = {
+    "pad": (False, "POSCTL", 0, None, False),
+    "armed-pad": (True, "AUTO", "LOITER", None, False),
+    "offboard": (True, "OFFBOARD", 0, None, True),
+    "hold": (True, "AUTO", "LOITER", "hold", True),
+    "rtl": (True, "AUTO", "RTL", "rtl", True),
+    "land": (True, "AUTO", "LAND", "failsafe", True),
+    "pilot": (True, "POSCTL", 0, "pilot", True),
+    "away": (False, "AUTO", "LOITER", None, True),
+}
+
 
 def custom_mode(main, sub=0):
     return (main << 16) | (sub << 24)
@@ -86,6 +100,14 @@ def main():
     ap.add_argument("--velocity-bias-mps", type=float, default=0.0,
                     help="the velocity estimate's swing against the truth, m/s")
     ap.add_argument("--dock-port", type=int, default=0, help="also be the dock controller (line protocol) on this TCP port")
+    ap.add_argument("--start", default="pad", choices=sorted(START_STATES),
+                    help="the state GUARD finds the vehicle in when it starts (its start-up rules)")
+    ap.add_argument("--start-at", default="20,80,15", help="north,east,up metres from home for --start states away from the pad")
+    ap.add_argument("--offboard-loss-s", type=float, default=0.5,
+                    help="setpoints missed this long in OFFBOARD make PX4 hold (COM_OF_LOSS_T)")
+    ap.add_argument("--preflight-disarm-s", type=float, default=-1.0,
+                    help="armed on the ground this long without taking off, PX4 disarms (COM_DISARM_PRFLT; -1: never)")
+    ap.add_argument("--silent-for", type=float, default=0.0, help="say nothing for this long at start (no link)")
     a = ap.parse_args()
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
     bias_e, bias_n = (float(x) for x in a.gps_bias_m.split(","))
@@ -115,6 +137,20 @@ def main():
     first_takeoff = None
     rejected = set()
     uploads = {}  # mission type -> [count, received]
+    st_armed, st_main, st_sub, st_owner, st_away = START_STATES[a.start]
+    armed = st_armed
+    mode = custom_mode(PX4_MAIN[st_main], PX4_AUTO.get(st_sub, 0) if st_sub else 0)
+    if st_away:
+        n0, e0, up0 = (float(x) for x in a.start_at.split(","))
+        pos = [n0, e0, -up0 if armed else 0.0]
+    land_xy = [pos[0], pos[1]]
+    armed_on_ground_s = 0.0
+    # Setpoints a companion sent into the start's OFFBOARD before PX4's
+    # offboard-loss failsafe took it (a restarted GUARD must send none).
+    start_offboard = a.start == "offboard"
+    if start_offboard:
+        sp_time = 0.0  # the old process's last setpoint: just now
+
     next_hb = next_pos = next_slow = next_truth = 0.0
     truth_every = 0.0  # seconds between HIL_STATE_QUATERNION, 0: not asked
     wall0 = time.time()
@@ -133,6 +169,8 @@ def main():
         dock_srv.setblocking(False)
 
     def silent():
+        if t < a.silent_for:
+            return True
         if first_takeoff is None or a.link_loss_at < 0:
             return False
         s = first_takeoff + a.link_loss_at
@@ -143,14 +181,15 @@ def main():
 
     # PX4's own flight (failsafe or pilot): who has the vehicle, and what a
     # companion did meanwhile.
-    owner = None  # None (the companion), "failsafe" or "pilot"
+    owner = st_owner  # None (the companion), "failsafe", "pilot", "hold" or "rtl"
     failsafe = False
     battery_failsafe_done = False
     report = {"takeovers": [], "offboard_while_taken": 0, "arms_after_field_landing": 0,
               "landed": [], "touchdowns": [], "final": None,
               # The longest wait between two setpoints while armed in
               # OFFBOARD, simulated seconds (PX4 holds after 0.5 s).
-              "setpoint_gap_max_s": 0.0}
+              "setpoint_gap_max_s": 0.0,
+              "start": a.start, "setpoints_before_failsafe": 0}
     was_armed = False
     down_in_field = False
 
@@ -188,6 +227,7 @@ def main():
         s = first_takeoff + a.gps_loss_at
         return s <= t < s + a.gps_loss_for
 
+    write_report()  # the state it starts in, before anything changes
     while time.time() - wall0 < a.max_wall_s:
         now = time.time()
         dt = (now - last_wall) * a.speed
@@ -274,6 +314,8 @@ def main():
                     sp_vel = [msg.vx, msg.vy, msg.vz]
                 else:
                     sp, sp_vel = [msg.x, msg.y, msg.z], None
+                if start_offboard and (mode >> 16) & 0xFF == PX4_MAIN["OFFBOARD"]:
+                    report["setpoints_before_failsafe"] += 1
                 if armed and (mode >> 16) & 0xFF == PX4_MAIN["OFFBOARD"] and sp_time > 0:
                     report["setpoint_gap_max_s"] = max(report["setpoint_gap_max_s"], t - sp_time)
                 sp_time = t
@@ -312,6 +354,14 @@ def main():
             take("pilot", custom_mode(PX4_MAIN["POSCTL"]), "", False, ("commander_rc_override",))
         gps_lost_since = (gps_lost_since if gps_lost_since is not None else t) if gps_lost() else None
 
+        # PX4's preflight disarm (COM_DISARM_PRFLT): armed on the ground,
+        # not climbing.
+        climbing = (mode >> 16) & 0xFF == PX4_MAIN["OFFBOARD"] or mode == custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["TAKEOFF"])
+        armed_on_ground_s = armed_on_ground_s + dt if (armed and pos[2] > -0.05 and not climbing) else 0.0
+        if a.preflight_disarm_s >= 0 and armed_on_ground_s >= a.preflight_disarm_s:
+            armed, armed_on_ground_s = False, 0.0
+            print(f"sim t={t:.1f}: disarmed on the ground (preflight disarm)", flush=True)
+
         # Kinematics.
         main_mode = (mode >> 16) & 0xFF
         sub = (mode >> 24) & 0xFF
@@ -334,8 +384,9 @@ def main():
             if abs(pos[2] + takeoff_alt) < 0.05:
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
         elif armed and main_mode == PX4_MAIN["OFFBOARD"]:
-            if t - sp_time > 0.5:
+            if t - sp_time > a.offboard_loss_s:
                 # Offboard lost (COM_OF_LOSS_T): PX4 holds.
+                start_offboard = False
                 mode = custom_mode(PX4_MAIN["AUTO"], PX4_AUTO["LOITER"])
                 owner = "hold"
                 report["takeovers"].append({"t": t, "by": "hold", "mode": mode, "text": ""})
@@ -462,7 +513,8 @@ def main():
                                             int(tlon * 1e7), int((alt0 - pos[2]) * 1000), 0, 0, 0, 0, 0, 0, 0, 0)
                 next_truth = t + truth_every
             if t >= next_slow:
-                landed = mav.MAV_LANDED_STATE_ON_GROUND if on_ground else mav.MAV_LANDED_STATE_IN_AIR
+                # As PX4 says it: on the ground, armed or not.
+                landed = mav.MAV_LANDED_STATE_ON_GROUND if pos[2] >= -0.05 else mav.MAV_LANDED_STATE_IN_AIR
                 m.extended_sys_state_send(mav.MAV_VTOL_STATE_MC, landed)
                 cells = [int(3700 + 5 * battery)] * 6 + [65535] * 4
                 m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1500 if armed else -500, -1, -1, int(battery))

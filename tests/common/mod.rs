@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 pub mod random_farm;
+pub mod vehicle;
 
 use glam::DVec2;
 use guard_core::farm::{

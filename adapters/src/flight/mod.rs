@@ -30,7 +30,7 @@ use guard_core::farm::Farm;
 use guard_core::landing::TagFix;
 use guard_core::mission::{
     Assignment, ChargerState, Command, DockStatus, DroneSnapshot, Event, Frame, Input, Mission,
-    MissionConfig, Snapshot, TakeoverCause, takeover,
+    MissionConfig, Snapshot, TakeoverCause, startup::StartAnswer, takeover,
 };
 use guard_core::time::{Duration, Timestamp};
 use poses::PoseHistory;
@@ -354,6 +354,8 @@ pub fn fly(
     let started = std::time::Instant::now();
     let mut heard = false;
     let mut taken: Option<TakeoverCause> = None;
+    // The start-up rules found it away from its pad.
+    let mut found_away = false;
     let mut flight = || -> Result<FlightEnd, FlightError> {
         loop {
             let now = clock.now();
@@ -576,6 +578,19 @@ pub fn fly(
                                 ),
                             );
                             return Ok(FlightEnd::HandedOver { cause });
+                        }
+                        Event::Started {
+                            answer: StartAnswer::StayAway,
+                            ..
+                        } => found_away = true,
+                        Event::LandedAway {
+                            position_m,
+                            distance_m,
+                        } if found_away => {
+                            return Err(FlightError::LandedAway(format!(
+                                "GUARD started and found the drone on the ground at ({:.1}, {:.1}), {distance_m:.1} m from its pad; it stays there, disarmed: bring it to the pad, then start guard again",
+                                position_m[0], position_m[1]
+                            )));
                         }
                         Event::LandedAway {
                             position_m,

@@ -82,6 +82,10 @@ pub struct MissionConfig {
     /// After the vehicle refuses a take-off, wait this long (times the
     /// refusals in a row, up to ten) before asking again, seconds.
     pub takeoff_retry_s: f64,
+    /// Find the vehicle as it is at start and answer by the start-up
+    /// rules (`startup.rs`), instead of taking it as docked on its pad.
+    /// Every real driver turns this on; the twin starts its drones docked.
+    pub startup_rules: bool,
 }
 
 impl Default for MissionConfig {
@@ -118,6 +122,7 @@ impl Default for MissionConfig {
             initial_pack_safe: true,
             takeover: TakeoverRules::default(),
             takeoff_retry_s: 60.0,
+            startup_rules: false,
         }
     }
 }

@@ -560,6 +560,16 @@ pub enum Event {
         /// The takeover's cause.
         cause: TakeoverCause,
     },
+    /// GUARD started and found the vehicle so (the start-up rules,
+    /// [`super::startup`]); said again when a wait ends in another answer.
+    Started {
+        /// The state found.
+        found: super::startup::Found,
+        /// What GUARD does about it.
+        answer: super::startup::StartAnswer,
+        /// In words, with the flight controller's.
+        detail: String,
+    },
     /// The flight controller put the drone down away from the dock: it
     /// stays there, disarmed, until an operator brings it back.
     LandedAway {

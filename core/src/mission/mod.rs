@@ -38,6 +38,7 @@ pub mod config;
 pub mod io;
 pub mod policy;
 pub mod record;
+pub mod startup;
 pub mod takeover;
 pub mod watch;
 
@@ -49,6 +50,7 @@ mod estimates;
 mod health;
 mod patrol;
 mod queries;
+mod resume;
 mod shield;
 mod timers;
 
@@ -74,6 +76,9 @@ use timers::Timer;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Phase {
+    /// Not yet known: the start-up rules wait for the vehicle's report
+    /// (see [`startup`]).
+    Starting,
     Docked,
     TakingOff {
         retry: bool,
@@ -139,6 +144,8 @@ pub struct Mission<P: Policy = RulePolicy> {
     /// Energy home (path, landing) from each tour point.
     home_kj: Vec<f64>,
     phase: Phase,
+    /// What the start-up rules have heard and said (in [`Phase::Starting`]).
+    start: resume::Start,
     activity: Activity,
     next_wp: usize,
     laps: u64,
@@ -247,7 +254,12 @@ impl<P: Policy> Mission<P> {
             charge: ChargeManager::new(cfg.pack, cfg.charge, cfg.initial_pack_safe),
             legs,
             home_kj: Vec::new(),
-            phase: Phase::Docked,
+            phase: if cfg.startup_rules {
+                Phase::Starting
+            } else {
+                Phase::Docked
+            },
+            start: resume::Start::default(),
             activity: Activity::Patrol,
             next_wp: 0,
             laps: 0,
@@ -358,6 +370,9 @@ impl<P: Policy> Mission<P> {
             }
             Input::Telemetry(t) => {
                 self.armed = t.armed;
+                if self.phase == Phase::Starting {
+                    self.start_heard_telemetry(&t);
+                }
                 self.on_telemetry(now, &t)
             }
             Input::Battery(b) => {
@@ -450,9 +465,15 @@ impl<P: Policy> Mission<P> {
             }
             Input::Autopilot(s) => {
                 self.armed = s.armed;
-                self.on_autopilot(now, s)
+                if self.phase == Phase::Starting {
+                    self.autopilot_mode = Some(s.mode);
+                    self.start_heard_autopilot(&s);
+                } else {
+                    self.on_autopilot(now, s)
+                }
             }
         }
+        self.try_start(now);
         self.try_take_off(now);
     }
 

@@ -29,7 +29,7 @@ impl<P: Policy> Mission<P> {
     pub fn flight_status(&self) -> FlightStatus {
         match (self.phase, self.activity) {
             (Phase::Docked | Phase::Abandoned, _) => FlightStatus::Docked,
-            (Phase::Yielded, _) => FlightStatus::Autopilot,
+            (Phase::Yielded | Phase::Starting, _) => FlightStatus::Autopilot,
             (Phase::Away, _) => FlightStatus::Away,
             (Phase::TakingOff { .. }, _) => FlightStatus::TakingOff,
             (Phase::Landing { .. }, _) => FlightStatus::Landing,
