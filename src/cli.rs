@@ -24,6 +24,9 @@ enum Command {
     Night(Box<NightCmd>),
     /// Fly a real drone: the mission core against PX4 over MAVLink 2.
     Fly(Box<FlyCmd>),
+    /// The season, unattended: the drone computer's service, night after
+    /// night, from one config file (see packaging/guard.toml).
+    Run(RunCmd),
     /// The ground station: a web page over a twin night (or a season's
     /// report), live, with the operator's commands.
     Serve(Box<ServeCmd>),
@@ -48,6 +51,23 @@ enum Command {
         #[command(subcommand)]
         command: FarmCmd,
     },
+}
+
+#[derive(Args, Debug)]
+struct RunCmd {
+    /// The service's config (TOML).
+    config: PathBuf,
+    /// Stop after this many nights (simulator runs, tests).
+    #[arg(long)]
+    nights: Option<u32>,
+    /// Where systemd's watchdog is not set, the loop's own: end the
+    /// process when the control loop has not run for this long, seconds.
+    #[arg(long, default_value_t = 30.0)]
+    watchdog_s: f64,
+    /// Fault injection for tests: the control loop hangs this many wall
+    /// seconds into each night.
+    #[arg(long, hide = true)]
+    inject_hang_after_s: Option<f64>,
 }
 
 #[derive(Subcommand, Debug)]
@@ -635,9 +655,23 @@ pub fn run(cli: Cli) -> Result<()> {
                     serve,
                     record: c.record,
                     farm_geojson: farm_text,
+                    night: None,
+                    start_at: None,
+                    watchdog: None,
+                    hang_after_s: None,
+                    records_optional: false,
                 },
             )
+            .map(|_| ())
         }
+        Command::Run(c) => crate::run_cmd::run(
+            &c.config,
+            &crate::run_cmd::RunOpts {
+                nights: c.nights,
+                watchdog_s: c.watchdog_s,
+                hang_after_s: c.inject_hang_after_s,
+            },
+        ),
         Command::Farm {
             command: FarmCmd::Check { farm },
         } => {

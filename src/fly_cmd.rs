@@ -19,6 +19,7 @@ use guard_adapters::flight::{
 };
 use guard_adapters::px4::vehicle::Precision;
 use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
+use guard_adapters::service::watchdog::Watchdog;
 use guard_core::camera::Intrinsics;
 use guard_core::farm::Farm;
 use guard_core::mission::{Assignment, Event, Input, Snapshot};
@@ -89,6 +90,18 @@ pub struct FlyArgs {
     pub record: Option<PathBuf>,
     /// The farm map's text, for the record.
     pub farm_geojson: String,
+    /// The service's: fly this one night (dusk, dawn), then end docked.
+    pub night: Option<(Timestamp, Timestamp)>,
+    /// The service's: mission time at start (a simulator's calendar).
+    pub start_at: Option<Timestamp>,
+    /// The service's watchdog, fed each turn of the control loop.
+    pub watchdog: Option<Arc<Watchdog>>,
+    /// Fault injection for the watchdog's test: the control loop hangs
+    /// this many wall seconds after start.
+    pub hang_after_s: Option<f64>,
+    /// The service's: a record or event log that cannot be created (a
+    /// full disk) is left out, said on stderr, instead of refusing to fly.
+    pub records_optional: bool,
 }
 
 /// The flight ended where only a person can go on: the drone is on the
@@ -333,9 +346,24 @@ struct CliWatch {
     log_file: Option<std::fs::File>,
     station: Option<(Arc<Hub>, std::sync::mpsc::Receiver<Order>)>,
     record: Option<RecordWriter>,
+    watchdog: Option<Arc<Watchdog>>,
+    /// When the loop is to hang (the watchdog's test).
+    hang_at: Option<std::time::Instant>,
 }
 
 impl Watch for CliWatch {
+    fn alive(&mut self) {
+        if self.hang_at.is_some_and(|t| std::time::Instant::now() >= t) {
+            eprintln!("fault injection: the control loop hangs now");
+            loop {
+                std::thread::sleep(std::time::Duration::from_secs(3600));
+            }
+        }
+        if let Some(w) = &self.watchdog {
+            w.feed();
+        }
+    }
+
     fn note(&mut self, at_s: f64, text: &str) {
         eprintln!("[{at_s:9.2} s] {text}");
     }
@@ -413,8 +441,8 @@ impl Watch for CliWatch {
     }
 }
 
-/// Run `guard fly`.
-pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
+/// Run `guard fly`; how the flight ended (a dry run's lines printed).
+pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
     if !(a.time_scale > 0.0 && a.time_scale <= 100.0) {
         bail!("--time-scale {} must be in (0, 100]", a.time_scale);
     }
@@ -478,14 +506,22 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     // killed flight keeps its record.
     let log_file = match &a.log {
         Some(path) => {
-            if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-                std::fs::create_dir_all(dir)
-                    .with_context(|| format!("cannot create folder {}", dir.display()))?;
-            }
-            Some(
+            let created = (|| -> Result<std::fs::File> {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir)
+                        .with_context(|| format!("cannot create folder {}", dir.display()))?;
+                }
                 std::fs::File::create(path)
-                    .with_context(|| format!("cannot write the event log {}", path.display()))?,
-            )
+                    .with_context(|| format!("cannot write the event log {}", path.display()))
+            })();
+            match created {
+                Ok(f) => Some(f),
+                Err(e) if a.records_optional => {
+                    eprintln!("{e:#}: flying without the event log");
+                    None
+                }
+                Err(e) => return Err(e),
+            }
         }
         None => None,
     };
@@ -502,7 +538,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         None => (None, None),
     };
     let record = match &a.record {
-        Some(path) => Some(RecordWriter::create(
+        Some(path) => match RecordWriter::create(
             path,
             farm.frame,
             &Setup {
@@ -514,7 +550,14 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
                     policy: None,
                 }],
             },
-        )?),
+        ) {
+            Ok(r) => Some(r),
+            Err(e) if a.records_optional => {
+                eprintln!("{e}: flying without a record");
+                None
+            }
+            Err(e) => return Err(e.into()),
+        },
         None => None,
     };
     let mut watch = CliWatch {
@@ -524,6 +567,10 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         log_file,
         station: station_feed,
         record,
+        watchdog: a.watchdog.clone(),
+        hang_at: a
+            .hang_after_s
+            .map(|s| std::time::Instant::now() + std::time::Duration::from_secs_f64(s)),
     };
     let cfg = FlightConfig {
         link: a.link.clone(),
@@ -531,6 +578,8 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
         dock: a.dock.clone(),
         laps: a.laps,
         window_h: a.window_h,
+        night: a.night,
+        start_at: a.start_at,
         time_scale: a.time_scale,
         dry_run: a.dry_run,
         max_home_offset_m: a.max_home_offset_m,
@@ -568,12 +617,12 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<()> {
     drop(station);
     match flown {
         Ok(FlightEnd::DryRun { lines }) => {
-            for l in lines {
+            for l in &lines {
                 println!("{l}");
             }
-            Ok(())
+            Ok(FlightEnd::DryRun { lines })
         }
-        Ok(FlightEnd::Done { .. } | FlightEnd::HandedOver { .. }) => Ok(()),
+        Ok(end) => Ok(end),
         Err(FlightError::LandedAway(message)) => Err(Stopped { code: 3, message }.into()),
         Err(e) => Err(e.into()),
     }

@@ -28,6 +28,16 @@ impl Clock {
         }
     }
 
+    /// Starts now at mission time `t0` (a simulator's calendar that a
+    /// service carries over restarts), at `scale`.
+    pub fn start_at(t0: Timestamp, scale: f64) -> Clock {
+        Clock {
+            t0,
+            i0: Instant::now(),
+            scale,
+        }
+    }
+
     /// Mission time now.
     pub fn now(&self) -> Timestamp {
         self.t0 + Duration::from_secs_f64(self.i0.elapsed().as_secs_f64() * self.scale)

@@ -47,6 +47,12 @@ pub struct FlightConfig {
     pub laps: Option<u64>,
     /// Patrol from now for this many hours instead of dusk to dawn.
     pub window_h: Option<f64>,
+    /// Fly this one night (dusk, dawn), a service's, and end docked after
+    /// its dawn ([`FlightEnd::NightDone`]); else night after night.
+    pub night: Option<(Timestamp, Timestamp)>,
+    /// Mission time at start (default: the wall clock's): a simulator's
+    /// calendar, carried over a service's restarts.
+    pub start_at: Option<Timestamp>,
     /// Mission seconds per wall second (SITL only; 1 for real flights).
     pub time_scale: f64,
     /// Connect, check, say what would happen; never arm.
@@ -123,6 +129,9 @@ pub trait Watch {
     ) {
         let _ = (t, drone, image, detections);
     }
+    /// The control loop turned (a watchdog feeds on it); called once
+    /// each loop.
+    fn alive(&mut self) {}
     /// An operator's request for the core (`OperatorStop`, `OperatorPause`,
     /// `OperatorResume`), asked for once each loop.
     fn operator(&mut self) -> Option<Input> {
@@ -143,6 +152,12 @@ pub enum FlightEnd {
     HandedOver {
         /// Why PX4 had it.
         cause: TakeoverCause,
+    },
+    /// The night asked for ([`FlightConfig::night`]) is over: on the pad
+    /// after its dawn.
+    NightDone {
+        /// Laps flown.
+        laps: u64,
     },
     /// A dry run: what it found, line by line.
     DryRun {
@@ -268,7 +283,10 @@ pub fn fly(
 ) -> Result<FlightEnd, FlightError> {
     let mut link = Link::open(&cfg.link)?;
     let mut codec = Codec::new(245, 191, cfg.signing_key);
-    let clock = Clock::start(cfg.time_scale);
+    let clock = match cfg.start_at {
+        Some(t0) => Clock::start_at(t0, cfg.time_scale),
+        None => Clock::start(cfg.time_scale),
+    };
     let now = clock.now();
     let exclusions = farm
         .no_fly
@@ -322,9 +340,10 @@ pub fn fly(
             .ok_or(FlightError::NoNight)?;
         Ok((n.dusk, n.dawn))
     };
-    let (mut dusk, mut dawn) = match cfg.window_h {
-        Some(h) => (now, now + Duration::from_secs_f64(h * 3600.0)),
-        None => tonight(now)?,
+    let (mut dusk, mut dawn) = match (cfg.window_h, cfg.night) {
+        (Some(h), _) => (now, now + Duration::from_secs_f64(h * 3600.0)),
+        (None, Some(night)) => night,
+        (None, None) => tonight(now)?,
     };
     // The patrol window is given once PX4 is heard and has the geofence.
     let mut window_sent = false;
@@ -358,6 +377,7 @@ pub fn fly(
     let mut found_away = false;
     let mut flight = || -> Result<FlightEnd, FlightError> {
         loop {
+            watch.alive();
             let now = clock.now();
             vehicle.handle_timeout(now);
             mission.handle_timeout(now);
@@ -653,8 +673,17 @@ pub fn fly(
                 window_sent = true;
                 mission.handle_input(now, Input::PatrolWindow { dusk, dawn });
             }
+            // The service's one night: over once docked after its dawn.
+            if cfg.night.is_some()
+                && window_sent
+                && now >= dawn
+                && mission.flight_status() == guard_core::mission::FlightStatus::Docked
+            {
+                note(watch, now, &format!("dawn: {laps} lap(s) tonight, on the pad"));
+                return Ok(FlightEnd::NightDone { laps });
+            }
             // Dusk to dawn, night after night.
-            if window_sent && cfg.window_h.is_none() && now >= dawn {
+            if window_sent && cfg.window_h.is_none() && cfg.night.is_none() && now >= dawn {
                 (dusk, dawn) = tonight(now)?;
                 note(
                     watch,
