@@ -27,6 +27,16 @@ enum Command {
     /// The season, unattended: the drone computer's service, night after
     /// night, from one config file (see packaging/guard.toml).
     Run(RunCmd),
+    /// Check a night's prerequisites for `guard run CONFIG`: the link and
+    /// signing, PX4's parameters, home against the dock, the dock, the
+    /// camera, the detector, the disk and the clock.
+    Doctor {
+        /// The service's config (TOML).
+        config: PathBuf,
+        /// Listen to PX4 for at most this long, seconds.
+        #[arg(long, default_value_t = 10.0)]
+        listen_s: f64,
+    },
     /// The ground station: a web page over a twin night (or a season's
     /// report), live, with the operator's commands.
     Serve(Box<ServeCmd>),
@@ -664,6 +674,7 @@ pub fn run(cli: Cli) -> Result<()> {
             )
             .map(|_| ())
         }
+        Command::Doctor { config, listen_s } => crate::doctor_cmd::run(&config, listen_s),
         Command::Run(c) => crate::run_cmd::run(
             &c.config,
             &crate::run_cmd::RunOpts {

@@ -167,23 +167,8 @@ fn check_proven_on_real(a: &FlyArgs) -> Result<()> {
     if a.camera.is_none() {
         return Ok(());
     }
-    let card = guard_adapters::onnx::read_card(&a.model)?;
-    let real = card
-        .as_ref()
-        .and_then(|c| c.rest.get("real_validation"))
-        .and_then(|r| r.get("map50"))
-        .and_then(|m| m.as_f64());
-    let why = match (&card, real) {
-        (_, Some(m)) if m >= MIN_REAL_MAP50 => return Ok(()),
-        (_, Some(m)) => format!(
-            "its card gives mAP@0.5 {m:.3} on real photographs, under {MIN_REAL_MAP50}: it is nearly blind to real deer"
-        ),
-        (Some(_), None) => {
-            "its card has no figure on real photographs (real_validation)".to_string()
-        }
-        (None, None) => {
-            "it has no card, so nothing says how it does on real photographs".to_string()
-        }
+    let Some(why) = unproven_on_real(&a.model)? else {
+        return Ok(());
     };
     if a.allow_unproven_model {
         eprintln!(
@@ -196,6 +181,30 @@ fn check_proven_on_real(a: &FlyArgs) -> Result<()> {
         "--model {}: {why}, and a live camera sees real deer; use --model {LIVE_CAMERA_MODEL} (the default with --camera), or --allow-unproven-model to fly it anyway",
         a.model.display()
     )
+}
+
+/// Why `model`'s card does not show it sees real deer ([`MIN_REAL_MAP50`]
+/// on real photographs), or `None` when it does.
+pub fn unproven_on_real(model: &Path) -> Result<Option<String>> {
+    let card = guard_adapters::onnx::read_card(model)?;
+    let real = card
+        .as_ref()
+        .and_then(|c| c.rest.get("real_validation"))
+        .and_then(|r| r.get("map50"))
+        .and_then(|m| m.as_f64());
+    let why = match (&card, real) {
+        (_, Some(m)) if m >= MIN_REAL_MAP50 => return Ok(None),
+        (_, Some(m)) => format!(
+            "its card gives mAP@0.5 {m:.3} on real photographs, under {MIN_REAL_MAP50}: it is nearly blind to real deer"
+        ),
+        (Some(_), None) => {
+            "its card has no figure on real photographs (real_validation)".to_string()
+        }
+        (None, None) => {
+            "it has no card, so nothing says how it does on real photographs".to_string()
+        }
+    };
+    Ok(Some(why))
 }
 
 /// Starts the camera and detector when a source is given; without one the
@@ -254,7 +263,7 @@ const SIM_CAMERA: Intrinsics = Intrinsics {
     hfov_deg: 70.0,
 };
 
-fn read_key(path: &PathBuf) -> Result<[u8; 32]> {
+pub fn read_key(path: &PathBuf) -> Result<[u8; 32]> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read signing key {}", path.display()))?;
     let text = String::from_utf8_lossy(&bytes);
@@ -441,6 +450,26 @@ impl Watch for CliWatch {
     }
 }
 
+/// Drone `drone`'s part (from 1) of the plan file, or of the farm planned
+/// now with the scenario's [plan].
+pub fn assignment(
+    farm: &Farm,
+    plan: Option<&Path>,
+    sc: &guard_twin::Scenario,
+    drone: usize,
+) -> Result<Assignment> {
+    match plan {
+        Some(p) => assignment_from_plan_json(farm, &p.to_path_buf(), drone),
+        None => {
+            let mut pc = sc.plan.clone();
+            pc.drones = pc.drones.max(drone);
+            let plan = guard_core::plan::plan(farm, &pc).context("planning the farm")?;
+            Assignment::from_plan(&plan, farm, drone - 1)
+                .ok_or_else(|| anyhow::anyhow!("the plan has no drone {drone}"))
+        }
+    }
+}
+
 /// Run `guard fly`; how the flight ended (a dry run's lines printed).
 pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
     if !(a.time_scale > 0.0 && a.time_scale <= 100.0) {
@@ -450,16 +479,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         bail!("--drone counts from 1");
     }
     let (sc, _) = read_scenario(a.scenario.as_deref())?;
-    let assignment = match &a.plan {
-        Some(p) => assignment_from_plan_json(farm, p, a.drone)?,
-        None => {
-            let mut pc = sc.plan.clone();
-            pc.drones = pc.drones.max(a.drone);
-            let plan = guard_core::plan::plan(farm, &pc).context("planning the farm")?;
-            Assignment::from_plan(&plan, farm, a.drone - 1)
-                .ok_or_else(|| anyhow::anyhow!("the plan has no drone {}", a.drone))?
-        }
-    };
+    let assignment = assignment(farm, a.plan.as_deref(), &sc, a.drone)?;
     let key = match (&a.signing_key, a.no_signing) {
         (Some(_), true) => bail!("--signing-key and --no-signing contradict each other"),
         (Some(p), false) => Some(read_key(p)?),

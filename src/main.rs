@@ -8,6 +8,7 @@ mod cli;
 mod closed_loop;
 mod compare;
 mod detect_cmd;
+mod doctor_cmd;
 mod eval_cmd;
 mod files;
 mod fly_cmd;

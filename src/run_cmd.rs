@@ -48,10 +48,7 @@ const AWAY_RETRY_S: f64 = 60.0;
 /// The service's time: the wall clock's, or a simulator's calendar.
 enum ServiceClock {
     Wall,
-    Sim {
-        anchor: SimAnchor,
-        scale: f64,
-    },
+    Sim { anchor: SimAnchor, scale: f64 },
 }
 
 /// A simulator calendar's anchor: mission time `mission_us` was the wall
@@ -161,12 +158,16 @@ fn say(wd: &Watchdog, text: &str) {
 /// Run `guard run`.
 pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
     let c = ServiceConfig::read(config)?;
-    if !(o.watchdog_s > 0.0) {
+    if o.watchdog_s.is_nan() || o.watchdog_s <= 0.0 {
         bail!("--watchdog-s must be more than 0");
     }
     let (farm, farm_text) = crate::files::read_farm_and_text(&c.farm.map)?;
-    std::fs::create_dir_all(&c.records.dir)
-        .with_context(|| format!("cannot create the records folder {}", c.records.dir.display()))?;
+    std::fs::create_dir_all(&c.records.dir).with_context(|| {
+        format!(
+            "cannot create the records folder {}",
+            c.records.dir.display()
+        )
+    })?;
     let lead = Duration::from_secs_f64(c.schedule.lead_min * 60.0);
     let (clock, cal) = match &c.sim {
         Some(s) => {
@@ -217,8 +218,7 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
     let mut handed_over_until: Option<Timestamp> = None;
     loop {
         let now = clock.now();
-        let wake = guard_core::schedule::wake(&cal, now, lead)
-            .context("the service's calendar")?;
+        let wake = guard_core::schedule::wake(&cal, now, lead).context("the service's calendar")?;
         let night = match wake {
             Wake::Sleep { until, night } => {
                 say(
@@ -236,7 +236,10 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             Wake::Fly(night) => night,
         };
         if let Some(dawn) = handed_over_until.filter(|d| now < *d) {
-            say(&wd, "a person has the drone tonight: staying on the ground until dawn");
+            say(
+                &wd,
+                "a person has the drone tonight: staying on the ground until dawn",
+            );
             sleep_until(&clock, dawn, &wd);
             continue;
         }
@@ -272,7 +275,10 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
                     &format!("the night of {} is over: {laps} lap(s), docked", night.date),
                 );
                 if o.nights.is_some_and(|n| nights_done >= n) {
-                    say(&wd, &format!("{nights_done} night(s) flown, as asked: stopping"));
+                    say(
+                        &wd,
+                        &format!("{nights_done} night(s) flown, as asked: stopping"),
+                    );
                     wd.stop();
                     return Ok(());
                 }
@@ -280,17 +286,16 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             Ok(FlightEnd::HandedOver { cause }) => {
                 say(
                     &wd,
-                    &format!("PX4 had the drone ({cause:?}) and it is on the pad: not flown again tonight"),
+                    &format!(
+                        "PX4 had the drone ({cause:?}) and it is on the pad: not flown again tonight"
+                    ),
                 );
                 handed_over_until = Some(night.dawn);
             }
             Ok(FlightEnd::DryRun { .. }) => {}
             Err(e) => match e.downcast_ref::<Stopped>() {
                 Some(s) => {
-                    say(
-                        &wd,
-                        &format!("{s}; looking again in {AWAY_RETRY_S:.0} s"),
-                    );
+                    say(&wd, &format!("{s}; looking again in {AWAY_RETRY_S:.0} s"));
                     sleep_wall(AWAY_RETRY_S, &wd);
                 }
                 None => {

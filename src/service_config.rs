@@ -284,7 +284,7 @@ impl ServiceConfig {
             }
             _ => {}
         }
-        if !(self.records.budget_mb > 0.0) {
+        if self.records.budget_mb.is_nan() || self.records.budget_mb <= 0.0 {
             bail!(
                 "[records] budget_mb = {} must be more than 0",
                 self.records.budget_mb
@@ -304,7 +304,7 @@ impl ServiceConfig {
             if !(s.time_scale > 0.0 && s.time_scale <= 100.0) {
                 bail!("[sim] time_scale = {} must be in (0, 100]", s.time_scale);
             }
-            if !(s.night_h > 0.0) || !(s.day_h >= 0.0) {
+            if s.night_h.is_nan() || s.night_h <= 0.0 || s.day_h.is_nan() || s.day_h < 0.0 {
                 bail!("[sim] night_h must be more than 0 and day_h 0 or more");
             }
         }

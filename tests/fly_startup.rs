@@ -78,7 +78,10 @@ fn started(ev: &[serde_json::Value]) -> Vec<(String, String)> {
                     .and_then(|o| o.keys().next().cloned())
                     .unwrap_or_default(),
             };
-            (e["found"]["state"].as_str().unwrap_or("").to_string(), answer)
+            (
+                e["found"]["state"].as_str().unwrap_or("").to_string(),
+                answer,
+            )
         })
         .collect()
 }
@@ -99,7 +102,11 @@ fn on_its_pad_after_a_silent_start_it_flies_as_usual() {
     assert!(out.status.success(), "{}", stderr(&out));
     assert_eq!(started(&ev), vec![("on_pad".into(), "dock".into())]);
     assert_eq!(count(&ev, "lap_complete"), 1);
-    assert!(report["touchdowns"].as_array().is_some_and(|t| !t.is_empty()));
+    assert!(
+        report["touchdowns"]
+            .as_array()
+            .is_some_and(|t| !t.is_empty())
+    );
 }
 
 #[test]
@@ -121,7 +128,10 @@ fn armed_on_its_pad_it_waits_for_px4s_disarm_and_never_arms_meanwhile() {
     // The first touchdown is PX4's preflight disarm, on the pad, before
     // any take-off.
     let first = &report["touchdowns"][0];
-    assert!(first["from_pad_m"].as_f64().is_some_and(|d| d < 0.1), "{report}");
+    assert!(
+        first["from_pad_m"].as_f64().is_some_and(|d| d < 0.1),
+        "{report}"
+    );
     assert_eq!(count(&ev, "lap_complete"), 1);
 }
 
@@ -141,7 +151,10 @@ fn in_an_offboard_nobody_streams_it_sends_nothing_until_px4_holds_then_takes_it_
     assert_eq!(count(&ev, "reengaged"), 1);
     // Home, down on the pad (by the vehicle's truth), then the lap.
     let down = &report["touchdowns"][0];
-    assert!(down["from_pad_m"].as_f64().is_some_and(|d| d < 1.5), "{report}");
+    assert!(
+        down["from_pad_m"].as_f64().is_some_and(|d| d < 1.5),
+        "{report}"
+    );
     assert_eq!(count(&ev, "lap_complete"), 1);
 }
 
@@ -152,13 +165,19 @@ fn holding_in_the_air_it_is_taken_back_once_and_flown_home() {
     };
     assert!(out.status.success(), "{}", stderr(&out));
     assert_eq!(started(&ev), vec![("in_air".into(), "takeover".into())]);
-    let t = ev.iter().find(|e| e["event"] == "takeover").expect("takeover");
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
     assert_eq!(t["cause"], "link_loss");
     assert_eq!(t["answer"], "reengage_once");
     assert_eq!(count(&ev, "reengaged"), 1);
     assert_eq!(report["offboard_while_taken"], 1, "{report}");
     let down = &report["touchdowns"][0];
-    assert!(down["from_pad_m"].as_f64().is_some_and(|d| d < 1.5), "{report}");
+    assert!(
+        down["from_pad_m"].as_f64().is_some_and(|d| d < 1.5),
+        "{report}"
+    );
     assert_eq!(count(&ev, "docked"), 2, "home, then after the lap");
 }
 
@@ -168,7 +187,10 @@ fn px4s_return_is_left_to_finish_and_it_docks_and_flies_on() {
         return;
     };
     assert!(out.status.success(), "{}", stderr(&out));
-    let t = ev.iter().find(|e| e["event"] == "takeover").expect("takeover");
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
     assert_eq!(t["answer"], "yield");
     assert_eq!(report["offboard_while_taken"], 0, "{report}");
     assert_eq!(report["landed"][0]["by"], "rtl", "{report}");
@@ -193,7 +215,10 @@ fn under_a_pilots_sticks_the_pilot_keeps_it() {
         return;
     };
     assert!(out.status.success(), "{}", stderr(&out));
-    let t = ev.iter().find(|e| e["event"] == "takeover").expect("takeover");
+    let t = ev
+        .iter()
+        .find(|e| e["event"] == "takeover")
+        .expect("takeover");
     assert_eq!(t["cause"], "pilot");
     assert_eq!(report["offboard_while_taken"], 0, "{report}");
     assert_eq!(count(&ev, "took_off"), 0, "handed over: not flown again");

@@ -48,8 +48,14 @@ fn stderr(out: &std::process::Output) -> String {
 fn a_bad_config_is_refused_naming_the_file_and_the_field() {
     let dir = common::tempdir("run-bad-config");
     let cases = [
-        ("[sim]\nnight_h = 1.0\nday_h = 0.5\nspeed = 2.0\n", "unknown field `speed`"),
-        ("[sim]\nnight_h = 0.0\nday_h = 0.5\n", "night_h must be more than 0"),
+        (
+            "[sim]\nnight_h = 1.0\nday_h = 0.5\nspeed = 2.0\n",
+            "unknown field `speed`",
+        ),
+        (
+            "[sim]\nnight_h = 0.0\nday_h = 0.5\n",
+            "night_h must be more than 0",
+        ),
         ("[camera]\nfps = \"fast\"\n", "invalid type"),
     ];
     for (extra, want) in cases {
@@ -74,9 +80,15 @@ fn a_bad_config_is_refused_naming_the_file_and_the_field() {
         .replace("lead_min = 0.0", "lead_min = 0.0\nseason_first = \"April\"");
     std::fs::write(&cfg, text).expect("write");
     let err = stderr(&common::run_for(&["run", &cfg.to_string_lossy()], 30));
-    assert!(err.contains("season_first = \"April\": give MM-DD"), "{err}");
+    assert!(
+        err.contains("season_first = \"April\": give MM-DD"),
+        "{err}"
+    );
     let err = stderr(&common::run(&["run", "/nonexistent/guard.toml"]));
-    assert!(err.contains("cannot read the service's config /nonexistent/guard.toml"), "{err}");
+    assert!(
+        err.contains("cannot read the service's config /nonexistent/guard.toml"),
+        "{err}"
+    );
 }
 
 /// A simulator calendar whose first night starts at once, and a port
@@ -134,9 +146,16 @@ fn without_systemd_the_loops_own_watchdog_ends_a_hung_loop() {
     let status = wait_for(&mut child, 30.0);
     let _ = child.kill();
     let mut err = String::new();
-    let _ = child.stderr.take().expect("stderr").read_to_string(&mut err);
+    let _ = child
+        .stderr
+        .take()
+        .expect("stderr")
+        .read_to_string(&mut err);
     let status = status.unwrap_or_else(|| panic!("still running after 30 s:\n{err}"));
-    assert!(err.contains("fault injection: the control loop hangs now"), "{err}");
+    assert!(
+        err.contains("fault injection: the control loop hangs now"),
+        "{err}"
+    );
     assert!(
         err.contains("watchdog: the control loop has not run for"),
         "{err}"
@@ -177,7 +196,11 @@ fn under_systemd_the_pings_stop_when_the_loop_hangs() {
     let _ = child.kill();
     let _ = child.wait();
     let mut err = String::new();
-    let _ = child.stderr.take().expect("stderr").read_to_string(&mut err);
+    let _ = child
+        .stderr
+        .take()
+        .expect("stderr")
+        .read_to_string(&mut err);
     assert!(got.iter().any(|(_, m)| m == "READY=1"), "{got:?}");
     assert!(err.contains("watchdog systemd's (2 s)"), "{err}");
     let pings: Vec<f64> = got
@@ -215,13 +238,10 @@ fn the_unit_passes_systemd_analyze_verify() {
         .args(["verify", &path.to_string_lossy()])
         .output()
         .expect("systemd-analyze runs");
-    let text = String::from_utf8_lossy(&out.stderr).into_owned()
-        + &String::from_utf8_lossy(&out.stdout);
+    let text =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
     // User= names a user the package makes; nothing else may be said.
-    let said: Vec<&str> = text
-        .lines()
-        .filter(|l| !l.trim().is_empty())
-        .collect();
+    let said: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     assert!(out.status.success() && said.is_empty(), "{text}");
 }
 
@@ -282,9 +302,7 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
         std::fs::read_dir(dir).ok().is_some_and(|rd| {
             rd.filter_map(|e| e.ok())
                 .filter(|e| e.path().extension().is_some_and(|x| x == "jsonl"))
-                .any(|e| {
-                    std::fs::read_to_string(e.path()).is_ok_and(|t| t.contains("\"docked\""))
-                })
+                .any(|e| std::fs::read_to_string(e.path()).is_ok_and(|t| t.contains("\"docked\"")))
         })
     };
     while std::time::Instant::now() < deadline && !night_over(&records) {
@@ -296,7 +314,10 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
     let _ = first.wait();
     err1.push_str(&reader.join().unwrap_or_default());
     assert!(err1.contains("the night of"), "{err1}");
-    assert!(err1.contains("is over: "), "night one ended docked:\n{err1}");
+    assert!(
+        err1.contains("is over: "),
+        "night one ended docked:\n{err1}"
+    );
     assert!(err1.contains("sleeping until"), "{err1}");
     // Started again by day: it picks up the next night and flies it.
     let second = common::run_for(&["run", &cfg_arg, "--nights", "1"], 200);
@@ -325,7 +346,12 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
     // The second night is the next date, not the first again.
     let names: Vec<String> = logs
         .iter()
-        .map(|p| p.file_stem().unwrap().to_string_lossy().into_owned())
+        .map(|p| {
+            p.file_stem()
+                .expect("a name")
+                .to_string_lossy()
+                .into_owned()
+        })
         .collect();
     assert_ne!(names[0], names[1]);
     // Each night's record replays through the core to the same commands.
@@ -342,4 +368,101 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
             "a landing off the pad: {r}"
         );
     }
+}
+
+/// `guard doctor` against the test vehicle started with `vehicle`'s
+/// arguments, with `config_extra` in the config.
+fn doctor(name: &str, vehicle: &[&str], config_extra: &str) -> Option<(bool, String)> {
+    let py = python()?;
+    let (port, dock_port) = (free_port(), free_tcp_port());
+    let dir = common::tempdir(name);
+    let dock_arg = dock_port.to_string();
+    let mut args = vec!["--dock-port", &dock_arg, "--max-wall-s", "30"];
+    args.extend_from_slice(vehicle);
+    let _sim = sim(&py, port, &args);
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let extra = config_extra.replace("DOCK", &format!("tcp:127.0.0.1:{dock_port}"));
+    let cfg = config(&dir, &format!("udpin:127.0.0.1:{port}"), &extra);
+    let out = common::run_for(&["doctor", &cfg.to_string_lossy()], 60);
+    Some((
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &stderr(&out),
+    ))
+}
+
+#[test]
+fn the_doctor_passes_a_ready_drone_and_finds_each_planted_fault() {
+    let Some((ok, text)) = doctor("doctor-ok", &[], "[dock]\nurl = \"DOCK\"\n") else {
+        return;
+    };
+    assert!(ok, "{text}");
+    for line in [
+        "ok    link: PX4 on",
+        "ok    COM_OBL_RC_ACT: 3",
+        "ok    home: PX4's home is 0.0 m from the dock",
+        "ok    dock: tcp:",
+        "guard doctor: 0 fault(s)",
+    ] {
+        assert!(text.contains(line), "{line}:\n{text}");
+    }
+    // PX4 at its defaults for the failsafes, with a fence that terminates,
+    // home 500 m off the dock, no dock controller, no camera where named.
+    let Some((ok, text)) = doctor(
+        "doctor-faults",
+        &[
+            "--home",
+            "44.86,-92.81667167,250",
+            "--param",
+            "COM_OBL_RC_ACT=0",
+            "--param",
+            "COM_LOW_BAT_ACT=0",
+            "--param",
+            "GF_ACTION=4",
+            "--param",
+            "COM_OF_LOSS_T=10",
+            "--param",
+            "COM_DISARM_PRFLT=0",
+        ],
+        "[dock]\nurl = \"tcp:127.0.0.1:9\"\n\n[camera]\ndevice = \"/dev/no-such-camera\"\n",
+    ) else {
+        return;
+    };
+    assert!(!ok, "{text}");
+    for fault in [
+        "FAIL  COM_OBL_RC_ACT: 0",
+        "FAIL  COM_LOW_BAT_ACT: 0",
+        "FAIL  GF_ACTION: 4",
+        "FAIL  COM_OF_LOSS_T: 10",
+        "FAIL  COM_DISARM_PRFLT: 0",
+        "FAIL  home: PX4's home is 51",
+        "FAIL  dock: tcp:127.0.0.1:9",
+        "FAIL  camera: /dev/no-such-camera does not exist",
+    ] {
+        assert!(text.contains(fault), "{fault}:\n{text}");
+    }
+    // A signing key PX4 does not sign with: nothing it says is taken.
+    let Some(py) = python() else { return };
+    let dir = common::tempdir("doctor-signing");
+    let key = dir.join("mavlink.key");
+    std::fs::write(&key, [7u8; 32]).expect("key");
+    let port = free_port();
+    let _sim = sim(&py, port, &["--max-wall-s", "30"]);
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let cfg = config(&dir, &format!("udpin:127.0.0.1:{port}"), "");
+    let signed = std::fs::read_to_string(&cfg).expect("config").replace(
+        "signing = false\nconnect_timeout_s = 20.0",
+        &format!(
+            "signing_key_file = \"{}\"\nconnect_timeout_s = 3.0",
+            key.display()
+        ),
+    );
+    std::fs::write(&cfg, signed).expect("write");
+    let out = common::run_for(&["doctor", &cfg.to_string_lossy()], 60);
+    let (ok, text) = (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned() + &stderr(&out),
+    );
+    assert!(!ok, "{text}");
+    assert!(text.contains("FAIL  link: no PX4 heartbeat"), "{text}");
+    assert!(text.contains("frame(s) refused"), "{text}");
 }

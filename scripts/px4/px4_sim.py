@@ -57,6 +57,13 @@ from pymavlink.dialects.v20 import common as mav
 
 from px4_events import send_event  # noqa: E402  (PX4's EVENT message)
 
+# The parameters GUARD's doctor reads, at GUARD's set-up (PX4's defaults
+# but for the two failsafe actions and the IMU noise SIH needs); INT32
+# ones go byte-wise in PARAM_VALUE's float, as PX4 sends them.
+PARAMS = {"COM_OBL_RC_ACT": (3, "i"), "COM_LOW_BAT_ACT": (3, "i"), "GF_ACTION": (2, "i"),
+          "COM_OF_LOSS_T": (1.0, "f"), "COM_DISARM_PRFLT": (10.0, "f"),
+          "EKF2_ACC_NOISE": (1.0, "f"), "EKF2_GYR_NOISE": (0.1, "f")}
+
 PX4_MAIN = {"POSCTL": 3, "AUTO": 4, "OFFBOARD": 6}
 PX4_AUTO = {"TAKEOFF": 2, "LOITER": 3, "RTL": 5, "LAND": 6}
 
@@ -108,7 +115,14 @@ def main():
     ap.add_argument("--preflight-disarm-s", type=float, default=-1.0,
                     help="armed on the ground this long without taking off, PX4 disarms (COM_DISARM_PRFLT; -1: never)")
     ap.add_argument("--silent-for", type=float, default=0.0, help="say nothing for this long at start (no link)")
+    ap.add_argument("--param", action="append", default=[],
+                    help="NAME=VALUE: a PX4 parameter as PARAM_REQUEST_READ reads it (repeatable)")
     a = ap.parse_args()
+    params = dict(PARAMS)
+    for kv in a.param:
+        k, v = kv.split("=", 1)
+        kind = params.get(k, (0, "f"))[1]
+        params[k] = (int(float(v)) if kind == "i" else float(v), kind)
     lat0, lon0, alt0 = (float(x) for x in a.home.split(","))
     bias_e, bias_n = (float(x) for x in a.gps_bias_m.split(","))
     m_per_deg_lat = 111_132.0
@@ -308,6 +322,18 @@ def main():
                     ack(c, mav.MAV_RESULT_ACCEPTED)
                 else:
                     ack(c, mav.MAV_RESULT_ACCEPTED)
+            elif typ == "PARAM_REQUEST_READ":
+                name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else msg.param_id.decode().rstrip("\x00")
+                if name in params:
+                    import struct
+                    v, kind = params[name]
+                    names = sorted(params)
+                    if kind == "i":
+                        fv = struct.unpack("<f", struct.pack("<i", v))[0]
+                        ptype = mav.MAV_PARAM_TYPE_INT32
+                    else:
+                        fv, ptype = float(v), mav.MAV_PARAM_TYPE_REAL32
+                    m.param_value_send(name.encode(), fv, ptype, len(names), names.index(name))
             elif typ == "SET_POSITION_TARGET_LOCAL_NED":
                 if msg.type_mask & 0b111 == 0b111:
                     # Position ignored: a velocity setpoint (NED, m/s).
@@ -516,6 +542,7 @@ def main():
                 # As PX4 says it: on the ground, armed or not.
                 landed = mav.MAV_LANDED_STATE_ON_GROUND if pos[2] >= -0.05 else mav.MAV_LANDED_STATE_IN_AIR
                 m.extended_sys_state_send(mav.MAV_VTOL_STATE_MC, landed)
+                m.system_time_send(int(time.time() * 1e6), int(t * 1000) & 0xFFFFFFFF)
                 cells = [int(3700 + 5 * battery)] * 6 + [65535] * 4
                 m.battery_status_send(0, mav.MAV_BATTERY_FUNCTION_ALL, mav.MAV_BATTERY_TYPE_LIPO, 2500, cells, 1500 if armed else -500, -1, -1, int(battery))
                 if gps_lost():

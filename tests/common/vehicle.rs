@@ -86,7 +86,6 @@ pub fn events_in(path: &std::path::Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-
 /// The paper farm's plan cut to its first two waypoints (a short lap).
 pub fn short_plan(dir: &std::path::Path) -> String {
     let path = dir.join("plan.json");
@@ -107,4 +106,3 @@ pub fn short_plan(dir: &std::path::Path) -> String {
     std::fs::write(&path, plan.to_string()).expect("write plan");
     p
 }
-

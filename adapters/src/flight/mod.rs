@@ -679,7 +679,11 @@ pub fn fly(
                 && now >= dawn
                 && mission.flight_status() == guard_core::mission::FlightStatus::Docked
             {
-                note(watch, now, &format!("dawn: {laps} lap(s) tonight, on the pad"));
+                note(
+                    watch,
+                    now,
+                    &format!("dawn: {laps} lap(s) tonight, on the pad"),
+                );
                 return Ok(FlightEnd::NightDone { laps });
             }
             // Dusk to dawn, night after night.

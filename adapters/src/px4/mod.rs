@@ -1,4 +1,6 @@
 //! PX4 over MAVLink 2: the codec ([`codec`]), PX4's events ([`events`]),
+//! the parameters GUARD's rules rely on ([`params`]) and a look at PX4
+//! before a night ([`survey`]),
 //! the translation between the mission core's types and MAVLink
 //! ([`vehicle`]), all sans-IO, and the transports ([`link`]: UDP, TCP,
 //! serial).
@@ -16,4 +18,6 @@
 pub mod codec;
 pub mod events;
 pub mod link;
+pub mod params;
+pub mod survey;
 pub mod vehicle;

@@ -82,11 +82,19 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("guard-records-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("dir");
-        let names = ["2026-06-01.mcap", "2026-06-02.mcap", "2026-06-03.mcap", "2026-06-04.mcap"];
+        let names = [
+            "2026-06-01.mcap",
+            "2026-06-02.mcap",
+            "2026-06-03.mcap",
+            "2026-06-04.mcap",
+        ];
         for (i, n) in names.iter().enumerate() {
             std::fs::write(dir.join(n), vec![0u8; 1000]).expect("write");
             let t = std::time::UNIX_EPOCH + std::time::Duration::from_secs(1_000_000 + i as u64);
-            let f = std::fs::File::options().write(true).open(dir.join(n)).expect("open");
+            let f = std::fs::File::options()
+                .write(true)
+                .open(dir.join(n))
+                .expect("open");
             f.set_modified(t).expect("mtime");
         }
         // Tonight's (the oldest by time, say a clock that jumped) is kept.

@@ -118,7 +118,10 @@ impl Watchdog {
     }
 
     fn since_fed(&self) -> Duration {
-        Duration::from_millis(self.now_ms().saturating_sub(self.fed_ms.load(Ordering::Relaxed)))
+        Duration::from_millis(
+            self.now_ms()
+                .saturating_sub(self.fed_ms.load(Ordering::Relaxed)),
+        )
     }
 
     /// Tells systemd the service is up.
