@@ -12,12 +12,12 @@ use crate::fly_cmd;
 use crate::service_config::ServiceConfig;
 use anyhow::{Result, bail};
 use guard_adapters::dock::DockCodec;
+use guard_adapters::flight::clock::wall_now;
 use guard_adapters::px4::codec::Codec;
 use guard_adapters::px4::link::Link;
 use guard_adapters::px4::params::{RULES, Verdict};
 use guard_adapters::px4::survey::Survey;
 use guard_core::mission::Input;
-use guard_core::time::Timestamp;
 use std::path::Path;
 
 /// The checks' lines, and how many failed or warned.
@@ -42,15 +42,6 @@ impl Findings {
         };
         println!("{tag}  {what}: {text}");
     }
-}
-
-fn wall_now() -> Timestamp {
-    Timestamp(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_micros() as i64)
-            .unwrap_or(0),
-    )
 }
 
 /// Free bytes on the file system holding `dir` (POSIX `df -Pk`).

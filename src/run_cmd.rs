@@ -19,6 +19,7 @@ use crate::service_config::ServiceConfig;
 use crate::station::StationArgs;
 use anyhow::{Context, Result, bail};
 use guard_adapters::flight::FlightEnd;
+use guard_adapters::flight::clock::wall_now;
 use guard_adapters::service::records;
 use guard_adapters::service::watchdog::{Keeper, Watchdog};
 use guard_core::schedule::{Calendar, Compressed, Wake};
@@ -58,15 +59,6 @@ struct SimAnchor {
     wall_us: i64,
     mission_us: i64,
     epoch_us: i64,
-}
-
-fn wall_now() -> Timestamp {
-    Timestamp(
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_micros() as i64)
-            .unwrap_or(0),
-    )
 }
 
 impl ServiceClock {
@@ -150,6 +142,16 @@ fn night_files(dir: &Path, night: &Night) -> (PathBuf, PathBuf) {
     }
 }
 
+/// A stretch of time in words: minutes under two hours, else hours.
+fn span(d: Duration) -> String {
+    let s = d.as_secs_f64();
+    if s.abs() < 7200.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
 fn say(wd: &Watchdog, text: &str) {
     eprintln!("guard run: {text}");
     wd.status(text);
@@ -224,10 +226,10 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
                 say(
                     &wd,
                     &format!(
-                        "sleeping until {:.0} min before the dusk of {} (in {:.1} h)",
+                        "sleeping until {:.0} min before the dusk of {} (in {})",
                         lead.as_secs_f64() / 60.0,
                         night.date,
-                        until.since(now).as_secs_f64() / 3600.0
+                        span(until.since(now))
                     ),
                 );
                 sleep_until(&clock, until, &wd);
@@ -259,10 +261,10 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
         say(
             &wd,
             &format!(
-                "the night of {}: dusk in {:.1} min, dawn in {:.1} h; log {}",
+                "the night of {}: dusk in {}, dawn in {}; log {}",
                 night.date,
-                night.dusk.since(now).as_secs_f64() / 60.0,
-                night.dawn.since(now).as_secs_f64() / 3600.0,
+                span(night.dusk.since(now)),
+                span(night.dawn.since(now)),
                 log.display()
             ),
         );

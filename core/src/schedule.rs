@@ -245,7 +245,10 @@ mod tests {
             day: Duration::from_secs(600),
         });
         let n0 = night_at(&cal, epoch - Duration::from_secs(5)).expect("night");
-        assert_eq!((n0.dusk, n0.dawn), (epoch, epoch + Duration::from_secs(3600)));
+        assert_eq!(
+            (n0.dusk, n0.dawn),
+            (epoch, epoch + Duration::from_secs(3600))
+        );
         assert_eq!(night_at(&cal, epoch + Duration::from_secs(1800)), Ok(n0));
         let n1 = night_at(&cal, n0.dawn).expect("night");
         assert_eq!(n1.dusk, n0.dawn + Duration::from_secs(600));

@@ -7,13 +7,13 @@ drone ended, by the simulator's truth.
 
 For each COM_OBL_RC_ACT asked (--obl 3 5: PX4's return, or a hold), a
 clean PX4 SITL flies `guard fly --laps 1` through the fault matrix's relay
-(which notes GUARD's OFFBOARD requests) with its ground-station recorder.
+with its ground-station recorder (PX4's modes, the truth).
 Once the drone is on its tour (--kill-after-m from the pad), GUARD is
 killed with SIGKILL; --restart-after-s later (wall) the same command
 starts again. Passes when PX4 left OFFBOARD on its own before the new
-GUARD asked for anything, the new GUARD asked for OFFBOARD at most once
-(and only from PX4's hold), and the drone ended disarmed on the ground
-within 2 m of the pad.
+GUARD started, the new GUARD took OFFBOARD back at most once (never from
+PX4's return), and the drone ended disarmed on the ground within 2 m of
+the pad.
 
   .venv/bin/python scripts/px4/px4_restart.py --rootfs $PX4_SITL_ROOTFS --out out/px4-restart
 
@@ -83,13 +83,19 @@ def one(a, obl):
         r["killed_at_m_from_pad"] = round(math.hypot(e, n), 1)
         time.sleep(a.restart_after_s)
         t_restart = ground.now()
-        offboard_before = len(relay.offboard_requests)
         with open(os.path.join(out, "guard2.log"), "w") as g2:
             guard = subprocess.Popen(cmd(2), stdout=g2, stderr=subprocess.STDOUT, cwd=m.REPO)
-            try:
-                guard.wait(timeout=a.timeout_s)
-            except subprocess.TimeoutExpired:
-                guard.kill()
+            # Once docked again the run's question is answered (without a
+            # dock controller nothing charges the pack, so no lap follows).
+            events2 = os.path.join(out, "events2.jsonl")
+            deadline = time.time() + a.timeout_s
+            while time.time() < deadline and guard.poll() is None:
+                time.sleep(0.5)
+                if any(e["event"] in ("docked", "landed_away") for e in started_events(events2)):
+                    time.sleep(3)
+                    break
+            if guard.poll() is None:
+                guard.terminate()
                 guard.wait()
         m.wait_landed(ground, 60)
         with ground.lock:
@@ -104,21 +110,20 @@ def one(a, obl):
         left = next((w for (w, c, arm) in after if c != m.OFFBOARD), None)
         r["px4_left_offboard_s_after_kill"] = left
         r["guard_restarted_s_after_kill"] = round(t_restart - t_kill, 1)
-        asks = relay.offboard_requests[offboard_before:]  # wall times
-        r["offboard_requests_after_restart"] = len(asks)
-        r["guard2_exit"] = guard.returncode
+        # OFFBOARD entered (armed) after the restart, by PX4's own heartbeat:
+        # GUARD's Engage, at most once and only from PX4's hold.
+        entries = [w for (w, c, arm) in after if c == m.OFFBOARD and arm and w >= r["guard_restarted_s_after_kill"]]
+        r["offboard_entered_after_restart_s_after_kill"] = entries
+        r["guard2_exit"] = guard.returncode  # -15: stopped once docked
         r["guard2_events"] = started_events(os.path.join(out, "events2.jsonl"))
         r["end_from_pad_m"] = round(math.hypot(e, n), 2)
         r["on_ground_disarmed"] = on_ground
-        # PX4 acted first: it left OFFBOARD before the new GUARD started,
-        # and the new GUARD asked for OFFBOARD (if at all) only after that.
+        # PX4 acted first: it left OFFBOARD before the new GUARD started;
+        # the new GUARD took OFFBOARD back at most once, never from PX4's
+        # return.
         px4_first = left is not None and left <= r["guard_restarted_s_after_kill"]
-        first_ask = min(asks) if asks else None
-        if first_ask is not None:
-            r["first_offboard_request_s_after_kill"] = round(first_ask - ground.t0 - t_kill, 1)
-        r["pass"] = bool(px4_first and on_ground and r["end_from_pad_m"] <= 2.0 and len(asks) <= 1
-                         and (first_ask is None or first_ask - ground.t0 - t_kill > left)
-                         and (obl != 3 or len(asks) == 0))
+        r["pass"] = bool(px4_first and on_ground and r["end_from_pad_m"] <= 2.0 and len(entries) <= 1
+                         and (obl != 3 or not entries))
     except Exception as ex:
         r["error"] = str(ex)
         r["pass"] = False

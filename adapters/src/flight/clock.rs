@@ -5,6 +5,16 @@
 use guard_core::time::{Duration, Timestamp};
 use std::time::Instant;
 
+/// The wall clock's Unix time as the core's `Timestamp`.
+pub fn wall_now() -> Timestamp {
+    Timestamp(
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_micros() as i64)
+            .unwrap_or(0),
+    )
+}
+
 /// Mission time from the wall clock.
 pub struct Clock {
     /// Mission time at start (the Unix time then).
@@ -17,12 +27,7 @@ impl Clock {
     /// Starts now, at `scale` mission seconds per wall second.
     pub fn start(scale: f64) -> Clock {
         Clock {
-            t0: Timestamp(
-                std::time::SystemTime::now()
-                    .duration_since(std::time::UNIX_EPOCH)
-                    .map(|d| d.as_micros() as i64)
-                    .unwrap_or(0),
-            ),
+            t0: wall_now(),
             i0: Instant::now(),
             scale,
         }

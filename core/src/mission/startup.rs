@@ -198,7 +198,14 @@ mod tests {
                 cause: TakeoverCause::Pilot
             }
         );
-        for mode in [M::Hold, M::Return, M::Land, M::Mission, M::TakeOff, M::Other] {
+        for mode in [
+            M::Hold,
+            M::Return,
+            M::Land,
+            M::Mission,
+            M::TakeOff,
+            M::Other,
+        ] {
             assert_eq!(
                 answer(Found::InAir { mode }),
                 StartAnswer::Takeover {

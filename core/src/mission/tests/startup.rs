@@ -205,7 +205,9 @@ fn found_away_from_its_pad_it_stays_until_carried_back() {
     b.feed(status(AutopilotMode::Hold, false));
     b.feed(at([70.0, 50.0, 0.0], false, LandedState::OnGround));
     assert!(b.m.landed_away());
-    assert!(matches!(b.started()[0], (Found::Away { distance_m }, StartAnswer::StayAway) if distance_m > 60.0));
+    assert!(
+        matches!(b.started()[0], (Found::Away { distance_m }, StartAnswer::StayAway) if distance_m > 60.0)
+    );
     b.run(b.now + Duration::from_secs(3600));
     assert!(b.flew().is_empty(), "{:?}", b.flew());
     // Carried back to the pad; an operator resumes it.
