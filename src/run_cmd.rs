@@ -43,8 +43,9 @@ pub struct RunOpts {
 /// Wall seconds between tries when the vehicle cannot be flown (no link,
 /// a refused start).
 const RETRY_S: f64 = 10.0;
-/// Wall seconds between looks at a drone left away from its pad.
-const AWAY_RETRY_S: f64 = 60.0;
+/// Wall seconds between looks at a drone left away from its pad: the
+/// first, and the longest as they double.
+const AWAY_RETRY_S: (f64, f64) = (60.0, 600.0);
 
 /// The service's time: the wall clock's, or a simulator's calendar.
 enum ServiceClock {
@@ -218,6 +219,7 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
     let mut nights_done = 0u32;
     // A person took the drone: GUARD stays down until this dawn.
     let mut handed_over_until: Option<Timestamp> = None;
+    let mut away_retry_s = AWAY_RETRY_S.0;
     loop {
         let now = clock.now();
         let wake = guard_core::schedule::wake(&cal, now, lead).context("the service's calendar")?;
@@ -272,6 +274,7 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
         match crate::fly_cmd::run(&farm, &args) {
             Ok(FlightEnd::NightDone { laps } | FlightEnd::Done { laps }) => {
                 nights_done += 1;
+                away_retry_s = AWAY_RETRY_S.0;
                 say(
                     &wd,
                     &format!("the night of {} is over: {laps} lap(s), docked", night.date),
@@ -297,8 +300,9 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             Ok(FlightEnd::DryRun { .. }) => {}
             Err(e) => match e.downcast_ref::<Stopped>() {
                 Some(s) => {
-                    say(&wd, &format!("{s}; looking again in {AWAY_RETRY_S:.0} s"));
-                    sleep_wall(AWAY_RETRY_S, &wd);
+                    say(&wd, &format!("{s}; looking again in {away_retry_s:.0} s"));
+                    sleep_wall(away_retry_s, &wd);
+                    away_retry_s = (away_retry_s * 2.0).min(AWAY_RETRY_S.1);
                 }
                 None => {
                     say(&wd, &format!("{e:#}; trying again in {RETRY_S:.0} s"));
