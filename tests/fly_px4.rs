@@ -487,9 +487,8 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
     assert_eq!(r["takeovers"], serde_json::json!([]), "{err}");
 }
 
-/// The test vehicle's account of who had it and what the companion did.
-/// Runs a lap against the vehicle with `faults`; the vehicle's report,
-/// the event log and guard's output.
+/// A lap against the vehicle with `faults`: the vehicle's report, the
+/// event log and guard's output.
 fn fly_with_faults(
     name: &str,
     faults: &[&str],
@@ -498,44 +497,7 @@ fn fly_with_faults(
     Vec<serde_json::Value>,
     std::process::Output,
 )> {
-    let py = python()?;
-    let (port, dock_port) = (free_port(), free_tcp_port());
-    let dir = common::tempdir(name);
-    let report = dir.join("vehicle.json");
-    let dock_arg = dock_port.to_string();
-    let report_arg = report.to_string_lossy().into_owned();
-    let mut args = vec![
-        "--speed",
-        "8",
-        "--dock-port",
-        &dock_arg,
-        "--report",
-        &report_arg,
-    ];
-    args.extend_from_slice(faults);
-    let sim = sim(&py, port, &args);
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    let log = dir.join("events.jsonl");
-    let out = fly(
-        port,
-        &[
-            "--laps",
-            "1",
-            "--dock",
-            &format!("tcp:127.0.0.1:{dock_port}"),
-            "--no-signing",
-            "--window-h",
-            "2",
-            "--time-scale",
-            "8",
-            "--log",
-            &log.to_string_lossy(),
-        ],
-    );
-    // Let the vehicle see out whatever guard did last.
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    drop(sim);
-    Some((sim_report(&report), events_in(&log), out))
+    fly_against(name, faults, &[])
 }
 
 fn takeover(ev: &[serde_json::Value]) -> &serde_json::Value {

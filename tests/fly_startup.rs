@@ -25,45 +25,9 @@ fn start_into(
     Vec<serde_json::Value>,
     std::process::Output,
 )> {
-    let py = python()?;
-    let (port, dock_port) = (free_port(), free_tcp_port());
-    let dir = common::tempdir(name);
-    let plan = short_plan(&dir);
-    let report = dir.join("vehicle.json");
-    let (dock_arg, report_arg) = (dock_port.to_string(), report.to_string_lossy().into_owned());
-    let mut args = vec![
-        "--speed",
-        "8",
-        "--dock-port",
-        &dock_arg,
-        "--report",
-        &report_arg,
-    ];
-    args.extend_from_slice(vehicle);
-    let sim = sim(&py, port, &args);
-    std::thread::sleep(std::time::Duration::from_millis(700));
-    let log = dir.join("events.jsonl");
-    let out = fly(
-        port,
-        &[
-            "--plan",
-            &plan,
-            "--laps",
-            "1",
-            "--dock",
-            &format!("tcp:127.0.0.1:{dock_port}"),
-            "--no-signing",
-            "--window-h",
-            "2",
-            "--time-scale",
-            "8",
-            "--log",
-            &log.to_string_lossy(),
-        ],
-    );
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    drop(sim);
-    Some((sim_report(&report), events_in(&log), out))
+    python()?;
+    let plan = short_plan(&common::tempdir(&format!("{name}-plan")));
+    fly_against(name, vehicle, &["--plan", &plan])
 }
 
 /// The start-up rules' words: (state found, answer), in order.

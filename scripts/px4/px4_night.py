@@ -208,6 +208,7 @@ day_h = {a.day_h}
         r["guard_exit"] = guard.returncode
         r["rss_kb_first_last"] = [rss[0], rss[-1]] if rss else None
         r["rss_kb_max"] = max((k for _, k in rss if k), default=None)
+        r["rss_kb_every_30_s"] = rss
         r["touchdowns_from_pad_m"] = touchdowns
         r["within_10_cm"] = sum(1 for d in touchdowns if d <= 0.10)
         r["dock_charge_sessions"] = dock.sessions

@@ -106,3 +106,57 @@ pub fn short_plan(dir: &std::path::Path) -> String {
     std::fs::write(&path, plan.to_string()).expect("write plan");
     p
 }
+
+/// One lap of `guard fly` (with `fly_extra`) against the vehicle started
+/// with `vehicle`'s arguments, at 8x, the vehicle also the dock: the
+/// vehicle's report, the event log and guard's output.
+pub fn fly_against(
+    name: &str,
+    vehicle: &[&str],
+    fly_extra: &[&str],
+) -> Option<(
+    serde_json::Value,
+    Vec<serde_json::Value>,
+    std::process::Output,
+)> {
+    let py = python()?;
+    let (port, dock_port) = (free_port(), free_tcp_port());
+    let dir = tempdir(name);
+    let report = dir.join("vehicle.json");
+    let (dock_arg, report_arg) = (dock_port.to_string(), report.to_string_lossy().into_owned());
+    let mut args = vec![
+        "--speed",
+        "8",
+        "--dock-port",
+        &dock_arg,
+        "--report",
+        &report_arg,
+    ];
+    args.extend_from_slice(vehicle);
+    let sim = sim(&py, port, &args);
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let log = dir.join("events.jsonl");
+    let (dock_url, log_arg) = (
+        format!("tcp:127.0.0.1:{dock_port}"),
+        log.to_string_lossy().into_owned(),
+    );
+    let mut fly_args = vec![
+        "--laps",
+        "1",
+        "--dock",
+        &dock_url,
+        "--no-signing",
+        "--window-h",
+        "2",
+        "--time-scale",
+        "8",
+        "--log",
+        &log_arg,
+    ];
+    fly_args.extend_from_slice(fly_extra);
+    let out = fly(port, &fly_args);
+    // Let the vehicle see out whatever guard did last.
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    drop(sim);
+    Some((sim_report(&report), events_in(&log), out))
+}

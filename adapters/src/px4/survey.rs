@@ -5,7 +5,7 @@
 //! state. Sans-IO like the vehicle: messages in, messages out, a report.
 //! It never commands the vehicle and never sets a parameter.
 
-use super::vehicle::mode_name;
+use super::vehicle::{companion_heartbeat, mode_name};
 use guard_core::geo::LatLon;
 use guard_core::time::{Duration, Timestamp};
 use mavlink::dialects::common::*;
@@ -57,14 +57,7 @@ impl Survey {
         let mut out = Vec::new();
         if now >= self.next_heartbeat {
             self.next_heartbeat = now + Duration::from_secs(1);
-            out.push(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-                custom_mode: 0,
-                mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-                autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-                base_mode: MavModeFlag::empty(),
-                system_status: MavState::MAV_STATE_ACTIVE,
-                mavlink_version: 3,
-            }));
+            out.push(companion_heartbeat());
         }
         if self.report.heartbeat.is_none() {
             return out;

@@ -5,17 +5,22 @@
 
 use super::*;
 
+/// A companion computer's heartbeat, as GUARD sends it to PX4.
+pub fn companion_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
 impl Px4Vehicle {
     /// Our heartbeat, due once a second.
     pub(super) fn send_heartbeat(&mut self, now: Timestamp) {
-        self.out.push_back(MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        }));
+        self.out.push_back(companion_heartbeat());
         self.next_heartbeat = now + Duration::from_secs(1);
     }
 

@@ -45,6 +45,7 @@ use timers::Timer;
 mod autopilot;
 mod commands;
 mod link;
+pub use link::companion_heartbeat;
 mod offboard;
 mod precision;
 mod telemetry;
