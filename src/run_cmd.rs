@@ -81,10 +81,13 @@ impl ServiceClock {
     }
 }
 
+/// The simulator calendar's anchor, in the records folder.
+const SIM_CLOCK: &str = "sim-clock.json";
+
 /// The simulator's anchor from the records folder, or a new one whose
 /// first night starts after `lead`.
 fn sim_anchor(dir: &Path, lead: Duration) -> Result<SimAnchor> {
-    let path = dir.join("sim-clock.json");
+    let path = dir.join(SIM_CLOCK);
     if path.exists() {
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("cannot read {}", path.display()))?;
@@ -247,7 +250,9 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             sleep_until(&clock, dawn, &wd);
             continue;
         }
-        match records::rotate(&c.records.dir, budget, &[]) {
+        // The simulator's calendar is kept whatever the budget.
+        let anchor = c.records.dir.join(SIM_CLOCK);
+        match records::rotate(&c.records.dir, budget, &[anchor.as_path()]) {
             Ok(gone) if !gone.is_empty() => say(
                 &wd,
                 &format!(
