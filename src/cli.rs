@@ -185,10 +185,10 @@ struct StationOpts {
     #[arg(long, value_name = "FILE")]
     token_file: Option<PathBuf>,
     /// Live page clients at most.
-    #[arg(long, default_value_t = 200)]
+    #[arg(long, default_value_t = crate::station::MAX_CLIENTS)]
     max_clients: usize,
     /// Live page clients from one address at most.
-    #[arg(long, default_value_t = 20)]
+    #[arg(long, default_value_t = crate::station::MAX_CLIENTS_PER_ADDR)]
     max_clients_per_addr: usize,
     /// Serve HTTPS even on loopback (beyond loopback it is the default).
     #[arg(long)]
@@ -628,13 +628,10 @@ pub fn run(cli: Cli) -> Result<()> {
                 Some(addr) => Some(c.station.args(addr)?),
                 None => None,
             };
-            let model = c.model.clone().unwrap_or_else(|| {
-                PathBuf::from(if c.camera.is_some() {
-                    crate::fly_cmd::LIVE_CAMERA_MODEL
-                } else {
-                    crate::fly_cmd::PATROL_MODEL
-                })
-            });
+            let model = c
+                .model
+                .clone()
+                .unwrap_or_else(|| crate::fly_cmd::default_model(c.camera.is_some()));
             crate::fly_cmd::run(
                 &f,
                 &crate::fly_cmd::FlyArgs {

@@ -418,13 +418,11 @@ fn check_detector(c: &ServiceConfig, f: &mut Findings) {
     if c.camera.device.is_none() && c.camera.frames.is_none() {
         return;
     }
-    let model = c.detector.model.clone().unwrap_or_else(|| {
-        std::path::PathBuf::from(if c.camera.device.is_some() {
-            fly_cmd::LIVE_CAMERA_MODEL
-        } else {
-            fly_cmd::PATROL_MODEL
-        })
-    });
+    let model = c
+        .detector
+        .model
+        .clone()
+        .unwrap_or_else(|| fly_cmd::default_model(c.camera.device.is_some()));
     match guard_adapters::onnx::Detector::load(&model, Default::default()) {
         Ok(det) => f.say(
             Verdict::Ok,

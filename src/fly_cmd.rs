@@ -156,6 +156,16 @@ pub const LIVE_CAMERA_MODEL: &str = "fixtures/models/deer-low-yolov5nu.onnx";
 /// The default model on rendered and recorded frames: the patrol's.
 pub const PATROL_MODEL: &str = "fixtures/models/deer-yolov8n.onnx";
 
+/// The model flown when none is named: with a live camera the one proven
+/// on real photographs, else the patrol's.
+pub fn default_model(live_camera: bool) -> PathBuf {
+    PathBuf::from(if live_camera {
+        LIVE_CAMERA_MODEL
+    } else {
+        PATROL_MODEL
+    })
+}
+
 /// The least mAP@0.5 on real photographs (its card's `real_validation`)
 /// a model needs to fly on a live camera without `--allow-unproven-model`.
 pub const MIN_REAL_MAP50: f64 = 0.5;
@@ -287,7 +297,7 @@ pub fn read_key(path: &PathBuf) -> Result<[u8; 32]> {
 }
 
 /// The drone's tour from a plan JSON written by `guard plan`.
-fn assignment_from_plan_json(farm: &Farm, path: &PathBuf, drone: usize) -> Result<Assignment> {
+fn assignment_from_plan_json(farm: &Farm, path: &Path, drone: usize) -> Result<Assignment> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("cannot read plan {}", path.display()))?;
     let v: serde_json::Value = serde_json::from_str(&text)
@@ -459,7 +469,7 @@ pub fn assignment(
     drone: usize,
 ) -> Result<Assignment> {
     match plan {
-        Some(p) => assignment_from_plan_json(farm, &p.to_path_buf(), drone),
+        Some(p) => assignment_from_plan_json(farm, p, drone),
         None => {
             let mut pc = sc.plan.clone();
             pc.drones = pc.drones.max(drone);
@@ -467,6 +477,20 @@ pub fn assignment(
             Assignment::from_plan(&plan, farm, drone - 1)
                 .ok_or_else(|| anyhow::anyhow!("the plan has no drone {drone}"))
         }
+    }
+}
+
+/// A file the flight writes, or (the service's `records_optional`) none,
+/// said on stderr, when it cannot be created: a full disk never stops a
+/// flight.
+fn left_out_if<T>(optional: bool, created: Result<T>, what: &str) -> Result<Option<T>> {
+    match created {
+        Ok(f) => Ok(Some(f)),
+        Err(e) if optional => {
+            eprintln!("{e:#}: flying without {what}");
+            Ok(None)
+        }
+        Err(e) => Err(e),
     }
 }
 
@@ -534,14 +558,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
                 std::fs::File::create(path)
                     .with_context(|| format!("cannot write the event log {}", path.display()))
             })();
-            match created {
-                Ok(f) => Some(f),
-                Err(e) if a.records_optional => {
-                    eprintln!("{e:#}: flying without the event log");
-                    None
-                }
-                Err(e) => return Err(e),
-            }
+            left_out_if(a.records_optional, created, "the event log")?
         }
         None => None,
     };
@@ -558,26 +575,23 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         None => (None, None),
     };
     let record = match &a.record {
-        Some(path) => match RecordWriter::create(
-            path,
-            farm.frame,
-            &Setup {
-                source: "fly".into(),
-                farm_geojson: a.farm_geojson.clone(),
-                drones: vec![DroneSetup {
-                    assignment: assignment.clone(),
-                    mission: mission_cfg.clone(),
-                    policy: None,
-                }],
-            },
-        ) {
-            Ok(r) => Some(r),
-            Err(e) if a.records_optional => {
-                eprintln!("{e}: flying without a record");
-                None
-            }
-            Err(e) => return Err(e.into()),
-        },
+        Some(path) => {
+            let created = RecordWriter::create(
+                path,
+                farm.frame,
+                &Setup {
+                    source: "fly".into(),
+                    farm_geojson: a.farm_geojson.clone(),
+                    drones: vec![DroneSetup {
+                        assignment: assignment.clone(),
+                        mission: mission_cfg.clone(),
+                        policy: None,
+                    }],
+                },
+            )
+            .map_err(anyhow::Error::from);
+            left_out_if(a.records_optional, created, "a record")?
+        }
         None => None,
     };
     let mut watch = CliWatch {

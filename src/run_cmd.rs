@@ -337,8 +337,8 @@ fn fly_args(
             })?,
             token: None,
             token_file: Some(s.token_file.clone()),
-            max_clients: 200,
-            max_clients_per_addr: 20,
+            max_clients: crate::station::MAX_CLIENTS,
+            max_clients_per_addr: crate::station::MAX_CLIENTS_PER_ADDR,
             tls: false,
             tls_cert: None,
             tls_dir: Some(
@@ -351,13 +351,11 @@ fn fly_args(
         }),
         None => None,
     };
-    let model = c.detector.model.clone().unwrap_or_else(|| {
-        PathBuf::from(if c.camera.device.is_some() {
-            crate::fly_cmd::LIVE_CAMERA_MODEL
-        } else {
-            crate::fly_cmd::PATROL_MODEL
-        })
-    });
+    let model = c
+        .detector
+        .model
+        .clone()
+        .unwrap_or_else(|| crate::fly_cmd::default_model(c.camera.device.is_some()));
     Ok(FlyArgs {
         link: c.link.url.clone(),
         plan: c.farm.plan.clone(),

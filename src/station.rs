@@ -19,6 +19,11 @@ use std::sync::Arc;
 /// local users, unlike the command line).
 pub const TOKEN_ENV: &str = "GUARD_STATION_TOKEN";
 
+/// Live page clients at most, by default.
+pub const MAX_CLIENTS: usize = 200;
+/// Live page clients from one address at most, by default.
+pub const MAX_CLIENTS_PER_ADDR: usize = 20;
+
 /// Where and how the station listens.
 pub struct StationArgs {
     /// Address to listen on.

@@ -603,8 +603,6 @@ fn a_link_loss_hold_is_taken_back_once() {
     assert!(err.contains("done: 1 lap(s), on the pad"), "{err}");
 }
 
-/// The farm's plan with drone 1's tour cut to its first two waypoints, for
-/// flights that are about the landing.
 /// One short flight against a vehicle whose GPS is 0.5 m off (0.4 m east,
 /// 0.3 m south); the vehicle's report and guard's output.
 fn land_through_gps_error(
