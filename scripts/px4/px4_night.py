@@ -5,17 +5,22 @@ rendered downward camera for each tag landing, judged by the simulator's
 truth.
 
 PX4 runs GUARD's set-up (COM_OBL_RC_ACT 3, COM_LOW_BAT_ACT 3, EKF2 told
-SIH's IMU noise) with SIH's battery draining over --bat-drain-s of flight
-(SIH refills it at once when disarmed; the dock's charger below is what
-GUARD waits for). The dock emulator speaks `adapters/src/dock.rs`'s line
-protocol over TCP: its contacts close when the truth puts the drone
-disarmed within --contact-m of the pad, and a charge runs constant current
-then constant voltage for --charge-s of simulated time. The service's
-config is written with compressed nights ([sim] night_h, day_h at the
-speed factor).
+SIH's IMU noise). SIH's own battery is stopped, since it refills itself
+the moment the drone disarms; the pack here (`Pack`) is one that nothing
+refills but the dock: it drains by --flight-a while armed, and PX4 reads
+it as an external battery (BATTERY_STATUS from the same system, sent on
+its ground-station link), so PX4's low-battery failsafes, GUARD and the
+dock all see the same charge. The dock emulator speaks
+`adapters/src/dock.rs`'s line protocol over TCP: its contacts close when
+the truth puts the drone disarmed within --contact-m of the pad, and its
+charger is the twin's (`twin/src/charger.rs`): 6 A constant current, then
+4.2 V a cell until the current falls under 0.75 A, in simulated time. The
+service's config is written with compressed nights ([sim] night_h, day_h
+at the speed factor).
 
 Reports (OUT/night.json): sorties, landings and each touchdown's distance
-from the pad by the truth, charge cycles, the service's memory (VmRSS)
+from the pad by the truth, charge cycles and the pack's charge at each
+take-off and touchdown, the service's memory (VmRSS)
 at the start and the end, the wall time, the speed factor, and whether
 each night's record replays to the same commands.
 
@@ -28,6 +33,7 @@ import glob
 import json
 import math
 import os
+import shutil
 import socket
 import subprocess
 import sys
@@ -38,12 +44,109 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import px4_fault_matrix as m  # noqa: E402
 
 
-class Dock(threading.Thread):
-    """The dock controller's side of the line protocol, on a TCP port."""
+# The twin's LiPo open-circuit voltage by state of charge (twin/src/battery.rs).
+OCV = [(0.0, 3.27), (0.05, 3.61), (0.1, 3.69), (0.2, 3.73), (0.3, 3.77), (0.4, 3.79), (0.5, 3.82),
+       (0.6, 3.87), (0.7, 3.92), (0.8, 3.98), (0.9, 4.06), (1.0, 4.20)]
 
-    def __init__(self, ground, speed, contact_m, charge_s):
+
+def ocv(soc):
+    s = min(1.0, max(0.0, soc))
+    for (s0, v0), (s1, v1) in zip(OCV, OCV[1:]):
+        if s <= s1:
+            return v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+    return OCV[-1][1]
+
+
+class Pack:
+    """The flight pack, 6S 7.5 Ah as the twin's, that only the dock
+    refills. Its charger follows the twin's (`twin/src/charger.rs`): 6 A
+    until a cell's voltage under charge reaches 4.2 V, then 4.2 V until the
+    current falls under 0.75 A. All times are simulated seconds."""
+
+    CELLS, CAPACITY_AH, R_CELL_OHM = 6, 7.5, 0.004
+    CHARGE_A, CV_V, CUTOFF_A = 6.0, 4.2, 0.75
+
+    def __init__(self, soc, flight_a, ground_a):
+        self.soc, self.flight_a, self.ground_a = soc, flight_a, ground_a
+        self.current_a = 0.0  # positive: discharging
+        self.drawn_mah = 0.0
+        self.charger = "idle"  # idle, cc, cv, complete
+        self.session_ah = 0.0
+        self.lock = threading.Lock()
+
+    def step(self, dt_s, armed, in_air, contact_mohm):
+        with self.lock:
+            if armed:
+                self.charger = "idle"
+                self.current_a = self.flight_a if in_air else self.ground_a
+            elif self.charger in ("cc", "cv"):
+                r = self.R_CELL_OHM + contact_mohm / 1000.0 / self.CELLS
+                v = ocv(self.soc)
+                i = self.CHARGE_A
+                if self.charger == "cc" and v + i * r >= self.CV_V:
+                    self.charger = "cv"
+                if self.charger == "cv":
+                    i = min(self.CHARGE_A, max(0.0, (self.CV_V - v) / r))
+                    if i < self.CUTOFF_A:
+                        self.charger, i = "complete", 0.0
+                self.current_a = -i
+                self.session_ah += i * dt_s / 3600.0
+            else:
+                self.current_a = 0.0
+            self.soc = min(1.0, max(0.0, self.soc - self.current_a * dt_s / 3600.0 / self.CAPACITY_AH))
+            if self.current_a > 0:
+                self.drawn_mah += self.current_a * dt_s / 3.6
+
+    def cell_v(self):
+        return ocv(self.soc) - self.current_a * self.R_CELL_OHM
+
+
+class BatteryFeed(threading.Thread):
+    """Steps the pack in simulated time and tells PX4 of it ten times a
+    wall second: BATTERY_STATUS as PX4's own system from another component,
+    on its ground-station link (PX4's receiver takes such a message as an
+    external battery, `MavlinkReceiver::handle_message_battery_status`)."""
+
+    def __init__(self, ground, pack, speed, contact_mohm):
         super().__init__(daemon=True)
-        self.ground, self.speed, self.contact_m, self.charge_s = ground, speed, contact_m, charge_s
+        self.c = m.mavutil.mavlink_connection("udpout:127.0.0.1:18570", source_system=1,
+                                            source_component=m.mav.MAV_COMP_ID_BATTERY)
+        self.ground, self.pack, self.speed, self.contact_mohm = ground, pack, speed, contact_mohm
+        self.stop = False
+        self.trace = []  # (wall s, soc, current A, charger) every 10 wall seconds
+
+    def run(self):
+        last = t0 = time.time()
+        next_trace = 0.0
+        while not self.stop:
+            now = time.time()
+            with self.ground.lock:
+                armed, landed = self.ground.armed, self.ground.landed
+            in_air = landed not in (None, m.mav.MAV_LANDED_STATE_ON_GROUND)
+            self.pack.step((now - last) * self.speed, armed, in_air, self.contact_mohm)
+            last = now
+            with self.pack.lock:
+                mv = int(self.pack.cell_v() * 1000)
+                soc, cur, mah, chg = self.pack.soc, self.pack.current_a, self.pack.drawn_mah, self.pack.charger
+            # PX4's receiver stores this field unscaled and its own stream
+            # then multiplies it by 100: 25 comes back to GUARD as 25.00 C.
+            self.c.mav.battery_status_send(0, m.mav.MAV_BATTERY_FUNCTION_ALL, m.mav.MAV_BATTERY_TYPE_LIPO, 25,
+                                           [mv] * Pack.CELLS + [65535] * 4, int(cur * 100), int(mah), -1,
+                                           int(round(soc * 100)))
+            if now - t0 >= next_trace:
+                self.trace.append((round(now - t0), round(soc, 3), round(cur, 2), chg))
+                next_trace += 10.0
+            time.sleep(0.1)
+
+
+class Dock(threading.Thread):
+    """The dock controller's side of the line protocol, on a TCP port; its
+    charger charges `pack`."""
+
+    def __init__(self, ground, pack, speed, contact_m, contact_mohm):
+        super().__init__(daemon=True)
+        self.ground, self.pack, self.speed = ground, pack, speed
+        self.contact_m, self.contact_mohm = contact_m, contact_mohm
         self.srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.srv.bind(("127.0.0.1", 0))
@@ -51,8 +154,9 @@ class Dock(threading.Thread):
         self.srv.settimeout(0.2)
         self.port = self.srv.getsockname()[1]
         self.stop = False
-        self.charging_since = None  # wall time
         self.sessions = 0
+        self.completed = 0
+        self.last_state = "idle"
 
     def contacts(self):
         with self.ground.lock:
@@ -84,24 +188,24 @@ class Dock(threading.Thread):
                 conn = None
                 continue
             closed = self.contacts()
-            while b"\n" in buf:
-                line, buf = buf.split(b"\n", 1)
-                line = line.strip()
-                if line == b"CHARGE START" and closed and self.charging_since is None:
-                    self.charging_since = time.time()
-                    self.sessions += 1
-                elif line == b"CHARGE STOP":
-                    self.charging_since = None
-            if not closed:
-                self.charging_since = None
+            with self.pack.lock:
+                while b"\n" in buf:
+                    line, buf = buf.split(b"\n", 1)
+                    line = line.strip()
+                    if line == b"CHARGE START" and closed and self.pack.charger in ("idle", "complete"):
+                        self.pack.charger, self.pack.session_ah = "cc", 0.0
+                        self.sessions += 1
+                    elif line == b"CHARGE STOP":
+                        self.pack.charger = "idle"
+                if not closed and self.pack.charger != "idle":
+                    self.pack.charger = "idle"
+                state, ah, v = self.pack.charger, self.pack.session_ah, self.pack.cell_v()
             if time.time() >= next_status:
-                state, frac = "idle", 0.0
-                if self.charging_since is not None:
-                    frac = min(1.0, (time.time() - self.charging_since) * self.speed / self.charge_s)
-                    state = "complete" if frac >= 1.0 else ("cv" if frac > 0.8 else "cc")
-                cells = ",".join(f"{3.5 + 0.7 * frac:.3f}" for _ in range(6))
-                mohm = "21.0" if closed else "-"
-                ah = 7.5 * frac
+                if state == "complete" and self.last_state != "complete":
+                    self.completed += 1
+                self.last_state = state
+                cells = ",".join(f"{v:.3f}" for _ in range(Pack.CELLS))
+                mohm = f"{self.contact_mohm:.1f}" if closed else "-"
                 line = (f"STATUS contacts={1 if closed else 0} mohm={mohm} charger={state} cells={cells} "
                         f"temp_c=25.0 fuse=0 ah={ah:.3f}\n")
                 try:
@@ -131,9 +235,11 @@ def main():
     ap.add_argument("--day-h", type=float, default=0.1)
     ap.add_argument("--nights", type=int, default=1)
     ap.add_argument("--sim-camera", default="night")
-    ap.add_argument("--bat-drain-s", type=float, default=900.0)
+    ap.add_argument("--flight-min", type=float, default=20.0,
+                    help="minutes of flight that empty a full pack (simulated)")
+    ap.add_argument("--start-soc", type=float, default=1.0)
     ap.add_argument("--contact-m", type=float, default=0.25)
-    ap.add_argument("--charge-s", type=float, default=300.0)
+    ap.add_argument("--contact-mohm", type=float, default=21.0)
     a = ap.parse_args()
     if not a.rootfs:
         print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)")
@@ -141,19 +247,25 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     for f in glob.glob(os.path.join(a.out, "records", "*")):
         os.remove(f)
-    px4 = guard = relay = ground = dock = None
+    px4 = guard = relay = ground = dock = feed = None
     r = {"speed": a.speed, "night_h": a.night_h, "nights": a.nights, "sim_camera": a.sim_camera}
     try:
         px4 = m.start_px4(a.rootfs, a.out, a.speed)
+        stopped = m.px4_cmd(a.rootfs, "px4-battery_simulator", "stop")
+        if stopped.returncode != 0:
+            raise RuntimeError(f"PX4's battery simulator did not stop: {(stopped.stdout + stopped.stderr).strip()}")
         for k, v in [("COM_OBL_RC_ACT", 3), ("COM_LOW_BAT_ACT", 3), ("EKF2_ACC_NOISE", 1.0),
-                     ("EKF2_GYR_NOISE", 0.1), ("SIM_BAT_DRAIN", a.bat_drain_s), ("SIM_BAT_MIN_PCT", 5)]:
+                     ("EKF2_GYR_NOISE", 0.1), ("SIM_BAT_ENABLE", 0)]:
             m.px4_param(a.rootfs, k, v)
         ground = m.Ground()
         ground.start()
+        pack = Pack(a.start_soc, Pack.CAPACITY_AH * 60.0 / a.flight_min, 1.0)
+        feed = BatteryFeed(ground, pack, a.speed, a.contact_mohm)
+        feed.start()
         port = m.free_port()
         relay = m.Relay(port)
         relay.start()
-        dock = Dock(ground, a.speed, a.contact_m, a.charge_s)
+        dock = Dock(ground, pack, a.speed, a.contact_m, a.contact_mohm)
         dock.start()
         cfg = os.path.join(a.out, "guard.toml")
         with open(cfg, "w") as f:
@@ -182,12 +294,16 @@ time_scale = {a.speed}
 night_h = {a.night_h}
 day_h = {a.day_h}
 """)
+        # The night runs a copy, so that a build meanwhile leaves it alone.
+        binary = os.path.join(a.out, "guard")
+        shutil.copy2(a.guard, binary)
         t0 = time.time()
         rss = []
         touchdowns = []
+        soc_at = []  # (event, pack's charge) at each arming and disarming
         was_armed = False
         with open(os.path.join(a.out, "guard.log"), "w") as log:
-            guard = subprocess.Popen([a.guard, "run", cfg, "--nights", str(a.nights)], stdout=log,
+            guard = subprocess.Popen([binary, "run", cfg, "--nights", str(a.nights)], stdout=log,
                                      stderr=subprocess.STDOUT, cwd=m.REPO)
             limit = (a.night_h + a.day_h) * a.nights * 3600 / a.speed + 600
             next_rss = time.time() + 10
@@ -198,6 +314,8 @@ day_h = {a.day_h}
                 if was_armed and not armed and t:
                     e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
                     touchdowns.append(round(math.hypot(e, n), 3))
+                if armed != was_armed:
+                    soc_at.append(("armed" if armed else "disarmed", round(pack.soc, 3)))
                 was_armed = armed
                 if time.time() >= next_rss:
                     rss.append((round(time.time() - t0), rss_kb(guard.pid)))
@@ -212,19 +330,24 @@ day_h = {a.day_h}
         r["touchdowns_from_pad_m"] = touchdowns
         r["within_10_cm"] = sum(1 for d in touchdowns if d <= 0.10)
         r["dock_charge_sessions"] = dock.sessions
+        r["dock_charges_completed"] = dock.completed
+        r["pack_soc_at_arm_and_disarm"] = soc_at
+        r["pack_every_10_s"] = feed.trace
         nights = []
         for log_path in sorted(glob.glob(os.path.join(a.out, "records", "*.jsonl"))):
             ev = [json.loads(x) for x in open(log_path)]
             n = lambda name: sum(1 for e in ev if e.get("event") == name)  # noqa: E731
             rec = log_path[:-len(".jsonl")] + ".mcap"
-            rep = subprocess.run([a.guard, "replay", rec], capture_output=True, text=True, cwd=m.REPO)
+            rep = subprocess.run([binary, "replay", rec], capture_output=True, text=True, cwd=m.REPO)
             nights.append({"log": os.path.basename(log_path), "took_off": n("took_off"), "landed": n("landed"),
                            "docked": n("docked"), "charge_complete": n("charge_complete"),
                            "laps": n("lap_complete"), "takeovers": n("takeover"),
                            "landed_away": n("landed_away"), "docking_abandoned": n("docking_abandoned"),
                            "replay_same": "calls replayed: the same" in rep.stdout})
         r["nights"] = nights
-        r["pass"] = bool(nights and all(x["replay_same"] and x["landed_away"] == 0 for x in nights)
+        r["pass"] = bool(nights and all(x["took_off"] > 0 and x["docked"] > 0 and x["replay_same"]
+                                        and x["landed_away"] == 0 and x["docking_abandoned"] == 0
+                                        for x in nights)
                          and guard.returncode == 0)
     except Exception as ex:
         r["error"] = str(ex)
@@ -232,6 +355,8 @@ day_h = {a.day_h}
     finally:
         if dock:
             dock.stop = True
+        if feed:
+            feed.stop = True
         m.shut_down(ground, relay, guard, px4)
     print(json.dumps(r, indent=1), flush=True)
     with open(os.path.join(a.out, "night.json"), "w") as f:

@@ -61,7 +61,15 @@ impl<P: Policy> Mission<P> {
         }
         let p = DVec2::new(t.position_m[0], t.position_m[1]);
         match answer {
-            StartAnswer::Dock => self.phase = Phase::Docked,
+            StartAnswer::Dock => {
+                // A restart finds the pack as the last night left it: the
+                // dock is asked to charge at once (a full pack's charge
+                // completes straight away), or a low one would never fly.
+                self.phase = Phase::Docked;
+                if !self.charging_requested {
+                    self.start_charge(now);
+                }
+            }
             StartAnswer::AwaitDisarm | StartAnswer::AwaitFailsafe => {}
             StartAnswer::Takeover { cause } => {
                 // It holds (or flies PX4's way) from where it is: the way

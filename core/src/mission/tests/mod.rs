@@ -238,7 +238,10 @@ impl Bench {
                 self.charging = true;
                 let i = self.dock(true, ChargerState::ConstantCurrent);
                 self.input(i);
-                self.now = self.now + Duration::from_secs(3600);
+                // A full pack's charge ends at once, as a balance
+                // charger's does; any other takes an hour.
+                let hours = if self.soc >= 0.999 { 0.0 } else { 1.0 };
+                self.now = self.now + Duration::from_secs_f64(3600.0 * hours + 10.0);
                 self.soc = 1.0;
                 self.input(Input::Battery(battery(1.0)));
                 let i = self.dock(true, ChargerState::Complete);

@@ -89,6 +89,25 @@ fn disarmed_on_its_pad_it_flies_the_night_as_usual() {
 }
 
 #[test]
+fn a_restart_on_its_pad_with_a_low_pack_charges_it_then_flies() {
+    let mut b = starting();
+    b.soc = 0.35;
+    b.feed(Input::Battery(battery(0.35)));
+    b.feed(status(AutopilotMode::Hold, false));
+    b.feed(at([10.1, 9.9, 0.0], false, LandedState::OnGround));
+    assert_eq!(b.started(), vec![(Found::OnPad, StartAnswer::Dock)]);
+    b.run(b.now + Duration::from_secs(3 * 3600));
+    let charge = b.cmds.iter().position(|(_, c)| *c == Command::StartCharge);
+    let takeoff = b
+        .cmds
+        .iter()
+        .position(|(_, c)| matches!(c, Command::TakeOff { .. }));
+    assert!(charge.is_some(), "no charge asked for: {:?}", b.cmds);
+    assert!(takeoff.is_some_and(|t| t > charge.unwrap()), "{:?}", b.cmds);
+    assert!(b.log.iter().any(|e| matches!(e, Event::ChargeComplete { .. })));
+}
+
+#[test]
 fn armed_on_the_ground_it_waits_for_px4_to_disarm_then_flies() {
     let mut b = starting();
     b.feed(status(AutopilotMode::Hold, true));
