@@ -96,12 +96,13 @@ def log(*a):
 
 
 class Relay(threading.Thread):
-    """PX4's onboard link (PX4 sends to 14540) to GUARD (udpin on `guard_port`)."""
+    """PX4's onboard link (PX4 instance i sends to 14540 + i) to GUARD
+    (udpin on `guard_port`)."""
 
-    def __init__(self, guard_port):
+    def __init__(self, guard_port, instance=0):
         super().__init__(daemon=True)
         self.px4_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.px4_side.bind(("127.0.0.1", 14540))
+        self.px4_side.bind(("127.0.0.1", 14540 + instance))
         self.px4_side.setblocking(False)
         self.guard_side = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.guard_side.bind(("127.0.0.1", 0))
@@ -115,7 +116,7 @@ class Relay(threading.Thread):
         self.stop = False
         self.parser = mav.MAVLink(None)
         self.parser.robust_parsing = True
-        self.fake = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.fake = mav.MAVLink(None, srcSystem=instance + 1, srcComponent=1)
 
     def run(self):
         while not self.stop:
@@ -157,11 +158,15 @@ class Relay(threading.Thread):
 
 class Ground(threading.Thread):
     """A second MAVLink client on PX4's ground-station link: the record, and
-    the pilot's and operator's hands."""
+    the pilot's and operator's hands. Instance 0 is heard where PX4 sends
+    (14550); another instance's link (PX4 instances all send to 14550) is
+    called at its own port, 18570 + i, so that this is its partner."""
 
-    def __init__(self):
+    def __init__(self, instance=0):
         super().__init__(daemon=True)
-        self.c = mavutil.mavlink_connection("udpin:127.0.0.1:14550", source_system=250, source_component=190)
+        url = "udpin:127.0.0.1:14550" if instance == 0 else f"udpout:127.0.0.1:{18570 + instance}"
+        self.c = mavutil.mavlink_connection(url, source_system=250, source_component=190)
+        self.sysid = instance + 1
         self.t0 = time.time()
         self.mode = None
         self.armed = False
@@ -183,7 +188,7 @@ class Ground(threading.Thread):
 
     def send_mode(self, custom):
         main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
-        self.c.mav.command_long_send(1, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0)
+        self.c.mav.command_long_send(self.sysid, 1, mav.MAV_CMD_DO_SET_MODE, 0, 1, main, sub, 0, 0, 0, 0)
 
     def run(self):
         next_hb = next_req = next_sticks = 0.0
@@ -193,14 +198,15 @@ class Ground(threading.Thread):
                 self.c.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
                 next_hb = now + 1.0
             if now >= next_req and now - self.truth_seen > 2.0:
-                self.c.mav.command_long_send(1, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 115, 20000, 0, 0, 0, 0, 0)
+                self.c.mav.command_long_send(self.sysid, 1, mav.MAV_CMD_SET_MESSAGE_INTERVAL, 0, 115, 20000, 0, 0,
+                                             0, 0, 0)
                 next_req = now + 2.0
             if self.sticks is not None and now >= next_sticks:
                 x, y, z, r = self.sticks
-                self.c.mav.manual_control_send(1, x, y, z, r, 0)
+                self.c.mav.manual_control_send(self.sysid, x, y, z, r, 0)
                 next_sticks = now + 0.05
             m = self.c.recv_match(blocking=True, timeout=0.05)
-            if m is None or m.get_srcSystem() != 1:
+            if m is None or m.get_srcSystem() != self.sysid:
                 continue
             typ = m.get_type()
             with self.lock:
@@ -261,39 +267,46 @@ class GpsFeed(threading.Thread):
             time.sleep(0.1)
 
 
-def px4_param(rootfs, name, value):
-    """Sets a parameter on the running PX4; raises, naming it, when PX4
-    refused it (`px4-param` exits 0 even for a name PX4 does not know; it
-    says nothing when the value is already set)."""
-    r = subprocess.run(["../bin/px4-param", "set", name, str(value)], cwd=rootfs, capture_output=True,
-                       text=True, timeout=20)
+def px4_param(rootfs, name, value, instance=0):
+    """Sets a parameter on the running PX4 (instance); raises, naming it,
+    when PX4 refused it (`px4-param` exits 0 even for a name PX4 does not
+    know; it says nothing when the value is already set)."""
+    r = subprocess.run(["../bin/px4-param", "--instance", str(instance), "set", name, str(value)], cwd=rootfs,
+                       capture_output=True, text=True, timeout=20)
     said = (r.stdout + r.stderr).strip()
     if r.returncode != 0 or "ERROR" in said:
         raise RuntimeError(f"PX4 did not take the parameter {name} = {value}: {said or 'no answer'}")
 
 
-def px4_cmd(rootfs, *args):
-    return subprocess.run(["../bin/" + args[0], *args[1:]], cwd=rootfs, capture_output=True, text=True, timeout=20)
+def px4_cmd(rootfs, *args, instance=0):
+    return subprocess.run(["../bin/" + args[0], "--instance", str(instance), *args[1:]], cwd=rootfs,
+                          capture_output=True, text=True, timeout=20)
 
 
-def start_px4(rootfs, out, speed):
-    for f in os.listdir(rootfs):
+def start_px4(rootfs, out, speed, instance=0, home=HOME):
+    """Starts PX4 SITL (SIH) at `home`; instance i > 0 works in rootfs/i,
+    on its own ports, as MAVLink system i + 1, logging to OUT/px4-i.log."""
+    work = rootfs if instance == 0 else os.path.join(rootfs, str(instance))
+    os.makedirs(work, exist_ok=True)
+    for f in os.listdir(work):
         if f.startswith("parameters") or f == "dataman":
-            os.remove(os.path.join(rootfs, f))
+            os.remove(os.path.join(work, f))
     env = dict(os.environ, PX4_SYS_AUTOSTART="10040", PX4_SIM_MODEL="sihsim_quadx", PX4_SIMULATOR="sihsim",
-               PX4_HOME_LAT=str(HOME[0]), PX4_HOME_LON=str(HOME[1]), PX4_HOME_ALT=str(HOME[2]))
+               PX4_HOME_LAT=str(home[0]), PX4_HOME_LON=str(home[1]), PX4_HOME_ALT=str(home[2]))
     if speed != 1:
         env["PX4_SIM_SPEED_FACTOR"] = str(speed)
-    f = open(os.path.join(out, "px4.log"), "w")
-    p = subprocess.Popen(["../bin/px4", "-d"], cwd=rootfs, env=env, stdout=f, stderr=subprocess.STDOUT,
+    log_path = os.path.join(out, "px4.log" if instance == 0 else f"px4-{instance}.log")
+    f = open(log_path, "w")
+    cmd = ["../bin/px4", "-d"] if instance == 0 else ["../bin/px4", "-i", str(instance), "-d"]
+    p = subprocess.Popen(cmd, cwd=rootfs, env=env, stdout=f, stderr=subprocess.STDOUT,
                          stdin=subprocess.DEVNULL, start_new_session=True)
     t0 = time.time()
     while time.time() - t0 < 90:
-        with open(os.path.join(out, "px4.log")) as g:
+        with open(log_path) as g:
             if "Ready for takeoff" in g.read():
                 return p
         time.sleep(0.5)
-    raise RuntimeError("PX4 did not get ready for take-off within 90 s")
+    raise RuntimeError(f"PX4 (instance {instance}) did not get ready for take-off within 90 s")
 
 
 def stop(p):

@@ -24,7 +24,12 @@ take-off and touchdown, the service's memory (VmRSS)
 at the start and the end, the wall time, the speed factor, and whether
 each night's record replays to the same commands.
 
-  .venv/bin/python scripts/px4/px4_night.py --rootfs $PX4_SITL_ROOTFS --night-h 1 --speed 3
+With --drones 2 there are two PX4 instances (PX4's `-i 1` on its own
+ports, MAVLink system 2, home on the second dock), each with its own
+pack, dock, service and part of the plan, and the report adds the
+smallest separation between the two by the truth.
+
+  .venv/bin/python scripts/px4/px4_night.py --rootfs $PX4_SITL_ROOTFS --night-h 1 --speed 2
 
 Without PX4_SITL_ROOTFS it says so and stops.
 """
@@ -107,15 +112,20 @@ class BatteryFeed(threading.Thread):
     on its ground-station link (PX4's receiver takes such a message as an
     external battery, `MavlinkReceiver::handle_message_battery_status`)."""
 
-    def __init__(self, ground, pack, speed, contact_mohm):
+    def __init__(self, ground, pack, speed, contact_mohm, px4_port):
         super().__init__(daemon=True)
-        self.c = m.mavutil.mavlink_connection("udpout:127.0.0.1:18570", source_system=1,
-                                            source_component=m.mav.MAV_COMP_ID_BATTERY)
+        self.c = m.mavutil.mavlink_connection(f"udpout:127.0.0.1:{px4_port}", source_system=ground.sysid,
+                                              source_component=m.mav.MAV_COMP_ID_BATTERY)
         self.ground, self.pack, self.speed, self.contact_mohm = ground, pack, speed, contact_mohm
         self.stop = False
         self.trace = []  # (wall s, soc, current A, charger) every 10 wall seconds
 
     def run(self):
+        # PX4 answers on a UDP link whoever spoke to it first: the ground
+        # station must be its partner before this speaks (it is, once the
+        # truth it asked for comes in).
+        while not self.stop and self.ground.truth is None:
+            time.sleep(0.1)
         last = t0 = time.time()
         next_trace = 0.0
         while not self.stop:
@@ -143,9 +153,9 @@ class Dock(threading.Thread):
     """The dock controller's side of the line protocol, on a TCP port; its
     charger charges `pack`."""
 
-    def __init__(self, ground, pack, speed, contact_m, contact_mohm):
+    def __init__(self, ground, pack, pad, speed, contact_m, contact_mohm):
         super().__init__(daemon=True)
-        self.ground, self.pack, self.speed = ground, pack, speed
+        self.ground, self.pack, self.pad, self.speed = ground, pack, pad, speed
         self.contact_m, self.contact_mohm = contact_m, contact_mohm
         self.srv = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.srv.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -163,7 +173,7 @@ class Dock(threading.Thread):
             t, armed, landed = self.ground.truth, self.ground.armed, self.ground.landed
         if not t or armed or landed != m.mav.MAV_LANDED_STATE_ON_GROUND:
             return False
-        e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
+        e, n = m.to_local((self.pad[0], self.pad[1]), t[0], t[1])
         return math.hypot(e, n) <= self.contact_m
 
     def run(self):
@@ -225,52 +235,50 @@ def rss_kb(pid):
     return None
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rootfs", default=os.environ.get("PX4_SITL_ROOTFS"))
-    ap.add_argument("--guard", default=os.path.join(m.REPO, "target", "release", "guard"))
-    ap.add_argument("--out", default=os.path.join(m.REPO, "out", "px4-night"))
-    ap.add_argument("--speed", type=float, default=3.0)
-    ap.add_argument("--night-h", type=float, default=1.0)
-    ap.add_argument("--day-h", type=float, default=0.1)
-    ap.add_argument("--nights", type=int, default=1)
-    ap.add_argument("--sim-camera", default="night")
-    ap.add_argument("--flight-min", type=float, default=20.0,
-                    help="minutes of flight that empty a full pack (simulated)")
-    ap.add_argument("--start-soc", type=float, default=1.0)
-    ap.add_argument("--contact-m", type=float, default=0.25)
-    ap.add_argument("--contact-mohm", type=float, default=21.0)
-    a = ap.parse_args()
-    if not a.rootfs:
-        print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)")
-        return 0
-    os.makedirs(a.out, exist_ok=True)
-    for f in glob.glob(os.path.join(a.out, "records", "*")):
-        os.remove(f)
-    px4 = guard = relay = ground = dock = feed = None
-    r = {"speed": a.speed, "night_h": a.night_h, "nights": a.nights, "sim_camera": a.sim_camera}
-    try:
-        px4 = m.start_px4(a.rootfs, a.out, a.speed)
-        stopped = m.px4_cmd(a.rootfs, "px4-battery_simulator", "stop")
+# The farm's docks (fixtures/farms/guard-paper.geojson: S1, S2): PX4's home
+# for each drone.
+PADS = [m.HOME, (44.85534978360412, -92.81641865868205, 280.0)]
+
+
+class Drone:
+    """One drone of the night: its PX4 instance, ground station, pack,
+    battery feed, relay, dock, config and service."""
+
+    def __init__(self, a, i, out):
+        self.i, self.pad, self.out = i, PADS[i], out
+        self.px4 = self.ground = self.relay = self.dock = self.feed = self.guard = None
+        self.touchdowns, self.soc_at, self.rss = [], [], []
+        self.was_armed = False
+        self.records = os.path.join(out, "records")
+        os.makedirs(self.records, exist_ok=True)
+        for f in glob.glob(os.path.join(self.records, "*")):
+            os.remove(f)
+
+    def start_px4(self, a):
+        self.px4 = m.start_px4(a.rootfs, self.out, a.speed, self.i, self.pad)
+        stopped = m.px4_cmd(a.rootfs, "px4-battery_simulator", "stop", instance=self.i)
         if stopped.returncode != 0:
             raise RuntimeError(f"PX4's battery simulator did not stop: {(stopped.stdout + stopped.stderr).strip()}")
         for k, v in [("COM_OBL_RC_ACT", 3), ("COM_LOW_BAT_ACT", 3), ("EKF2_ACC_NOISE", 1.0),
                      ("EKF2_GYR_NOISE", 0.1), ("SIM_BAT_ENABLE", 0)]:
-            m.px4_param(a.rootfs, k, v)
-        ground = m.Ground()
-        ground.start()
-        pack = Pack(a.start_soc, Pack.CAPACITY_AH * 60.0 / a.flight_min, 1.0)
-        feed = BatteryFeed(ground, pack, a.speed, a.contact_mohm)
-        feed.start()
+            m.px4_param(a.rootfs, k, v, self.i)
+
+    def start_links(self, a):
+        self.ground = m.Ground(self.i)
+        self.ground.start()
+        self.pack = Pack(a.start_soc, Pack.CAPACITY_AH * 60.0 / a.flight_min, 1.0)
+        self.feed = BatteryFeed(self.ground, self.pack, a.speed, a.contact_mohm, 18570 + self.i)
+        self.feed.start()
         port = m.free_port()
-        relay = m.Relay(port)
-        relay.start()
-        dock = Dock(ground, pack, a.speed, a.contact_m, a.contact_mohm)
-        dock.start()
-        cfg = os.path.join(a.out, "guard.toml")
-        with open(cfg, "w") as f:
+        self.relay = m.Relay(port, self.i)
+        self.relay.start()
+        self.dock = Dock(self.ground, self.pack, self.pad, a.speed, a.contact_m, a.contact_mohm)
+        self.dock.start()
+        self.cfg = os.path.join(self.out, "guard.toml")
+        with open(self.cfg, "w") as f:
             f.write(f"""[farm]
 map = "{m.FARM}"
+drone = {self.i + 1}
 
 [link]
 url = "udpin:127.0.0.1:{port}"
@@ -278,7 +286,7 @@ signing = false
 connect_timeout_s = 60.0
 
 [dock]
-url = "tcp:127.0.0.1:{dock.port}"
+url = "tcp:127.0.0.1:{self.dock.port}"
 
 [camera]
 sim_light = "{a.sim_camera}"
@@ -294,70 +302,148 @@ time_scale = {a.speed}
 night_h = {a.night_h}
 day_h = {a.day_h}
 """)
-        # The night runs a copy, so that a build meanwhile leaves it alone.
-        binary = os.path.join(a.out, "guard")
-        shutil.copy2(a.guard, binary)
-        t0 = time.time()
-        rss = []
-        touchdowns = []
-        soc_at = []  # (event, pack's charge) at each arming and disarming
-        was_armed = False
-        with open(os.path.join(a.out, "guard.log"), "w") as log:
-            guard = subprocess.Popen([binary, "run", cfg, "--nights", str(a.nights)], stdout=log,
-                                     stderr=subprocess.STDOUT, cwd=m.REPO)
-            limit = (a.night_h + a.day_h) * a.nights * 3600 / a.speed + 600
-            next_rss = time.time() + 10
-            while guard.poll() is None and time.time() - t0 < limit:
-                time.sleep(0.2)
-                with ground.lock:
-                    armed, t = ground.armed, ground.truth
-                if was_armed and not armed and t:
-                    e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
-                    touchdowns.append(round(math.hypot(e, n), 3))
-                if armed != was_armed:
-                    soc_at.append(("armed" if armed else "disarmed", round(pack.soc, 3)))
-                was_armed = armed
-                if time.time() >= next_rss:
-                    rss.append((round(time.time() - t0), rss_kb(guard.pid)))
-                    next_rss = time.time() + 30
-            if guard.poll() is None:
-                guard.kill()
-        r["wall_s"] = round(time.time() - t0)
-        r["guard_exit"] = guard.returncode
-        r["rss_kb_first_last"] = [rss[0], rss[-1]] if rss else None
-        r["rss_kb_max"] = max((k for _, k in rss if k), default=None)
-        r["rss_kb_every_30_s"] = rss
-        r["touchdowns_from_pad_m"] = touchdowns
-        r["within_10_cm"] = sum(1 for d in touchdowns if d <= 0.10)
-        r["dock_charge_sessions"] = dock.sessions
-        r["dock_charges_completed"] = dock.completed
-        r["pack_soc_at_arm_and_disarm"] = soc_at
-        r["pack_every_10_s"] = feed.trace
+
+    def start_service(self, binary, nights):
+        self.log = open(os.path.join(self.out, "guard.log"), "w")
+        self.guard = subprocess.Popen([binary, "run", self.cfg, "--nights", str(nights)], stdout=self.log,
+                                      stderr=subprocess.STDOUT, cwd=m.REPO)
+
+    def watch(self):
+        """A look at the truth: a touchdown (by the disarming) and the pack."""
+        with self.ground.lock:
+            armed, t = self.ground.armed, self.ground.truth
+        if self.was_armed and not armed and t:
+            e, n = m.to_local((self.pad[0], self.pad[1]), t[0], t[1])
+            self.touchdowns.append(round(math.hypot(e, n), 3))
+        if armed != self.was_armed:
+            self.soc_at.append(("armed" if armed else "disarmed", round(self.pack.soc, 3)))
+        self.was_armed = armed
+
+    def report(self, binary):
+        r = {"drone": self.i + 1}
+        r["guard_exit"] = self.guard.returncode
+        r["rss_kb_first_last"] = [self.rss[0], self.rss[-1]] if self.rss else None
+        r["rss_kb_max"] = max((k for _, k in self.rss if k), default=None)
+        r["rss_kb_every_30_s"] = self.rss
+        r["touchdowns_from_pad_m"] = self.touchdowns
+        r["within_10_cm"] = sum(1 for d in self.touchdowns if d <= 0.10)
+        r["dock_charge_sessions"] = self.dock.sessions
+        r["dock_charges_completed"] = self.dock.completed
+        r["pack_soc_at_arm_and_disarm"] = self.soc_at
+        r["pack_every_10_s"] = self.feed.trace
         nights = []
-        for log_path in sorted(glob.glob(os.path.join(a.out, "records", "*.jsonl"))):
+        for log_path in sorted(glob.glob(os.path.join(self.records, "*.jsonl"))):
             ev = [json.loads(x) for x in open(log_path)]
             n = lambda name: sum(1 for e in ev if e.get("event") == name)  # noqa: E731
             rec = log_path[:-len(".jsonl")] + ".mcap"
             rep = subprocess.run([binary, "replay", rec], capture_output=True, text=True, cwd=m.REPO)
             nights.append({"log": os.path.basename(log_path), "took_off": n("took_off"), "landed": n("landed"),
-                           "docked": n("docked"), "charge_complete": n("charge_complete"),
-                           "laps": n("lap_complete"), "takeovers": n("takeover"),
-                           "landed_away": n("landed_away"), "docking_abandoned": n("docking_abandoned"),
+                           "docked": n("docked"), "charge_started": n("charge_started"),
+                           "charge_complete": n("charge_complete"), "laps": n("lap_complete"),
+                           "takeovers": n("takeover"), "landed_away": n("landed_away"),
+                           "docking_abandoned": n("docking_abandoned"),
                            "replay_same": "calls replayed: the same" in rep.stdout})
         r["nights"] = nights
         r["pass"] = bool(nights and all(x["took_off"] > 0 and x["docked"] > 0 and x["replay_same"]
                                         and x["landed_away"] == 0 and x["docking_abandoned"] == 0
                                         for x in nights)
-                         and guard.returncode == 0)
+                         and self.guard.returncode == 0)
+        return r
+
+    def stop(self):
+        for t in (self.dock, self.feed):
+            if t:
+                t.stop = True
+        m.shut_down(self.ground, self.relay, self.guard, self.px4)
+
+
+def separation(drones):
+    """The distance between the first two drones by the truth, metres (3D),
+    and whether both are in the air; None before both are heard."""
+    pos = []
+    for d in drones[:2]:
+        with d.ground.lock:
+            t, landed = d.ground.truth, d.ground.landed
+        if not t:
+            return None
+        e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
+        pos.append((e, n, t[2], landed not in (None, m.mav.MAV_LANDED_STATE_ON_GROUND)))
+    (e0, n0, u0, air0), (e1, n1, u1, air1) = pos
+    return math.sqrt((e0 - e1) ** 2 + (n0 - n1) ** 2 + (u0 - u1) ** 2), air0 and air1
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rootfs", default=os.environ.get("PX4_SITL_ROOTFS"))
+    ap.add_argument("--guard", default=os.path.join(m.REPO, "target", "release", "guard"))
+    ap.add_argument("--out", default=os.path.join(m.REPO, "out", "px4-night"))
+    ap.add_argument("--speed", type=float, default=2.0,
+                    help="PX4's speed factor (tag landings hold at 1-2; at 4 the camera's frames are too few)")
+    ap.add_argument("--night-h", type=float, default=1.0)
+    ap.add_argument("--day-h", type=float, default=0.1)
+    ap.add_argument("--nights", type=int, default=1)
+    ap.add_argument("--drones", type=int, default=1, choices=[1, 2],
+                    help="2: two PX4 instances, each with its own service, dock and part of the plan")
+    ap.add_argument("--sim-camera", default="night")
+    ap.add_argument("--flight-min", type=float, default=20.0,
+                    help="minutes of flight that empty a full pack (simulated)")
+    ap.add_argument("--start-soc", type=float, default=1.0)
+    ap.add_argument("--contact-m", type=float, default=0.25)
+    ap.add_argument("--contact-mohm", type=float, default=21.0)
+    a = ap.parse_args()
+    if not a.rootfs:
+        print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)")
+        return 0
+    os.makedirs(a.out, exist_ok=True)
+    r = {"speed": a.speed, "night_h": a.night_h, "day_h": a.day_h, "nights": a.nights, "drones": a.drones,
+         "sim_camera": a.sim_camera, "flight_min": a.flight_min, "start_soc": a.start_soc}
+    drones = [Drone(a, i, a.out if a.drones == 1 else os.path.join(a.out, f"drone-{i + 1}"))
+              for i in range(a.drones)]
+    try:
+        for d in drones:
+            d.start_px4(a)
+        for d in drones:
+            d.start_links(a)
+        # The night runs a copy, so that a build meanwhile leaves it alone.
+        binary = os.path.join(a.out, "guard")
+        shutil.copy2(a.guard, binary)
+        t0 = time.time()
+        for d in drones:
+            d.start_service(binary, a.nights)
+        closest, closest_air = None, None
+        limit = (a.night_h + a.day_h) * a.nights * 3600 / a.speed + 600
+        next_rss = time.time() + 10
+        while any(d.guard.poll() is None for d in drones) and time.time() - t0 < limit:
+            time.sleep(0.2)
+            for d in drones:
+                d.watch()
+            if len(drones) == 2:
+                sep = separation(drones)
+                if sep:
+                    dist, both_air = sep
+                    closest = dist if closest is None else min(closest, dist)
+                    if both_air:
+                        closest_air = dist if closest_air is None else min(closest_air, dist)
+            if time.time() >= next_rss:
+                for d in drones:
+                    d.rss.append((round(time.time() - t0), rss_kb(d.guard.pid)))
+                next_rss = time.time() + 30
+        for d in drones:
+            if d.guard.poll() is None:
+                d.guard.kill()
+                d.guard.wait()
+        r["wall_s"] = round(time.time() - t0)
+        if len(drones) == 2:
+            r["closest_m"] = round(closest, 2) if closest is not None else None
+            r["closest_both_in_air_m"] = round(closest_air, 2) if closest_air is not None else None
+        r["per_drone"] = [d.report(binary) for d in drones]
+        r["pass"] = all(x["pass"] for x in r["per_drone"])
     except Exception as ex:
         r["error"] = str(ex)
         r["pass"] = False
     finally:
-        if dock:
-            dock.stop = True
-        if feed:
-            feed.stop = True
-        m.shut_down(ground, relay, guard, px4)
+        for d in drones:
+            d.stop()
     print(json.dumps(r, indent=1), flush=True)
     with open(os.path.join(a.out, "night.json"), "w") as f:
         json.dump(r, f, indent=1)

@@ -148,6 +148,7 @@ impl<P: Policy> Mission<P> {
     }
 
     pub(super) fn on_dock(&mut self, now: Timestamp, d: &DockStatus) {
+        self.start_on_dock(now, d);
         for note in self.charge.on_dock(d) {
             match note {
                 ChargeNote::Complete { ah } => {

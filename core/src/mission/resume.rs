@@ -19,6 +19,9 @@ pub(super) struct Start {
     telemetry: Option<Telemetry>,
     /// The last answer said, so a wait is said once.
     said: Option<StartAnswer>,
+    /// Found on its pad: the dock is asked to charge once it says the
+    /// contacts are good.
+    charge_on_contacts: bool,
 }
 
 impl<P: Policy> Mission<P> {
@@ -32,6 +35,21 @@ impl<P: Policy> Mission<P> {
     pub(super) fn start_heard_telemetry(&mut self, t: &Telemetry) {
         if self.start.status.is_some() {
             self.start.telemetry = Some(*t);
+        }
+    }
+
+    /// A restart finds the pack as the last night left it: once the dock
+    /// says the contacts are good, it is asked to charge (a full pack's
+    /// charge completes at once), or a low pack would never fly.
+    pub(super) fn start_on_dock(&mut self, now: Timestamp, d: &DockStatus) {
+        if self.phase == Phase::Docked
+            && self.start.charge_on_contacts
+            && self.charge.contacts_good(d)
+        {
+            self.start.charge_on_contacts = false;
+            if !self.charging_requested {
+                self.start_charge(now);
+            }
         }
     }
 
@@ -62,13 +80,8 @@ impl<P: Policy> Mission<P> {
         let p = DVec2::new(t.position_m[0], t.position_m[1]);
         match answer {
             StartAnswer::Dock => {
-                // A restart finds the pack as the last night left it: the
-                // dock is asked to charge at once (a full pack's charge
-                // completes straight away), or a low one would never fly.
                 self.phase = Phase::Docked;
-                if !self.charging_requested {
-                    self.start_charge(now);
-                }
+                self.start.charge_on_contacts = true;
             }
             StartAnswer::AwaitDisarm | StartAnswer::AwaitFailsafe => {}
             StartAnswer::Takeover { cause } => {

@@ -96,6 +96,10 @@ fn a_restart_on_its_pad_with_a_low_pack_charges_it_then_flies() {
     b.feed(status(AutopilotMode::Hold, false));
     b.feed(at([10.1, 9.9, 0.0], false, LandedState::OnGround));
     assert_eq!(b.started(), vec![(Found::OnPad, StartAnswer::Dock)]);
+    b.run(b.now + Duration::from_secs(5));
+    assert!(b.cmds.is_empty(), "before the dock has spoken: {:?}", b.cmds);
+    let d = b.dock(true, ChargerState::Idle);
+    b.feed(d);
     b.run(b.now + Duration::from_secs(3 * 3600));
     let charge = b.cmds.iter().position(|(_, c)| *c == Command::StartCharge);
     let takeoff = b
