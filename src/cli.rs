@@ -344,6 +344,10 @@ struct FlyCmd {
     /// Which drone of the plan, from 1.
     #[arg(long, default_value_t = 1)]
     drone: usize,
+    /// Drones on the farm, when the plan is made at start (default: the
+    /// scenario's [plan] drones); every drone must be given the same.
+    #[arg(long)]
+    drones: Option<usize>,
     /// Patrol from now for this many hours instead of dusk to dawn.
     #[arg(long)]
     window_h: Option<f64>,
@@ -359,6 +363,9 @@ struct FlyCmd {
     /// Give up when PX4 is not heard within this many seconds.
     #[arg(long, default_value_t = 30.0)]
     connect_timeout_s: f64,
+    /// PX4's MAVLink system id (MAV_SYS_ID; SITL's instance i is i + 1).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=254))]
+    system_id: u8,
     /// Also upload the tour as a PX4 mission (take-off, waypoints, return),
     /// a fall-back for flight without offboard.
     #[arg(long)]
@@ -644,11 +651,13 @@ pub fn run(cli: Cli) -> Result<()> {
                     dry_run: c.dry_run,
                     scenario: c.scenario,
                     drone: c.drone,
+                    drones: c.drones,
                     window_h: c.window_h,
                     time_scale: c.time_scale,
                     log: c.log,
                     max_home_offset_m: c.max_home_offset_m,
                     connect_timeout_s: c.connect_timeout_s,
+                    system_id: c.system_id,
                     upload_mission: c.upload_mission,
                     frames: c.frames,
                     frames_loop: c.frames_loop,

@@ -72,7 +72,7 @@ pub fn run(config: &Path, listen_s: f64) -> Result<()> {
         Ok(farm) => {
             let sc = crate::season_cmd::read_scenario(c.farm.scenario.as_deref());
             match sc.and_then(|(sc, _)| {
-                fly_cmd::assignment(&farm, c.farm.plan.as_deref(), &sc, c.farm.drone)
+                fly_cmd::assignment(&farm, c.farm.plan.as_deref(), &sc, c.farm.drone, c.farm.drones)
             }) {
                 Ok(a) => {
                     f.say(
@@ -192,7 +192,7 @@ fn check_px4(
     };
     let mut codec = Codec::new(245, 191, key);
     let names: Vec<&'static str> = RULES.iter().map(|r| r.name).collect();
-    let mut survey = Survey::new(&names);
+    let mut survey = Survey::new(c.link.system_id, &names);
     let start = std::time::Instant::now();
     let limit = listen_s.min(c.link.connect_timeout_s).max(1.0);
     let (mut refused, mut first_refusal) = (0u64, None::<String>);

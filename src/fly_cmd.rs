@@ -52,6 +52,9 @@ pub struct FlyArgs {
     pub scenario: Option<PathBuf>,
     /// Which drone of the plan, from 1.
     pub drone: usize,
+    /// Drones on the farm, when the plan is made at start (default: the
+    /// scenario's).
+    pub drones: Option<usize>,
     /// Patrol from now for this many hours instead of dusk to dawn.
     pub window_h: Option<f64>,
     /// Simulation speed factor (SITL only; 1 for real flights).
@@ -62,6 +65,8 @@ pub struct FlyArgs {
     pub max_home_offset_m: f64,
     /// Give up when PX4 is not heard for this long at start, seconds.
     pub connect_timeout_s: f64,
+    /// PX4's MAVLink system id.
+    pub system_id: u8,
     /// Also upload the tour as a PX4 mission (a fall-back for flight
     /// without offboard).
     pub upload_mission: bool,
@@ -461,18 +466,28 @@ impl Watch for CliWatch {
 }
 
 /// Drone `drone`'s part (from 1) of the plan file, or of the farm planned
-/// now with the scenario's [plan].
+/// now with the scenario's [plan] for `drones` drones (the scenario's
+/// number when not given). Every drone's computer must plan for the same
+/// number: a drone that planned the farm alone flies its neighbours' parts
+/// too, so a drone past the plan's number is an error, never a bigger plan.
 pub fn assignment(
     farm: &Farm,
     plan: Option<&Path>,
     sc: &guard_twin::Scenario,
     drone: usize,
+    drones: Option<usize>,
 ) -> Result<Assignment> {
     match plan {
         Some(p) => assignment_from_plan_json(farm, p, drone),
         None => {
             let mut pc = sc.plan.clone();
-            pc.drones = pc.drones.max(drone);
+            pc.drones = drones.unwrap_or(pc.drones);
+            if pc.drones == 0 || drone > pc.drones {
+                bail!(
+                    "drone {drone} of a plan for {} drone(s): give the number of drones on the farm (guard fly --drones N, the service's [farm] drones = N, or the scenario's [plan] drones), the same on every drone",
+                    pc.drones
+                );
+            }
             let plan = guard_core::plan::plan(farm, &pc).context("planning the farm")?;
             Assignment::from_plan(&plan, farm, drone - 1)
                 .ok_or_else(|| anyhow::anyhow!("the plan has no drone {drone}"))
@@ -503,7 +518,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         bail!("--drone counts from 1");
     }
     let (sc, _) = read_scenario(a.scenario.as_deref())?;
-    let assignment = assignment(farm, a.plan.as_deref(), &sc, a.drone)?;
+    let assignment = assignment(farm, a.plan.as_deref(), &sc, a.drone, a.drones)?;
     let key = match (&a.signing_key, a.no_signing) {
         (Some(_), true) => bail!("--signing-key and --no-signing contradict each other"),
         (Some(p), false) => Some(read_key(p)?),
@@ -618,6 +633,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         dry_run: a.dry_run,
         max_home_offset_m: a.max_home_offset_m,
         connect_timeout_s: a.connect_timeout_s,
+        system_id: a.system_id,
         upload_mission: a.upload_mission,
         precision: sim_light.map(|_| Precision {
             landing: sc.landing.controller,

@@ -56,6 +56,10 @@ pub struct FarmSection {
     /// Which drone of the plan this computer flies, from 1.
     #[serde(default = "one")]
     pub drone: usize,
+    /// Drones on the farm when the plan is made at start (default: the
+    /// scenario's [plan] drones, else 1); the same on every drone.
+    #[serde(default)]
+    pub drones: Option<usize>,
 }
 
 /// `[link]`.
@@ -77,6 +81,9 @@ pub struct LinkSection {
     /// service tries again).
     #[serde(default = "thirty")]
     pub connect_timeout_s: f64,
+    /// PX4's MAVLink system id (`MAV_SYS_ID`; SITL's instance i is i + 1).
+    #[serde(default = "system_one")]
+    pub system_id: u8,
 }
 
 /// `[dock]`.
@@ -214,6 +221,9 @@ fn ten() -> f64 {
 fn thirty() -> f64 {
     30.0
 }
+fn system_one() -> u8 {
+    1
+}
 fn two_gb() -> f64 {
     2048.0
 }
@@ -283,6 +293,12 @@ impl ServiceConfig {
                 bail!("[link] signing_key_file and signing = false contradict each other")
             }
             _ => {}
+        }
+        if self.link.system_id == 0 || self.link.system_id == 255 {
+            bail!(
+                "[link] system_id = {} must be from 1 to 254 (PX4's MAV_SYS_ID)",
+                self.link.system_id
+            );
         }
         if self.records.budget_mb.is_nan() || self.records.budget_mb <= 0.0 {
             bail!(

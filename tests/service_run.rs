@@ -66,6 +66,17 @@ fn a_bad_config_is_refused_naming_the_file_and_the_field() {
         assert!(err.contains(want), "{extra}: {err}");
         assert!(err.contains("guard.toml"), "names the file: {err}");
     }
+    // A system id PX4 cannot have (0 is MAVLink's broadcast).
+    let cfg = config(&dir, "udpin:127.0.0.1:9", "");
+    let text = std::fs::read_to_string(&cfg).expect("read config");
+    std::fs::write(&cfg, text.replace("signing = false\n", "signing = false\nsystem_id = 0\n"))
+        .expect("write config");
+    {
+        let out = common::run_for(&["run", &cfg.to_string_lossy()], 30);
+        assert!(!out.status.success());
+        let err = stderr(&out);
+        assert!(err.contains("[link] system_id = 0 must be from 1 to 254"), "{err}");
+    }
     // Signing on without a key, and a season date that is no date.
     let path = dir.join("guard.toml");
     let text = std::fs::read_to_string(config(&dir, "udpin:127.0.0.1:9", ""))

@@ -251,6 +251,7 @@ class Drone:
         self.was_armed = False
         self.records = os.path.join(out, "records")
         os.makedirs(self.records, exist_ok=True)
+        open(os.path.join(out, "guard.log"), "w").close()
         for f in glob.glob(os.path.join(self.records, "*")):
             os.remove(f)
 
@@ -279,11 +280,13 @@ class Drone:
             f.write(f"""[farm]
 map = "{m.FARM}"
 drone = {self.i + 1}
+drones = {a.drones}
 
 [link]
 url = "udpin:127.0.0.1:{port}"
 signing = false
 connect_timeout_s = 60.0
+system_id = {self.i + 1}
 
 [dock]
 url = "tcp:127.0.0.1:{self.dock.port}"
@@ -304,9 +307,17 @@ day_h = {a.day_h}
 """)
 
     def start_service(self, binary, nights):
-        self.log = open(os.path.join(self.out, "guard.log"), "w")
+        self.log = open(os.path.join(self.out, "guard.log"), "a")
         self.guard = subprocess.Popen([binary, "run", self.cfg, "--nights", str(nights)], stdout=self.log,
                                       stderr=subprocess.STDOUT, cwd=m.REPO)
+
+    def nights_over(self):
+        """Nights the service's log says are over, and whether it sleeps
+        after the last of them."""
+        with open(os.path.join(self.out, "guard.log")) as f:
+            text = f.read()
+        over = text.rfind("is over:")
+        return text.count("is over:"), over >= 0 and text.find("sleeping until", over) >= 0
 
     def watch(self):
         """A look at the truth: a touchdown (by the disarming) and the pack."""
@@ -369,7 +380,8 @@ def separation(drones):
         e, n = m.to_local((m.HOME[0], m.HOME[1]), t[0], t[1])
         pos.append((e, n, t[2], landed not in (None, m.mav.MAV_LANDED_STATE_ON_GROUND)))
     (e0, n0, u0, air0), (e1, n1, u1, air1) = pos
-    return math.sqrt((e0 - e1) ** 2 + (n0 - n1) ** 2 + (u0 - u1) ** 2), air0 and air1
+    where = [[round(e0, 1), round(n0, 1), round(u0 - m.HOME[2], 1)], [round(e1, 1), round(n1, 1), round(u1 - m.HOME[2], 1)]]
+    return math.sqrt((e0 - e1) ** 2 + (n0 - n1) ** 2 + (u0 - u1) ** 2), air0 and air1, where
 
 
 def main():
@@ -384,6 +396,8 @@ def main():
     ap.add_argument("--nights", type=int, default=1)
     ap.add_argument("--drones", type=int, default=1, choices=[1, 2],
                     help="2: two PX4 instances, each with its own service, dock and part of the plan")
+    ap.add_argument("--kill-by-day", action="store_true",
+                    help="kill -9 the service once, while it sleeps after the first night, and start it again")
     ap.add_argument("--sim-camera", default="night")
     ap.add_argument("--flight-min", type=float, default=20.0,
                     help="minutes of flight that empty a full pack (simulated)")
@@ -411,6 +425,7 @@ def main():
         for d in drones:
             d.start_service(binary, a.nights)
         closest, closest_air = None, None
+        killed = []  # (wall s, drone) of the kills by day
         limit = (a.night_h + a.day_h) * a.nights * 3600 / a.speed + 600
         next_rss = time.time() + 10
         while any(d.guard.poll() is None for d in drones) and time.time() - t0 < limit:
@@ -420,10 +435,22 @@ def main():
             if len(drones) == 2:
                 sep = separation(drones)
                 if sep:
-                    dist, both_air = sep
-                    closest = dist if closest is None else min(closest, dist)
-                    if both_air:
-                        closest_air = dist if closest_air is None else min(closest_air, dist)
+                    dist, both_air, where = sep
+                    if closest is None or dist < closest[0]:
+                        closest = (dist, round(time.time() - t0), where)
+                    if both_air and (closest_air is None or dist < closest_air[0]):
+                        closest_air = (dist, round(time.time() - t0), where)
+            for d in drones:
+                if not a.kill_by_day or d.i in [k for _, k in killed]:
+                    continue
+                done, asleep = d.nights_over()
+                if asleep and done < a.nights:
+                    d.guard.kill()  # SIGKILL
+                    d.guard.wait()
+                    killed.append((round(time.time() - t0), d.i))
+                    d.rss.append((round(time.time() - t0), None))
+                    time.sleep(2)
+                    d.start_service(binary, a.nights - done)
             if time.time() >= next_rss:
                 for d in drones:
                     d.rss.append((round(time.time() - t0), rss_kb(d.guard.pid)))
@@ -433,9 +460,11 @@ def main():
                 d.guard.kill()
                 d.guard.wait()
         r["wall_s"] = round(time.time() - t0)
+        r["killed_by_day_at_wall_s"] = [t for t, _ in killed]
         if len(drones) == 2:
-            r["closest_m"] = round(closest, 2) if closest is not None else None
-            r["closest_both_in_air_m"] = round(closest_air, 2) if closest_air is not None else None
+            # (metres, wall s, [[e, n, up] of each drone from S1's pad])
+            r["closest"] = closest and (round(closest[0], 2), *closest[1:])
+            r["closest_both_in_air"] = closest_air and (round(closest_air[0], 2), *closest_air[1:])
         r["per_drone"] = [d.report(binary) for d in drones]
         r["pass"] = all(x["pass"] for x in r["per_drone"])
     except Exception as ex:

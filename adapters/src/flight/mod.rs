@@ -61,6 +61,9 @@ pub struct FlightConfig {
     pub max_home_offset_m: f64,
     /// Give up when PX4 is not heard for this long at start, seconds.
     pub connect_timeout_s: f64,
+    /// PX4's MAVLink system id (`MAV_SYS_ID`: 1, or i + 1 for SITL's
+    /// instance i).
+    pub system_id: u8,
     /// Also upload the tour as a PX4 mission.
     pub upload_mission: bool,
     /// Precision landing on the dock's tag (with a downward camera).
@@ -296,7 +299,7 @@ pub fn fly(
         .collect();
     let mut vehicle = Px4Vehicle::new(
         VehicleConfig {
-            target_system: 1,
+            target_system: cfg.system_id,
             target_component: 1,
             heartbeat_timeout_s: 3.0,
             ack_timeout_s: 1.5,

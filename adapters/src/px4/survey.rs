@@ -40,10 +40,10 @@ pub struct Survey {
 const ASK_EVERY: Duration = Duration(1_000_000);
 
 impl Survey {
-    /// A survey of system 1 that reads `params`.
-    pub fn new(params: &[&'static str]) -> Survey {
+    /// A survey of PX4 as `system_id` that reads `params`.
+    pub fn new(system_id: u8, params: &[&'static str]) -> Survey {
         Survey {
-            target: (1, 1),
+            target: (system_id, 1),
             wanted: params.to_vec(),
             asked: BTreeMap::new(),
             next_heartbeat: Timestamp(i64::MIN),
@@ -159,7 +159,7 @@ mod tests {
 
     #[test]
     fn it_asks_once_heard_and_decodes_px4s_bytewise_integers() {
-        let mut s = Survey::new(&["COM_OBL_RC_ACT", "COM_OF_LOSS_T"]);
+        let mut s = Survey::new(1, &["COM_OBL_RC_ACT", "COM_OF_LOSS_T"]);
         let t = Timestamp(0);
         // Only our heartbeat before PX4 is heard.
         assert_eq!(s.poll_transmit(t).len(), 1);
