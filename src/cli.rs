@@ -442,26 +442,20 @@ struct PlanOut {
 }
 
 /// What `guard --version` prints after the version: the commit, the
-/// default patrol model and its card's threshold, a live camera's default
-/// model, and the optional features built in.
-macro_rules! long_version {
-    ($features:literal) => {
-        concat!(
-            env!("CARGO_PKG_VERSION"),
-            "\ncommit ",
-            env!("GUARD_COMMIT"),
-            "\nmodel fixtures/models/deer-yolov8n.onnx (the patrol's default on rendered and recorded frames), threshold ",
-            env!("GUARD_MODEL_THRESHOLD"),
-            "\nlive camera model fixtures/models/deer-low-yolov5nu.onnx (the one with a figure on real photographs)",
-            "\nfeatures ",
-            $features
-        )
-    };
+/// default patrol model (where this guard finds it) and its card's
+/// threshold, a live camera's default model, and the optional features
+/// built in.
+fn long_version() -> String {
+    let features = if cfg!(feature = "v4l2") { "v4l2" } else { "none" };
+    format!(
+        "{}\ncommit {}\nmodel {} (the patrol's default on rendered and recorded frames), threshold {}\nlive camera model {} (the one with a figure on real photographs)\nfeatures {features}",
+        env!("CARGO_PKG_VERSION"),
+        env!("GUARD_COMMIT"),
+        crate::fly_cmd::default_model(false).display(),
+        env!("GUARD_MODEL_THRESHOLD"),
+        crate::fly_cmd::default_model(true).display(),
+    )
 }
-#[cfg(feature = "v4l2")]
-const LONG_VERSION: &str = long_version!("v4l2");
-#[cfg(not(feature = "v4l2"))]
-const LONG_VERSION: &str = long_version!("none");
 
 /// Parses the process's arguments (exits with clap's message on bad ones).
 /// Every subcommand takes negative numbers as values, so `--threshold -0.5`
@@ -471,7 +465,7 @@ const LONG_VERSION: &str = long_version!("none");
 /// line that parses exits 0 having done nothing (how `tests/docs_commands.rs`
 /// checks the documented commands that need a drone or hours of CPU).
 pub fn parse() -> Cli {
-    let cmd = negatives_everywhere(Cli::command().long_version(LONG_VERSION));
+    let cmd = negatives_everywhere(Cli::command().long_version(&*Box::leak(long_version().into_boxed_str())));
     let cli = Cli::from_arg_matches(&cmd.get_matches()).unwrap_or_else(|e| e.exit());
     if std::env::var_os("GUARD_CHECK_ARGS").is_some_and(|v| v == "1") {
         std::process::exit(0);

@@ -162,13 +162,27 @@ pub const LIVE_CAMERA_MODEL: &str = "fixtures/models/deer-low-yolov5nu.onnx";
 pub const PATROL_MODEL: &str = "fixtures/models/deer-yolov8n.onnx";
 
 /// The model flown when none is named: with a live camera the one proven
-/// on real photographs, else the patrol's.
+/// on real photographs, else the patrol's. In a checkout it is the
+/// repository's file; an installed guard (the package: /usr/bin/guard)
+/// finds it in its share folder (/usr/share/guard/models). When neither
+/// is there, the repository's path, for the error to name.
 pub fn default_model(live_camera: bool) -> PathBuf {
-    PathBuf::from(if live_camera {
+    let repo = Path::new(if live_camera {
         LIVE_CAMERA_MODEL
     } else {
         PATROL_MODEL
-    })
+    });
+    if repo.exists() {
+        return repo.to_path_buf();
+    }
+    let installed = std::env::current_exe().ok().and_then(|exe| {
+        let prefix = exe.parent()?.parent()?;
+        Some(prefix.join("share/guard/models").join(repo.file_name()?))
+    });
+    match installed {
+        Some(p) if p.exists() => p,
+        _ => repo.to_path_buf(),
+    }
 }
 
 /// The least mAP@0.5 on real photographs (its card's `real_validation`)

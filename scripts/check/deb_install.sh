@@ -30,7 +30,11 @@ if grep -q '^guard:' "$root/etc/passwd" 2>/dev/null; then
 else
     echo "no user guard in the root's /etc/passwd (systemd-sysusers missing?)"; exit 1
 fi
-"$root/usr/bin/guard" --version
+# Away from a checkout, the installed guard names the installed models.
+version=$(cd / && "$root/usr/bin/guard" --version)
+echo "$version"
+echo "$version" | grep -q "^model $root/usr/share/guard/models/deer-yolov8n.onnx " \
+    || { echo "the installed guard does not name its installed model"; exit 1; }
 unit=$(mktemp --suffix=.service)
 sed "s#/usr/bin/guard#$root/usr/bin/guard#" "$root/lib/systemd/system/guard.service" > "$unit"
 said=$(systemd-analyze verify "$unit" 2>&1 || true)

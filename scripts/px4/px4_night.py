@@ -47,6 +47,7 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import px4_fault_matrix as m  # noqa: E402
+from px4_sim import dock_status_line  # noqa: E402
 
 
 # The twin's LiPo open-circuit voltage by state of charge (twin/src/battery.rs).
@@ -214,10 +215,7 @@ class Dock(threading.Thread):
                 if state == "complete" and self.last_state != "complete":
                     self.completed += 1
                 self.last_state = state
-                cells = ",".join(f"{v:.3f}" for _ in range(Pack.CELLS))
-                mohm = f"{self.contact_mohm:.1f}" if closed else "-"
-                line = (f"STATUS contacts={1 if closed else 0} mohm={mohm} charger={state} cells={cells} "
-                        f"temp_c=25.0 fuse=0 ah={ah:.3f}\n")
+                line = dock_status_line(closed, self.contact_mohm if closed else None, state, v, ah, Pack.CELLS)
                 try:
                     conn.sendall(line.encode())
                 except OSError:

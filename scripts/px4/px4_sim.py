@@ -82,6 +82,15 @@ START_STATES = {
 }
 
 
+def dock_status_line(contacts, mohm, charger, cell_v, ah, cells=6):
+    """The dock controller's STATUS line (`adapters/src/dock.rs`'s protocol):
+    `mohm` None when the contacts are open."""
+    volts = ",".join(f"{cell_v:.3f}" for _ in range(cells))
+    ohms = "-" if mohm is None else f"{mohm:.1f}"
+    return (f"STATUS contacts={1 if contacts else 0} mohm={ohms} charger={charger} cells={volts} "
+            f"temp_c=25.0 fuse=0 ah={ah:.3f}\n")
+
+
 def custom_mode(main, sub=0):
     return (main << 16) | (sub << 24)
 
@@ -508,9 +517,8 @@ def main():
                     state = "idle"
                     if charging:
                         state = "complete" if battery >= 100.0 else ("cv" if battery > 95.0 else "cc")
-                    cells = ",".join(f"{3.7 + 0.005 * battery:.3f}" for _ in range(6))
-                    mohm = "21.0" if on_pad else "-"
-                    line = f"STATUS contacts={1 if on_pad else 0} mohm={mohm} charger={state} cells={cells} temp_c=25.0 fuse=0 ah={session_ah:.3f}\n"
+                    line = dock_status_line(on_pad, 21.0 if on_pad else None, state, 3.7 + 0.005 * battery,
+                                            session_ah)
                     try:
                         dock.sendall(line.encode())
                     except OSError:
