@@ -446,7 +446,11 @@ struct PlanOut {
 /// threshold, a live camera's default model, and the optional features
 /// built in.
 fn long_version() -> String {
-    let features = if cfg!(feature = "v4l2") { "v4l2" } else { "none" };
+    let features = if cfg!(feature = "v4l2") {
+        "v4l2"
+    } else {
+        "none"
+    };
     format!(
         "{}\ncommit {}\nmodel {} (the patrol's default on rendered and recorded frames), threshold {}\nlive camera model {} (the one with a figure on real photographs)\nfeatures {features}",
         env!("CARGO_PKG_VERSION"),
@@ -465,7 +469,9 @@ fn long_version() -> String {
 /// line that parses exits 0 having done nothing (how `tests/docs_commands.rs`
 /// checks the documented commands that need a drone or hours of CPU).
 pub fn parse() -> Cli {
-    let cmd = negatives_everywhere(Cli::command().long_version(&*Box::leak(long_version().into_boxed_str())));
+    let cmd = negatives_everywhere(
+        Cli::command().long_version(&*Box::leak(long_version().into_boxed_str())),
+    );
     let cli = Cli::from_arg_matches(&cmd.get_matches()).unwrap_or_else(|e| e.exit());
     if std::env::var_os("GUARD_CHECK_ARGS").is_some_and(|v| v == "1") {
         std::process::exit(0);
@@ -663,6 +669,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     model,
                     allow_unproven_model: c.allow_unproven_model,
                     serve,
+                    station: None,
                     record: c.record,
                     farm_geojson: farm_text,
                     night: None,

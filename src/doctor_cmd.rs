@@ -72,7 +72,13 @@ pub fn run(config: &Path, listen_s: f64) -> Result<()> {
         Ok(farm) => {
             let sc = crate::season_cmd::read_scenario(c.farm.scenario.as_deref());
             match sc.and_then(|(sc, _)| {
-                fly_cmd::assignment(&farm, c.farm.plan.as_deref(), &sc, c.farm.drone, c.farm.drones)
+                fly_cmd::assignment(
+                    &farm,
+                    c.farm.plan.as_deref(),
+                    &sc,
+                    c.farm.drone,
+                    c.farm.drones,
+                )
             }) {
                 Ok(a) => {
                     f.say(

@@ -91,6 +91,9 @@ pub struct FlyArgs {
     pub allow_unproven_model: bool,
     /// Attach the ground station: serve it here while flying.
     pub serve: Option<StationArgs>,
+    /// Or feed a station that outlives the flight (the service's, served
+    /// between nights too).
+    pub station: Option<Attached>,
     /// Write a flight record (MCAP) here.
     pub record: Option<PathBuf>,
     /// The farm map's text, for the record.
@@ -377,12 +380,27 @@ fn assignment_from_plan_json(farm: &Farm, path: &Path, drone: usize) -> Result<A
     })
 }
 
+/// A station's side the flight feeds: its hub, and the operators' orders.
+#[derive(Clone)]
+pub struct Attached {
+    /// What the station shows.
+    pub hub: Arc<Hub>,
+    /// What its operators send.
+    pub orders: Arc<std::sync::Mutex<std::sync::mpsc::Receiver<Order>>>,
+}
+
+impl std::fmt::Debug for Attached {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Attached")
+    }
+}
+
 /// What `guard fly` shows of the flight: each line on stderr with its
 /// time, the event log to its file, and the station's hub when attached.
 struct CliWatch {
     log: guard_twin::log::EventLog,
     log_file: Option<std::fs::File>,
-    station: Option<(Arc<Hub>, std::sync::mpsc::Receiver<Order>)>,
+    station: Option<Attached>,
     record: Option<RecordWriter>,
     watchdog: Option<Arc<Watchdog>>,
     /// When the loop is to hang (the watchdog's test).
@@ -414,8 +432,8 @@ impl Watch for CliWatch {
         {
             eprintln!("event log: {err}");
         }
-        if let Some((hub, _)) = &self.station {
-            hub.publish_log(&bytes);
+        if let Some(s) = &self.station {
+            s.hub.publish_log(&bytes);
         }
         if let Some(r) = &mut self.record {
             r.log_line(now, &String::from_utf8_lossy(&bytes));
@@ -423,8 +441,8 @@ impl Watch for CliWatch {
     }
 
     fn snapshot(&mut self, s: &Snapshot) {
-        if let Some((hub, _)) = &self.station {
-            hub.publish_state(s);
+        if let Some(st) = &self.station {
+            st.hub.publish_state(s);
         }
         if let Some(r) = &mut self.record {
             for d in &s.drones {
@@ -453,8 +471,8 @@ impl Watch for CliWatch {
         if let Some(r) = &mut self.record {
             r.camera_image(t, drone, &jpeg, "jpeg");
         }
-        if let Some((hub, _)) = &self.station {
-            hub.publish_frame(
+        if let Some(s) = &self.station {
+            s.hub.publish_frame(
                 jpeg,
                 "image/jpeg",
                 serde_json::json!({ "taken_at": t, "drone": drone, "detections": detections.len() }),
@@ -469,8 +487,8 @@ impl Watch for CliWatch {
     }
 
     fn operator(&mut self) -> Option<Input> {
-        let (_, orders) = self.station.as_ref()?;
-        let o = orders.try_recv().ok()?;
+        let s = self.station.as_ref()?;
+        let o = s.orders.lock().ok()?.try_recv().ok()?;
         eprintln!(
             "station: operator #{} from {}: {:?}",
             o.id, o.from, o.request
@@ -591,18 +609,23 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         }
         None => None,
     };
-    // The station (kept until the flight ends) and what feeds it.
-    let (station, station_feed) = match &a.serve {
-        Some(s) => {
+    // The station (its own kept until the flight ends, or the service's)
+    // and what feeds it.
+    let (station, station_feed) = match (&a.station, &a.serve) {
+        (Some(att), _) => (None, Some(att.clone())),
+        (None, Some(s)) => {
             let hub = Hub::new();
-            let mut map = station_map(farm, std::slice::from_ref(&assignment));
-            map["camera"] = serde_json::json!(mission_cfg.camera);
-            hub.set_setup("fly", 1, map);
             let (station, orders) = start_station(s, hub.clone(), None)?;
-            (Some(station), Some((hub, orders)))
+            let orders = Arc::new(std::sync::Mutex::new(orders));
+            (Some(station), Some(Attached { hub, orders }))
         }
-        None => (None, None),
+        (None, None) => (None, None),
     };
+    if let Some(s) = &station_feed {
+        let mut map = station_map(farm, std::slice::from_ref(&assignment));
+        map["camera"] = serde_json::json!(mission_cfg.camera);
+        s.hub.set_setup("fly", 1, map);
+    }
     let record = match &a.record {
         Some(path) => {
             let created = RecordWriter::create(

@@ -14,7 +14,7 @@
 //! fixed lengths at the simulator's speed, anchored in the records folder
 //! (`sim-clock.json`) so that a restart goes on with the same nights.
 
-use crate::fly_cmd::{FlyArgs, Stopped};
+use crate::fly_cmd::{Attached, FlyArgs, Stopped};
 use crate::service_config::ServiceConfig;
 use crate::station::StationArgs;
 use anyhow::{Context, Result, bail};
@@ -218,6 +218,28 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             }
         ),
     );
+    // The station lives as long as the service: by day it shows the last
+    // night and refuses commands, saying why.
+    let station = match station_args(&c)? {
+        Some(s) => {
+            let hub = guard_station::Hub::new();
+            let (station, orders) = crate::station::start_station(&s, hub.clone(), None)?;
+            let orders = Arc::new(std::sync::Mutex::new(orders));
+            Some((station, Attached { hub, orders }))
+        }
+        None => None,
+    };
+    let asleep = |why: &str| {
+        if let Some((station, att)) = &station {
+            station.close_orders(&format!("GUARD is not flying: {why}"));
+            att.hub
+                .publish_line("service", serde_json::json!({ "text": why }));
+            // What was sent before the doors closed is not kept for dusk.
+            if let Ok(o) = att.orders.lock() {
+                while o.try_recv().is_ok() {}
+            }
+        }
+    };
     let budget = (c.records.budget_mb * 1e6) as u64;
     let mut nights_done = 0u32;
     // A person took the drone: GUARD stays down until this dawn.
@@ -228,25 +250,23 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
         let wake = guard_core::schedule::wake(&cal, now, lead).context("the service's calendar")?;
         let night = match wake {
             Wake::Sleep { until, night } => {
-                say(
-                    &wd,
-                    &format!(
-                        "sleeping until {:.0} min before the dusk of {} (in {})",
-                        lead.as_secs_f64() / 60.0,
-                        night.date,
-                        span(until.since(now))
-                    ),
+                let why = format!(
+                    "sleeping until {:.0} min before the dusk of {} (in {})",
+                    lead.as_secs_f64() / 60.0,
+                    night.date,
+                    span(until.since(now))
                 );
+                say(&wd, &why);
+                asleep(&why);
                 sleep_until(&clock, until, &wd);
                 continue;
             }
             Wake::Fly(night) => night,
         };
         if let Some(dawn) = handed_over_until.filter(|d| now < *d) {
-            say(
-                &wd,
-                "a person has the drone tonight: staying on the ground until dawn",
-            );
+            let why = "a person has the drone tonight: staying on the ground until dawn";
+            say(&wd, why);
+            asleep(why);
             sleep_until(&clock, dawn, &wd);
             continue;
         }
@@ -275,8 +295,16 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
                 log.display()
             ),
         );
-        let args = fly_args(&c, &farm_text, &clock, &night, record, log, &wd, o)?;
-        match crate::fly_cmd::run(&farm, &args) {
+        let att = station.as_ref().map(|(s, att)| {
+            s.open_orders();
+            att.clone()
+        });
+        let args = fly_args(&c, &farm_text, &clock, &night, record, log, &wd, o, att)?;
+        let flown = crate::fly_cmd::run(&farm, &args);
+        if flown.is_err() {
+            asleep("the night's flight ended early; the service tries again");
+        }
+        match flown {
             Ok(FlightEnd::NightDone { laps } | FlightEnd::Done { laps }) => {
                 nights_done += 1;
                 away_retry_s = AWAY_RETRY_S.0;
@@ -318,19 +346,9 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
     }
 }
 
-/// One night's `guard fly`.
-#[allow(clippy::too_many_arguments)]
-fn fly_args(
-    c: &ServiceConfig,
-    farm_text: &str,
-    clock: &ServiceClock,
-    night: &Night,
-    record: PathBuf,
-    log: PathBuf,
-    wd: &Arc<Watchdog>,
-    o: &RunOpts,
-) -> Result<FlyArgs> {
-    let serve = match &c.station {
+/// The station's settings from `[station]`, if there is one.
+fn station_args(c: &ServiceConfig) -> Result<Option<StationArgs>> {
+    Ok(match &c.station {
         Some(s) => Some(StationArgs {
             listen: s.address.parse().map_err(|e| {
                 anyhow::anyhow!("[station] address {}: {e} (e.g. 0.0.0.0:8780)", s.address)
@@ -350,7 +368,22 @@ fn fly_args(
             allow_host: s.allow_host.clone(),
         }),
         None => None,
-    };
+    })
+}
+
+/// One night's `guard fly`, feeding the service's station if it has one.
+#[allow(clippy::too_many_arguments)]
+fn fly_args(
+    c: &ServiceConfig,
+    farm_text: &str,
+    clock: &ServiceClock,
+    night: &Night,
+    record: PathBuf,
+    log: PathBuf,
+    wd: &Arc<Watchdog>,
+    o: &RunOpts,
+    station: Option<Attached>,
+) -> Result<FlyArgs> {
     let model = c
         .detector
         .model
@@ -383,7 +416,8 @@ fn fly_args(
         fps: c.camera.fps.unwrap_or(4.0),
         model,
         allow_unproven_model: c.detector.allow_unproven_model,
-        serve,
+        serve: None,
+        station,
         record: c.records.flight_record.then_some(record),
         farm_geojson: farm_text.to_string(),
         night: Some((night.dusk, night.dawn)),

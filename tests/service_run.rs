@@ -69,13 +69,19 @@ fn a_bad_config_is_refused_naming_the_file_and_the_field() {
     // A system id PX4 cannot have (0 is MAVLink's broadcast).
     let cfg = config(&dir, "udpin:127.0.0.1:9", "");
     let text = std::fs::read_to_string(&cfg).expect("read config");
-    std::fs::write(&cfg, text.replace("signing = false\n", "signing = false\nsystem_id = 0\n"))
-        .expect("write config");
+    std::fs::write(
+        &cfg,
+        text.replace("signing = false\n", "signing = false\nsystem_id = 0\n"),
+    )
+    .expect("write config");
     {
         let out = common::run_for(&["run", &cfg.to_string_lossy()], 30);
         assert!(!out.status.success());
         let err = stderr(&out);
-        assert!(err.contains("[link] system_id = 0 must be from 1 to 254"), "{err}");
+        assert!(
+            err.contains("[link] system_id = 0 must be from 1 to 254"),
+            "{err}"
+        );
     }
     // Signing on without a key, and a season date that is no date.
     let path = dir.join("guard.toml");
@@ -265,6 +271,15 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
     let (port, dock_port) = (free_port(), free_tcp_port());
     let dir = common::tempdir("run-two-nights");
     let plan = short_plan(&dir);
+    // The service's station, served by day too.
+    let station = format!("127.0.0.1:{}", free_tcp_port());
+    let token = "two-nights-token-0123456789";
+    let tokens = dir.join("station.tokens");
+    std::fs::write(&tokens, format!("farmer {token}\n")).expect("tokens");
+    {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&tokens, std::fs::Permissions::from_mode(0o600)).expect("mode");
+    }
     std::fs::write(dir.join("short.toml"), SHORT_NIGHTS).expect("scenario");
     let report = dir.join("vehicle.json");
     let dock_arg = dock_port.to_string();
@@ -288,7 +303,7 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
         &dir,
         &format!("udpin:127.0.0.1:{port}"),
         &format!(
-            "[dock]\nurl = \"tcp:127.0.0.1:{dock_port}\"\n\n[sim]\ntime_scale = 8.0\nnight_h = 0.1\nday_h = 0.1\n"
+            "[dock]\nurl = \"tcp:127.0.0.1:{dock_port}\"\n\n[station]\naddress = \"{station}\"\ntoken_file = \"station.tokens\"\n\n[sim]\ntime_scale = 8.0\nnight_h = 0.1\nday_h = 0.1\n"
         ),
     );
     let text = std::fs::read_to_string(&cfg).expect("config").replace(
@@ -319,8 +334,25 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
     while std::time::Instant::now() < deadline && !night_over(&records) {
         std::thread::sleep(std::time::Duration::from_millis(500));
     }
-    // Into the day: the service sleeps, then it is killed.
-    std::thread::sleep(std::time::Duration::from_secs(8));
+    // Into the day: the service sleeps, and its station says so and
+    // refuses commands; then it is killed.
+    let day = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    // (The timeline is in order: the sleep said after the night's docking.)
+    let asleep = |t: &str| t.rfind("sleeping until") > t.rfind("\"docked\"");
+    let mut timeline = String::new();
+    while std::time::Instant::now() < day && !asleep(&timeline) {
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        timeline = common::http(&station, "GET", "/api/timeline", &[], "").1;
+    }
+    assert!(
+        asleep(&timeline),
+        "the station never said the service sleeps after the night: {timeline}"
+    );
+    let auth = format!("Authorization: Bearer {token}");
+    let body = r#"{"drone":1,"request":"resume","nonce":"by-day-1"}"#;
+    let (code, answer) = common::http(&station, "POST", "/api/command", &[&auth], body);
+    assert_eq!(code, 503, "a command by day: {answer}");
+    assert!(answer.contains("GUARD is not flying"), "{answer}");
     let _ = first.kill(); // SIGKILL: kill -9
     let _ = first.wait();
     err1.push_str(&reader.join().unwrap_or_default());

@@ -170,9 +170,13 @@ class Dock(threading.Thread):
         self.last_state = "idle"
 
     def contacts(self):
+        """The skids on the contacts, by the truth alone (50 Hz): within
+        --contact-m of the pad, down on it and still. (PX4's armed and
+        landed words reach the ground station at 1 Hz, late: contacts
+        judged by them were still open when GUARD heard the touchdown.)"""
         with self.ground.lock:
-            t, armed, landed = self.ground.truth, self.ground.armed, self.ground.landed
-        if not t or armed or landed != m.mav.MAV_LANDED_STATE_ON_GROUND:
+            t, v = self.ground.truth, self.ground.truth_vel
+        if not t or abs(t[2] - self.pad[2]) > 0.1 or math.sqrt(sum(x * x for x in v)) > 0.2:
             return False
         e, n = m.to_local((self.pad[0], self.pad[1]), t[0], t[1])
         return math.hypot(e, n) <= self.contact_m

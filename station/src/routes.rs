@@ -192,6 +192,13 @@ impl App {
             *c = Some(why.to_string());
         }
     }
+
+    /// Takes commands again.
+    pub(crate) fn open_orders(&self) {
+        if let Ok(mut c) = self.closed.lock() {
+            *c = None;
+        }
+    }
 }
 
 fn summary_line(s: &RefusalSummary, now_ms: u64) -> serde_json::Value {

@@ -270,6 +270,11 @@ impl Station {
         self.app.close_orders(why);
     }
 
+    /// Commands are taken again (the service's next night).
+    pub fn open_orders(&self) {
+        self.app.open_orders();
+    }
+
     /// Open connections now (live viewers aside).
     pub fn open_connections(&self) -> usize {
         self.conns.open()

@@ -97,7 +97,11 @@ fn a_restart_on_its_pad_with_a_low_pack_charges_it_then_flies() {
     b.feed(at([10.1, 9.9, 0.0], false, LandedState::OnGround));
     assert_eq!(b.started(), vec![(Found::OnPad, StartAnswer::Dock)]);
     b.run(b.now + Duration::from_secs(5));
-    assert!(b.cmds.is_empty(), "before the dock has spoken: {:?}", b.cmds);
+    assert!(
+        b.cmds.is_empty(),
+        "before the dock has spoken: {:?}",
+        b.cmds
+    );
     let d = b.dock(true, ChargerState::Idle);
     b.feed(d);
     b.run(b.now + Duration::from_secs(3 * 3600));
@@ -108,7 +112,11 @@ fn a_restart_on_its_pad_with_a_low_pack_charges_it_then_flies() {
         .position(|(_, c)| matches!(c, Command::TakeOff { .. }));
     assert!(charge.is_some(), "no charge asked for: {:?}", b.cmds);
     assert!(takeoff.is_some_and(|t| t > charge.unwrap()), "{:?}", b.cmds);
-    assert!(b.log.iter().any(|e| matches!(e, Event::ChargeComplete { .. })));
+    assert!(
+        b.log
+            .iter()
+            .any(|e| matches!(e, Event::ChargeComplete { .. }))
+    );
 }
 
 #[test]
