@@ -7,8 +7,10 @@
 //! the drone is. Each night's record and event log are named by its date,
 //! and the records folder is kept within its disk budget first. The
 //! watchdog is fed from the control loop and from the waits between
-//! nights. This file waits, starts and says; it decides nothing about
-//! flying.
+//! nights. The station (`[station]`) is started once and outlives the
+//! nights: each flight feeds it, and between nights it says why GUARD is
+//! not flying and refuses commands. This file waits, starts and says; it
+//! decides nothing about flying.
 //!
 //! A simulator run (`[sim]`) keeps its own calendar: nights and days of
 //! fixed lengths at the simulator's speed, anchored in the records folder
