@@ -237,9 +237,14 @@ def rss_kb(pid):
     return None
 
 
-# The farm's docks (fixtures/farms/guard-paper.geojson: S1, S2): PX4's home
-# for each drone.
-PADS = [m.HOME, (44.85534978360412, -92.81641865868205, 280.0)]
+def pads():
+    """The farm's docks in the order of their ids (S1, S2), as (lat, lon,
+    alt): PX4's home for each drone; the altitude is SIH's ground."""
+    with open(m.FARM) as f:
+        gj = json.load(f)
+    st = sorted((ft["properties"]["id"], ft["geometry"]["coordinates"]) for ft in gj["features"]
+                if ft["properties"].get("role") == "station")
+    return [(lat, lon, m.HOME[2]) for _, (lon, lat) in st]
 
 
 class Drone:
@@ -247,10 +252,11 @@ class Drone:
     battery feed, relay, dock, config and service."""
 
     def __init__(self, a, i, out):
-        self.i, self.pad, self.out = i, PADS[i], out
+        self.i, self.pad, self.out = i, pads()[i], out
         self.px4 = self.ground = self.relay = self.dock = self.feed = self.guard = None
         self.touchdowns, self.soc_at, self.rss = [], [], []
         self.was_armed = False
+        self.log_pos, self.nights_done, self.asleep = 0, 0, False
         self.records = os.path.join(out, "records")
         os.makedirs(self.records, exist_ok=True)
         open(os.path.join(out, "guard.log"), "w").close()
@@ -315,11 +321,18 @@ day_h = {a.day_h}
 
     def nights_over(self):
         """Nights the service's log says are over, and whether it sleeps
-        after the last of them."""
-        with open(os.path.join(self.out, "guard.log")) as f:
-            text = f.read()
-        over = text.rfind("is over:")
-        return text.count("is over:"), over >= 0 and text.find("sleeping until", over) >= 0
+        after the last of them (the log read on from where it was last)."""
+        with open(os.path.join(self.out, "guard.log"), "rb") as f:
+            f.seek(self.log_pos)
+            data = f.read()
+        data = data[:data.rfind(b"\n") + 1]  # whole lines only
+        self.log_pos += len(data)
+        for line in data.decode(errors="replace").splitlines():
+            if "is over:" in line:
+                self.nights_done, self.asleep = self.nights_done + 1, False
+            elif "sleeping until" in line and self.nights_done:
+                self.asleep = True
+        return self.nights_done, self.asleep
 
     def watch(self):
         """A look at the truth: a touchdown (by the disarming) and the pack."""
@@ -372,7 +385,8 @@ day_h = {a.day_h}
 
 def separation(drones):
     """The distance between the first two drones by the truth, metres (3D),
-    and whether both are in the air; None before both are heard."""
+    whether both are in the air, and where each is ([e, n, up] from S1's
+    pad); None before both are heard."""
     pos = []
     for d in drones[:2]:
         with d.ground.lock:
