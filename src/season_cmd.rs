@@ -123,6 +123,16 @@ fn print_summary(s: &Season) {
         m.median_time_to_deter_s
             .map_or("-".into(), |t| format!("{t:.0} s"))
     );
+    let c = &m.clutter;
+    println!(
+        "  false positives: {} deterrence flights at no deer, {} confirmed tracks at no deer; {} pieces of clutter, each taken for a deer in {:.0}/{:.0}/{:.0} % of the frames that see it (day/dusk/night)",
+        m.false_deterrence_flights,
+        m.false_confirmations,
+        c.pieces,
+        c.chance_day_dusk_night[0] * 100.0,
+        c.chance_day_dusk_night[1] * 100.0,
+        c.chance_day_dusk_night[2] * 100.0
+    );
     println!(
         "  deer-minutes in the field {:.0} (without a drone {:.0}): damage {:.1} kg vs {:.1} kg, reduced by {:.1} %",
         m.deer_minutes_in_field,

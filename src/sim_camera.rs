@@ -42,12 +42,15 @@ pub struct SimCamera {
     busy: bool,
     intr: Intrinsics,
     mount_m: f64,
-    last: Option<std::time::Instant>,
+    /// When the last frame asked for was taken (the flight's clock).
+    last: Option<Timestamp>,
 }
 
-/// Frames a second at most (of the wall clock): software rendering takes
-/// every core it can get, and PX4 SITL and its links on the same machine
-/// must keep theirs.
+/// Frames a second at most, of the flight's clock (the simulator's, sped
+/// up or not): a real landing camera's rate. A cap of the wall clock would
+/// starve the landing of fixes at a speed factor (at 4x, 10 frames a wall
+/// second are 2.5 a simulated one); at 1x this keeps software rendering to
+/// a part of the cores that PX4 SITL and its links share.
 const MAX_FPS: f64 = 10.0;
 
 impl SimCamera {
@@ -126,16 +129,18 @@ impl SimCamera {
 impl TagCamera for SimCamera {
     /// Asks for a frame from the vehicle's true position (farm metres, z
     /// above the pad's top) and heading, unless one is being drawn or the
-    /// last was asked for less than a tenth of a second ago; says whether
+    /// last was asked for less than a tenth of a second before (by the flight's clock); says whether
     /// it was taken.
     fn request(&mut self, taken: Timestamp, position_m: DVec3, yaw_rad: f64) -> bool {
-        let soon = self
-            .last
-            .is_some_and(|t| t.elapsed().as_secs_f64() < 1.0 / MAX_FPS);
+        let soon = self.last.is_some_and(|t| {
+            let gap = taken.since(t).as_secs_f64();
+            // A clock that went back (a new flight's) is not "soon".
+            (0.0..1.0 / MAX_FPS).contains(&gap)
+        });
         if self.busy || soon {
             return false;
         }
-        self.last = Some(std::time::Instant::now());
+        self.last = Some(taken);
         let pose = CameraPose {
             position_m: [
                 position_m.x,
@@ -217,10 +222,12 @@ mod tests {
         }
     }
 
-    /// One frame from `p` (farm metres, z above the pad) turned `yaw`.
+    /// One frame from `p` (farm metres, z above the pad) turned `yaw`,
+    /// each a simulated second after the last.
     fn frame(cam: &mut SimCamera, p: DVec3, yaw: f64) -> TagSeen {
         let t0 = std::time::Instant::now();
-        while !cam.request(Timestamp(0), p, yaw) {
+        let taken = cam.last.map_or(Timestamp(0), |t| Timestamp(t.0 + 1_000_000));
+        while !cam.request(taken, p, yaw) {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
         loop {
@@ -296,6 +303,29 @@ mod tests {
                 );
             }
         }
+    }
+
+    /// The frame rate is capped by the flight's clock, not the wall's: at
+    /// a speed factor the landing gets its frames a simulated second.
+    #[test]
+    fn frames_are_capped_by_the_flights_clock() {
+        let (farm, pad) = paper_farm();
+        let Some(mut cam) = camera(&farm, LightKind::Night) else {
+            return;
+        };
+        let p = DVec3::new(pad.x, pad.y, 1.0);
+        let _ = frame(&mut cam, p, 0.0);
+        let last = cam.last.expect("a frame was asked for");
+        // However long the wall waits, 50 ms of the flight's clock is too soon.
+        std::thread::sleep(std::time::Duration::from_millis(150));
+        assert!(!cam.request(Timestamp(last.0 + 50_000), p, 0.0));
+        // 100 ms of it is not, however little of the wall's has passed.
+        assert!(cam.request(Timestamp(last.0 + 100_000), p, 0.0));
+        // A new flight's clock, earlier than the last, is not "too soon".
+        while cam.poll().is_none() {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        assert!(cam.request(Timestamp(0), p, 0.0));
     }
 
     const SIM: Intrinsics = Intrinsics {

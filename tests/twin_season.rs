@@ -633,3 +633,83 @@ fn the_learned_supervisor_flies_safely_under_the_shield() {
     let e = Scenario::parse("[policy]\nkind = \"learned\"\n").expect_err("no file");
     assert!(e.to_string().contains("policy"), "{e}");
 }
+
+/// Where the confirmed tracks of a week of nights with no deer lay, by
+/// night, and the deterrence flights flown at them.
+fn confirmations_without_deer(sc: &Scenario, seed: u64) -> (Vec<(String, [f64; 2])>, u32) {
+    let mut sc = sc.clone();
+    sc.deer.visits_per_night = 0.0;
+    let s = run(&sc, 7, seed);
+    assert_safe(&s);
+    let mut night = String::new();
+    let mut at = Vec::new();
+    for e in events(&s) {
+        if e["world"] == "night" {
+            night = e["date"].as_str().unwrap_or_default().to_string();
+        }
+        if e["event"] == "deer_confirmed" {
+            let p = &e["position_m"];
+            at.push((
+                night.clone(),
+                [p[0].as_f64().expect("x"), p[1].as_f64().expect("y")],
+            ));
+        }
+    }
+    (at, s.summary.false_deterrence_flights)
+}
+
+/// Places (confirmations within 6 m of each other's first) and the most
+/// nights one place came back on.
+fn places(at: &[(String, [f64; 2])]) -> (usize, usize) {
+    let mut places: Vec<([f64; 2], std::collections::BTreeSet<String>)> = Vec::new();
+    for (night, p) in at {
+        match places
+            .iter_mut()
+            .find(|(q, _)| (q[0] - p[0]).hypot(q[1] - p[1]) < 6.0)
+        {
+            Some((_, nights)) => {
+                nights.insert(night.clone());
+            }
+            None => places.push((*p, [night.clone()].into())),
+        }
+    }
+    let most = places.iter().map(|(_, n)| n.len()).max().unwrap_or(0);
+    (places.len(), most)
+}
+
+#[test]
+fn false_positives_come_back_to_the_same_places_night_after_night() {
+    // The as-flown detector's false positives, with no deer at all: they
+    // stick to the field's clutter, so the tracker confirms the same few
+    // places again on pass after pass, night after night, and the drone
+    // flies at them. Scattered at random (no clutter), the same rate gives
+    // as many places as confirmations.
+    let text = std::fs::read_to_string(common::fixture("scenarios/as-flown.toml")).expect("fixture");
+    let sticky = Scenario::parse(&text).expect("scenario");
+    assert!(sticky.sensing.clutter_per_ha > 0.0);
+    let (at, false_flights) = confirmations_without_deer(&sticky, 3);
+    let (n_places, most_nights) = places(&at);
+    eprintln!(
+        "sticky: {} confirmations at {n_places} places, the busiest on {most_nights} nights; {false_flights} deterrence flights",
+        at.len()
+    );
+    assert!(at.len() >= 20, "{} confirmations", at.len());
+    assert!(false_flights > 0, "no deterrence flight at a false positive");
+    assert!(
+        n_places * 3 <= at.len(),
+        "{} confirmations at {n_places} places",
+        at.len()
+    );
+    assert!(most_nights >= 4, "the busiest place came back on {most_nights} of 7 nights");
+
+    let mut scattered = sticky.clone();
+    scattered.sensing.clutter_per_ha = 0.0;
+    let (at, _) = confirmations_without_deer(&scattered, 3);
+    let (n_places, _) = places(&at);
+    eprintln!("scattered: {} confirmations at {n_places} places", at.len());
+    assert!(
+        n_places * 3 > at.len() * 2,
+        "random false positives: {} confirmations at only {n_places} places",
+        at.len()
+    );
+}

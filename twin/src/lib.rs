@@ -28,4 +28,6 @@ pub mod world;
 pub use policy::{ExternalPolicy, Ledger, PolicyKind, PolicySpec, RewardWeights, TwinPolicy};
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
-pub use world::{CameraDetector, CameraMoment, CameraTap, MomentDeer, RunConfig, World};
+pub use world::{
+    CameraDetector, CameraMoment, CameraTap, ClutterSummary, MomentDeer, RunConfig, World,
+};

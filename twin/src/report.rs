@@ -60,6 +60,8 @@ pub struct NightStats {
     pub false_confirmations: u32,
     /// Deterrence flights.
     pub deterrence_flights: u32,
+    /// ... of which at a track with no deer near it.
+    pub false_deterrence_flights: u32,
     /// Deer-minutes in the field.
     pub deer_minutes: f64,
     /// Landings (retries included).
@@ -99,6 +101,7 @@ impl NightStats {
             deer_detected: 0,
             false_confirmations: 0,
             deterrence_flights: 0,
+            false_deterrence_flights: 0,
             deer_minutes: 0.0,
             landings: 0,
             landing_retries: 0,
@@ -173,6 +176,10 @@ pub struct Summary {
     pub false_confirmations: u32,
     /// Deterrence flights.
     pub deterrence_flights: u32,
+    /// ... of which at a track with no deer near it (false deterrence).
+    pub false_deterrence_flights: u32,
+    /// The field's clutter, where false positives come from.
+    pub clutter: crate::world::ClutterSummary,
     /// Herds scared off.
     pub deer_deterred: usize,
     /// Median time from a herd's entry to its flight, seconds.

@@ -25,6 +25,8 @@ pub enum Stream {
     Battery = 7,
     /// Randomly drawn faults.
     Faults = 8,
+    /// Where the field's clutter stands.
+    Clutter = 9,
 }
 
 impl Stream {

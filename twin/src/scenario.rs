@@ -299,6 +299,14 @@ pub struct SensingModel {
     pub box_noise_px: f64,
     /// Minutes after sunset and before sunrise counted as dusk light.
     pub twilight_min: f64,
+    /// Clutter: things at fixed places in the field that the detector
+    /// takes for deer (stumps, rocks, bales, feeders, other animals at
+    /// rest), per hectare of the field, placed by the run's seed (assumed).
+    /// The table's false positives come from them, each seen in a frame
+    /// with the chance that gives the table's rate per frame on average,
+    /// so the same places come back on every pass as a real detector's
+    /// do. 0: false positives at random places in the frame instead.
+    pub clutter_per_ha: f64,
     /// The table; the built-in default is `fixtures/sensing/detection.toml`.
     pub table: SensingTable,
 }
@@ -311,6 +319,7 @@ impl Default for SensingModel {
             deer_height_m: 1.0,
             box_noise_px: 2.0,
             twilight_min: 40.0,
+            clutter_per_ha: 3.0,
             table: SensingTable::default(),
         }
     }
@@ -906,6 +915,15 @@ impl Scenario {
         }
         check_non_negative("sensing", "box_noise_px", s.box_noise_px)?;
         check_non_negative("sensing", "twilight_min", s.twilight_min)?;
+        check_non_negative("sensing", "clutter_per_ha", s.clutter_per_ha)?;
+        if s.clutter_per_ha > 1000.0 {
+            return Err(invalid(
+                "sensing",
+                "clutter_per_ha",
+                s.clutter_per_ha,
+                "must be at most 1000",
+            ));
+        }
         s.table.validate()?;
         let w = &self.weather;
         check_non_negative("weather", "wind_mean_mps", w.wind_mean_mps)?;

@@ -109,6 +109,8 @@ pub fn run_season(
         deer_detected: det,
         false_confirmations: fc,
         deterrence_flights: dfl,
+        false_deterrence_flights: with.nights.iter().map(|n| n.false_deterrence_flights).sum(),
+        clutter: with.clutter,
         deer_deterred: with.time_to_deter_s.len(),
         median_time_to_deter_s: report::median(&with.time_to_deter_s),
         deer_minutes_in_field: dm,

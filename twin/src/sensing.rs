@@ -1,8 +1,13 @@
 //! Sensing, fast and statistical: per camera frame, each deer inside the
 //! image is detected with the table's probability for its range and the
 //! light, its box is the projection of a deer-sized box through the core's
-//! camera model plus pixel noise; false positives appear at random places
-//! in the image. No pixels are rendered here.
+//! camera model plus pixel noise. False positives stick to clutter, things
+//! at fixed places in the field that the detector takes for deer (stumps,
+//! rocks, bales, other animals at rest), each seen in a frame with the
+//! chance that gives the table's rate per frame on average; without
+//! clutter they appear at random places in the image. No pixels are
+//! rendered here, and nothing here reads a clock or draws ambient
+//! randomness.
 
 use crate::rng::Rand;
 use crate::scenario::{LightRow, SensingModel};
@@ -57,6 +62,110 @@ pub fn false_positive_rate(m: &SensingModel, l: Light) -> f64 {
     row(m, l).false_positives_per_frame
 }
 
+/// How far the table reaches in light `l`, metres: the upper end of its
+/// last range bin (0 for an empty row).
+pub fn reach_m(m: &SensingModel, l: Light) -> f64 {
+    row(m, l).range_m.last().copied().unwrap_or(0.0)
+}
+
+/// The ground a frame sees within `reach_m` of the camera: its area, m²,
+/// and the smallest circle found around it (centre, radius, m), from a
+/// grid of the image's cells. `None` when the frame sees no ground.
+pub fn view_of(cam: &Camera, reach_m: f64) -> Option<(f64, DVec2, f64)> {
+    const N: u32 = 48;
+    let w = f64::from(cam.intrinsics().width_px);
+    let h = f64::from(cam.intrinsics().height_px);
+    let at = |i: u32, j: u32| {
+        cam.ground_point([w * f64::from(i) / f64::from(N), h * f64::from(j) / f64::from(N)])
+    };
+    let mut area = 0.0;
+    let mut corners = Vec::new();
+    for i in 0..N {
+        for j in 0..N {
+            let (Some(a), Some(b), Some(c), Some(d)) =
+                (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1))
+            else {
+                continue;
+            };
+            if ((a + c) / 2.0).distance(cam.centre()) > reach_m {
+                continue;
+            }
+            let q = [a.truncate(), b.truncate(), c.truncate(), d.truncate()];
+            let shoelace: f64 = (0..4).map(|k| q[k].perp_dot(q[(k + 1) % 4])).sum();
+            area += shoelace.abs() / 2.0;
+            corners.extend(q);
+        }
+    }
+    if corners.is_empty() {
+        return None;
+    }
+    let centre = corners.iter().copied().sum::<DVec2>() / corners.len() as f64;
+    let radius = corners
+        .iter()
+        .map(|p| p.distance(centre))
+        .fold(0.0, f64::max);
+    Some((area, centre, radius))
+}
+
+/// The chance that one piece of clutter in view is taken for a deer in a
+/// frame in light `l`, so that a frame seeing `view_m2` of ground has the
+/// table's false positives on average (at most 1: a table asking for more
+/// than its clutter can give gets what the clutter gives).
+pub fn clutter_chance(m: &SensingModel, l: Light, view_m2: f64) -> f64 {
+    let in_view = m.clutter_per_ha * view_m2 / 10_000.0;
+    if in_view <= 0.0 {
+        return 0.0;
+    }
+    (false_positive_rate(m, l) / in_view).min(1.0)
+}
+
+/// The false positives of one frame from `clutter` (ground positions),
+/// each in view and within the table's reach taken for a deer with
+/// probability `chance`: a deer-sized box where it stands.
+pub fn clutter_detections(
+    m: &SensingModel,
+    cam: &Camera,
+    l: Light,
+    clutter: &[DVec2],
+    chance: f64,
+    rng: &mut Rand,
+    out: &mut Vec<Detection>,
+) {
+    let reach = reach_m(m, l);
+    for c in clutter {
+        let g = DVec3::new(c.x, c.y, 0.0);
+        if g.distance(cam.centre()) > reach {
+            continue;
+        }
+        let Some((px, _)) = cam.project(g) else {
+            continue;
+        };
+        if !cam.in_image(px) || !rng.chance(chance) {
+            continue;
+        }
+        if let Some(b) = cam.box_of(g, m.deer_length_m, m.deer_height_m) {
+            out.push(noisy(m, cam, b, rng.range(0.34, 0.8), rng));
+        }
+    }
+}
+
+/// A projected box with the table's corner noise, clamped to the image.
+fn noisy(m: &SensingModel, cam: &Camera, b: [f64; 4], confidence: f64, rng: &mut Rand) -> Detection {
+    let n = m.box_noise_px;
+    let w = f64::from(cam.intrinsics().width_px);
+    let h = f64::from(cam.intrinsics().height_px);
+    Detection {
+        bbox_px: [
+            (b[0] + n * rng.normal()).clamp(0.0, w),
+            (b[1] + n * rng.normal()).clamp(0.0, h),
+            (b[2] + n * rng.normal()).clamp(0.0, w),
+            (b[3] + n * rng.normal()).clamp(0.0, h),
+        ],
+        confidence,
+        class: 0,
+    }
+}
+
 /// The detections of one frame: `deer` are ground positions.
 pub fn frame_detections(
     m: &SensingModel,
@@ -79,19 +188,11 @@ pub fn frame_detections(
         if !rng.chance(p_detect(m, l, range)) {
             continue;
         }
-        let n = m.box_noise_px;
-        let w = f64::from(cam.intrinsics().width_px);
-        let h = f64::from(cam.intrinsics().height_px);
-        let bbox = [
-            (b[0] + n * rng.normal()).clamp(0.0, w),
-            (b[1] + n * rng.normal()).clamp(0.0, h),
-            (b[2] + n * rng.normal()).clamp(0.0, w),
-            (b[3] + n * rng.normal()).clamp(0.0, h),
-        ];
+        // The noise is drawn before the confidence, as it always was.
+        let d = noisy(m, cam, b, 0.0, rng);
         out.push(Detection {
-            bbox_px: bbox,
             confidence: rng.range(0.34, 0.97),
-            class: 0,
+            ..d
         });
     }
 }

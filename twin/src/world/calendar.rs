@@ -182,7 +182,10 @@ impl World<'_> {
                     self.push(self.now + Duration(us), Ev::PositionLost(d, g));
                 }
             }
-            FaultKind::DetectorSilent => self.drones[d].detector_broken = start,
+            FaultKind::DetectorSilent => {
+                self.drones[d].detector_broken = start;
+                self.watch_clutter(d);
+            }
             FaultKind::DockContact => self.drones[d].contact_fault = start,
             FaultKind::TagHidden => self.drones[d].tag_hidden = start,
             FaultKind::ChargerFault => {

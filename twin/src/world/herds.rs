@@ -50,8 +50,14 @@ impl World<'_> {
             },
         );
         self.push(now + Duration::from_secs_f64(dur), Ev::HerdStep(h, g));
+        self.start_sensing();
+    }
+
+    /// Starts drawing frames, unless they are being drawn.
+    pub(super) fn start_sensing(&mut self) {
         if !self.sense_on && !self.drones.is_empty() {
             self.sense_on = true;
+            let now = self.now;
             self.push(now, Ev::Sense);
         }
     }
@@ -173,10 +179,12 @@ impl World<'_> {
         }
     }
 
+    /// One frame for each drone whose camera may see something: every
+    /// drone while deer are in the field, else those near clutter.
     pub(super) fn sense(&mut self) {
         let now = self.now;
-        let any = self.herds.iter().any(|h| h.in_field());
-        if !any {
+        let herds_in = self.herds.iter().any(|h| h.in_field());
+        if !herds_in && !self.drones.iter().any(|d| d.clutter_frames) {
             self.sense_on = false;
             return;
         }
@@ -187,6 +195,10 @@ impl World<'_> {
         let check = Duration::from_secs_f64(self.sc.deer.flee_check_s);
         for d in 0..self.drones.len() {
             if !self.detector_working(d) {
+                self.drones[d].clutter_frames = false;
+                continue;
+            }
+            if !herds_in && !self.drones[d].clutter_frames {
                 continue;
             }
             let (cam, pose) = self.camera(d);
@@ -227,9 +239,13 @@ impl World<'_> {
                 );
                 self.deer_buf = buf;
             }
-            if self.drones[d].sensing.chance(fp_rate) {
+            let deer_boxes = dets.len();
+            if self.sc.sensing.clutter_per_ha > 0.0 {
+                self.clutter_in_frame(d, &cam, l, &mut dets);
+            } else if self.drones[d].sensing.chance(fp_rate) {
                 dets.push(sensing::false_positive(&cam, &mut self.drones[d].sensing));
             }
+            let clutter_seen = dets.len() > deer_boxes;
             if let (Some(m), Some(detect)) = (&moment, &mut self.camera_detector) {
                 // A closed loop: the real detector's boxes, not the table's.
                 dets = detect(m);
@@ -238,14 +254,25 @@ impl World<'_> {
                 tap(m);
             }
             self.drones[d].frames += 1;
-            self.deliver_frame(
-                d,
-                Frame {
-                    taken_at: now,
-                    camera: pose,
-                    detections: dets,
-                },
-            );
+            // With no deer in the field and no deterrence flight, an empty
+            // frame past the tracker's window changes nothing the mission
+            // keeps (its tracks age by time, seen at the next frame): it is
+            // drawn and counted, not handed over.
+            let idle = !herds_in
+                && dets.is_empty()
+                && !self.drones[d].deterrent
+                && self.drones[d].quiet_frames >= self.sc.mission.tracker.window_frames;
+            if !idle {
+                self.deliver_frame(
+                    d,
+                    Frame {
+                        taken_at: now,
+                        camera: pose,
+                        detections: dets,
+                    },
+                );
+            }
+            self.after_clutter_frame(d, clutter_seen, now);
         }
         // Flee checks: deer near an airborne drone.
         for h in 0..self.herds.len() {

@@ -7,10 +7,12 @@
 
 mod autopilot;
 mod calendar;
+mod clutter;
 mod herds;
 mod vehicle;
 
 use autopilot::{Delayed, Fc};
+use clutter::Clutter;
 
 use crate::battery::Pack;
 use crate::charger::Charger;
@@ -71,6 +73,8 @@ enum Ev {
     ChargerTick(usize, u32),
     Sense,
     FalsePositive(usize, u32),
+    /// Drone `d`'s camera comes near clutter (its clutter generation).
+    ClutterNear(usize, u32),
     FaultStart(usize),
     FaultEnd(usize),
     /// The companion's setpoints have been missing for `COM_OF_LOSS_T`.
@@ -147,6 +151,12 @@ struct Drone {
     // Bookkeeping.
     tick_gen: u32,
     fp_gen: u32,
+    /// Invalidates a pending [`Ev::ClutterNear`] when the motion changes.
+    clutter_gen: u32,
+    /// Frames are being drawn for the clutter near its view.
+    clutter_frames: bool,
+    /// Frames since the last one with a false positive in them.
+    quiet_frames: u32,
     reserve_hit: bool,
     depleted_hit: bool,
     frames: u64,
@@ -185,6 +195,20 @@ pub struct Outcome {
     pub stalled: Option<String>,
     /// Decisions asked of the policies, and the choices the shield overrode.
     pub policy_counts: (u64, u64),
+    /// The field's clutter, where the false positives come from.
+    pub clutter: ClutterSummary,
+}
+
+/// The clutter of a run: how many pieces, and the chance that a frame
+/// seeing one takes it for a deer, by light.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ClutterSummary {
+    /// Pieces in the field.
+    pub pieces: usize,
+    /// Chance per frame of a piece in view, day, dusk and night.
+    pub chance_day_dusk_night: [f64; 3],
+    /// Ground a patrol frame sees within the table's reach, m².
+    pub view_m2: f64,
 }
 
 /// What one drone's camera sees at one sensing frame of a run: its true
@@ -261,6 +285,7 @@ pub struct World<'a> {
     seq: u64,
     drones: Vec<Drone>,
     terrain: Terrain,
+    clutter: Clutter,
     herds: Vec<Herd>,
     visits: Vec<Visit>,
     visits_rng: Rand,
@@ -273,6 +298,8 @@ pub struct World<'a> {
     night: Option<(Date, Timestamp, Timestamp)>,
     incursions: Vec<Incursion>,
     sense_on: bool,
+    /// Whether the latest confirmed track had no deer near it.
+    last_confirmation_false: bool,
     trace: Option<Trace>,
     tracing: bool,
     time_to_deter: Vec<f64>,
@@ -489,6 +516,9 @@ impl<'a> World<'a> {
                     reject_commands: false,
                     tick_gen: 0,
                     fp_gen: 0,
+                    clutter_gen: 0,
+                    clutter_frames: false,
+                    quiet_frames: 0,
                     reserve_hit: false,
                     depleted_hit: false,
                     frames: 0,
@@ -518,6 +548,8 @@ impl<'a> World<'a> {
             .collect();
         let planting = parse_month_day(&sc.deer.planting).unwrap_or((4, 15));
         let harvest = parse_month_day(&sc.deer.harvest).unwrap_or((10, 31));
+        let terrain = Terrain::new(farm);
+        let clutter = Clutter::new(farm, &terrain, sc, cfg.seed);
         let mut w = World {
             farm,
             sc,
@@ -526,7 +558,8 @@ impl<'a> World<'a> {
             queue: BinaryHeap::new(),
             seq: 0,
             drones,
-            terrain: Terrain::new(farm),
+            terrain,
+            clutter,
             herds,
             visits: Vec::new(),
             visits_rng,
@@ -538,6 +571,7 @@ impl<'a> World<'a> {
             night: None,
             incursions: Vec::new(),
             sense_on: false,
+            last_confirmation_false: false,
             trace: None,
             tracing: false,
             time_to_deter: Vec::new(),
@@ -773,6 +807,7 @@ impl<'a> World<'a> {
         let policy_counts = self.policy_counts();
         let (hash, log) = self.log.finish();
         Outcome {
+            clutter: self.clutter.summary(),
             nights: self.nights,
             incursions: self.incursions,
             log_sha256: hash,
@@ -836,8 +871,12 @@ impl<'a> World<'a> {
                 }
             }
             Event::DeterrenceStarted { .. } => {
+                // The mission answers a confirmation at once: the latest
+                // one is this flight's.
+                let at_no_deer = self.last_confirmation_false;
                 if let Some(n) = self.night_mut() {
                     n.deterrence_flights += 1;
+                    n.false_deterrence_flights += u32::from(at_no_deer);
                 }
             }
             Event::Landed { attempt } => {
@@ -873,6 +912,7 @@ impl<'a> World<'a> {
                     .filter_map(|(k, h)| h.position(now).map(|q| (q.distance(p), k)))
                     .filter(|(dist, _)| *dist < 25.0)
                     .min_by(|a, b| a.0.total_cmp(&b.0));
+                self.last_confirmation_false = best.is_none();
                 if let Some((_, k)) = best {
                     let inc = self.herds[k].incursion;
                     if let Some(i) = self.incursions.get_mut(inc)
@@ -943,6 +983,7 @@ impl<'a> World<'a> {
                 self.report_dock(d);
             }
             Ev::Sense => self.sense(),
+            Ev::ClutterNear(d, g) => self.clutter_near(d, g),
             Ev::FalsePositive(d, g) => {
                 if self.drones[d].fp_gen != g {
                     return;

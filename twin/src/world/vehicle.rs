@@ -194,6 +194,7 @@ impl World<'_> {
         };
         let g = dr.motion_gen;
         self.push(t1, Ev::Arrive(d, g));
+        self.watch_clutter(d);
         if self.tracing
             && let Some(tr) = &mut self.trace
         {
@@ -219,6 +220,7 @@ impl World<'_> {
         dr.last_dir = None;
         let g = dr.motion_gen;
         self.push(t1, Ev::Arrive(d, g));
+        self.watch_clutter(d);
     }
 
     pub(super) fn hover(&mut self, d: usize) {
@@ -226,6 +228,7 @@ impl World<'_> {
         let dr = &mut self.drones[d];
         dr.motion_gen += 1;
         dr.motion = VMotion::Hover;
+        self.watch_clutter(d);
     }
 
     pub(super) fn start_ticks(&mut self, d: usize) {
@@ -240,7 +243,13 @@ impl World<'_> {
         self.schedule_fp(d, fg);
     }
 
+    /// The next random false positive of an empty field: only where
+    /// there is no clutter to give them, or for a real detector in the
+    /// loop (which sees rendered empty frames, and no clutter).
     pub(super) fn schedule_fp(&mut self, d: usize, g: u32) {
+        if self.sc.sensing.clutter_per_ha > 0.0 && self.camera_detector.is_none() {
+            return;
+        }
         let (dusk, dawn) = self.night.map_or((self.now, self.now), |n| (n.1, n.2));
         let l = sensing::light(&self.sc.sensing, self.now, dusk, dawn);
         let rate = sensing::false_positive_rate(&self.sc.sensing, l) * self.sc.sensing.frame_hz;
@@ -364,7 +373,10 @@ impl World<'_> {
                 }
             }
             Command::Deterrent { on } => self.drones[d].deterrent = on,
-            Command::Detector { on } => self.drones[d].detector_on = on,
+            Command::Detector { on } => {
+                self.drones[d].detector_on = on;
+                self.watch_clutter(d);
+            }
             Command::StartCharge => {
                 self.settle(d);
                 let dr = &mut self.drones[d];
@@ -558,6 +570,7 @@ impl World<'_> {
             }
             _ => return,
         }
+        self.watch_clutter(d);
         if !self.drones[d].link_up {
             return;
         }
