@@ -226,7 +226,9 @@ mod tests {
     /// each a simulated second after the last.
     fn frame(cam: &mut SimCamera, p: DVec3, yaw: f64) -> TagSeen {
         let t0 = std::time::Instant::now();
-        let taken = cam.last.map_or(Timestamp(0), |t| Timestamp(t.0 + 1_000_000));
+        let taken = cam
+            .last
+            .map_or(Timestamp(0), |t| Timestamp(t.0 + 1_000_000));
         while !cam.request(taken, p, yaw) {
             std::thread::sleep(std::time::Duration::from_millis(5));
         }

@@ -684,7 +684,8 @@ fn false_positives_come_back_to_the_same_places_night_after_night() {
     // places again on pass after pass, night after night, and the drone
     // flies at them. Scattered at random (no clutter), the same rate gives
     // as many places as confirmations.
-    let text = std::fs::read_to_string(common::fixture("scenarios/as-flown.toml")).expect("fixture");
+    let text =
+        std::fs::read_to_string(common::fixture("scenarios/as-flown.toml")).expect("fixture");
     let sticky = Scenario::parse(&text).expect("scenario");
     assert!(sticky.sensing.clutter_per_ha > 0.0);
     let (at, false_flights) = confirmations_without_deer(&sticky, 3);
@@ -694,13 +695,19 @@ fn false_positives_come_back_to_the_same_places_night_after_night() {
         at.len()
     );
     assert!(at.len() >= 20, "{} confirmations", at.len());
-    assert!(false_flights > 0, "no deterrence flight at a false positive");
+    assert!(
+        false_flights > 0,
+        "no deterrence flight at a false positive"
+    );
     assert!(
         n_places * 3 <= at.len(),
         "{} confirmations at {n_places} places",
         at.len()
     );
-    assert!(most_nights >= 4, "the busiest place came back on {most_nights} of 7 nights");
+    assert!(
+        most_nights >= 4,
+        "the busiest place came back on {most_nights} of 7 nights"
+    );
 
     let mut scattered = sticky.clone();
     scattered.sensing.clutter_per_ha = 0.0;

@@ -76,7 +76,10 @@ pub fn view_of(cam: &Camera, reach_m: f64) -> Option<(f64, DVec2, f64)> {
     let w = f64::from(cam.intrinsics().width_px);
     let h = f64::from(cam.intrinsics().height_px);
     let at = |i: u32, j: u32| {
-        cam.ground_point([w * f64::from(i) / f64::from(N), h * f64::from(j) / f64::from(N)])
+        cam.ground_point([
+            w * f64::from(i) / f64::from(N),
+            h * f64::from(j) / f64::from(N),
+        ])
     };
     let mut area = 0.0;
     let mut corners = Vec::new();
@@ -150,7 +153,13 @@ pub fn clutter_detections(
 }
 
 /// A projected box with the table's corner noise, clamped to the image.
-fn noisy(m: &SensingModel, cam: &Camera, b: [f64; 4], confidence: f64, rng: &mut Rand) -> Detection {
+fn noisy(
+    m: &SensingModel,
+    cam: &Camera,
+    b: [f64; 4],
+    confidence: f64,
+    rng: &mut Rand,
+) -> Detection {
     let n = m.box_noise_px;
     let w = f64::from(cam.intrinsics().width_px);
     let h = f64::from(cam.intrinsics().height_px);

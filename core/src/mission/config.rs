@@ -4,7 +4,7 @@
 use super::charge::{ChargeConfig, PackSpec};
 use super::takeover::TakeoverRules;
 use crate::camera::Intrinsics;
-use crate::vision::TrackerConfig;
+use crate::vision::{ClutterMapConfig, TrackerConfig};
 use serde::{Deserialize, Serialize};
 
 /// Everything that shapes the mission's behaviour. Every field has a
@@ -71,6 +71,9 @@ pub struct MissionConfig {
     pub camera_pitch_deg: f64,
     /// Track confirmation.
     pub tracker: TrackerConfig,
+    /// Places learned as clutter (deterrence flights that found nothing
+    /// there), no longer chased.
+    pub clutter_map: ClutterMapConfig,
     /// Charge management.
     pub charge: ChargeConfig,
     /// The flight pack.
@@ -117,6 +120,7 @@ impl Default for MissionConfig {
             camera: Intrinsics::default(),
             camera_pitch_deg: -60.0,
             tracker: TrackerConfig::default(),
+            clutter_map: ClutterMapConfig::default(),
             charge: ChargeConfig::default(),
             pack: PackSpec::default(),
             initial_pack_safe: true,
@@ -259,6 +263,21 @@ impl MissionConfig {
         {
             return Err(MissionError::Config {
                 field: "landing_attempts / tracker.confirm_hits / tracker.window_frames",
+                value: 0.0,
+                problem: "must be at least 1",
+            });
+        }
+        let c = &self.clutter_map;
+        if !(c.radius_m.is_finite() && c.radius_m > 0.0 && c.radius_m <= 50.0) {
+            return Err(MissionError::Config {
+                field: "clutter_map.radius_m",
+                value: c.radius_m,
+                problem: "must be in (0, 50]",
+            });
+        }
+        if c.max_places == 0 {
+            return Err(MissionError::Config {
+                field: "clutter_map.max_places",
                 value: 0.0,
                 problem: "must be at least 1",
             });

@@ -20,6 +20,24 @@ impl<P: Policy> Mission<P> {
         }
     }
 
+    /// A deterrence flight found nothing at `p`: a strike against the
+    /// place, which is known clutter after enough of them.
+    fn nothing_there(&mut self, now: Timestamp, p: DVec2) {
+        let strikes = self.clutter.strike(p, now);
+        if strikes > 0 {
+            self.events.push_back(Event::NothingThere {
+                position_m: [p.x, p.y],
+                strikes,
+                known: self.clutter.is_clutter(p),
+            });
+        }
+    }
+
+    /// The places learned as clutter so far (strikes and all).
+    pub fn clutter_map(&self) -> &ClutterMap {
+        &self.clutter
+    }
+
     /// Whether a herd at `p` is far enough from the drone to follow it.
     pub(super) fn should_retarget(&self, p: DVec2) -> bool {
         // The cheap test first: the safe target is never farther than the herd.
@@ -56,6 +74,7 @@ impl<P: Policy> Mission<P> {
         let Activity::Deter {
             track,
             since,
+            from_m,
             last_m,
         } = self.activity
         else {
@@ -78,6 +97,9 @@ impl<P: Policy> Mission<P> {
             }
         };
         if let Some(o) = outcome {
+            if o == DeterOutcome::Lost && self.clutter.stayed(from_m, last_m) {
+                self.nothing_there(now, from_m);
+            }
             self.end_deterrence(now, o);
             if self.target.is_none() {
                 self.advance(now);
@@ -103,6 +125,9 @@ impl<P: Policy> Mission<P> {
             Activity::Deter { .. } => Some(Declined::Busy),
             Activity::Patrol if self.paused => Some(Declined::Paused),
             Activity::Patrol if !self.owns(t.position_m) => Some(Declined::OtherDrone),
+            Activity::Patrol if self.clutter.is_clutter(t.position_m) => {
+                Some(Declined::KnownClutter)
+            }
             Activity::Patrol => None,
         };
         if let Some(reason) = declined {
@@ -162,6 +187,7 @@ impl<P: Policy> Mission<P> {
                 self.activity = Activity::Deter {
                     track: id,
                     since: now,
+                    from_m: t.position_m,
                     last_m: t.position_m,
                 };
                 self.replan = true;
@@ -199,11 +225,18 @@ impl<P: Policy> Mission<P> {
         for id in confirmed {
             self.on_confirmed(now, id);
         }
-        if let Activity::Deter { track, since, .. } = self.activity {
+        if let Activity::Deter {
+            track,
+            since,
+            from_m,
+            ..
+        } = self.activity
+        {
             if let Some(t) = self.tracker.get(track).copied() {
                 self.activity = Activity::Deter {
                     track,
                     since,
+                    from_m,
                     last_m: t.position_m,
                 };
                 if self.target.is_none() && !self.holding && self.should_retarget(t.position_m) {

@@ -349,6 +349,9 @@ pub enum Declined {
     Paused,
     /// The policy chose not to.
     Policy,
+    /// Confirmed at a place learned as clutter: deterrence flights have
+    /// found nothing there before.
+    KnownClutter,
 }
 
 /// A fault the core noticed.
@@ -460,6 +463,17 @@ pub enum Event {
         outcome: DeterOutcome,
         /// How long it lasted, seconds.
         duration_s: f64,
+    },
+    /// A deterrence flight found nothing at the place its track was
+    /// confirmed at (the track never left it, and was lost once the drone
+    /// came): a strike against the place.
+    NothingThere {
+        /// The place, local metres.
+        position_m: [f64; 2],
+        /// Its strikes so far.
+        strikes: u32,
+        /// Whether it is now known clutter, no longer chased.
+        known: bool,
     },
     /// Going home.
     Returning {

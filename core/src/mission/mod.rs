@@ -68,7 +68,7 @@ use crate::plan::airspace::Airspace;
 use crate::plan::energy::{EnergyModel, path_cost};
 use crate::plan::routes::Routes;
 use crate::time::{Duration, Timestamp};
-use crate::vision::{GroundFilter, TrackId, Tracker};
+use crate::vision::{ClutterMap, GroundFilter, TrackId, Tracker};
 use glam::DVec2;
 use std::cell::RefCell;
 use std::collections::{BTreeMap, VecDeque};
@@ -116,6 +116,8 @@ enum Activity {
     Deter {
         track: TrackId,
         since: Timestamp,
+        /// Where the track was confirmed.
+        from_m: DVec2,
         last_m: DVec2,
     },
     Return(ReturnReason),
@@ -137,6 +139,8 @@ pub struct Mission<P: Policy = RulePolicy> {
     routes: Routes,
     filter: GroundFilter,
     tracker: Tracker,
+    /// Places learned as clutter, kept from night to night.
+    clutter: ClutterMap,
     charge: ChargeManager,
     /// Safe path from tour point k-1 (the station for k = 0) to tour point
     /// k; entry n is from the last waypoint to the station.
@@ -251,6 +255,7 @@ impl<P: Policy> Mission<P> {
                 farm.non_observable.clone(),
             ),
             tracker: Tracker::new(cfg.tracker),
+            clutter: ClutterMap::new(cfg.clutter_map),
             charge: ChargeManager::new(cfg.pack, cfg.charge, cfg.initial_pack_safe),
             legs,
             home_kj: Vec::new(),

@@ -110,7 +110,12 @@ impl<P: Policy> Mission<P> {
                 self.route = path.into();
                 self.advance(now);
             }
-            Activity::Deter { track, since, .. } => {
+            Activity::Deter {
+                track,
+                since,
+                from_m,
+                ..
+            } => {
                 let last = self.tracker.get(track).map(|t| t.position_m);
                 let Some(herd) = last else {
                     self.check_deterrence(now);
@@ -128,6 +133,7 @@ impl<P: Policy> Mission<P> {
                         self.activity = Activity::Deter {
                             track,
                             since,
+                            from_m,
                             last_m: herd,
                         };
                         self.route = path.into();

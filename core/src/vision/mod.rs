@@ -4,9 +4,11 @@
 //! through the camera model and filtered by the farm map
 //! ([`ground`]: geofence-aware rejection), then associated over frames into
 //! tracks ([`track`]) so that one false positive never triggers a
-//! deterrence flight. Pure: the detector itself runs in an adapter.
+//! deterrence flight; places that keep fooling the detector are learned
+//! ([`clutter_map`]). Pure: the detector itself runs in an adapter.
 
 pub mod aruco;
+pub mod clutter_map;
 pub mod ground;
 pub mod iou_track;
 pub mod metrics;
@@ -15,6 +17,7 @@ pub mod srgb;
 pub mod tiles;
 pub mod track;
 
+pub use clutter_map::{ClutterMap, ClutterMapConfig};
 pub use ground::{GroundFilter, Rejection, Sighting};
 pub use iou_track::{BoxTrack, IouTracker, IouTrackerConfig};
 pub use track::{Track, TrackId, Tracker, TrackerConfig};

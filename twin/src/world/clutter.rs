@@ -64,7 +64,10 @@ impl Clutter {
         // One circle for every light: the farthest-reaching light's view.
         // Its centre lies on the heading's line (the camera is not turned
         // sideways), so only its distance ahead matters.
-        let reach = lights.map(|l| sensing::reach_m(m, l)).into_iter().fold(0.0, f64::max);
+        let reach = lights
+            .map(|l| sensing::reach_m(m, l))
+            .into_iter()
+            .fold(0.0, f64::max);
         let (view_m2, ahead_m, radius_m) =
             sensing::view_of(&cam, reach).map_or((0.0, 0.0, 0.0), |(a, c, r)| (a, c.x, r));
         let area_ha = farm.boundary.area_m2() / 10_000.0;
@@ -262,7 +265,10 @@ mod tests {
             .expect("near");
         assert!((t - 3.0).abs() < 1e-9, "{t}");
         // Not within a 2 s leg.
-        assert!(c.first_near(DVec2::ZERO, DVec2::X, DVec2::new(5.0, 0.0), 2.0).is_none());
+        assert!(
+            c.first_near(DVec2::ZERO, DVec2::X, DVec2::new(5.0, 0.0), 2.0)
+                .is_none()
+        );
         // Flying away: never.
         assert!(
             c.first_near(DVec2::new(100.0, 0.0), DVec2::X, DVec2::new(5.0, 0.0), 60.0)
@@ -270,10 +276,19 @@ mod tests {
         );
         // Passing 6 m to the side of the circle's line: never.
         let wide = field(vec![DVec2::new(30.0, 11.0)]);
-        assert!(wide.first_near(DVec2::ZERO, DVec2::X, DVec2::new(5.0, 0.0), 60.0).is_none());
+        assert!(
+            wide.first_near(DVec2::ZERO, DVec2::X, DVec2::new(5.0, 0.0), 60.0)
+                .is_none()
+        );
         // Hovering with a piece in view: now; without: never.
-        assert_eq!(c.first_near(DVec2::new(22.0, 0.0), DVec2::X, DVec2::ZERO, 0.0), Some(0.0));
-        assert!(c.first_near(DVec2::ZERO, DVec2::X, DVec2::ZERO, 0.0).is_none());
+        assert_eq!(
+            c.first_near(DVec2::new(22.0, 0.0), DVec2::X, DVec2::ZERO, 0.0),
+            Some(0.0)
+        );
+        assert!(
+            c.first_near(DVec2::ZERO, DVec2::X, DVec2::ZERO, 0.0)
+                .is_none()
+        );
         assert!(c.near(DVec2::new(22.0, 0.0), DVec2::X));
         assert!(!c.near(DVec2::new(22.0, 0.0), -DVec2::X));
     }

@@ -1071,4 +1071,5 @@ fn a_recorded_mission_replays_to_the_same_outputs_and_a_changed_input_is_found()
     assert!(d.recorded.is_some() || d.replayed.is_some());
 }
 
+mod clutter;
 mod startup;
