@@ -357,6 +357,11 @@ struct FlyCmd {
     /// Write the event log (the twin's JSONL format) to this file.
     #[arg(long)]
     log: Option<PathBuf>,
+    /// Keep the places learned as clutter (deterrence flights that found
+    /// nothing there) in this JSON file: read at start, written as they
+    /// are learned, so that the next flight does not chase them again.
+    #[arg(long)]
+    clutter_map: Option<PathBuf>,
     /// Refuse to fly when PX4's home is farther than this from the station, metres.
     #[arg(long, default_value_t = 5.0)]
     max_home_offset_m: f64,
@@ -677,6 +682,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     watchdog: None,
                     hang_after_s: None,
                     records_optional: false,
+                    clutter_map: c.clutter_map,
                 },
             )
             .map(|_| ())

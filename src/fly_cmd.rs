@@ -110,6 +110,9 @@ pub struct FlyArgs {
     /// The service's: a record or event log that cannot be created (a
     /// full disk) is left out, said on stderr, instead of refusing to fly.
     pub records_optional: bool,
+    /// The places learned as clutter: read at start, written as they are
+    /// learned (`clutter_file`), so that the next flight knows them.
+    pub clutter_map: Option<PathBuf>,
 }
 
 /// The flight ended where only a person can go on: the drone is on the
@@ -405,6 +408,8 @@ struct CliWatch {
     watchdog: Option<Arc<Watchdog>>,
     /// When the loop is to hang (the watchdog's test).
     hang_at: Option<std::time::Instant>,
+    /// Where the places learned as clutter are kept.
+    clutter_file: Option<PathBuf>,
 }
 
 impl Watch for CliWatch {
@@ -437,6 +442,14 @@ impl Watch for CliWatch {
         }
         if let Some(r) = &mut self.record {
             r.log_line(now, &String::from_utf8_lossy(&bytes));
+        }
+    }
+
+    fn clutter_map(&mut self, map: &guard_core::vision::ClutterMap) {
+        if let Some(path) = &self.clutter_file
+            && let Err(e) = crate::clutter_file::write(path, map)
+        {
+            eprintln!("clutter map {}: not written: {e}", path.display());
         }
     }
 
@@ -657,6 +670,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         hang_at: a
             .hang_after_s
             .map(|s| std::time::Instant::now() + std::time::Duration::from_secs_f64(s)),
+        clutter_file: a.clutter_map.clone(),
     };
     let cfg = FlightConfig {
         link: a.link.clone(),
@@ -680,6 +694,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         ask_truth: sim_light.is_some(),
         record: a.record.is_some(),
         keep_images: a.serve.is_some() || a.record.is_some(),
+        known_clutter: a.clutter_map.as_deref().and_then(crate::clutter_file::read),
     };
     let tag_camera = sim_camera.as_mut().map(|c| c as &mut dyn TagCamera);
     let flown = fly(

@@ -6,6 +6,7 @@
 
 mod cli;
 mod closed_loop;
+mod clutter_file;
 mod compare;
 mod detect_cmd;
 mod doctor_cmd;

@@ -85,6 +85,8 @@ impl ServiceClock {
 
 /// The simulator calendar's anchor, in the records folder.
 const SIM_CLOCK: &str = "sim-clock.json";
+/// The places learned as clutter, kept from night to night.
+const CLUTTER_MAP: &str = "clutter-map.json";
 
 /// The simulator's anchor from the records folder, or a new one whose
 /// first night starts after `lead`.
@@ -272,9 +274,15 @@ pub fn run(config: &Path, o: &RunOpts) -> Result<()> {
             sleep_until(&clock, dawn, &wd);
             continue;
         }
-        // The simulator's calendar is kept whatever the budget.
+        // The simulator's calendar and the clutter map are kept whatever
+        // the budget.
         let anchor = c.records.dir.join(SIM_CLOCK);
-        match records::rotate(&c.records.dir, budget, &[anchor.as_path()]) {
+        let clutter = c.records.dir.join(CLUTTER_MAP);
+        match records::rotate(
+            &c.records.dir,
+            budget,
+            &[anchor.as_path(), clutter.as_path()],
+        ) {
             Ok(gone) if !gone.is_empty() => say(
                 &wd,
                 &format!(
@@ -427,5 +435,6 @@ fn fly_args(
         watchdog: Some(wd.clone()),
         hang_after_s: o.hang_after_s,
         records_optional: true,
+        clutter_map: Some(c.records.dir.join(CLUTTER_MAP)),
     })
 }

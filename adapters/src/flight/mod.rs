@@ -75,6 +75,9 @@ pub struct FlightConfig {
     /// Hand the watcher one camera frame with deer a second at most
     /// ([`Watch::frame`]).
     pub keep_images: bool,
+    /// The places learned as clutter on earlier flights, given to the
+    /// mission at start ([`Input::KnownClutter`]).
+    pub known_clutter: Option<Vec<guard_core::vision::clutter_map::Place>>,
 }
 
 /// A downward camera that finds the dock's tag: in SITL, frames rendered
@@ -115,6 +118,11 @@ pub trait Watch {
     /// A snapshot (a few a second of wall time).
     fn snapshot(&mut self, s: &Snapshot) {
         let _ = s;
+    }
+    /// The places learned as clutter, each time a place gets a strike
+    /// (to keep them for the next night).
+    fn clutter_map(&mut self, map: &guard_core::vision::ClutterMap) {
+        let _ = map;
     }
     /// One of the core's recorded calls or outputs (when
     /// [`FlightConfig::record`] is on), stamped with its call's time.
@@ -329,6 +337,14 @@ pub fn fly(
         c.keep_images(cfg.keep_images);
     }
     mission.record(cfg.record);
+    if let Some(places) = &cfg.known_clutter {
+        mission.handle_input(
+            now,
+            Input::KnownClutter {
+                places: places.clone(),
+            },
+        );
+    }
     let mut record_time = now;
     let mut dock = match &cfg.dock {
         Some(url) => Some((Link::open(url)?, DockCodec::new())),
@@ -563,6 +579,9 @@ pub fn fly(
                         &format!("event: {}", serde_json::to_string(&e).unwrap_or_default()),
                     );
                     watch.event(now, mission.drone(), &e);
+                    if matches!(e, Event::NothingThere { .. }) {
+                        watch.clutter_map(mission.clutter_map());
+                    }
                     match e {
                         Event::LapComplete { .. } => {
                             laps += 1;

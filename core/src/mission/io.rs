@@ -181,6 +181,12 @@ pub enum Input {
         /// Must be docked by then.
         dawn: Timestamp,
     },
+    /// The places learned as clutter on earlier nights (a service keeps
+    /// them from night to night), in place of the mission's own.
+    KnownClutter {
+        /// Every place, with its strikes.
+        places: Vec<crate::vision::clutter_map::Place>,
+    },
     /// Vehicle state.
     Telemetry(Telemetry),
     /// Pack state.

@@ -373,6 +373,9 @@ impl<P: Policy> Mission<P> {
                     self.last_nogo = None;
                 }
             }
+            Input::KnownClutter { places } => {
+                self.clutter = ClutterMap::with_places(self.cfg.clutter_map, places);
+            }
             Input::Telemetry(t) => {
                 self.armed = t.armed;
                 if self.phase == Phase::Starting {

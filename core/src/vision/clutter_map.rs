@@ -65,6 +65,15 @@ impl ClutterMap {
         }
     }
 
+    /// A map of `places` learned before (the newest `max_places` of them,
+    /// those with a bad position or no strikes left out).
+    pub fn with_places(cfg: ClutterMapConfig, mut places: Vec<Place>) -> ClutterMap {
+        places.retain(|p| p.at_m.is_finite() && p.strikes > 0);
+        places.sort_by_key(|p| std::cmp::Reverse(p.last));
+        places.truncate(cfg.max_places);
+        ClutterMap { cfg, places }
+    }
+
     /// Its settings.
     pub fn config(&self) -> ClutterMapConfig {
         self.cfg
@@ -150,6 +159,33 @@ mod tests {
         // Far off: a place of its own.
         assert_eq!(m.strike(DVec2::new(100.0, 0.0), Timestamp(3)), 1);
         assert_eq!(m.places().len(), 2);
+    }
+
+    #[test]
+    fn places_learned_before_are_kept_the_newest_first() {
+        let cfg = ClutterMapConfig {
+            max_places: 2,
+            ..ClutterMapConfig::default()
+        };
+        let place = |x: f64, strikes: u32, t: i64| Place {
+            at_m: DVec2::new(x, 0.0),
+            strikes,
+            last: Timestamp(t),
+        };
+        let m = ClutterMap::with_places(
+            cfg,
+            vec![
+                place(0.0, 3, 1),
+                place(f64::NAN, 3, 9),
+                place(50.0, 2, 3),
+                place(75.0, 0, 8),
+                place(100.0, 1, 2),
+            ],
+        );
+        let xs: Vec<f64> = m.places().iter().map(|q| q.at_m.x).collect();
+        assert_eq!(xs, vec![50.0, 100.0]);
+        assert!(m.is_clutter(DVec2::new(50.0, 1.0)));
+        assert!(!m.is_clutter(DVec2::new(100.0, 0.0)));
     }
 
     #[test]

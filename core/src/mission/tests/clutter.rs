@@ -138,3 +138,30 @@ fn a_bad_clutter_map_setting_is_named() {
         .expect("refused");
     assert!(e.to_string().contains("clutter_map.radius_m"), "{e}");
 }
+
+#[test]
+fn places_learned_on_an_earlier_night_are_not_chased_tonight() {
+    // Last night's map, handed over before the flight (the service's file).
+    let mut last_night = Bench::patrolling();
+    let stump = DVec2::new(70.0, 40.0);
+    last_night.pass_over(stump, None);
+    last_night.pass_over(stump, None);
+    let places = last_night.m.clutter_map().places().to_vec();
+    assert_eq!(places.len(), 1);
+    assert_eq!(places[0].strikes, 2);
+
+    let mut b = Bench::new();
+    b.input(Input::KnownClutter { places });
+    b.pass_over(stump, None);
+    assert_eq!(b.count(|e| matches!(e, Event::DeterrenceStarted { .. })), 0);
+    assert_eq!(
+        b.count(|e| matches!(
+            e,
+            Event::DeterrenceDeclined {
+                reason: Declined::KnownClutter,
+                ..
+            }
+        )),
+        1
+    );
+}
