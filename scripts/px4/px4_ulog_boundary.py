@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Was the vehicle inside the farm all along? For each run folder of the
-fault matrix or the landing script (its px4.log names PX4's flight log),
+fault matrix, the landing script or a night (its px4.log names PX4's
+flight logs, one for each time it armed),
 reads PX4's own ULog (`vehicle_global_position_groundtruth`, SIH's truth,
 logged by PX4 itself) and checks every sample against the farm's boundary
 with shapely: seconds outside, the farthest outside, and where the flight
@@ -21,17 +22,29 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 FARM = os.path.join(os.path.dirname(os.path.dirname(HERE)), "fixtures", "farms", "guard-paper.geojson")
 
 
-def ulog_of(run, rootfs):
-    """The path of the flight log a run folder's px4.log names, or None
-    with the reason."""
+def ulogs_of(run, rootfs):
+    """The paths of the flight logs a run folder's px4.log names (one for
+    each arming), or None with the reason."""
     try:
         with open(os.path.join(run, "px4.log")) as f:
-            m = re.search(r"Opened full log file: \./(\S+\.ulg)", f.read())
+            names = re.findall(r"Opened full log file: \./(\S+\.ulg)", f.read())
     except OSError as e:
         return None, f"{run}: {e}"
-    if not m:
+    if not names:
         return None, f"{run}: px4.log names no flight log"
-    return os.path.join(rootfs, m.group(1)), None
+    return [os.path.join(rootfs, n) for n in names], None
+
+
+def flights(runs, rootfs):
+    """(run, k, path) of each flight log of each run; k is None for a run
+    with one log, else its number from 1."""
+    for run in runs:
+        paths, why = ulogs_of(run, rootfs)
+        if paths is None:
+            print(why, file=sys.stderr)
+            continue
+        for k, path in enumerate(paths, 1):
+            yield run, (k if len(paths) > 1 else None), path
 
 
 def main():
@@ -55,11 +68,7 @@ def main():
         gj = json.load(f)
     boundary = next(shape(ft["geometry"]) for ft in gj["features"] if ft["properties"].get("role") == "boundary")
     rows = []
-    for run in a.runs:
-        path, why = ulog_of(run, a.rootfs)
-        if path is None:
-            print(why, file=sys.stderr)
-            continue
+    for run, k, path in flights(a.runs, a.rootfs):
         try:
             u = ULog(path, ["vehicle_global_position_groundtruth"])
         except Exception as e:  # a log cut off mid-write still says why
@@ -75,7 +84,8 @@ def main():
                 out += dt
                 worst = max(worst, boundary.exterior.distance(p) * 111_000.0)
             last = p
-        row = {"run": os.path.basename(os.path.normpath(run)), "samples": len(ts),
+        name = os.path.basename(os.path.normpath(run))
+        row = {"run": name if k is None else f"{name} #{k}", "samples": len(ts),
                "seconds_outside": round(out, 1), "farthest_outside_m": round(worst, 1),
                "ended_inside": bool(last is not None and boundary.contains(last))}
         rows.append(row)
