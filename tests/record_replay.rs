@@ -116,24 +116,28 @@ fn a_recorded_twin_night_opens_in_foxglove_s_reader_and_replays_the_same() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("calls replayed: the same"), "{text}");
 
-    // One input changed: the pack reported near empty half way through.
+    // One input changed: the pack reported near empty half way through
+    // the night, in the air (a report on the pad, charging, may change
+    // nothing the mission does).
     let read = read_record(&rec).expect("record");
     let calls = read.drones[&1].clone();
-    let k = calls
+    let in_flight: Vec<usize> = calls
         .iter()
         .enumerate()
         .filter(|(_, r)| {
             matches!(
                 r,
                 Record::Call(Call::Input {
-                    input: Input::Battery(_),
+                    input: Input::Battery(b),
                     ..
-                })
+                }) if b.current_a > 5.0
             )
         })
         .map(|(k, _)| k)
-        .nth(500)
-        .expect("a battery report");
+        .collect();
+    let k = *in_flight
+        .get(in_flight.len() / 2)
+        .expect("a battery report in flight");
     let mut changed = calls.clone();
     if let Record::Call(Call::Input {
         input: Input::Battery(b),

@@ -9,7 +9,12 @@ mod autopilot;
 mod calendar;
 mod clutter;
 mod herds;
+mod moment;
+mod outcome;
 mod vehicle;
+
+pub use moment::{CameraDetector, CameraMoment, CameraTap, MomentDeer};
+pub use outcome::{ClutterSummary, Outcome};
 
 use autopilot::{Delayed, Fc};
 use clutter::Clutter;
@@ -168,111 +173,6 @@ struct Drone {
     /// The time of the latest recorded call (for [`World::take_records`]).
     record_time: Timestamp,
 }
-
-/// The outcome of a run.
-pub struct Outcome {
-    /// One row a night.
-    pub nights: Vec<NightStats>,
-    /// Every incursion.
-    pub incursions: Vec<Incursion>,
-    /// SHA-256 of the event log.
-    pub log_sha256: String,
-    /// The log's text, when kept.
-    pub log: Option<Vec<u8>>,
-    /// Lines in the log.
-    pub log_lines: u64,
-    /// The trace night's details, when asked for.
-    pub trace: Option<Trace>,
-    /// Time-to-deter samples, seconds.
-    pub time_to_deter_s: Vec<f64>,
-    /// Equivalent full charge cycles per drone.
-    pub charge_cycles: Vec<f64>,
-    /// Least in-flight state of charge seen, 0..1.
-    pub min_in_flight_soc: f64,
-    /// Energy drawn in flight, kJ, all drones.
-    pub energy_kj: f64,
-    /// Why the run stopped early, if it did (a bug guard: never expected).
-    pub stalled: Option<String>,
-    /// Decisions asked of the policies, and the choices the shield overrode.
-    pub policy_counts: (u64, u64),
-    /// The field's clutter, where the false positives come from.
-    pub clutter: ClutterSummary,
-}
-
-/// The clutter of a run: how many pieces, and the chance that a frame
-/// seeing one takes it for a deer, by light.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct ClutterSummary {
-    /// Pieces in the field.
-    pub pieces: usize,
-    /// Chance per frame of a piece in view, day, dusk and night.
-    pub chance_day_dusk_night: [f64; 3],
-    /// Ground a patrol frame sees within the table's reach, m².
-    pub view_m2: f64,
-}
-
-/// What one drone's camera sees at one sensing frame of a run: its true
-/// pose, the light, and every deer in the field, so the frame can be
-/// rendered (`guard-render`) for camera replays. Plain data.
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct CameraMoment {
-    /// When.
-    pub time: Timestamp,
-    /// Which drone (0-based).
-    pub drone: usize,
-    /// The camera's true pose (not the GPS-noisy one the mission gets).
-    pub pose: CameraPose,
-    /// Day, dusk or night.
-    pub light: sensing::Light,
-    /// Every deer in the field.
-    pub deer: Vec<MomentDeer>,
-}
-
-impl CameraMoment {
-    /// A moment of drone `d` (from 0) with no deer yet: the camera at its
-    /// true centre, looking as `pose` says.
-    fn empty(
-        time: Timestamp,
-        d: usize,
-        cam: &Camera,
-        pose: CameraPose,
-        light: sensing::Light,
-    ) -> Self {
-        CameraMoment {
-            time,
-            drone: d,
-            pose: CameraPose {
-                position_m: cam.centre().to_array(),
-                ..pose
-            },
-            light,
-            deer: Vec::new(),
-        }
-    }
-}
-
-/// One deer at a [`CameraMoment`].
-#[derive(Debug, Clone, Copy, serde::Serialize)]
-pub struct MomentDeer {
-    /// Where, local metres.
-    pub position_m: [f64; 2],
-    /// Heading, radians counter-clockwise from east.
-    pub heading_rad: f64,
-    /// Walking or running (false: grazing).
-    pub moving: bool,
-    /// Running from a drone.
-    pub fleeing: bool,
-    /// Its herd.
-    pub herd: usize,
-}
-
-/// A callback given every camera frame of a run.
-pub type CameraTap<'a> = Box<dyn FnMut(&CameraMoment) + 'a>;
-
-/// A detector that sees the camera's frames in place of the sensing table
-/// (a closed loop: frames rendered and run through the real detector).
-pub type CameraDetector<'a> =
-    Box<dyn FnMut(&CameraMoment) -> Vec<guard_core::vision::Detection> + 'a>;
 
 /// The world.
 pub struct World<'a> {
