@@ -125,9 +125,10 @@ fn print_summary(s: &Season) {
     );
     let c = &m.clutter;
     println!(
-        "  false positives: {} deterrence flights at no deer, {} confirmed tracks at no deer; {} pieces of clutter, each taken for a deer in {:.0}/{:.0}/{:.0} % of the frames that see it (day/dusk/night)",
+        "  false positives: {} deterrence flights at no deer, {} confirmed tracks at no deer, {} deer not chased on places learned as clutter; {} pieces of clutter, each taken for a deer in {:.0}/{:.0}/{:.0} % of the frames that see it (day/dusk/night)",
         m.false_deterrence_flights,
         m.false_confirmations,
+        m.deer_declined_as_clutter,
         c.pieces,
         c.chance_day_dusk_night[0] * 100.0,
         c.chance_day_dusk_night[1] * 100.0,

@@ -24,6 +24,7 @@ ROWS = [
     ("deterrence flights", "deterrence_flights", 0),
     ("... at no deer (false deterrence)", "false_deterrence_flights", 0),
     ("confirmed tracks at no deer", "false_confirmations", 0),
+    ("deer not chased on places learned as clutter", "deer_declined_as_clutter", 0),
     ("deer detected", "deer_detected", 0),
     ("deer scared off", "deer_deterred", 0),
     ("flight hours", "flight_hours", 1),

@@ -62,6 +62,9 @@ pub struct NightStats {
     pub deterrence_flights: u32,
     /// ... of which at a track with no deer near it.
     pub false_deterrence_flights: u32,
+    /// Confirmed tracks of deer not chased because they stood on a place
+    /// learned as clutter.
+    pub deer_declined_as_clutter: u32,
     /// Deer-minutes in the field.
     pub deer_minutes: f64,
     /// Landings (retries included).
@@ -102,6 +105,7 @@ impl NightStats {
             false_confirmations: 0,
             deterrence_flights: 0,
             false_deterrence_flights: 0,
+            deer_declined_as_clutter: 0,
             deer_minutes: 0.0,
             landings: 0,
             landing_retries: 0,
@@ -178,6 +182,9 @@ pub struct Summary {
     pub deterrence_flights: u32,
     /// ... of which at a track with no deer near it (false deterrence).
     pub false_deterrence_flights: u32,
+    /// Confirmed tracks of deer not chased because they stood on a place
+    /// learned as clutter.
+    pub deer_declined_as_clutter: u32,
     /// The field's clutter, where false positives come from.
     pub clutter: crate::world::ClutterSummary,
     /// Herds scared off.

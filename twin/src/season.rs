@@ -110,6 +110,7 @@ pub fn run_season(
         false_confirmations: fc,
         deterrence_flights: dfl,
         false_deterrence_flights: with.nights.iter().map(|n| n.false_deterrence_flights).sum(),
+        deer_declined_as_clutter: with.nights.iter().map(|n| n.deer_declined_as_clutter).sum(),
         clutter: with.clutter,
         deer_deterred: with.time_to_deter_s.len(),
         median_time_to_deter_s: report::median(&with.time_to_deter_s),

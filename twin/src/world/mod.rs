@@ -802,6 +802,15 @@ impl<'a> World<'a> {
                     n.weather_no_go = true;
                 }
             }
+            Event::DeterrenceDeclined {
+                reason: guard_core::mission::Declined::KnownClutter,
+                ..
+            } if !self.last_confirmation_false => {
+                // Deer on a place learned as clutter: the map's cost.
+                if let Some(n) = self.night_mut() {
+                    n.deer_declined_as_clutter += 1;
+                }
+            }
             Event::DeerConfirmed { position_m, .. } => {
                 let p = DVec2::new(position_m[0], position_m[1]);
                 let now = self.now;
