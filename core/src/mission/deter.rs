@@ -1,7 +1,10 @@
 //! Deterrence: frames become tracks, a confirmed herd in the drone's own
 //! sub-area is answered, the target is moved to a safe point, and the
 //! flight ends when the herd has left, is lost or crosses into another
-//! drone's sub-area. It never flies outside the shield's energy rules.
+//! drone's sub-area. A flight that finds nothing where its track was
+//! confirmed is a strike in the clutter map, and a track confirmed on a
+//! place learned as clutter is not answered. It never flies outside the
+//! shield's energy rules.
 
 use super::*;
 
@@ -31,11 +34,6 @@ impl<P: Policy> Mission<P> {
                 known: self.clutter.is_clutter(p),
             });
         }
-    }
-
-    /// The places learned as clutter so far (strikes and all).
-    pub fn clutter_map(&self) -> &ClutterMap {
-        &self.clutter
     }
 
     /// Whether a herd at `p` is far enough from the drone to follow it.

@@ -20,6 +20,11 @@ impl<P: Policy> Mission<P> {
         &self.charge
     }
 
+    /// The places learned as clutter so far (strikes and all).
+    pub fn clutter_map(&self) -> &ClutterMap {
+        &self.clutter
+    }
+
     /// Laps completed.
     pub fn laps(&self) -> u64 {
         self.laps
