@@ -394,6 +394,16 @@ struct FlyCmd {
     /// GUARD lands on the dock's tag (precision landing).
     #[arg(long, value_name = "LIGHT")]
     sim_camera: Option<String>,
+    /// PX4 SITL only: a hardware-in-the-loop twin. The twin's deer (drawn
+    /// with this seed) come in, graze and flee from the vehicle as the
+    /// simulator flies it, and the patrol camera sees them through the
+    /// scenario's sensing table from the simulator's true pose.
+    #[arg(long, value_name = "SEED")]
+    sim_deer: Option<u64>,
+    /// The twin's night whose deer --sim-deer brings (YYYY-MM-DD; in the
+    /// scenario's season).
+    #[arg(long, value_name = "DATE", default_value = "2025-07-01")]
+    sim_deer_date: String,
     /// With --sim-camera: write each step of the landing's servo to the
     /// log (for tuning it from a flight).
     #[arg(long, requires = "sim_camera")]
@@ -669,6 +679,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     camera: c.camera,
                     camera_size: c.camera_size,
                     sim_camera: c.sim_camera,
+                    sim_deer: c.sim_deer.map(|s| (s, c.sim_deer_date.clone())),
                     landing_trace: c.landing_trace,
                     fps: c.fps,
                     model,

@@ -15,7 +15,8 @@ use anyhow::{Context, Result, bail};
 use glam::DVec2;
 use guard_adapters::camera::{CameraThread, Source};
 use guard_adapters::flight::{
-    DOCK_TAG_DICT, FlightConfig, FlightEnd, FlightError, TagCamera, Watch, fly, lap_length_m,
+    DOCK_TAG_DICT, FlightConfig, FlightEnd, FlightError, SimWorld, TagCamera, Watch, fly,
+    lap_length_m,
 };
 use guard_adapters::px4::vehicle::Precision;
 use guard_adapters::record::{DroneSetup, RecordWriter, Setup};
@@ -81,6 +82,9 @@ pub struct FlyArgs {
     /// A simulated downward camera in this light, for precision landing
     /// against PX4 SITL.
     pub sim_camera: Option<String>,
+    /// A hardware-in-the-loop twin against PX4 SITL: the twin's deer of
+    /// this seed and night (YYYY-MM-DD) in the patrol camera.
+    pub sim_deer: Option<(u64, String)>,
     /// Each step of the landing's servo in the log.
     pub landing_trace: bool,
     /// Frames a second.
@@ -606,6 +610,26 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
     // A real vehicle is found as it is, never taken as docked.
     mission_cfg.startup_rules = true;
     let camera = start_camera(a, &mut mission_cfg)?;
+    let mut sim_world = match &a.sim_deer {
+        Some(_) if camera.is_some() => {
+            bail!(
+                "--sim-deer makes the patrol camera's frames: give it without a camera or --frames"
+            )
+        }
+        Some((seed, date)) => {
+            let date: guard_core::time::Date = date
+                .parse()
+                .map_err(|e| anyhow::anyhow!("--sim-deer-date {date}: {e}"))?;
+            let w = crate::sim_world::TwinWorld::new(farm, &sc, *seed, date)?;
+            // The world's frames feed the detector's watchdog.
+            mission_cfg.require_detector = true;
+            eprintln!(
+                "simulated world: the twin's deer of {date} (seed {seed}) in the patrol camera, seen from PX4 SITL's truth through the scenario's sensing table"
+            );
+            Some(w)
+        }
+        None => None,
+    };
     // The event log goes to its file line by line, flushed, so that a
     // killed flight keeps its record.
     let log_file = match &a.log {
@@ -691,7 +715,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
             divert_offset_m: DVec2::from_array(sc.landing.divert_offset_m),
             trace: a.landing_trace,
         }),
-        ask_truth: sim_light.is_some(),
+        ask_truth: sim_light.is_some() || sim_world.is_some(),
         record: a.record.is_some(),
         keep_images: a.serve.is_some() || a.record.is_some(),
         known_clutter: a.clutter_map.as_deref().and_then(crate::clutter_file::read),
@@ -704,8 +728,17 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         &cfg,
         camera,
         tag_camera,
+        sim_world.as_mut().map(|w| w as &mut dyn SimWorld),
         &mut watch,
     );
+    if let Some(w) = &sim_world {
+        eprintln!(
+            "simulated world: {} patrol frames, {} with detections; {} herd(s) scared off",
+            w.frames.0,
+            w.frames.1,
+            w.scares()
+        );
+    }
     if let (Some(r), Some(path)) = (watch.record.take(), &a.record) {
         match r.finish() {
             Ok(n) => eprintln!("flight record {} ({n} messages)", path.display()),

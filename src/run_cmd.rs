@@ -422,6 +422,10 @@ fn fly_args(
         camera: c.camera.device.clone(),
         camera_size: c.camera.size.clone(),
         sim_camera: c.camera.sim_light.clone(),
+        sim_deer: c
+            .sim
+            .as_ref()
+            .and_then(|s| s.deer_seed.map(|seed| (seed, s.deer_date.clone()))),
         landing_trace: false,
         fps: c.camera.fps.unwrap_or(4.0),
         model,

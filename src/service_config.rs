@@ -201,6 +201,18 @@ pub struct SimSection {
     pub night_h: f64,
     /// Length of a day between nights, hours.
     pub day_h: f64,
+    /// A hardware-in-the-loop twin: the twin's deer of this seed in the
+    /// patrol camera, seen from the simulator's true pose
+    /// (`guard fly --sim-deer`).
+    #[serde(default)]
+    pub deer_seed: Option<u64>,
+    /// ... on the twin's night of this date (YYYY-MM-DD).
+    #[serde(default = "deer_date")]
+    pub deer_date: String,
+}
+
+fn deer_date() -> String {
+    "2025-07-01".into()
 }
 
 fn one() -> usize {

@@ -487,6 +487,99 @@ fn a_detector_slower_than_the_camera_never_delays_the_setpoints() {
     assert_eq!(r["takeovers"], serde_json::json!([]), "{err}");
 }
 
+#[test]
+fn a_hardware_in_the_loop_twin_sends_the_drone_at_the_twins_deer() {
+    // The twin's deer (a night with many visits) in the patrol camera,
+    // seen from the vehicle's truth: the mission confirms them from PX4's
+    // estimate and flies at them, and the deer flee from where the vehicle
+    // truly is.
+    let Some(py) = python() else { return };
+    let dir = common::tempdir("fly-sim-deer");
+    let report = dir.join("vehicle.json");
+    let port = free_port();
+    let _sim = sim(
+        &py,
+        port,
+        &["--speed", "8", "--report", &report.to_string_lossy()],
+    );
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let scenario = dir.join("many-deer.toml");
+    std::fs::write(&scenario, "[deer]\nvisits_per_night = 20.0\n").expect("scenario");
+    let log = dir.join("events.jsonl");
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--no-signing",
+            "--window-h",
+            "1",
+            "--time-scale",
+            "8",
+            "--scenario",
+            &scenario.to_string_lossy(),
+            "--sim-deer",
+            "3",
+            "--log",
+            &log.to_string_lossy(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "guard fly failed:\n{err}");
+    assert!(
+        err.contains("simulated world: the twin's deer of 2025-07-01 (seed 3)"),
+        "{err}"
+    );
+    let kinds: Vec<String> = events_in(&log)
+        .iter()
+        .filter_map(|e| e["event"].as_str().map(str::to_string))
+        .collect();
+    for k in [
+        "deer_confirmed",
+        "deterrence_started",
+        "deterrence_ended",
+        "docked",
+    ] {
+        assert!(kinds.iter().any(|x| x == k), "no {k}: {kinds:?}\n{err}");
+    }
+    let summary = err
+        .lines()
+        .find(|l| l.contains("patrol frames,"))
+        .unwrap_or_else(|| panic!("no world summary:\n{err}"));
+    let frames: u64 = summary
+        .split_whitespace()
+        .nth(2)
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("{summary}"));
+    assert!(frames > 100, "{summary}");
+    assert_eq!(
+        sim_report(&report)["takeovers"],
+        serde_json::json!([]),
+        "{err}"
+    );
+
+    // Without a simulator's truth there is no world to see: refused with
+    // a camera, which makes its own frames.
+    let frames_dir = common::fixture("render");
+    let refused = fly(
+        port,
+        &[
+            "--no-signing",
+            "--sim-deer",
+            "3",
+            "--frames",
+            &frames_dir.to_string_lossy(),
+        ],
+    );
+    assert!(!refused.status.success());
+    assert!(
+        String::from_utf8_lossy(&refused.stderr)
+            .contains("--sim-deer makes the patrol camera's frames"),
+        "{}",
+        String::from_utf8_lossy(&refused.stderr)
+    );
+}
+
 /// A lap against the vehicle with `faults`: the vehicle's report, the
 /// event log and guard's output.
 fn fly_with_faults(

@@ -23,7 +23,7 @@ use crate::camera::{CameraThread, Detected, Polled};
 use crate::dock::DockCodec;
 use crate::px4::codec::Codec;
 use crate::px4::link::{Link, LinkError};
-use crate::px4::vehicle::{Precision, Px4Vehicle, VehicleConfig};
+use crate::px4::vehicle::{Precision, Px4Vehicle, TruePose, VehicleConfig};
 use clock::Clock;
 use glam::DVec3;
 use guard_core::farm::Farm;
@@ -91,6 +91,22 @@ pub trait TagCamera {
     /// The landing controller's fix from a tag seen in the camera frame
     /// and the vehicle's estimated heading.
     fn fix(&self, tag_in_camera_m: [f64; 3], yaw_estimate_rad: f64) -> TagFix;
+}
+
+/// A simulated world the patrol camera looks at, in a simulator (a
+/// hardware-in-the-loop twin): told where the vehicle truly is, it moves
+/// its deer (which flee from the vehicle as from any drone) and gives the
+/// detections of a patrol frame when one is due. Never for a real flight.
+pub trait SimWorld {
+    /// The world at mission time `now` with the vehicle truly at `truth`,
+    /// its deterrent on or off: a patrol frame's detections when one is
+    /// due, in the mission's camera pixels.
+    fn look(
+        &mut self,
+        now: Timestamp,
+        truth: &TruePose,
+        deterrent: bool,
+    ) -> Option<Vec<guard_core::vision::Detection>>;
 }
 
 /// What the tag camera saw in one frame.
@@ -290,6 +306,7 @@ pub fn fly(
     cfg: &FlightConfig,
     mut camera: Option<CameraThread>,
     mut tag_camera: Option<&mut dyn TagCamera>,
+    mut sim_world: Option<&mut dyn SimWorld>,
     watch: &mut dyn Watch,
 ) -> Result<FlightEnd, FlightError> {
     let mut link = Link::open(&cfg.link)?;
@@ -513,6 +530,30 @@ pub fn fly(
                 if ended {
                     camera = None;
                 }
+                // The simulated world's patrol frames, from the truth.
+                if let Some(w) = sim_world.as_deref_mut()
+                    && !cfg.dry_run
+                    && let Some(t) = vehicle.true_pose()
+                    && let Some(detections) = w.look(now, &t, deterrent)
+                {
+                    frames_seen += 1;
+                    busy = true;
+                    if let Some(pose) = poses.camera_at(now, camera_pitch_deg) {
+                        if !detections.is_empty() {
+                            note(
+                                watch,
+                                now,
+                                &format!("simulated world: {} deer detection(s)", detections.len()),
+                            );
+                        }
+                        let frame = Frame {
+                            taken_at: now,
+                            camera: pose,
+                            detections,
+                        };
+                        mission.handle_input(now, Input::Frame(frame));
+                    }
+                }
                 // The tag camera, while a precision landing wants the tag.
                 if let Some(cam) = tag_camera.as_deref_mut() {
                     if vehicle.wants_tag()
@@ -537,7 +578,7 @@ pub fn fly(
                         }
                     }
                 }
-                if camera.is_some()
+                if (camera.is_some() || sim_world.is_some())
                     && !cfg.dry_run
                     && last_alive.is_none_or(|t| now.since(t) >= Duration::from_secs_f64(2.0))
                 {

@@ -55,7 +55,7 @@ impl World<'_> {
 
     /// Starts drawing frames, unless they are being drawn.
     pub(super) fn start_sensing(&mut self) {
-        if !self.sense_on && !self.drones.is_empty() {
+        if !self.sense_on && (!self.drones.is_empty() || self.visitor.is_some()) {
             self.sense_on = true;
             let now = self.now;
             self.push(now, Ev::Sense);
@@ -285,23 +285,18 @@ impl World<'_> {
             let Some(p) = self.herds[h].position(now) else {
                 continue;
             };
-            for d in 0..self.drones.len() {
-                if self.drones[d].motion == VMotion::Ground {
-                    continue;
-                }
-                let q = self.position(d, now);
-                let slant = DVec3::new(p.x, p.y, 0.0).distance(q);
-                if slant <= fid {
-                    self.herds[h].last_check = now;
-                    let pr = deer::flee_probability(
-                        &self.sc.deer,
-                        self.herds[h].scares,
-                        self.drones[d].deterrent,
-                    );
-                    if self.behaviour_rng.chance(pr) {
-                        self.flee(h, q.truncate());
-                    }
-                    break;
+            let airborne = (0..self.drones.len())
+                .filter(|&d| self.drones[d].motion != VMotion::Ground)
+                .map(|d| (self.position(d, now), self.drones[d].deterrent))
+                .chain(self.visitor_in_air());
+            let near = airborne
+                .filter(|(q, _)| DVec3::new(p.x, p.y, 0.0).distance(*q) <= fid)
+                .collect::<Vec<_>>();
+            if let Some(&(q, deterrent)) = near.first() {
+                self.herds[h].last_check = now;
+                let pr = deer::flee_probability(&self.sc.deer, self.herds[h].scares, deterrent);
+                if self.behaviour_rng.chance(pr) {
+                    self.flee(h, q.truncate());
                 }
             }
         }

@@ -12,6 +12,7 @@ mod herds;
 mod moment;
 mod outcome;
 mod vehicle;
+mod visitor;
 
 pub use moment::{CameraDetector, CameraMoment, CameraTap, MomentDeer};
 pub use outcome::{ClutterSummary, Outcome};
@@ -186,6 +187,8 @@ pub struct World<'a> {
     drones: Vec<Drone>,
     terrain: Terrain,
     clutter: Clutter,
+    /// An aircraft the world does not fly, told where it is.
+    visitor: Option<visitor::Visitor>,
     herds: Vec<Herd>,
     visits: Vec<Visit>,
     visits_rng: Rand,
@@ -460,6 +463,7 @@ impl<'a> World<'a> {
             drones,
             terrain,
             clutter,
+            visitor: None,
             herds,
             visits: Vec::new(),
             visits_rng,
