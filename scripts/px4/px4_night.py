@@ -24,6 +24,12 @@ take-off and touchdown, the service's memory (VmRSS)
 at the start and the end, the wall time, the speed factor, and whether
 each night's record replays to the same commands.
 
+With --deer-seed the night is a hardware-in-the-loop twin: the twin's
+deer come in, graze and flee from the vehicle where SIH truly flies it,
+and the patrol camera sees them through the scenario's sensing table
+(--scenario) from SIH's truth; the report adds the deer confirmed, the
+deterrence flights, and the herds scared off.
+
 With --drones 2 there are two PX4 instances (PX4's `-i 1` on its own
 ports, MAVLink system 2, home on the second dock), each with its own
 pack, dock, service and part of the plan, and the report adds the
@@ -285,11 +291,13 @@ class Drone:
         self.dock.start()
         self.cfg = os.path.join(self.out, "guard.toml")
         with open(self.cfg, "w") as f:
+            scenario = f'scenario = "{os.path.abspath(a.scenario)}"\n' if a.scenario else ""
+            deer = f"deer_seed = {a.deer_seed}\ndeer_date = \"{a.deer_date}\"\n" if a.deer_seed is not None else ""
             f.write(f"""[farm]
 map = "{m.FARM}"
 drone = {self.i + 1}
 drones = {a.drones}
-
+{scenario}
 [link]
 url = "udpin:127.0.0.1:{port}"
 signing = false
@@ -312,7 +320,7 @@ lead_min = 0.0
 time_scale = {a.speed}
 night_h = {a.night_h}
 day_h = {a.day_h}
-""")
+{deer}""")
 
     def start_service(self, binary, nights):
         self.log = open(os.path.join(self.out, "guard.log"), "a")
@@ -367,9 +375,17 @@ day_h = {a.day_h}
                            "docked": n("docked"), "charge_started": n("charge_started"),
                            "charge_complete": n("charge_complete"), "laps": n("lap_complete"),
                            "takeovers": n("takeover"), "landed_away": n("landed_away"),
+                           "deer_confirmed": n("deer_confirmed"),
+                           "deterrence_flights": n("deterrence_started"),
+                           "declined_known_clutter": sum(1 for e in ev if e.get("event") == "deterrence_declined"
+                                                         and e.get("reason") == "known_clutter"),
+                           "nothing_there": n("nothing_there"),
                            "docking_abandoned": n("docking_abandoned"),
                            "replay_same": "calls replayed: the same" in rep.stdout})
         r["nights"] = nights
+        with open(os.path.join(self.out, "guard.log"), errors="replace") as f:
+            r["simulated_world"] = [ln.split("simulated world: ", 1)[1].strip() for ln in f
+                                    if "patrol frames," in ln]
         r["pass"] = bool(nights and all(x["took_off"] > 0 and x["docked"] > 0 and x["replay_same"]
                                         and x["landed_away"] == 0 and x["docking_abandoned"] == 0
                                         for x in nights)
@@ -406,7 +422,7 @@ def main():
     ap.add_argument("--guard", default=os.path.join(m.REPO, "target", "release", "guard"))
     ap.add_argument("--out", default=os.path.join(m.REPO, "out", "px4-night"))
     ap.add_argument("--speed", type=float, default=2.0,
-                    help="PX4's speed factor (tag landings hold at 1-2; at 4 the camera's frames are too few)")
+                    help="PX4's speed factor (the tag camera's frames are capped by simulated time; 4 has flown a whole night)")
     ap.add_argument("--night-h", type=float, default=1.0)
     ap.add_argument("--day-h", type=float, default=0.1)
     ap.add_argument("--nights", type=int, default=1)
@@ -420,13 +436,18 @@ def main():
     ap.add_argument("--start-soc", type=float, default=1.0)
     ap.add_argument("--contact-m", type=float, default=0.25)
     ap.add_argument("--contact-mohm", type=float, default=21.0)
+    ap.add_argument("--scenario", help="the service's scenario ([farm] scenario)")
+    ap.add_argument("--deer-seed", type=int,
+                    help="a hardware-in-the-loop twin: the twin's deer of this seed in the patrol camera ([sim] deer_seed)")
+    ap.add_argument("--deer-date", default="2025-07-01", help="the twin's night the deer come from")
     a = ap.parse_args()
     if not a.rootfs:
         print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)")
         return 0
     os.makedirs(a.out, exist_ok=True)
     r = {"speed": a.speed, "night_h": a.night_h, "day_h": a.day_h, "nights": a.nights, "drones": a.drones,
-         "sim_camera": a.sim_camera, "flight_min": a.flight_min, "start_soc": a.start_soc}
+         "sim_camera": a.sim_camera, "flight_min": a.flight_min, "start_soc": a.start_soc,
+         "scenario": a.scenario, "deer_seed": a.deer_seed, "deer_date": a.deer_date}
     drones = [Drone(a, i, a.out if a.drones == 1 else os.path.join(a.out, f"drone-{i + 1}"))
               for i in range(a.drones)]
     try:
