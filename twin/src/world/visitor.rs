@@ -85,20 +85,7 @@ impl World<'_> {
         out
     }
 
-    /// Deer in the field now.
-    pub fn deer_in_field(&self) -> usize {
-        let mut buf = Vec::new();
-        self.herds
-            .iter()
-            .map(|h| {
-                h.deer(self.now, &mut buf);
-                buf.len()
-            })
-            .sum()
-    }
-
-    /// Herds that have fled a drone or the visitor so far (each flight
-    /// once).
+    /// Times a herd has fled a drone or the visitor so far.
     pub fn scares(&self) -> u32 {
         self.herds.iter().map(|h| h.scares).sum()
     }
