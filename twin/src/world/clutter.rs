@@ -96,9 +96,20 @@ impl Clutter {
         }
     }
 
-    /// The chance a piece in view is taken for a deer in light `l`.
-    pub(super) fn chance(&self, l: Light) -> f64 {
-        self.chance[light_index(l)]
+    /// The false positives of a frame from `cam` in light `l`: each piece
+    /// in view and within reach taken for a deer with its chance.
+    pub(super) fn detections(
+        &self,
+        m: &crate::scenario::SensingModel,
+        cam: &Camera,
+        l: Light,
+        rng: &mut Rand,
+        out: &mut Vec<guard_core::mission::Detection>,
+    ) {
+        if !self.at.is_empty() {
+            let chance = self.chance[light_index(l)];
+            sensing::clutter_detections(m, cam, l, &self.at, chance, rng, out);
+        }
     }
 
     /// The seconds from now until a drone at ground point `p` moving at
@@ -208,29 +219,6 @@ impl World<'_> {
         }
         self.drones[d].clutter_frames = false;
         self.watch_clutter(d);
-    }
-
-    /// The clutter's false positives in drone `d`'s frame from `cam`.
-    pub(super) fn clutter_in_frame(
-        &mut self,
-        d: usize,
-        cam: &Camera,
-        l: Light,
-        out: &mut Vec<guard_core::mission::Detection>,
-    ) {
-        if self.clutter.at.is_empty() {
-            return;
-        }
-        let chance = self.clutter.chance(l);
-        sensing::clutter_detections(
-            &self.sc.sensing,
-            cam,
-            l,
-            &self.clutter.at,
-            chance,
-            &mut self.drones[d].sensing,
-            out,
-        );
     }
 }
 

@@ -241,7 +241,13 @@ impl World<'_> {
             }
             let deer_boxes = dets.len();
             if self.sc.sensing.clutter_per_ha > 0.0 {
-                self.clutter_in_frame(d, &cam, l, &mut dets);
+                self.clutter.detections(
+                    &self.sc.sensing,
+                    &cam,
+                    l,
+                    &mut self.drones[d].sensing,
+                    &mut dets,
+                );
             } else if self.drones[d].sensing.chance(fp_rate) {
                 dets.push(sensing::false_positive(&cam, &mut self.drones[d].sensing));
             }
@@ -285,14 +291,12 @@ impl World<'_> {
             let Some(p) = self.herds[h].position(now) else {
                 continue;
             };
-            let airborne = (0..self.drones.len())
+            let mut airborne = (0..self.drones.len())
                 .filter(|&d| self.drones[d].motion != VMotion::Ground)
                 .map(|d| (self.position(d, now), self.drones[d].deterrent))
                 .chain(self.visitor_in_air());
-            let near = airborne
-                .filter(|(q, _)| DVec3::new(p.x, p.y, 0.0).distance(*q) <= fid)
-                .collect::<Vec<_>>();
-            if let Some(&(q, deterrent)) = near.first() {
+            let near = airborne.find(|(q, _)| DVec3::new(p.x, p.y, 0.0).distance(*q) <= fid);
+            if let Some((q, deterrent)) = near {
                 self.herds[h].last_check = now;
                 let pr = deer::flee_probability(&self.sc.deer, self.herds[h].scares, deterrent);
                 if self.behaviour_rng.chance(pr) {

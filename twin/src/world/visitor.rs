@@ -69,18 +69,8 @@ impl World<'_> {
         }
         let mut out = Vec::new();
         sensing::frame_detections(&self.sc.sensing, cam, l, &deer, &mut v.sensing, &mut out);
-        if self.sc.sensing.clutter_per_ha > 0.0 {
-            let chance = self.clutter.chance(l);
-            sensing::clutter_detections(
-                &self.sc.sensing,
-                cam,
-                l,
-                &self.clutter.at,
-                chance,
-                &mut v.sensing,
-                &mut out,
-            );
-        }
+        self.clutter
+            .detections(&self.sc.sensing, cam, l, &mut v.sensing, &mut out);
         self.visitor = Some(v);
         out
     }
