@@ -404,6 +404,12 @@ struct FlyCmd {
     /// scenario's season).
     #[arg(long, value_name = "DATE", default_value = "2025-07-01")]
     sim_deer_date: String,
+    /// With --sim-deer: frames with a deer in view are rendered from the
+    /// simulator's true pose and run through the detector (--model), not
+    /// drawn from the sensing table; as many as this machine can draw and
+    /// detect, up to the scenario's frame rate.
+    #[arg(long, requires = "sim_deer")]
+    sim_deer_render: bool,
     /// With --sim-camera: write each step of the landing's servo to the
     /// log (for tuning it from a flight).
     #[arg(long, requires = "sim_camera")]
@@ -680,6 +686,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     camera_size: c.camera_size,
                     sim_camera: c.sim_camera,
                     sim_deer: c.sim_deer.map(|s| (s, c.sim_deer_date.clone())),
+                    sim_deer_render: c.sim_deer_render,
                     landing_trace: c.landing_trace,
                     fps: c.fps,
                     model,

@@ -12,7 +12,6 @@
 
 use crate::files::write_file;
 use anyhow::{Context, Result, bail};
-use guard_core::camera::Camera;
 use guard_core::farm::Farm;
 use guard_core::time::{Date, Duration};
 use guard_core::vision::Detection;
@@ -203,16 +202,7 @@ pub fn run(farm: &Farm, a: &ClosedLoopArgs) -> Result<()> {
         failure.clone(),
     );
     let detect = move |m: &guard_twin::CameraMoment| -> Vec<Detection> {
-        let cam = Camera::new(intr, &m.pose);
-        let margin = 16.0;
-        let in_view = m.deer.iter().any(|d| {
-            cam.project(glam::DVec3::new(d.position_m[0], d.position_m[1], 0.6))
-                .is_some_and(|(px, _)| {
-                    (-margin..f64::from(intr.width_px) + margin).contains(&px[0])
-                        && (-margin..f64::from(intr.height_px) + margin).contains(&px[1])
-                })
-        });
-        if !m.deer.is_empty() && !in_view {
+        if !m.deer.is_empty() && !crate::twin_camera::any_deer_in_view(intr, m) {
             cw.borrow_mut().2 += 1;
             return Vec::new();
         }

@@ -85,6 +85,9 @@ pub struct FlyArgs {
     /// A hardware-in-the-loop twin against PX4 SITL: the twin's deer of
     /// this seed and night (YYYY-MM-DD) in the patrol camera.
     pub sim_deer: Option<(u64, String)>,
+    /// With `sim_deer`: frames with a deer in view rendered and run
+    /// through `model`, not drawn from the sensing table.
+    pub sim_deer_render: bool,
     /// Each step of the landing's servo in the log.
     pub landing_trace: bool,
     /// Frames a second.
@@ -620,12 +623,32 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
             let date: guard_core::time::Date = date
                 .parse()
                 .map_err(|e| anyhow::anyhow!("--sim-deer-date {date}: {e}"))?;
-            let w = crate::sim_world::TwinWorld::new(farm, &sc, *seed, date)?;
+            let mut w = crate::sim_world::TwinWorld::new(farm, &sc, *seed, date)?;
             // The world's frames feed the detector's watchdog.
             mission_cfg.require_detector = true;
-            eprintln!(
-                "simulated world: the twin's deer of {date} (seed {seed}) in the patrol camera, seen from PX4 SITL's truth through the scenario's sensing table"
-            );
+            if a.sim_deer_render {
+                let (threshold, _) = crate::detect_cmd::thresholds(
+                    &a.model,
+                    None,
+                    mission_cfg.confidence_threshold,
+                )?;
+                // As with a camera: the core keeps what the detector kept.
+                mission_cfg.confidence_threshold = threshold.lowest();
+                let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
+                let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
+                    .with_context(|| format!("--model {}", a.model.display()))?;
+                eprintln!(
+                    "simulated world: the twin's deer of {date} (seed {seed}) rendered into the patrol camera from PX4 SITL's truth, detector {} (input {} px, threshold {threshold}); clutter from the scenario's sensing table",
+                    a.model.display(),
+                    det.input_side()
+                );
+                let r = crate::sim_patrol::PatrolRenderer::spawn(farm, sc.mission.camera, det)?;
+                w = w.with_renderer(r);
+            } else {
+                eprintln!(
+                    "simulated world: the twin's deer of {date} (seed {seed}) in the patrol camera, seen from PX4 SITL's truth through the scenario's sensing table"
+                );
+            }
             Some(w)
         }
         None => None,
@@ -738,6 +761,13 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
             w.frames.1,
             w.scares()
         );
+        let (drawn, found, ms) = w.rendered;
+        if a.sim_deer_render {
+            eprintln!(
+                "simulated world: {drawn} frames with deer in view rendered, the detector found something in {found}; {:.0} ms a frame to draw and detect",
+                ms / drawn.max(1) as f64
+            );
+        }
     }
     if let (Some(r), Some(path)) = (watch.record.take(), &a.record) {
         match r.finish() {

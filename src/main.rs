@@ -24,6 +24,7 @@ mod season_cmd;
 mod serve_cmd;
 mod service_config;
 mod sim_camera;
+mod sim_patrol;
 mod sim_world;
 mod station;
 mod svg;

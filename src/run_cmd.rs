@@ -426,6 +426,7 @@ fn fly_args(
             .sim
             .as_ref()
             .and_then(|s| s.deer_seed.map(|seed| (seed, s.deer_date.clone()))),
+        sim_deer_render: c.sim.as_ref().is_some_and(|s| s.deer_render),
         landing_trace: false,
         fps: c.camera.fps.unwrap_or(4.0),
         model,

@@ -209,6 +209,10 @@ pub struct SimSection {
     /// ... on the twin's night of this date (YYYY-MM-DD).
     #[serde(default = "deer_date")]
     pub deer_date: String,
+    /// ... rendered into the patrol camera and run through the detector
+    /// (`guard fly --sim-deer-render`).
+    #[serde(default)]
+    pub deer_render: bool,
 }
 
 fn deer_date() -> String {

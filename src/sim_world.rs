@@ -6,11 +6,17 @@
 //! core decides, the twin supplies the world. The world's night is the
 //! twin's night of `date`, started when the flight starts.
 //!
+//! With a [`PatrolRenderer`] (`--sim-deer-render`), a frame with a deer in
+//! view is drawn in pixels and run through the detector instead
+//! ([`crate::sim_patrol`]); frames without one give the clutter's false
+//! positives at once.
+//!
 //! Never for a real flight: nothing here flies anything, and the truth is
 //! used for the world alone (the mission gets PX4's estimate).
 
+use crate::sim_patrol::PatrolRenderer;
 use anyhow::{Context, Result};
-use guard_adapters::flight::SimWorld;
+use guard_adapters::flight::{SimFrame, SimWorld};
 use guard_adapters::px4::vehicle::TruePose;
 use guard_core::camera::{Camera, CameraPose, Intrinsics};
 use guard_core::farm::Farm;
@@ -31,6 +37,11 @@ pub struct TwinWorld<'a> {
     pitch_rad: f64,
     /// Frames made, and those with deer or clutter in them.
     pub frames: (u64, u64),
+    /// Draws the frames with deer in view, when given.
+    renderer: Option<PatrolRenderer>,
+    /// Frames drawn, those in which the detector found something, and the
+    /// wall milliseconds they took in all.
+    pub rendered: (u64, u64, f64),
 }
 
 impl<'a> TwinWorld<'a> {
@@ -69,7 +80,22 @@ impl<'a> TwinWorld<'a> {
             camera: sc.mission.camera,
             pitch_rad: sc.mission.camera_pitch_deg.to_radians(),
             frames: (0, 0),
+            renderer: None,
+            rendered: (0, 0, 0.0),
         })
+    }
+
+    /// Frames with deer in view drawn by `r` and run through its detector.
+    pub fn with_renderer(mut self, r: PatrolRenderer) -> Self {
+        self.renderer = Some(r);
+        self
+    }
+
+    /// A frame made: counted, and given to the flight.
+    fn made(&mut self, taken: Timestamp, detections: Vec<Detection>) -> SimFrame {
+        self.frames.0 += 1;
+        self.frames.1 += u64::from(!detections.is_empty());
+        SimFrame { taken, detections }
     }
 
     /// Herds scared off so far.
@@ -84,7 +110,7 @@ impl SimWorld for TwinWorld<'_> {
         now: Timestamp,
         truth: &TruePose,
         deterrent: bool,
-    ) -> Option<Vec<Detection>> {
+    ) -> Option<Result<SimFrame, String>> {
         let offset = *self.offset.get_or_insert_with(|| {
             let dusk = self.world.patrol_window().map_or(now, |w| w.0);
             dusk.since(now)
@@ -94,21 +120,39 @@ impl SimWorld for TwinWorld<'_> {
             self.world.run_until(world_now);
         }
         self.world.set_visitor(truth.position_m, deterrent);
+        if let Some(r) = &mut self.renderer {
+            match r.poll() {
+                Some(Ok(f)) => {
+                    self.rendered.0 += 1;
+                    self.rendered.1 += u64::from(f.deer_boxes > 0);
+                    self.rendered.2 += f.took_ms;
+                    return Some(Ok(self.made(f.taken, f.detections)));
+                }
+                Some(Err(e)) => return Some(Err(e)),
+                // The camera waits for the detector.
+                None if r.busy() => return None,
+                None => {}
+            }
+        }
         if now < self.next {
             return None;
         }
         self.next = now.max(self.next) + self.period;
-        let cam = Camera::new(
-            self.camera,
-            &CameraPose {
-                position_m: truth.position_m.to_array(),
-                yaw_rad: truth.yaw_rad,
-                pitch_rad: self.pitch_rad,
-            },
-        );
-        let detections = self.world.visitor_frame(&cam);
-        self.frames.0 += 1;
-        self.frames.1 += u64::from(!detections.is_empty());
-        Some(detections)
+        let pose = CameraPose {
+            position_m: truth.position_m.to_array(),
+            yaw_rad: truth.yaw_rad,
+            pitch_rad: self.pitch_rad,
+        };
+        let cam = Camera::new(self.camera, &pose);
+        let Some(r) = &mut self.renderer else {
+            let detections = self.world.visitor_frame(&cam);
+            return Some(Ok(self.made(now, detections)));
+        };
+        let view = self.world.visitor_view(&cam, pose)?;
+        if r.worth_drawing(&view) {
+            r.request(now, view);
+            return None;
+        }
+        Some(Ok(self.made(now, view.clutter)))
     }
 }

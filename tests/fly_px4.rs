@@ -552,6 +552,8 @@ fn a_hardware_in_the_loop_twin_sends_the_drone_at_the_twins_deer() {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("{summary}"));
     assert!(frames > 100, "{summary}");
+    // Without --sim-deer-render no frame is drawn.
+    assert!(!err.contains("frames with deer in view rendered"), "{err}");
     assert_eq!(
         sim_report(&report)["takeovers"],
         serde_json::json!([]),
@@ -577,6 +579,75 @@ fn a_hardware_in_the_loop_twin_sends_the_drone_at_the_twins_deer() {
             .contains("--sim-deer makes the patrol camera's frames"),
         "{}",
         String::from_utf8_lossy(&refused.stderr)
+    );
+}
+
+#[test]
+fn a_hardware_in_the_loop_twin_renders_its_deer_for_the_detector() {
+    // The same world with its deer drawn in pixels from the vehicle's
+    // truth and run through the patrol detector: at 2x, so that this
+    // machine's frames (a fifth of a second each) come often enough.
+    let Some(py) = python() else { return };
+    let dir = common::tempdir("fly-sim-deer-render");
+    let report = dir.join("vehicle.json");
+    let port = free_port();
+    let _sim = sim(
+        &py,
+        port,
+        &["--speed", "2", "--report", &report.to_string_lossy()],
+    );
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let scenario = dir.join("many-deer.toml");
+    std::fs::write(&scenario, "[deer]\nvisits_per_night = 20.0\n").expect("scenario");
+    let log = dir.join("events.jsonl");
+    let out = fly(
+        port,
+        &[
+            "--laps",
+            "1",
+            "--no-signing",
+            "--window-h",
+            "1",
+            "--time-scale",
+            "2",
+            "--scenario",
+            &scenario.to_string_lossy(),
+            "--sim-deer",
+            "3",
+            "--sim-deer-render",
+            "--log",
+            &log.to_string_lossy(),
+        ],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "guard fly failed:\n{err}");
+    assert!(
+        err.contains("rendered into the patrol camera from PX4 SITL's truth, detector"),
+        "{err}"
+    );
+    // "simulated world: N frames with deer in view rendered, the detector
+    // found something in M; ..."
+    let summary = err
+        .lines()
+        .find(|l| l.contains("frames with deer in view rendered"))
+        .unwrap_or_else(|| panic!("no rendering summary:\n{err}"));
+    let words: Vec<&str> = summary.split_whitespace().collect();
+    let drawn: u64 = words[2].parse().unwrap_or_else(|_| panic!("{summary}"));
+    let found: u64 = words[14]
+        .trim_end_matches(';')
+        .parse()
+        .unwrap_or_else(|_| panic!("{summary}"));
+    assert!(drawn >= 10, "{summary}");
+    assert!(found >= 1 && found <= drawn, "{summary}");
+    let kinds: Vec<String> = events_in(&log)
+        .iter()
+        .filter_map(|e| e["event"].as_str().map(str::to_string))
+        .collect();
+    assert!(kinds.iter().any(|x| x == "docked"), "{kinds:?}\n{err}");
+    assert_eq!(
+        sim_report(&report)["takeovers"],
+        serde_json::json!([]),
+        "{err}"
     );
 }
 

@@ -27,8 +27,9 @@ each night's record replays to the same commands.
 With --deer-seed the night is a hardware-in-the-loop twin: the twin's
 deer come in, graze and flee from the vehicle where SIH truly flies it,
 and the patrol camera sees them through the scenario's sensing table
-(--scenario) from SIH's truth; the report adds the deer confirmed, the
-deterrence flights, and the herds scared off.
+(--scenario) from SIH's truth (with --deer-render, frames with a deer in
+view are rendered and run through the detector); the report adds the deer
+confirmed, the deterrence flights, and the herds scared off.
 
 With --drones 2 there are two PX4 instances (PX4's `-i 1` on its own
 ports, MAVLink system 2, home on the second dock), each with its own
@@ -293,6 +294,8 @@ class Drone:
         with open(self.cfg, "w") as f:
             scenario = f'scenario = "{os.path.abspath(a.scenario)}"\n' if a.scenario else ""
             deer = f"deer_seed = {a.deer_seed}\ndeer_date = \"{a.deer_date}\"\n" if a.deer_seed is not None else ""
+            if a.deer_seed is not None and a.deer_render:
+                deer += "deer_render = true\n"
             f.write(f"""[farm]
 map = "{m.FARM}"
 drone = {self.i + 1}
@@ -385,7 +388,7 @@ day_h = {a.day_h}
         r["nights"] = nights
         with open(os.path.join(self.out, "guard.log"), errors="replace") as f:
             r["simulated_world"] = [ln.split("simulated world: ", 1)[1].strip() for ln in f
-                                    if "patrol frames," in ln]
+                                    if "patrol frames," in ln or "in view rendered" in ln]
         r["pass"] = bool(nights and all(x["took_off"] > 0 and x["docked"] > 0 and x["replay_same"]
                                         and x["landed_away"] == 0 and x["docking_abandoned"] == 0
                                         for x in nights)
@@ -440,6 +443,8 @@ def main():
     ap.add_argument("--deer-seed", type=int,
                     help="a hardware-in-the-loop twin: the twin's deer of this seed in the patrol camera ([sim] deer_seed)")
     ap.add_argument("--deer-date", default="2025-07-01", help="the twin's night the deer come from")
+    ap.add_argument("--deer-render", action="store_true",
+                    help="with --deer-seed: the deer rendered into the patrol camera and run through the detector ([sim] deer_render)")
     a = ap.parse_args()
     if not a.rootfs:
         print("skipped: PX4_SITL_ROOTFS is not set (scripts/px4/px4_sitl_build.sh builds PX4 SITL)")
@@ -447,7 +452,8 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     r = {"speed": a.speed, "night_h": a.night_h, "day_h": a.day_h, "nights": a.nights, "drones": a.drones,
          "sim_camera": a.sim_camera, "flight_min": a.flight_min, "start_soc": a.start_soc,
-         "scenario": a.scenario, "deer_seed": a.deer_seed, "deer_date": a.deer_date}
+         "scenario": a.scenario, "deer_seed": a.deer_seed, "deer_date": a.deer_date,
+         "deer_render": a.deer_render}
     drones = [Drone(a, i, a.out if a.drones == 1 else os.path.join(a.out, f"drone-{i + 1}"))
               for i in range(a.drones)]
     try:

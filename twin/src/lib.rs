@@ -29,5 +29,6 @@ pub use policy::{ExternalPolicy, Ledger, PolicyKind, PolicySpec, RewardWeights, 
 pub use scenario::{Scenario, ScenarioError};
 pub use season::{Season, SeasonError, run_season};
 pub use world::{
-    CameraDetector, CameraMoment, CameraTap, ClutterSummary, MomentDeer, RunConfig, World,
+    CameraDetector, CameraMoment, CameraTap, ClutterSummary, MomentDeer, RunConfig, VisitorView,
+    World,
 };

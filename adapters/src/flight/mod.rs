@@ -100,13 +100,23 @@ pub trait TagCamera {
 pub trait SimWorld {
     /// The world at mission time `now` with the vehicle truly at `truth`,
     /// its deterrent on or off: a patrol frame's detections when one is
-    /// due, in the mission's camera pixels.
+    /// ready (taken now, or earlier where the frame was drawn and run
+    /// through a detector meanwhile), or why a frame failed.
     fn look(
         &mut self,
         now: Timestamp,
         truth: &TruePose,
         deterrent: bool,
-    ) -> Option<Vec<guard_core::vision::Detection>>;
+    ) -> Option<Result<SimFrame, String>>;
+}
+
+/// A patrol frame of a [`SimWorld`].
+#[derive(Debug, Clone)]
+pub struct SimFrame {
+    /// When it was taken, mission time.
+    pub taken: Timestamp,
+    /// What was found, in the mission's camera pixels.
+    pub detections: Vec<guard_core::vision::Detection>,
 }
 
 /// What the tag camera saw in one frame.
@@ -534,24 +544,32 @@ pub fn fly(
                 if let Some(w) = sim_world.as_deref_mut()
                     && !cfg.dry_run
                     && let Some(t) = vehicle.true_pose()
-                    && let Some(detections) = w.look(now, &t, deterrent)
+                    && let Some(seen) = w.look(now, &t, deterrent)
                 {
-                    frames_seen += 1;
                     busy = true;
-                    if let Some(pose) = poses.camera_at(now, camera_pitch_deg) {
-                        if !detections.is_empty() {
-                            note(
-                                watch,
-                                now,
-                                &format!("simulated world: {} deer detection(s)", detections.len()),
-                            );
+                    match seen {
+                        Ok(SimFrame { taken, detections }) => {
+                            frames_seen += 1;
+                            if let Some(pose) = poses.camera_at(taken, camera_pitch_deg) {
+                                if !detections.is_empty() {
+                                    note(
+                                        watch,
+                                        now,
+                                        &format!(
+                                            "simulated world: {} deer detection(s)",
+                                            detections.len()
+                                        ),
+                                    );
+                                }
+                                let frame = Frame {
+                                    taken_at: taken,
+                                    camera: pose,
+                                    detections,
+                                };
+                                mission.handle_input(now, Input::Frame(frame));
+                            }
                         }
-                        let frame = Frame {
-                            taken_at: now,
-                            camera: pose,
-                            detections,
-                        };
-                        mission.handle_input(now, Input::Frame(frame));
+                        Err(e) => note(watch, now, &format!("simulated world: {e}")),
                     }
                 }
                 // The tag camera, while a precision landing wants the tag.

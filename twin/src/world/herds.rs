@@ -209,25 +209,7 @@ impl World<'_> {
                 let mut buf = std::mem::take(&mut self.deer_buf);
                 self.herds[h].deer(now, &mut buf);
                 if let Some(m) = &mut moment {
-                    let herd = &self.herds[h];
-                    let (moving, dir) = match herd.motion {
-                        Motion::Moving { from, to, .. } => (true, Some(to - from)),
-                        _ => (false, None),
-                    };
-                    for (k, p) in buf.iter().enumerate() {
-                        // Grazing deer face every way; a fixed spread per
-                        // deer keeps replays deterministic.
-                        let heading = dir.map_or(h as f64 * 2.39 + k as f64 * 1.7, |v| {
-                            v.y.atan2(v.x) + (k as f64 * 0.37).sin() * 0.3
-                        });
-                        m.deer.push(MomentDeer {
-                            position_m: p.to_array(),
-                            heading_rad: heading,
-                            moving,
-                            fleeing: herd.fleeing,
-                            herd: h,
-                        });
-                    }
+                    MomentDeer::of_herd(&self.herds[h], h, &buf, &mut m.deer);
                 }
                 sensing::frame_detections(
                     &self.sc.sensing,

@@ -16,6 +16,7 @@ mod visitor;
 
 pub use moment::{CameraDetector, CameraMoment, CameraTap, MomentDeer};
 pub use outcome::{ClutterSummary, Outcome};
+pub use visitor::VisitorView;
 
 use autopilot::{Delayed, Fc};
 use clutter::Clutter;

@@ -3,7 +3,9 @@
 //! loop, and the callbacks that are given it. Plain data; nothing here
 //! draws pixels or runs the world.
 
+use crate::deer::{Herd, Motion};
 use crate::sensing;
+use glam::DVec2;
 use guard_core::camera::{Camera, CameraPose};
 use guard_core::time::Timestamp;
 
@@ -60,6 +62,31 @@ pub struct MomentDeer {
     pub fleeing: bool,
     /// Its herd.
     pub herd: usize,
+}
+
+impl MomentDeer {
+    /// Herd `h`'s deer standing at `at` (as [`Herd::deer`] gives them), for
+    /// a moment's `out`.
+    pub(super) fn of_herd(herd: &Herd, h: usize, at: &[DVec2], out: &mut Vec<MomentDeer>) {
+        let (moving, dir) = match herd.motion {
+            Motion::Moving { from, to, .. } => (true, Some(to - from)),
+            _ => (false, None),
+        };
+        for (k, p) in at.iter().enumerate() {
+            // Grazing deer face every way; a fixed spread per deer keeps
+            // replays deterministic.
+            let heading = dir.map_or(h as f64 * 2.39 + k as f64 * 1.7, |v| {
+                v.y.atan2(v.x) + (k as f64 * 0.37).sin() * 0.3
+            });
+            out.push(MomentDeer {
+                position_m: p.to_array(),
+                heading_rad: heading,
+                moving,
+                fleeing: herd.fleeing,
+                herd: h,
+            });
+        }
+    }
 }
 
 /// A callback given every camera frame of a run.

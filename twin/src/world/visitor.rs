@@ -5,10 +5,11 @@
 //! deer and clutter. The world never moves it, charges it or referees it.
 
 use super::World;
+use super::moment::{CameraMoment, MomentDeer};
 use crate::rng::{Rand, Stream};
 use crate::sensing;
 use glam::{DVec2, DVec3};
-use guard_core::camera::Camera;
+use guard_core::camera::{Camera, CameraPose};
 use guard_core::mission::Detection;
 
 /// The visitor's state.
@@ -20,6 +21,16 @@ pub(super) struct Visitor {
     deterrent: bool,
     /// Its camera's detection draws.
     sensing: Rand,
+}
+
+/// The visitor's patrol frame before a renderer draws it
+/// ([`World::visitor_view`]).
+#[derive(Debug, Clone)]
+pub struct VisitorView {
+    /// The camera's true pose, the light and every deer in the field.
+    pub moment: CameraMoment,
+    /// The clutter's false positives in this frame, in the camera's pixels.
+    pub clutter: Vec<Detection>,
 }
 
 /// Above this, metres, the visitor is in the air (deer heed it).
@@ -73,6 +84,29 @@ impl World<'_> {
             .detections(&self.sc.sensing, cam, l, &mut v.sensing, &mut out);
         self.visitor = Some(v);
         out
+    }
+
+    /// What the visitor's patrol camera `cam` (its true pose, `pose`) has
+    /// in front of it now, for a renderer and a real detector in place of
+    /// the table: every deer in the field as it stands, the light, and the
+    /// clutter's false positives, which no renderer draws, by the table's
+    /// chance. `None` before [`World::set_visitor`].
+    pub fn visitor_view(&mut self, cam: &Camera, pose: CameraPose) -> Option<VisitorView> {
+        let mut v = self.visitor.take()?;
+        let now = self.now;
+        let (dusk, dawn) = self.night.map_or((now, now), |n| (n.1, n.2));
+        let l = sensing::light(&self.sc.sensing, now, dusk, dawn);
+        let mut moment = CameraMoment::empty(now, 0, cam, pose, l);
+        let mut buf = Vec::new();
+        for (h, herd) in self.herds.iter().enumerate() {
+            herd.deer(now, &mut buf);
+            MomentDeer::of_herd(herd, h, &buf, &mut moment.deer);
+        }
+        let mut clutter = Vec::new();
+        self.clutter
+            .detections(&self.sc.sensing, cam, l, &mut v.sensing, &mut clutter);
+        self.visitor = Some(v);
+        Some(VisitorView { moment, clutter })
     }
 
     /// Times a herd has fled a drone or the visitor so far.
