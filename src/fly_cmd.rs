@@ -755,11 +755,10 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
         &mut watch,
     );
     if let Some(w) = &sim_world {
+        let (came, scared, deer_min, kg) = w.summary();
         eprintln!(
-            "simulated world: {} patrol frames, {} with detections; {} herd(s) scared off",
-            w.frames.0,
-            w.frames.1,
-            w.scares()
+            "simulated world: {} patrol frames, {} with detections; {came} herd(s) came in, {scared} scared off; {deer_min:.0} deer-minutes in the field, {kg:.1} kg of crop eaten",
+            w.frames.0, w.frames.1,
         );
         let (drawn, found, ms) = w.rendered;
         if a.sim_deer_render {

@@ -98,9 +98,16 @@ impl<'a> TwinWorld<'a> {
         SimFrame { taken, detections }
     }
 
-    /// Herds scared off so far.
-    pub fn scares(&self) -> u32 {
-        self.world.scares()
+    /// The world so far: herds come in, herds scared off, deer-minutes in
+    /// the field and the crop they ate (kg).
+    pub fn summary(&self) -> (usize, u32, f64, f64) {
+        let l = self.world.ledger();
+        (
+            self.world.herds_come_in(),
+            self.world.scares(),
+            l.deer_minutes,
+            l.damage_kg,
+        )
     }
 }
 

@@ -109,6 +109,11 @@ impl World<'_> {
         Some(VisitorView { moment, clutter })
     }
 
+    /// Herds that have come into the field so far.
+    pub fn herds_come_in(&self) -> usize {
+        self.incursions.len()
+    }
+
     /// Times a herd has fled a drone or the visitor so far.
     pub fn scares(&self) -> u32 {
         self.herds.iter().map(|h| h.scares).sum()
