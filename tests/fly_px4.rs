@@ -42,8 +42,7 @@ fn flies_a_lap_through_a_refusal_a_link_loss_and_a_low_battery() {
             &dock_arg,
         ],
     );
-    // Give the vehicle's dock a moment to listen.
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    wait_for_dock(dock_port);
     let dir = common::tempdir("fly-lap");
     let log = dir.join("events.jsonl");
     let record = dir.join("flight.mcap");

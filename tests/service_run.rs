@@ -298,7 +298,7 @@ fn two_nights_with_a_kill_by_day_between_them_are_both_flown_and_docked() {
             "400",
         ],
     );
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    wait_for_dock(dock_port);
     let cfg = config(
         &dir,
         &format!("udpin:127.0.0.1:{port}"),
@@ -423,7 +423,7 @@ fn doctor(name: &str, vehicle: &[&str], config_extra: &str) -> Option<(bool, Str
     let mut args = vec!["--dock-port", &dock_arg, "--max-wall-s", "30"];
     args.extend_from_slice(vehicle);
     let _sim = sim(&py, port, &args);
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    wait_for_dock(dock_port);
     let extra = config_extra.replace("DOCK", &format!("tcp:127.0.0.1:{dock_port}"));
     let cfg = config(&dir, &format!("udpin:127.0.0.1:{port}"), &extra);
     let out = common::run_for(&["doctor", &cfg.to_string_lossy()], 60);

@@ -18,6 +18,19 @@ pub fn free_tcp_port() -> u16 {
         .expect("a free port")
 }
 
+/// Waits until the test vehicle's dock listens on `port` (its Python
+/// takes a while to start on a busy machine); gives up after 30 s, and
+/// the flight that follows then says why.
+pub fn wait_for_dock(port: u16) {
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while std::time::Instant::now() < until {
+        if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+}
+
 pub fn free_port() -> u16 {
     std::net::UdpSocket::bind("127.0.0.1:0")
         .and_then(|s| s.local_addr())
@@ -134,7 +147,7 @@ pub fn fly_against(
     ];
     args.extend_from_slice(vehicle);
     let sim = sim(&py, port, &args);
-    std::thread::sleep(std::time::Duration::from_millis(700));
+    wait_for_dock(dock_port);
     let log = dir.join("events.jsonl");
     let (dock_url, log_arg) = (
         format!("tcp:127.0.0.1:{dock_port}"),
