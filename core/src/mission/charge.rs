@@ -64,6 +64,10 @@ pub struct ChargeConfig {
     pub max_takeoff_temperature_c: f64,
     /// Seconds to wait after a charger fault before trying again.
     pub charger_retry_s: f64,
+    /// Seconds the dock may take to start a charge it was asked for; still
+    /// idle after that on good contacts (the command lost, or refused while
+    /// the skids settled), it is asked again.
+    pub charger_start_s: f64,
     /// Contacts that measure more than this are bad: no charge, the
     /// landing is tried again, milliohm (the paper: under 50).
     pub max_contact_mohm: f64,
@@ -77,6 +81,7 @@ impl Default for ChargeConfig {
             takeoff_soc: 0.6,
             max_takeoff_temperature_c: 45.0,
             charger_retry_s: 120.0,
+            charger_start_s: 10.0,
             max_contact_mohm: 50.0,
         }
     }

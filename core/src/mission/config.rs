@@ -193,6 +193,7 @@ impl MissionConfig {
             ("min_sortie_s", self.min_sortie_s),
             ("policy_wait_s", self.policy_wait_s),
             ("charge.charger_retry_s", self.charge.charger_retry_s),
+            ("charge.charger_start_s", self.charge.charger_start_s),
             ("takeoff_retry_s", self.takeoff_retry_s),
             ("takeover.reengage_after_s", self.takeover.reengage_after_s),
             (

@@ -135,11 +135,12 @@ impl<P: Policy> Mission<P> {
         self.start_charge(now);
     }
 
-    pub(super) fn start_charge(&mut self, _now: Timestamp) {
+    pub(super) fn start_charge(&mut self, now: Timestamp) {
         if self.charge.fuse_open() {
             return;
         }
         self.charging_requested = true;
+        self.charge_asked_at = Some(now);
         self.charge_retry_at = None;
         self.events.push_back(Event::ChargeStarted {
             soc: self.charge.soc(),
@@ -147,8 +148,31 @@ impl<P: Policy> Mission<P> {
         self.commands.push_back(Command::StartCharge);
     }
 
+    /// A charge asked for that the dock has not started (it reports idle on
+    /// good contacts `charger_start_s` later) is asked for again: a lost or
+    /// refused command would otherwise keep the drone down all night.
+    fn charge_started_check(&mut self, now: Timestamp, d: &DockStatus) {
+        if d.charger != ChargerState::Idle {
+            self.charge_asked_at = None;
+            return;
+        }
+        let Some(asked) = self.charge_asked_at else {
+            return;
+        };
+        let waited_s = now.since(asked).as_secs_f64();
+        if self.phase == Phase::Docked
+            && self.charging_requested
+            && self.charge.contacts_good(d)
+            && waited_s >= self.charge.config().charger_start_s
+        {
+            self.events.push_back(Event::ChargeNotStarted { waited_s });
+            self.start_charge(now);
+        }
+    }
+
     pub(super) fn on_dock(&mut self, now: Timestamp, d: &DockStatus) {
         self.start_on_dock(now, d);
+        self.charge_started_check(now, d);
         for note in self.charge.on_dock(d) {
             match note {
                 ChargeNote::Complete { ah } => {

@@ -513,6 +513,12 @@ pub enum Event {
         /// State of charge at the start.
         soc: f64,
     },
+    /// The dock was asked to charge and is still idle on good contacts:
+    /// it is asked again.
+    ChargeNotStarted {
+        /// Seconds since it was asked.
+        waited_s: f64,
+    },
     /// Charging finished normally.
     ChargeComplete {
         /// Charge put in, ampere-hours.

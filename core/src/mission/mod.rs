@@ -171,6 +171,8 @@ pub struct Mission<P: Policy = RulePolicy> {
     landing_attempt: u32,
     charge_retry_at: Option<Timestamp>,
     charging_requested: bool,
+    /// When the dock was last asked to charge, until it starts.
+    charge_asked_at: Option<Timestamp>,
     operator_stop: bool,
     /// The operator paused the patrol: the drone hovers at the end of its
     /// segment, and the safety rules are checked again at `pause_check`.
@@ -289,6 +291,7 @@ impl<P: Policy> Mission<P> {
             landing_attempt: 0,
             charge_retry_at: None,
             charging_requested: false,
+            charge_asked_at: None,
             operator_stop: false,
             paused: false,
             pause_check: None,

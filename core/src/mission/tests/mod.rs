@@ -1073,3 +1073,74 @@ fn a_recorded_mission_replays_to_the_same_outputs_and_a_changed_input_is_found()
 
 mod clutter;
 mod startup;
+
+/// Against PX4 SITL the dock emulator ignored a charge asked for while the
+/// skids were still settling on the contacts, and GUARD sat on its pad at
+/// 23 % for the rest of the night. A dock still idle on good contacts
+/// `charger_start_s` after it was asked is asked again.
+#[test]
+fn a_charge_the_dock_did_not_start_is_asked_for_again() {
+    let mut b = Bench::new();
+    b.charger_dead = true;
+    b.run(b.now + Duration::from_secs(600));
+    assert_eq!(b.m.flight_status(), FlightStatus::Patrolling);
+    b.soc = 0.2;
+    b.telemetry_in_flight();
+    b.input(Input::Battery(battery(0.2)));
+    let asks = |b: &Bench| {
+        b.cmds
+            .iter()
+            .filter(|(_, c)| *c == Command::StartCharge)
+            .count()
+    };
+    // Home a second at a time, to be there when the charge is asked for.
+    for _ in 0..300 {
+        if asks(&b) > 0 {
+            break;
+        }
+        b.run(b.now + Duration::from_secs(1));
+    }
+    assert_eq!(b.m.flight_status(), FlightStatus::Docked, "{:#?}", b.log);
+    let first = asks(&b);
+    assert_eq!(first, 1, "{:?}", &b.cmds[b.cmds.len().saturating_sub(4)..]);
+    // Idle a moment after it was asked: the dock may still be starting.
+    b.now = b.now + Duration::from_secs(4);
+    b.input(b.dock(true, ChargerState::Idle));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(asks(&b), first, "asked again too soon");
+    // Open contacts are not the dock's silence: the landing's business.
+    b.now = b.now + Duration::from_secs(10);
+    b.input(b.dock(false, ChargerState::Idle));
+    b.run(b.now + Duration::from_secs(1));
+    assert_eq!(asks(&b), first, "asked again on open contacts");
+    // Still idle on good contacts after charger_start_s: asked again, and
+    // this time the charge goes in and the drone flies.
+    b.charger_dead = false;
+    b.input(b.dock(true, ChargerState::Idle));
+    b.run(b.now + Duration::from_secs(3 * 3600));
+    let at: Vec<Timestamp> = b
+        .cmds
+        .iter()
+        .filter(|(_, c)| *c == Command::StartCharge)
+        .map(|(t, _)| *t)
+        .collect();
+    assert!(at.len() >= 2, "asked once only");
+    let gap = at[1].since(at[0]).as_secs_f64();
+    assert!((10.0..20.0).contains(&gap), "asked again after {gap} s");
+    assert!(
+        b.log
+            .iter()
+            .any(|e| matches!(e, Event::ChargeNotStarted { waited_s } if *waited_s >= 10.0)),
+        "no charge_not_started"
+    );
+    let take_offs = b
+        .log
+        .iter()
+        .filter(|e| matches!(e, Event::TookOff { .. }))
+        .count();
+    assert!(
+        take_offs >= 2,
+        "{:#?}",
+        &b.log[b.log.len().saturating_sub(8)..]
+    );
+}
