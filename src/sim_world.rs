@@ -15,12 +15,11 @@
 //! used for the world alone (the mission gets PX4's estimate).
 
 use crate::sim_patrol::PatrolRenderer;
-use anyhow::{Context, Result};
+use anyhow::Result;
 use guard_adapters::flight::{SimFrame, SimWorld};
 use guard_adapters::px4::vehicle::TruePose;
 use guard_core::camera::{Camera, CameraPose, Intrinsics};
 use guard_core::farm::Farm;
-use guard_core::plan::solvers::SolverKind;
 use guard_core::time::{Date, Duration, Timestamp};
 use guard_core::vision::Detection;
 use guard_twin::{RunConfig, Scenario, World};
@@ -49,11 +48,6 @@ impl<'a> TwinWorld<'a> {
     /// on the night of `date`, drawn with `seed`; the patrol camera is the
     /// scenario's mission camera.
     pub fn new(farm: &'a Farm, sc: &'a Scenario, seed: u64, date: Date) -> Result<TwinWorld<'a>> {
-        // The world flies no drone of its own: its plan is never flown,
-        // so the quickest one does.
-        let mut pc = sc.plan.clone();
-        pc.solver = SolverKind::BackAndForth;
-        let plan = guard_core::plan::plan(farm, &pc).context("planning the farm for the world")?;
         let cfg = RunConfig {
             from: date,
             to: date,
@@ -63,7 +57,7 @@ impl<'a> TwinWorld<'a> {
             keep_log: false,
             record_missions: false,
         };
-        let mut world = World::new(farm, &plan, sc, cfg).map_err(anyhow::Error::msg)?;
+        let mut world = World::without_drones(farm, sc, cfg).map_err(anyhow::Error::msg)?;
         // On to the night's dusk.
         let mut t = world.now();
         while world.patrol_window().is_none() {

@@ -235,6 +235,20 @@ fn key(a: DVec2, b: DVec2) -> [u64; 4] {
     [a.x.to_bits(), a.y.to_bits(), b.x.to_bits(), b.y.to_bits()]
 }
 
+/// The scenario's seeded weather; a weather table is loaded with
+/// [`World::with_weather_table`].
+fn seeded_weather(sc: &Scenario, cfg: &RunConfig) -> Result<WeatherSource, String> {
+    if sc.weather.csv.is_some() {
+        return Err("weather.csv must be loaded with World::with_weather_table".into());
+    }
+    Ok(WeatherSource::Seeded {
+        m: sc.weather.clone(),
+        rng: Rand::new(cfg.seed, Stream::Weather.id(0)),
+        wind: sc.weather.wind_mean_mps,
+        raining: false,
+    })
+}
+
 impl<'a> World<'a> {
     /// A world for `farm` flying `plan` (ignored without drones).
     pub fn new(
@@ -243,24 +257,20 @@ impl<'a> World<'a> {
         sc: &'a Scenario,
         cfg: RunConfig,
     ) -> Result<World<'a>, String> {
-        if cfg.to < cfg.from {
-            return Err(format!(
-                "the season ends ({}) before it starts ({})",
-                cfg.to, cfg.from
-            ));
-        }
-        let weather = match &sc.weather.csv {
-            Some(_) => {
-                return Err("weather.csv must be loaded with World::with_weather_table".into());
-            }
-            None => WeatherSource::Seeded {
-                m: sc.weather.clone(),
-                rng: Rand::new(cfg.seed, Stream::Weather.id(0)),
-                wind: sc.weather.wind_mean_mps,
-                raining: false,
-            },
-        };
-        World::build(farm, plan, sc, cfg, weather)
+        let weather = seeded_weather(sc, &cfg)?;
+        World::build(farm, Some(plan), sc, cfg, weather)
+    }
+
+    /// A world for `farm` with no drones of its own (its deer, weather and
+    /// clutter, for a visitor to fly in: a hardware-in-the-loop twin).
+    pub fn without_drones(
+        farm: &'a Farm,
+        sc: &'a Scenario,
+        mut cfg: RunConfig,
+    ) -> Result<World<'a>, String> {
+        cfg.with_drones = false;
+        let weather = seeded_weather(sc, &cfg)?;
+        World::build(farm, None, sc, cfg, weather)
     }
 
     /// Calls `tap` with every camera frame the sensing model takes (what
@@ -351,20 +361,26 @@ impl<'a> World<'a> {
         cfg: RunConfig,
         table: Vec<(Timestamp, guard_core::mission::Weather)>,
     ) -> Result<World<'a>, String> {
-        World::build(farm, plan, sc, cfg, WeatherSource::Table(table))
+        World::build(farm, Some(plan), sc, cfg, WeatherSource::Table(table))
     }
 
     fn build(
         farm: &'a Farm,
-        plan: &Plan,
+        plan: Option<&Plan>,
         sc: &'a Scenario,
         cfg: RunConfig,
         weather: WeatherSource,
     ) -> Result<World<'a>, String> {
+        if cfg.to < cfg.from {
+            return Err(format!(
+                "the season ends ({}) before it starts ({})",
+                cfg.to, cfg.from
+            ));
+        }
         let start = Timestamp::from_date(cfg.from);
         let end = Timestamp::from_date(cfg.to.succ().succ());
         let mut drones = Vec::new();
-        if cfg.with_drones {
+        if let Some(plan) = plan.filter(|_| cfg.with_drones) {
             for i in 0..plan.drones.len() {
                 let a = Assignment::from_plan(plan, farm, i).ok_or_else(|| {
                     format!("drone {} of the plan has no station on the farm", i + 1)
