@@ -102,7 +102,13 @@ mod tests {
         let removed = rotate(&dir, 2500, &[tonight.as_path()]).expect("rotate");
         let gone: Vec<_> = removed
             .iter()
-            .map(|k| k.path.file_name().unwrap().to_string_lossy().into_owned())
+            .map(|k| {
+                k.path
+                    .file_name()
+                    .expect("a file name")
+                    .to_string_lossy()
+                    .into_owned()
+            })
             .collect();
         assert_eq!(gone, vec!["2026-06-02.mcap", "2026-06-03.mcap"]);
         let left: u64 = list(&dir).expect("list").iter().map(|k| k.bytes).sum();

@@ -111,7 +111,11 @@ fn a_restart_on_its_pad_with_a_low_pack_charges_it_then_flies() {
         .iter()
         .position(|(_, c)| matches!(c, Command::TakeOff { .. }));
     assert!(charge.is_some(), "no charge asked for: {:?}", b.cmds);
-    assert!(takeoff.is_some_and(|t| t > charge.unwrap()), "{:?}", b.cmds);
+    assert!(
+        takeoff.zip(charge).is_some_and(|(t, c)| t > c),
+        "{:?}",
+        b.cmds
+    );
     assert!(
         b.log
             .iter()
