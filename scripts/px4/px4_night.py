@@ -376,7 +376,8 @@ day_h = {a.day_h}
             rep = subprocess.run([binary, "replay", rec], capture_output=True, text=True, cwd=m.REPO)
             nights.append({"log": os.path.basename(log_path), "took_off": n("took_off"), "landed": n("landed"),
                            "docked": n("docked"), "charge_started": n("charge_started"),
-                           "charge_complete": n("charge_complete"), "laps": n("lap_complete"),
+                           "charge_complete": n("charge_complete"),
+                           "charge_not_started": n("charge_not_started"), "laps": n("lap_complete"),
                            "takeovers": n("takeover"), "landed_away": n("landed_away"),
                            "deer_confirmed": n("deer_confirmed"),
                            "deterrence_flights": n("deterrence_started"),
