@@ -206,9 +206,17 @@ impl<P: Policy> Mission<P> {
                 Some(r) if d.contacts_ok => format!("contacts at {r:.0} mOhm"),
                 _ => "contacts open".to_string(),
             };
+            // A hop back onto the pad costs its climb and its descent; a
+            // pack that cannot pay them above the reserve stays down
+            // (against PX4 SITL a hop on PX4's low-battery level flew
+            // into its critical-battery failsafe, which landed it 2.5 m
+            // off the pad).
+            let r = self.cfg.retry_altitude_m;
+            let hop_kj = self.cfg.hover_kw * (r / self.cfg.climb_mps + r / self.cfg.descent_mps);
+            let can_hop = self.charge.can_afford(hop_kj, 0.0);
             if self.charge.contacts_good(d) {
                 self.on_docked(now);
-            } else if self.landing_attempt < self.cfg.landing_attempts {
+            } else if self.landing_attempt < self.cfg.landing_attempts && can_hop {
                 self.landing_attempt += 1;
                 self.events.push_back(Event::Fault {
                     fault: Fault::DockContact,
@@ -230,9 +238,17 @@ impl<P: Policy> Mission<P> {
                 );
             } else {
                 self.phase = Phase::Abandoned;
+                let short = if can_hop {
+                    String::new()
+                } else {
+                    format!(
+                        "; the pack ({:.0} %) cannot pay another hop above its reserve",
+                        100.0 * self.charge.soc()
+                    )
+                };
                 self.events.push_back(Event::Fault {
                     fault: Fault::DockContact,
-                    detail: format!("{why} after {} landings", self.landing_attempt),
+                    detail: format!("{why} after {} landings{short}", self.landing_attempt),
                 });
                 self.events.push_back(Event::DockingAbandoned {
                     attempts: self.landing_attempt,

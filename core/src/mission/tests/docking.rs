@@ -213,3 +213,34 @@ fn a_charge_the_dock_did_not_start_is_asked_for_again() {
         &b.log[b.log.len().saturating_sub(8)..]
     );
 }
+
+/// Against PX4 SITL the tag was lost three times and the drone came down
+/// on the safe spot beside the dock on PX4's low-battery level; the hop
+/// back onto the pad flew into PX4's critical-battery failsafe, which put
+/// it down 2.5 m off the pad. A pack that cannot pay a hop above its
+/// reserve stays where it is, and docking is given up.
+#[test]
+fn no_hop_back_onto_the_pad_on_a_pack_at_its_reserve() {
+    let mut b = Bench::new();
+    b.contacts_fail = 99;
+    b.run(b.now + Duration::from_secs(600));
+    assert_eq!(b.m.flight_status(), FlightStatus::Patrolling);
+    // Home on the reserve itself (a landing that took too long).
+    b.soc = 0.15;
+    b.telemetry_in_flight();
+    b.input(Input::Battery(battery(0.15)));
+    b.run(b.now + Duration::from_secs(1800));
+    assert!(
+        !b.log
+            .iter()
+            .any(|e| matches!(e, Event::LandingRetry { .. })),
+        "hopped on the reserve"
+    );
+    assert!(b.m.docking_abandoned());
+    assert!(
+        b.log.iter().any(|e| matches!(e, Event::Fault { detail, .. }
+            if detail.contains("cannot pay another hop above its reserve"))),
+        "{:#?}",
+        &b.log[b.log.len().saturating_sub(6)..]
+    );
+}
