@@ -251,6 +251,25 @@ pub fn unproven_on_real(model: &Path) -> Result<Option<String>> {
 
 /// Starts the camera and detector when a source is given; without one the
 /// mission flies with its detector watchdog off and sees no deer.
+/// The flight's detector: `--model` at its card's thresholds and tiling.
+/// The detector holds each frame to its light's threshold; the core's
+/// filter (`cfg`) is set to the lowest, so it never drops what the
+/// detector kept.
+fn flight_detector(
+    a: &FlyArgs,
+    cfg: &mut guard_core::mission::MissionConfig,
+) -> Result<(
+    guard_adapters::onnx::Detector,
+    guard_adapters::onnx::Thresholds,
+)> {
+    let (threshold, _) = crate::detect_cmd::thresholds(&a.model, None, cfg.confidence_threshold)?;
+    cfg.confidence_threshold = threshold.lowest();
+    let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
+    let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
+        .with_context(|| format!("--model {}", a.model.display()))?;
+    Ok((det, threshold))
+}
+
 fn start_camera(
     a: &FlyArgs,
     cfg: &mut guard_core::mission::MissionConfig,
@@ -270,13 +289,7 @@ fn start_camera(
         eprintln!("no camera: flying without the detector; no deer will be seen");
         return Ok(None);
     };
-    let (threshold, _) = crate::detect_cmd::thresholds(&a.model, None, cfg.confidence_threshold)?;
-    // The detector holds each frame to its light's threshold; the core's
-    // filter keeps the lower one, so it never drops what the detector kept.
-    cfg.confidence_threshold = threshold.lowest();
-    let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
-    let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
-        .with_context(|| format!("--model {}", a.model.display()))?;
+    let (det, threshold) = flight_detector(a, cfg)?;
     eprintln!(
         "camera: frames from {from} at {} fps, detector {} (input {} px, threshold {threshold}{})",
         a.fps,
@@ -627,16 +640,7 @@ pub fn run(farm: &Farm, a: &FlyArgs) -> Result<FlightEnd> {
             // The world's frames feed the detector's watchdog.
             mission_cfg.require_detector = true;
             if a.sim_deer_render {
-                let (threshold, _) = crate::detect_cmd::thresholds(
-                    &a.model,
-                    None,
-                    mission_cfg.confidence_threshold,
-                )?;
-                // As with a camera: the core keeps what the detector kept.
-                mission_cfg.confidence_threshold = threshold.lowest();
-                let tiles = crate::detect_cmd::tiling(&a.model, crate::detect_cmd::TileArg::Card)?;
-                let det = crate::detect_cmd::load(&a.model, 2, threshold, tiles)
-                    .with_context(|| format!("--model {}", a.model.display()))?;
+                let (det, threshold) = flight_detector(a, &mut mission_cfg)?;
                 eprintln!(
                     "simulated world: the twin's deer of {date} (seed {seed}) rendered into the patrol camera from PX4 SITL's truth, detector {} (input {} px, threshold {threshold}); clutter from the scenario's sensing table",
                     a.model.display(),
