@@ -236,10 +236,38 @@ pub enum FlightError {
     #[error("{0}")]
     LandedAway(String),
     /// Docking was abandoned; only a person can go on.
-    #[error(
-        "docking abandoned: the drone is on the pad, disarmed, not charging; an operator must look at the contacts"
-    )]
-    DockingAbandoned,
+    #[error("docking abandoned: the drone is down {where_}, disarmed, not charging; {then}")]
+    DockingAbandoned {
+        /// Where it is: on the pad, or how far from it.
+        where_: String,
+        /// What a person must do.
+        then: &'static str,
+    },
+}
+
+/// Within this of its pad a drone is on it, m (the dock's guides take
+/// a few centimetres; the safe spot beside it is metres off).
+const ON_PAD_M: f64 = 0.5;
+
+/// What docking given up leaves for a person: a drone on its pad on bad
+/// contacts, or one down beside the dock, where a landing that never
+/// found the tag put it.
+fn docking_abandoned(position_m: Option<[f64; 2]>, pad_m: [f64; 2]) -> FlightError {
+    let off = position_m.map(|p| (p[0] - pad_m[0]).hypot(p[1] - pad_m[1]));
+    match off {
+        Some(d) if d > ON_PAD_M => FlightError::DockingAbandoned {
+            where_: format!("{d:.1} m from its pad"),
+            then: "bring it to the pad and look at the dock's tag and contacts",
+        },
+        Some(_) => FlightError::DockingAbandoned {
+            where_: "on its pad".into(),
+            then: "an operator must look at the contacts",
+        },
+        None => FlightError::DockingAbandoned {
+            where_: "where its last landing ended".into(),
+            then: "an operator must find it and look at the dock's tag and contacts",
+        },
+    }
 }
 
 /// The dock's ArUco dictionary (the pad's tag: `guard render` draws
@@ -705,7 +733,8 @@ pub fn fly(
                             )));
                         }
                         Event::DockingAbandoned { .. } => {
-                            return Err(FlightError::DockingAbandoned);
+                            let v = mission.view();
+                            return Err(docking_abandoned(v.position_m, v.station_m));
                         }
                         _ => {}
                     }
@@ -880,4 +909,21 @@ pub fn fly(
         );
     }
     flown
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn docking_given_up_says_where_the_drone_is() {
+        let beside = docking_abandoned(Some([108.2, 150.1]), [105.0, 150.0]).to_string();
+        assert!(beside.contains("down 3.2 m from its pad"), "{beside}");
+        assert!(beside.contains("bring it to the pad"), "{beside}");
+        let on = docking_abandoned(Some([105.02, 150.0]), [105.0, 150.0]).to_string();
+        assert!(on.contains("down on its pad"), "{on}");
+        assert!(on.contains("look at the contacts"), "{on}");
+        let unknown = docking_abandoned(None, [105.0, 150.0]).to_string();
+        assert!(unknown.contains("where its last landing ended"), "{unknown}");
+    }
 }
