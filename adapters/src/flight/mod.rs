@@ -924,6 +924,9 @@ mod tests {
         assert!(on.contains("down on its pad"), "{on}");
         assert!(on.contains("look at the contacts"), "{on}");
         let unknown = docking_abandoned(None, [105.0, 150.0]).to_string();
-        assert!(unknown.contains("where its last landing ended"), "{unknown}");
+        assert!(
+            unknown.contains("where its last landing ended"),
+            "{unknown}"
+        );
     }
 }

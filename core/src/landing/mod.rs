@@ -14,13 +14,16 @@
 //! placed with the estimate of that moment. The touchdown waits for a fresh
 //! fix and for the fixes' trend to keep the tag within tolerance through
 //! the drop. For autopilots flown by velocity, [`servo`] steers the last
-//! metres. Pure: time comes in with each step; no I/O.
+//! metres. A camera slower or later than the windows were set for
+//! stretches them ([`cadence`]). Pure: time comes in with each step; no I/O.
 
+pub mod cadence;
 pub mod servo;
 
 use glam::{DVec2, DVec3};
 use serde::{Deserialize, Serialize};
 
+pub use cadence::Cadence;
 pub use servo::{ServoCommand, ServoConfig, TagServo};
 
 use std::collections::VecDeque;
@@ -75,7 +78,9 @@ pub struct LandingConfig {
     /// little time to push).
     pub touchdown_mps: f64,
     /// A fix this recent, s, measures the lateral error for the touchdown
-    /// (the camera's offset, free of the GPS estimate's noise).
+    /// (the camera's offset, free of the GPS estimate's noise); stretched
+    /// for a camera slower or later than nominal ([`cadence`]), as the
+    /// fixes' trend is.
     pub fresh_fix_s: f64,
     /// Lateral error allowed for the touchdown, m (inside the dock's 6 cm
     /// envelope, with margin).
@@ -277,7 +282,8 @@ pub struct LandingController {
     /// here).
     alt_m: f64,
     /// The fixes' offsets (tag relative to the vehicle) of the last
-    /// `TREND_S`, with their frames' times, newest last.
+    /// `TREND_S` (stretched by the cadence), with their frames' times,
+    /// newest last.
     offsets: VecDeque<(f64, DVec2)>,
     /// The estimates of the last `RECENT_S`, for placing late fixes.
     recent: VecDeque<(f64, DVec3)>,
@@ -290,6 +296,9 @@ pub struct LandingController {
     lost: bool,
     /// Losses in this attempt.
     losses: u32,
+    /// The camera's cadence: a slow or late one stretches the windows a
+    /// fix is fresh in and a trend is taken over.
+    cadence: Cadence,
 }
 
 impl LandingController {
@@ -311,7 +320,15 @@ impl LandingController {
             height_bias: 0.0,
             lost: false,
             losses: 0,
+            cadence: Cadence::default(),
         }
+    }
+
+    /// How much the camera's cadence stretches the landing's time windows
+    /// (1 for a camera at nominal or faster; see [`cadence`]): the servo
+    /// is told it too ([`TagServo::stretch_to`]).
+    pub fn cadence_stretch(&self) -> f64 {
+        self.cadence.stretch()
     }
 
     /// The attempt under way, from 1.
@@ -359,6 +376,7 @@ impl LandingController {
             // was taken: placed with the estimate of that moment, so the
             // vehicle's motion since does not count.
             let seen_at = t_s - f.age_s.max(0.0);
+            self.cadence.observe(seen_at, f.age_s);
             let then = self.estimate_at(seen_at).unwrap_or(est);
             let seen = then.truncate() + DVec2::from_array(f.offset_m);
             self.tag_m = Some(match self.tag_m {
@@ -368,7 +386,8 @@ impl LandingController {
             self.last_fix = Some(self.last_fix.map_or(seen_at, |l| l.max(seen_at)));
             self.offsets
                 .push_back((seen_at, DVec2::from_array(f.offset_m)));
-            while self.offsets.front().is_some_and(|(t, _)| t_s - t > TREND_S) {
+            let trend_s = TREND_S * self.cadence.stretch();
+            while self.offsets.front().is_some_and(|(t, _)| t_s - t > trend_s) {
                 self.offsets.pop_front();
             }
             if f.height_m.is_finite() {
@@ -438,7 +457,9 @@ impl LandingController {
                 // The camera's own offset when fresh (touchdown needs one),
                 // else the estimate's.
                 let seen = match self.offsets.back() {
-                    Some(&(at, o)) if t_s - at <= self.cfg.fresh_fix_s => Some(o.length()),
+                    Some(&(at, o)) if t_s - at <= self.cfg.fresh_fix_s * self.cadence.stretch() => {
+                        Some(o.length())
+                    }
                     _ => None,
                 };
                 let lateral = seen.unwrap_or_else(|| est.truncate().distance(target));
@@ -640,33 +661,40 @@ mod tests {
         assert!(down - low <= cfg.touchdown_wait_s + 1.0, "{low} {down}");
     }
 
-    #[test]
-    fn late_fixes_never_touch_down_and_the_attempt_is_given_up() {
+    /// A centred descent whose every fix comes `late_steps` tenths of a
+    /// second late, one a tenth of a second (as the frame saw it: where
+    /// the vehicle was then): the aborts, and whether it touched down
+    /// (else it diverted).
+    fn descend_seeing_late(late_steps: usize) -> (Vec<(f64, AbortReason)>, bool) {
         let cfg = LandingConfig::default();
         let mut c = LandingController::new(cfg, [0.0, 0.0], [2.0, 0.0]);
         let mut p = [0.0, 0.0, 3.0];
         // The estimates so far, oldest first (padded with the start).
-        let mut track = vec![p; 5];
-        let (mut aborts, mut diverted) = (Vec::new(), false);
+        let mut track = vec![p; late_steps + 1];
+        let mut aborts = Vec::new();
         for k in 0..2500 {
             let t = k as f64 * 0.1;
-            // Centred, but every frame 0.4 s old when its fix comes (as
-            // the frame saw it: where the vehicle was four steps ago).
-            let then = track[track.len() - 5];
-            let fix = seen_from(then, [0.0, 0.0], 0.4);
-            assert!(fix.age_s > cfg.fresh_fix_s);
+            let then = track[track.len() - 1 - late_steps];
+            let fix = seen_from(then, [0.0, 0.0], late_steps as f64 * 0.1);
             match c.step(t, p, Some(fix)) {
                 Step::Setpoint(q) => p = q,
-                Step::Touchdown(_) => panic!("touched down on a stale fix at {t:.1} s"),
+                Step::Touchdown(_) => return (aborts, true),
                 Step::Abort { reason, .. } => aborts.push((t, reason)),
-                Step::Divert(_) => {
-                    diverted = true;
-                    break;
-                }
+                Step::Divert(_) => return (aborts, false),
             }
             track.push(p);
         }
-        assert!(diverted, "{aborts:?}");
+        panic!("neither touched down nor diverted: {aborts:?}");
+    }
+
+    #[test]
+    fn fixes_later_than_any_camera_is_given_never_touch_down() {
+        // 0.8 s late: older than a fix may ever be and count as fresh
+        // (fresh_fix_s stretched as far as a slow camera may stretch it).
+        let cfg = LandingConfig::default();
+        assert!(0.8 > cfg.fresh_fix_s * cadence::MAX_STRETCH);
+        let (aborts, down) = descend_seeing_late(8);
+        assert!(!down, "touched down on fixes 0.8 s old: {aborts:?}");
         assert_eq!(aborts.len(), 2, "{aborts:?}");
         assert!(
             aborts.iter().all(|(_, r)| *r == AbortReason::TooSlow),
@@ -687,6 +715,17 @@ mod tests {
             }
         });
         assert!(down);
+    }
+
+    #[test]
+    fn a_camera_late_by_as_much_every_frame_still_touches_down() {
+        // 0.4 s late every frame, more than fresh_fix_s: the camera's own
+        // cadence, so its newest fix counts as fresh (before the cadence
+        // stretched the windows, this never touched down).
+        assert!(0.4 > LandingConfig::default().fresh_fix_s);
+        let (aborts, down) = descend_seeing_late(4);
+        assert!(down, "{aborts:?}");
+        assert!(aborts.is_empty(), "{aborts:?}");
     }
 
     #[test]

@@ -137,6 +137,9 @@ pub struct TagServo {
     last_correction: Option<(f64, DVec3)>,
     /// The tag's drift in the estimate's frame last fitted, m/s.
     drift: DVec3,
+    /// How much the camera's cadence stretches `fresh_s` and `window_s`
+    /// (the landing controller's [`super::Cadence`]; 1 by default).
+    stretch: f64,
 }
 
 /// What the servo asks for, and what it made of the fixes.
@@ -166,6 +169,17 @@ impl TagServo {
             tags: VecDeque::new(),
             last_correction: None,
             drift: DVec3::ZERO,
+            stretch: 1.0,
+        }
+    }
+
+    /// Stretches the windows on the camera's fixes (`fresh_s`,
+    /// `window_s`) by `stretch` (the landing controller's
+    /// [`super::LandingController::cadence_stretch`]), for a camera slower
+    /// or later than they were set for; 1 (the default) leaves them.
+    pub fn stretch_to(&mut self, stretch: f64) {
+        if stretch.is_finite() && stretch >= 1.0 {
+            self.stretch = stretch;
         }
     }
 
@@ -203,7 +217,7 @@ impl TagServo {
         self.last_v = Some(velocity_mps);
         self.est
             .push_back((t_s, stamp_s, position_m, self.q - position_m));
-        let keep = self.cfg.window_s.max(self.cfg.bias_window_s) + 2.0;
+        let keep = (self.cfg.window_s * self.stretch).max(self.cfg.bias_window_s) + 2.0;
         while self.est.front().is_some_and(|(t, _, _, _)| t_s - t > keep) {
             self.est.pop_front();
         }
@@ -224,7 +238,7 @@ impl TagServo {
         while self
             .tags
             .front()
-            .is_some_and(|(t, _)| newest - t > self.cfg.window_s)
+            .is_some_and(|(t, _)| newest - t > self.cfg.window_s * self.stretch)
         {
             self.tags.pop_front();
         }
@@ -246,7 +260,7 @@ impl TagServo {
         max_descent_mps: f64,
     ) -> Option<ServoCommand> {
         let &(newest, _) = self.tags.back()?;
-        if now_s - newest > self.cfg.fresh_s {
+        if now_s - newest > self.cfg.fresh_s * self.stretch {
             return None;
         }
         let &(_, stamp, p, _) = self.est.back()?;

@@ -51,6 +51,7 @@ impl Px4Vehicle {
         let t_s = now.since(l.start).as_secs_f64();
         let step = l.ctl.step(t_s, p.to_array(), fix);
         let attempts = l.ctl.attempt();
+        l.servo.stretch_to(l.ctl.cadence_stretch());
         let servo = l
             .servo
             .command(t_s, l.ctl.height_setpoint(), pr.descend_mps);
