@@ -10,7 +10,9 @@
 //! machine's camera gave a fix every 0.28 s, 0.28 s late, and with the
 //! windows unstretched no fix was ever fresh enough to touch down on (the
 //! drone hovered centred 0.36 m over the tag until the attempt timed out,
-//! three times, and landed beside the dock).
+//! three times, and landed beside the dock). Stretched, 5 of 6 such
+//! landings came down on the pad where 0 of 5 had, but 5-16 cm from its
+//! centre: a camera this slow lands, not precisely.
 //!
 //! Pure: the frames' times come in; no clock.
 
