@@ -236,10 +236,10 @@ pub enum FlightError {
     #[error("{0}")]
     LandedAway(String),
     /// Docking was abandoned; only a person can go on.
-    #[error("docking abandoned: the drone is down {where_}, disarmed, not charging; {then}")]
+    #[error("docking abandoned: the drone is down {place}, disarmed, not charging; {then}")]
     DockingAbandoned {
         /// Where it is: on the pad, or how far from it.
-        where_: String,
+        place: String,
         /// What a person must do.
         then: &'static str,
     },
@@ -256,15 +256,15 @@ fn docking_abandoned(position_m: Option<[f64; 2]>, pad_m: [f64; 2]) -> FlightErr
     let off = position_m.map(|p| (p[0] - pad_m[0]).hypot(p[1] - pad_m[1]));
     match off {
         Some(d) if d > ON_PAD_M => FlightError::DockingAbandoned {
-            where_: format!("{d:.1} m from its pad"),
+            place: format!("{d:.1} m from its pad"),
             then: "bring it to the pad and look at the dock's tag and contacts",
         },
         Some(_) => FlightError::DockingAbandoned {
-            where_: "on its pad".into(),
+            place: "on its pad".into(),
             then: "an operator must look at the contacts",
         },
         None => FlightError::DockingAbandoned {
-            where_: "where its last landing ended".into(),
+            place: "where its last landing ended".into(),
             then: "an operator must find it and look at the dock's tag and contacts",
         },
     }
@@ -916,7 +916,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn docking_given_up_says_where_the_drone_is() {
+    fn docking_given_up_says_placethe_drone_is() {
         let beside = docking_abandoned(Some([108.2, 150.1]), [105.0, 150.0]).to_string();
         assert!(beside.contains("down 3.2 m from its pad"), "{beside}");
         assert!(beside.contains("bring it to the pad"), "{beside}");
