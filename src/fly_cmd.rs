@@ -249,8 +249,6 @@ pub fn unproven_on_real(model: &Path) -> Result<Option<String>> {
     Ok(Some(why))
 }
 
-/// Starts the camera and detector when a source is given; without one the
-/// mission flies with its detector watchdog off and sees no deer.
 /// The flight's detector: `--model` at its card's thresholds and tiling.
 /// The detector holds each frame to its light's threshold; the core's
 /// filter (`cfg`) is set to the lowest, so it never drops what the
@@ -270,6 +268,8 @@ fn flight_detector(
     Ok((det, threshold))
 }
 
+/// Starts the camera and detector when a source is given; without one the
+/// mission flies with its detector watchdog off and sees no deer.
 fn start_camera(
     a: &FlyArgs,
     cfg: &mut guard_core::mission::MissionConfig,

@@ -102,7 +102,7 @@ impl<P: Policy> Mission<P> {
         if let Err(e) = self.charge.go_no_go() {
             return Some(e);
         }
-        let climb = self.cfg.hover_kw * self.a.altitude_m / self.cfg.climb_mps;
+        let climb = self.climb_kj(self.a.altitude_m);
         let first = self.goal(self.next_wp);
         let leg = self
             .safe_path(self.a.station_m, first)
@@ -212,8 +212,9 @@ impl<P: Policy> Mission<P> {
             // into its critical-battery failsafe, which landed it 2.5 m
             // off the pad).
             let r = self.cfg.retry_altitude_m;
-            let hop_kj = self.cfg.hover_kw * (r / self.cfg.climb_mps + r / self.cfg.descent_mps);
-            let can_hop = self.charge.can_afford(hop_kj, 0.0);
+            let can_hop = self
+                .charge
+                .can_afford(self.climb_kj(r) + self.descent_kj(r), 0.0);
             if self.charge.contacts_good(d) {
                 self.on_docked(now);
             } else if self.landing_attempt < self.cfg.landing_attempts && can_hop {

@@ -5,8 +5,18 @@
 use super::*;
 
 impl<P: Policy> Mission<P> {
+    /// Energy of climbing `h_m` at the climb rate (hover power), kJ.
+    pub(super) fn climb_kj(&self, h_m: f64) -> f64 {
+        self.cfg.hover_kw * h_m / self.cfg.climb_mps
+    }
+
+    /// Energy of descending `h_m` at the descent rate (hover power), kJ.
+    pub(super) fn descent_kj(&self, h_m: f64) -> f64 {
+        self.cfg.hover_kw * h_m / self.cfg.descent_mps
+    }
+
     pub(super) fn landing_kj(&self) -> f64 {
-        self.cfg.hover_kw * self.a.altitude_m / self.cfg.descent_mps
+        self.descent_kj(self.a.altitude_m)
     }
 
     pub(super) fn contingency_kj(&self) -> f64 {
