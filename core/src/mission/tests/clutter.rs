@@ -67,10 +67,6 @@ impl Bench {
             self.input(f);
         }
     }
-
-    fn count(&self, f: impl Fn(&Event) -> bool) -> usize {
-        self.log.iter().filter(|e| f(e)).count()
-    }
 }
 
 #[test]

@@ -87,13 +87,7 @@ fn retries_a_failed_docking_then_gives_up_safely() {
             .any(|e| matches!(e, Event::DockingAbandoned { attempts: 3 }))
     );
     assert!(b.m.docking_abandoned());
-    assert_eq!(
-        b.log
-            .iter()
-            .filter(|e| matches!(e, Event::TookOff { .. }))
-            .count(),
-        1
-    );
+    assert_eq!(b.count(|e| matches!(e, Event::TookOff { .. })), 1);
 }
 
 /// PX4 SITL's pack came down on 50 % and read 75 % a moment after it
@@ -115,12 +109,7 @@ fn a_pack_that_reads_higher_once_down_is_not_flown_without_a_charge() {
     // Down, the pack rests and reads high; nothing charges it.
     b.input(Input::Battery(battery(0.75)));
     b.run(b.now + Duration::from_secs(3600));
-    let take_offs = |b: &Bench| {
-        b.log
-            .iter()
-            .filter(|e| matches!(e, Event::TookOff { .. }))
-            .count()
-    };
+    let take_offs = |b: &Bench| b.count(|e| matches!(e, Event::TookOff { .. }));
     assert_eq!(take_offs(&b), 1, "took off again on a pack nothing charged");
     let why = b.log.iter().rev().find_map(|e| match e {
         Event::NoGo { reason } => Some(reason.clone()),
@@ -202,11 +191,7 @@ fn a_charge_the_dock_did_not_start_is_asked_for_again() {
             .any(|e| matches!(e, Event::ChargeNotStarted { waited_s } if *waited_s >= 10.0)),
         "no charge_not_started"
     );
-    let take_offs = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::TookOff { .. }))
-        .count();
+    let take_offs = b.count(|e| matches!(e, Event::TookOff { .. }));
     assert!(
         take_offs >= 2,
         "{:#?}",

@@ -297,14 +297,8 @@ fn patrols_returns_on_reserve_charges_and_resumes_where_it_left() {
         })
         .collect();
     assert!(returns.contains(&ReturnReason::Battery), "{returns:?}");
-    assert!(b.log.iter().filter(|e| matches!(e, Event::Docked)).count() >= 2);
-    assert!(
-        b.log
-            .iter()
-            .filter(|e| matches!(e, Event::TookOff { .. }))
-            .count()
-            >= 2
-    );
+    assert!(b.count(|e| matches!(e, Event::Docked)) >= 2);
+    assert!(b.count(|e| matches!(e, Event::TookOff { .. })) >= 2);
     assert!(b.m.laps() > 10);
     // Never landed below the reserve (15 %), and never flew on a low pack.
     assert!(b.soc > 0.15, "soc {}", b.soc);
@@ -404,6 +398,11 @@ impl Bench {
         b
     }
 
+    /// The events so far that `f` picks.
+    fn count(&self, f: impl Fn(&Event) -> bool) -> usize {
+        self.log.iter().filter(|e| f(e)).count()
+    }
+
     fn takeovers(&self) -> Vec<(TakeoverCause, TakeoverAnswer)> {
         self.log
             .iter()
@@ -474,11 +473,7 @@ fn a_paused_patrol_hovers_until_resumed_and_still_goes_home_on_its_reserve() {
     b.run(b.now + Duration::from_secs(7200));
     // Docked, and it does not take off again while paused.
     assert_eq!(b.m.flight_status(), FlightStatus::Docked);
-    let take_offs = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::TookOff { .. }))
-        .count();
+    let take_offs = b.count(|e| matches!(e, Event::TookOff { .. }));
     assert_eq!(take_offs, 1);
 }
 

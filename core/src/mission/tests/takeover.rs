@@ -130,12 +130,7 @@ fn the_pilot_always_wins_and_a_landing_on_the_pad_docks() {
     b.run(b.now + Duration::from_secs(3 * 3600));
     assert!(b.log.iter().any(|e| matches!(e, Event::Docked)));
     // ... and stays there until an operator resumes it.
-    let took_off = |b: &Bench| {
-        b.log
-            .iter()
-            .filter(|e| matches!(e, Event::TookOff { .. }))
-            .count()
-    };
+    let took_off = |b: &Bench| b.count(|e| matches!(e, Event::TookOff { .. }));
     assert_eq!(took_off(&b), 1);
     b.px4_has_it = false;
     b.input(Input::OperatorResume);
@@ -207,11 +202,8 @@ fn a_vehicle_that_will_not_arm_is_asked_less_and_less_often() {
         .map(|(t, _)| *t)
         .collect();
     // Four tries (one and three retries) a round, rounds 60, 120, 180 ... s apart.
-    let rounds = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::NoGo { reason } if reason.contains("refused to take off")))
-        .count();
+    let rounds =
+        b.count(|e| matches!(e, Event::NoGo { reason } if reason.contains("refused to take off")));
     assert!((5..=12).contains(&rounds), "{rounds} rounds in an hour");
     assert!(
         asks.len() <= 4 * (rounds + 1),
@@ -282,11 +274,7 @@ fn a_cause_named_after_the_mode_change_renames_the_takeover_once() {
     b.input(i);
     b.run(b.now + Duration::from_secs(3 * 3600));
     assert!(b.log.iter().any(|e| matches!(e, Event::Docked)));
-    let took_off = b
-        .log
-        .iter()
-        .filter(|e| matches!(e, Event::TookOff { .. }))
-        .count();
+    let took_off = b.count(|e| matches!(e, Event::TookOff { .. }));
     assert_eq!(took_off, 1);
 }
 
