@@ -26,6 +26,10 @@
 //! it swung the command by 0.3-0.6 m/s just before the drops that missed
 //! the pad; unled, 28 of 30 SITL landings were within 10 cm.
 //!
+//! The offset it closes may be taken ahead by its rate (`damping_s`, 0 by
+//! default): damping for an autopilot that follows commands late under a
+//! slow camera (docs/landing.md, "A damped servo for a slow camera").
+//!
 //! Pure: time comes in with every call; no I/O, no clock.
 
 use glam::{DVec2, DVec3};
@@ -53,6 +57,12 @@ pub struct ServoConfig {
     /// default: not led; see the module's notes). At most about the time
     /// the autopilot takes to follow a velocity command (0.6 s for PX4).
     pub lead_s: f64,
+    /// The offset the servo closes is taken this far ahead, s, by its
+    /// rate (the position estimate's own rate, less the tag's drift in
+    /// it): damping, for an autopilot that follows a velocity command late
+    /// (PX4 SITL about half a second), which a gain on the offset alone
+    /// overshoots. 0: not taken ahead.
+    pub damping_s: f64,
     /// Below this height above the pad the servo steers, m.
     pub below_m: f64,
     /// The fastest the correction may change, m/s a second a component
@@ -74,6 +84,7 @@ impl Default for ServoConfig {
             max_correction_mps: 1.5,
             fresh_s: 0.4,
             lead_s: 0.0,
+            damping_s: 0.0,
             below_m: 3.5,
             correction_rate_mps2: None,
         }
@@ -105,11 +116,10 @@ impl ServoConfig {
                 "landing.servo.correction_rate_mps2 = {r}: must be a positive number"
             ));
         }
-        if !(self.lead_s.is_finite() && self.lead_s >= 0.0) {
-            return Err(format!(
-                "landing.servo.lead_s = {}: must be zero or more",
-                self.lead_s
-            ));
+        for (name, v) in [("lead_s", self.lead_s), ("damping_s", self.damping_s)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("landing.servo.{name} = {v}: must be zero or more"));
+            }
         }
         Ok(())
     }
@@ -310,7 +320,18 @@ impl TagServo {
             correction = c0 + (correction - c0).clamp(-step, step);
         }
         self.last_correction = Some((now_s, correction));
-        let xy = (-from_tag.truncate() * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
+        // The offset's rate: the position estimate's own (on the
+        // autopilot's stamps, as the inconsistency's) less the tag's drift
+        // in it; PX4's velocity estimate is what the corrections doubt.
+        let recent = self
+            .est
+            .iter()
+            .filter(|(_, s, _, _)| *s >= stamp - self.cfg.bias_window_s)
+            .map(|&(_, s, p, _)| (s, p));
+        let closing =
+            fit_line(recent, stamp, 3, 0.1).map_or(DVec3::ZERO, |(_, rate)| rate) - self.drift;
+        let ahead = from_tag.truncate() + closing.truncate() * self.cfg.damping_s;
+        let xy = (-ahead * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
         let z = ((height_m - from_tag.z) * self.cfg.gain).clamp(-max_descent_mps, 1.0);
         Some(ServoCommand {
             velocity_mps: DVec3::new(xy.x, xy.y, z) + correction,

@@ -4,6 +4,7 @@
 //! and this late, as a rendered frame's do.
 
 use super::*;
+use guard_core::landing::ServoConfig;
 use std::collections::VecDeque;
 
 /// How a simulated precision landing ended.
@@ -36,6 +37,20 @@ const CAMERA: Camera = Camera {
     late_s: 0.1,
 };
 
+/// How long the simulated vehicle takes to follow a velocity command (a
+/// first-order lag), s.
+const LAG_S: f64 = 0.25;
+
+/// Whether the rendered downward camera (`src/sim_camera.rs`: 640 x 480
+/// px, 70 degrees across, 0.1 m above the skids) sees the whole 16 cm tag
+/// `offset_m` from under it at `height_m` above the pad, whichever way
+/// the vehicle faces: within the narrower half of its view, less half the
+/// tag. Its detector finds no tag with a corner outside the frame.
+fn in_view(height_m: f64, offset_m: DVec2) -> bool {
+    let half_m = (height_m + 0.1) * (35f64.to_radians().tan() * 480.0 / 640.0);
+    height_m < 4.0 && offset_m.abs().max_element() + 0.08 <= half_m
+}
+
 /// A vehicle landed on a tag 0.3 m east of where its GPS puts the pad:
 /// it follows position setpoints at up to 1 m/s, and velocity setpoints
 /// in an estimate whose velocity is biased against the truth by a slow
@@ -44,14 +59,29 @@ const CAMERA: Camera = Camera {
 /// (PX4's land detector). `see(height)` says whether the camera finds
 /// the tag.
 fn precision_landing(see: impl Fn(f64) -> bool, bias_mps: f64) -> Landed {
-    landing_seen_by(CAMERA, see, bias_mps)
+    landing_seen_by(CAMERA, LAG_S, |h, _| see(h), bias_mps, 0.0)
 }
 
-/// [`precision_landing`] with `camera`'s fixes.
-fn landing_seen_by(camera: Camera, see: impl Fn(f64) -> bool, bias_mps: f64) -> Landed {
+/// [`precision_landing`] with `camera`'s fixes, a vehicle that follows
+/// velocity commands `lag_s` late, `see(height, offset)`: whether the
+/// camera finds the tag `offset` from under the vehicle, and the servo's
+/// `damping_s`.
+fn landing_seen_by(
+    camera: Camera,
+    lag_s: f64,
+    see: impl Fn(f64, DVec2) -> bool,
+    bias_mps: f64,
+    damping_s: f64,
+) -> Landed {
     let mut c = cfg();
     c.precision = Some(Precision {
-        landing: LandingConfig::default(),
+        landing: LandingConfig {
+            servo: ServoConfig {
+                damping_s,
+                ..ServoConfig::default()
+            },
+            ..LandingConfig::default()
+        },
         divert_offset_m: DVec2::new(3.0, 0.0),
         trace: false,
     });
@@ -78,7 +108,7 @@ fn landing_seen_by(camera: Camera, see: impl Fn(f64) -> bool, bias_mps: f64) -> 
         let bias = DVec3::new((secs / 1.3).sin(), (secs / 1.7).cos(), 0.0) * bias_mps;
         match (v.velocity, v.setpoint) {
             (Some(cmd), _) => {
-                est_v += (cmd - est_v) * 0.2;
+                est_v += (cmd - est_v) * (0.05 / lag_s).min(1.0);
                 let step = (est_v - bias) * 0.05;
                 // On the pad, it does not slide (SIH's ground holds it).
                 p += if p.z <= 0.0 {
@@ -117,8 +147,8 @@ fn landing_seen_by(camera: Camera, see: impl Fn(f64) -> bool, bias_mps: f64) -> 
         if secs + 1e-9 >= next_fix {
             next_fix += camera.every_s;
             let (taken, then) = past[0];
-            if v.wants_tag() && see(then.z) {
-                let o = tag - then.truncate();
+            let o = tag - then.truncate();
+            if v.wants_tag() && see(then.z, o) {
                 v.tag_fix(
                     t(taken),
                     TagFix {
@@ -291,7 +321,7 @@ fn a_tag_never_seen_ends_on_the_safe_spot_beside_the_dock() {
 fn a_slow_late_camera_still_lands_on_the_tag() {
     for (every_s, late_s) in [(0.28, 0.28), (0.35, 0.35)] {
         for bias in [0.0, 0.4] {
-            let l = landing_seen_by(Camera { every_s, late_s }, |h| h < 4.0, bias);
+            let l = landing_seen_by(Camera { every_s, late_s }, LAG_S, |h, _| h < 4.0, bias, 0.0);
             let off = l.at.truncate().distance(DVec2::new(100.3, 50.0));
             assert!(
                 l.reached && l.lands == 0 && off < 0.05,
@@ -300,6 +330,49 @@ fn a_slow_late_camera_still_lands_on_the_tag() {
                 l.log
             );
             assert!(!l.log.iter().any(|x| x.contains("aborted")), "{:?}", l.log);
+        }
+    }
+}
+
+/// PX4 SITL at speed factor 5 (2026-12-24): a fix every 0.28 s, as late,
+/// PX4 following velocity commands about half a second late, and a
+/// camera that finds no tag with a corner out of its view. The servo
+/// swung the vehicle 0.1-0.2 m either side of the tag at 0.3-0.6 m, the
+/// tag left the view, and attempts were lost. So here, undamped, with a
+/// 0.4 m/s velocity bias: two attempts lost, then beside the dock; and a
+/// quick camera over that autopilot came down 7.2 cm from the tag. The
+/// servo damped by half a second (`damping_s`) keeps the tag in view and
+/// docks within 5 cm in each.
+#[test]
+fn a_slow_camera_over_a_slow_autopilot_keeps_the_tag_in_view_when_damped() {
+    let slow = Camera {
+        every_s: 0.28,
+        late_s: 0.28,
+    };
+    let undamped = landing_seen_by(slow, 0.5, in_view, 0.4, 0.0);
+    assert!(
+        !undamped.reached
+            && undamped
+                .log
+                .iter()
+                .filter(|x| x.contains("aborted"))
+                .count()
+                >= 2,
+        "the bench no longer loses the tag undamped: {:?}",
+        undamped.log
+    );
+    for (camera, lag_s) in [(CAMERA, LAG_S), (CAMERA, 0.5), (slow, LAG_S), (slow, 0.5)] {
+        for bias in [0.0, 0.4] {
+            let l = landing_seen_by(camera, lag_s, in_view, bias, 0.5);
+            let off = l.at.truncate().distance(DVec2::new(100.3, 50.0));
+            let aborts: Vec<&String> = l.log.iter().filter(|x| x.contains("aborted")).collect();
+            assert!(
+                l.reached && l.lands == 0 && off < 0.05 && aborts.is_empty(),
+                "a fix every {} s, {} s late, lag {lag_s} s, bias {bias}: reached {}, down {off:.3} m from the tag, {aborts:?}",
+                camera.every_s,
+                camera.late_s,
+                l.reached,
+            );
         }
     }
 }
