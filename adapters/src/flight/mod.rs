@@ -916,7 +916,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn docking_given_up_says_placethe_drone_is() {
+    fn docking_given_up_says_where_the_drone_is() {
         let beside = docking_abandoned(Some([108.2, 150.1]), [105.0, 150.0]).to_string();
         assert!(beside.contains("down 3.2 m from its pad"), "{beside}");
         assert!(beside.contains("bring it to the pad"), "{beside}");

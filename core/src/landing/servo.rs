@@ -320,17 +320,22 @@ impl TagServo {
             correction = c0 + (correction - c0).clamp(-step, step);
         }
         self.last_correction = Some((now_s, correction));
-        // The offset's rate: the position estimate's own (on the
-        // autopilot's stamps, as the inconsistency's) less the tag's drift
-        // in it; PX4's velocity estimate is what the corrections doubt.
-        let recent = self
-            .est
-            .iter()
-            .filter(|(_, s, _, _)| *s >= stamp - self.cfg.bias_window_s)
-            .map(|&(_, s, p, _)| (s, p));
-        let closing =
-            fit_line(recent, stamp, 3, 0.1).map_or(DVec3::ZERO, |(_, rate)| rate) - self.drift;
-        let ahead = from_tag.truncate() + closing.truncate() * self.cfg.damping_s;
+        // Damped, the offset taken ahead by its rate: the position
+        // estimate's own (on the autopilot's stamps, as the
+        // inconsistency's) less the tag's drift in it; PX4's velocity
+        // estimate is what the corrections doubt. Undamped (the default),
+        // no fit.
+        let ahead = if self.cfg.damping_s > 0.0 {
+            let recent = self
+                .est
+                .iter()
+                .filter(|(_, s, _, _)| *s >= stamp - self.cfg.bias_window_s)
+                .map(|&(_, s, p, _)| (s, p));
+            let rate = fit_line(recent, stamp, 3, 0.1).map_or(DVec3::ZERO, |(_, r)| r);
+            from_tag.truncate() + (rate - self.drift).truncate() * self.cfg.damping_s
+        } else {
+            from_tag.truncate()
+        };
         let xy = (-ahead * self.cfg.gain).clamp_length_max(self.cfg.max_mps);
         let z = ((height_m - from_tag.z) * self.cfg.gain).clamp(-max_descent_mps, 1.0);
         Some(ServoCommand {
